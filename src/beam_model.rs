@@ -1,0 +1,330 @@
+//! The tibia as a straight, twisted, non-uniform Timoshenko beam (seed 000 section 3).
+//!
+//! One element per pair of adjacent stations (optionally subdivided), its properties the mean
+//! of the two bounding sections. Each material contributes its own element matrices in its own
+//! principal axes, summed per element. Stiffness is kept per elastic material at unit Young's
+//! modulus and mass per material at unit density, so `K = Σ E_q K̂_q`, `M = Σ ρ_r M̂_r` exactly:
+//! calibration changes values without rebuilding anything, and `∂K/∂E_q = K̂_q` (seed A7).
+//!
+//! Global DOFs per node: `ux uy uz θx θy θz` (body frame: X anterior, Y up the long axis,
+//! Z right), node `i` at `(0, y_i, 0)`.
+
+use faer::Mat;
+use nalgebra::Matrix3;
+use serde::{Deserialize, Serialize};
+
+use crate::element::{local_mass, local_stiffness, Inertias, Mat12, Rigidities, StiffnessParts};
+use crate::material::{MaterialId, MaterialValues};
+use crate::section::{analyse_stations, SectionError, SectionOptions, StationSection};
+use crate::subject::{MaterialSection, Subject};
+
+/// The simplifications of seed 000 section 5, each switched on alone.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "lowercase")]
+pub enum Variant {
+    /// (a) neglect the stiffness of cancellous bone (its mass stays).
+    A,
+    /// (b) neglect the mass of bone marrow.
+    B,
+    /// (c) neglect the twist of the principal planes (one mean angle for all elements).
+    C,
+    /// (d) neglect shear deformation (Euler–Bernoulli bending).
+    D,
+    /// (e) neglect rotary inertia in flexure (torsional inertia stays).
+    E,
+    /// (f) uniform Timoshenko beam with the mid-shaft section.
+    F,
+    /// (g) uniform beam averaged over the middle 3/5 of the shaft plus a lumped mass at the
+    /// proximal end equal to the cancellous bone of the proximal fifth.
+    G,
+}
+
+impl Variant {
+    pub const ALL: [Variant; 7] = [Variant::A, Variant::B, Variant::C, Variant::D, Variant::E, Variant::F, Variant::G];
+    pub fn letter(self) -> &'static str {
+        ["a", "b", "c", "d", "e", "f", "g"][self as usize]
+    }
+    pub fn description(self) -> &'static str {
+        match self {
+            Variant::A => "neglect cancellous bone stiffness",
+            Variant::B => "neglect bone marrow mass",
+            Variant::C => "neglect twist of principal planes",
+            Variant::D => "neglect shear deformation in flexure",
+            Variant::E => "neglect rotary inertia in flexure",
+            Variant::F => "uniform Timoshenko beam, mid-shaft section",
+            Variant::G => "uniform beam averaged over middle 3/5 of shaft + proximal lumped mass",
+        }
+    }
+}
+
+/// How the beam model is built.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ModelOptions {
+    pub variant: Option<Variant>,
+    /// Elements per station interval (1 = the seed's discretisation).
+    pub elements_per_segment: usize,
+    pub section: SectionOptions,
+}
+
+impl Default for ModelOptions {
+    fn default() -> Self {
+        ModelOptions { variant: None, elements_per_segment: 1, section: SectionOptions::default() }
+    }
+}
+
+/// One material's share of an element, kept for energy bookkeeping.
+#[derive(Clone, Debug)]
+pub struct MaterialElement {
+    pub material: MaterialId,
+    /// Principal-axis angle (see [`crate::section::Principal`]).
+    pub angle: f64,
+    /// Local stiffness parts at unit Young's modulus.
+    pub stiffness: StiffnessParts,
+}
+
+#[derive(Clone, Debug)]
+pub struct BeamElement {
+    pub nodes: [usize; 2],
+    pub length: f64,
+    /// Elastic materials' parts (compact, then cancellous if present and stiff).
+    pub parts: Vec<MaterialElement>,
+}
+
+/// Assembled beam model of a tibia.
+pub struct BeamModel {
+    pub node_y: Vec<f64>,
+    pub elements: Vec<BeamElement>,
+    /// Stiffness per elastic material at unit E: compact, cancellous.
+    pub k_unit: [Mat<f64>; 2],
+    /// Mass per material at unit density: compact, cancellous, marrow.
+    pub m_unit: [Mat<f64>; 3],
+    pub sections: Vec<StationSection>,
+    pub options: ModelOptions,
+}
+
+/// Why a beam model could not be built.
+#[derive(Debug, thiserror::Error)]
+pub enum ModelError {
+    #[error(transparent)]
+    Section(#[from] SectionError),
+    #[error("{0}")]
+    Geometry(String),
+}
+
+/// Rotation from global to local axes: rows e1 = Y, e2 = sin(a) X + cos(a) Z, e3 = cos(a) X - sin(a) Z.
+pub fn local_axes(angle: f64) -> Matrix3<f64> {
+    let (s, c) = angle.sin_cos();
+    Matrix3::new(0.0, 1.0, 0.0, s, 0.0, c, c, 0.0, -s)
+}
+
+fn transform(r: &Matrix3<f64>) -> Mat12 {
+    let mut t = Mat12::zeros();
+    for b in 0..4 {
+        t.fixed_view_mut::<3, 3>(3 * b, 3 * b).copy_from(r);
+    }
+    t
+}
+
+/// Second moments (i33, i22) of a section in the frame of angle `a` (products dropped).
+fn moments_in_frame(s: &MaterialSection, a: f64) -> (f64, f64) {
+    let (sn, c) = a.sin_cos();
+    (
+        c * c * s.izz + sn * sn * s.ixx + 2.0 * sn * c * s.ixz,
+        c * c * s.ixx + sn * sn * s.izz - 2.0 * sn * c * s.ixz,
+    )
+}
+
+/// Element section of one material: mean of the two bounding stations; a material present at
+/// one end only enters with half its properties (it tapers out within the element).
+fn average_pair(a: Option<&MaterialSection>, b: Option<&MaterialSection>) -> Option<MaterialSection> {
+    match (a, b) {
+        (Some(a), Some(b)) => Some(MaterialSection::weighted_mean(&[(1.0, a), (1.0, b)])),
+        (Some(s), None) | (None, Some(s)) => {
+            let mut h = *s;
+            h.area *= 0.5;
+            h.ixx *= 0.5;
+            h.izz *= 0.5;
+            h.ixz *= 0.5;
+            h.torsion_constant *= 0.5;
+            Some(h)
+        }
+        (None, None) => None,
+    }
+}
+
+type ElementSections = [Option<MaterialSection>; 3];
+
+impl BeamModel {
+    /// Builds the model of a subject.
+    pub fn build(subject: &Subject, options: ModelOptions) -> Result<BeamModel, ModelError> {
+        let nu = [subject.materials.compact.poisson, subject.materials.cancellous.poisson];
+        let sections = analyse_stations(&subject.stations, nu, &options.section)?;
+        let g_over_e = [subject.materials.compact.g_over_e, subject.materials.cancellous.g_over_e];
+        Self::from_sections(sections, g_over_e, options)
+    }
+
+    /// Builds the model from analysed sections.
+    pub fn from_sections(sections: Vec<StationSection>, g_over_e: [f64; 2], options: ModelOptions) -> Result<BeamModel, ModelError> {
+        let nseg = sections.len() - 1;
+        let sub = options.elements_per_segment.max(1);
+        let mut seg: Vec<ElementSections> = (0..nseg)
+            .map(|i| MaterialId::ALL.map(|m| average_pair(sections[i].get(m), sections[i + 1].get(m))))
+            .collect();
+        if seg.iter().any(|s| s[0].is_none()) {
+            return Err(ModelError::Geometry("every element needs compact bone".into()));
+        }
+        let y0 = sections[0].y;
+        let length = sections[nseg].y - y0;
+        let mut lumped_cancellous = 0.0;
+        match options.variant {
+            Some(Variant::F) => {
+                let mid = y0 + 0.5 * length;
+                let i = (0..sections.len()).min_by(|&a, &b| (sections[a].y - mid).abs().total_cmp(&(sections[b].y - mid).abs())).unwrap();
+                let s = sections[i].materials;
+                seg.iter_mut().for_each(|e| *e = s);
+            }
+            Some(Variant::G) => {
+                let (lo, hi) = (y0 + 0.2 * length, y0 + 0.8 * length);
+                let mean: ElementSections = MaterialId::ALL.map(|m| {
+                    let parts: Vec<(f64, MaterialSection)> = (0..nseg)
+                        .filter(|&i| sections[i].y >= lo - 1e-12 && sections[i + 1].y <= hi + 1e-12)
+                        .map(|i| (sections[i + 1].y - sections[i].y, seg[i][m as usize].unwrap_or_default()))
+                        .collect();
+                    let refs: Vec<(f64, &MaterialSection)> = parts.iter().map(|(w, s)| (*w, s)).collect();
+                    let s = MaterialSection::weighted_mean(&refs);
+                    (s.area > 0.0).then_some(s)
+                });
+                if mean[0].is_none() {
+                    return Err(ModelError::Geometry("variant g: no stations in the middle 3/5".into()));
+                }
+                // cancellous volume of the proximal fifth, lumped at the knee end
+                lumped_cancellous = (0..nseg)
+                    .filter(|&i| sections[i].y >= hi - 1e-12)
+                    .map(|i| seg[i][1].map_or(0.0, |s| s.area) * (sections[i + 1].y - sections[i].y))
+                    .sum();
+                seg.iter_mut().for_each(|e| *e = mean);
+            }
+            _ => {}
+        }
+        let twist_free_angle = (options.variant == Some(Variant::C)).then(|| {
+            let (mut w, mut a) = (0.0, 0.0);
+            for (i, s) in seg.iter().enumerate() {
+                let c = s[0].as_ref().unwrap();
+                let l = sections[i + 1].y - sections[i].y;
+                w += c.area * l;
+                a += c.area * l * c.principal().angle;
+            }
+            a / w
+        });
+
+        let mut node_y = vec![y0];
+        for i in 0..nseg {
+            let (ya, yb) = (sections[i].y, sections[i + 1].y);
+            for k in 1..=sub {
+                node_y.push(ya + (yb - ya) * k as f64 / sub as f64);
+            }
+        }
+        let ndof = 6 * node_y.len();
+        let mut k_unit = [Mat::zeros(ndof, ndof), Mat::zeros(ndof, ndof)];
+        let mut m_unit = [Mat::zeros(ndof, ndof), Mat::zeros(ndof, ndof), Mat::zeros(ndof, ndof)];
+        let mut elements = Vec::with_capacity(nseg * sub);
+        let no_shear = options.variant == Some(Variant::D);
+        let no_rotary = options.variant == Some(Variant::E);
+        let skip_cancellous_k = options.variant == Some(Variant::A);
+        let skip_marrow_m = options.variant == Some(Variant::B);
+
+        for (i, s) in seg.iter().enumerate() {
+            let compact = s[0].as_ref().unwrap();
+            let frame = twist_free_angle.unwrap_or_else(|| compact.principal().angle);
+            let (c33, c22) = moments_in_frame(compact, frame);
+            let kga_c = compact.shear_coefficient * g_over_e[0] * compact.area;
+            let shape_c = if no_shear { [0.0, 0.0] } else { [6.0 * c33 / kga_c, 6.0 * c22 / kga_c] };
+            for e in 0..sub {
+                let n0 = i * sub + e;
+                let l = node_y[n0 + 1] - node_y[n0];
+                let dofs: Vec<usize> = (6 * n0..6 * n0 + 12).collect();
+                let mut parts = Vec::new();
+                for (q, sec) in s.iter().enumerate().take(2) {
+                    let Some(sec) = sec else { continue };
+                    if q == 1 && skip_cancellous_k {
+                        continue;
+                    }
+                    let p = sec.principal();
+                    let angle = twist_free_angle.unwrap_or(p.angle);
+                    let (i33, i22) = moments_in_frame(sec, angle);
+                    let kga = sec.shear_coefficient * g_over_e[q] * sec.area;
+                    let r = Rigidities {
+                        ea: sec.area,
+                        gk: g_over_e[q] * sec.torsion_constant,
+                        ei: [i33, i22],
+                        kga: (!no_shear).then_some([kga, kga]),
+                    };
+                    let parts_l = local_stiffness(l, &r);
+                    let t = transform(&local_axes(angle));
+                    let kg = t.transpose() * parts_l.total() * t;
+                    add(&mut k_unit[q], &dofs, &kg);
+                    parts.push(MaterialElement { material: MaterialId::ALL[q], angle, stiffness: parts_l });
+                }
+                let t = transform(&local_axes(frame));
+                for (r, sec) in s.iter().enumerate() {
+                    let Some(sec) = sec else { continue };
+                    if r == 2 && skip_marrow_m {
+                        continue;
+                    }
+                    let (i33, i22) = moments_in_frame(sec, frame);
+                    let inert = Inertias {
+                        rho_a: sec.area,
+                        rho_i: if no_rotary { [0.0, 0.0] } else { [i33, i22] },
+                        rho_ip: i33 + i22,
+                    };
+                    let mg = t.transpose() * local_mass(l, &inert, shape_c) * t;
+                    add(&mut m_unit[r], &dofs, &mg);
+                }
+                elements.push(BeamElement { nodes: [n0, n0 + 1], length: l, parts });
+            }
+        }
+        if lumped_cancellous > 0.0 {
+            let n = node_y.len() - 1;
+            for d in 0..3 {
+                m_unit[1][(6 * n + d, 6 * n + d)] += lumped_cancellous;
+            }
+        }
+        Ok(BeamModel { node_y, elements, k_unit, m_unit, sections, options })
+    }
+
+    pub fn ndof(&self) -> usize {
+        6 * self.node_y.len()
+    }
+
+    /// `K = E1 K̂1 + E2 K̂2`.
+    pub fn stiffness(&self, v: &MaterialValues) -> Mat<f64> {
+        &self.k_unit[0] * v.e[0] + &self.k_unit[1] * v.e[1]
+    }
+
+    /// `M = ρ1 M̂1 + ρ2 M̂2 + ρ3 M̂3`.
+    pub fn mass(&self, v: &MaterialValues) -> Mat<f64> {
+        &self.m_unit[0] * v.rho[0] + &self.m_unit[1] * v.rho[1] + &self.m_unit[2] * v.rho[2]
+    }
+
+    /// Total mass [kg].
+    pub fn total_mass(&self, v: &MaterialValues) -> f64 {
+        // Rigid translation along Y: uᵀ M u is the total mass.
+        let m = self.mass(v);
+        let n = self.node_y.len();
+        let mut s = 0.0;
+        for a in 0..n {
+            for b in 0..n {
+                s += m[(6 * a + 1, 6 * b + 1)];
+            }
+        }
+        s
+    }
+}
+
+fn add(g: &mut Mat<f64>, dofs: &[usize], k: &Mat12) {
+    for (i, &di) in dofs.iter().enumerate() {
+        for (j, &dj) in dofs.iter().enumerate() {
+            g[(di, dj)] += k[(i, j)];
+        }
+    }
+}

@@ -1,0 +1,16 @@
+//! tibiafmu core: a per-subject human tibia as a Timoshenko beam FE model built from its
+//! cross-section contours (seed 000), its free-free modes and Bayesian calibration.
+//!
+//! The library knows nothing of FMI or the command line; see `README.md` for the tour.
+
+pub mod beam_model;
+pub mod calibration;
+pub mod default_subject;
+pub mod eigen;
+pub mod element;
+pub mod geometry;
+pub mod material;
+pub mod modes;
+pub mod reductions;
+pub mod section;
+pub mod subject;

@@ -1,0 +1,245 @@
+//! Cross-section properties of each bone material, computed from the section contours.
+//!
+//! Area, centroid and second moments are exact polygon integrals; the torsion constant comes
+//! from the Prandtl stress function solved by FE on the actual contour ([`torsion`]); the
+//! Timoshenko shear coefficient follows Cowper's hollow-circle formula as in seed 000 eq. 7.
+
+pub mod torsion;
+
+use serde::{Deserialize, Serialize};
+
+use crate::geometry::{AreaMoments, Polygon};
+use crate::material::MaterialId;
+use crate::subject::{Contours, MaterialSection, Station};
+
+/// How the torsion constant of a material region is obtained.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "kebab-case")]
+pub enum TorsionMethod {
+    /// Prandtl stress function by 2D FE on the contour (the default).
+    #[default]
+    PrandtlFe,
+    /// K = J, the polar moment: the constant-K/J assumption of the femur studies.
+    PolarMoment,
+    /// Each contour replaced by the ellipse of equal area and moments, solved in closed form:
+    /// a stand-in for the seed's analytic border-curve fits (eq. 5-6).
+    EquivalentEllipse,
+}
+
+/// Settings of the section analysis.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SectionOptions {
+    pub torsion: TorsionMethod,
+    /// Triangulation edge length as a fraction of the region's size (sqrt of its outer area).
+    pub mesh_fraction: f64,
+}
+
+impl Default for SectionOptions {
+    fn default() -> Self {
+        SectionOptions { torsion: TorsionMethod::PrandtlFe, mesh_fraction: 1.0 / 40.0 }
+    }
+}
+
+/// The properties of the three materials at one station (None where a material is absent).
+#[derive(Clone, Debug, PartialEq)]
+pub struct StationSection {
+    pub y: f64,
+    pub materials: [Option<MaterialSection>; 3],
+}
+
+impl StationSection {
+    pub fn get(&self, m: MaterialId) -> Option<&MaterialSection> {
+        self.materials[m as usize].as_ref()
+    }
+}
+
+/// A section analysis that failed, with the station and material.
+#[derive(Debug, thiserror::Error)]
+#[error("stations[{station}].{material}: {reason}")]
+pub struct SectionError {
+    pub station: usize,
+    pub material: &'static str,
+    pub reason: String,
+}
+
+/// Principal second moments and axis angle of a material region.
+///
+/// The local axes are `e2 = cos(a) Z + sin(a) X` and `e3 = cos(a) X - sin(a) Z` with `a` in
+/// [-pi/4, pi/4] (e2 is the principal axis nearest to medio-lateral). `i33 = ∫s2² dA` governs
+/// bending with displacement along e2, `i22 = ∫s3² dA` bending with displacement along e3.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Principal {
+    pub angle: f64,
+    pub i22: f64,
+    pub i33: f64,
+}
+
+impl MaterialSection {
+    /// Principal moments and angle.
+    pub fn principal(&self) -> Principal {
+        let (xx, zz, xz) = (self.ixx, self.izz, self.ixz);
+        let mut a = 0.5 * (2.0 * xz).atan2(zz - xx);
+        let quarter = std::f64::consts::FRAC_PI_4;
+        if a > quarter + 1e-12 {
+            a -= 2.0 * quarter;
+        } else if a < -quarter - 1e-12 {
+            a += 2.0 * quarter;
+        }
+        let (s, c) = a.sin_cos();
+        Principal {
+            angle: a,
+            i33: c * c * zz + s * s * xx + 2.0 * s * c * xz,
+            i22: c * c * xx + s * s * zz - 2.0 * s * c * xz,
+        }
+    }
+
+    /// Polar moment about the centroid.
+    pub fn polar(&self) -> f64 {
+        self.ixx + self.izz
+    }
+
+    /// Weighted mean of several sections' properties (tensors averaged, so angles need no
+    /// unwrapping).
+    pub fn weighted_mean(parts: &[(f64, &MaterialSection)]) -> MaterialSection {
+        let w: f64 = parts.iter().map(|p| p.0).sum();
+        let mut m = MaterialSection::default();
+        for (wi, s) in parts {
+            let f = wi / w;
+            m.area += f * s.area;
+            m.centroid[0] += f * s.centroid[0];
+            m.centroid[1] += f * s.centroid[1];
+            m.ixx += f * s.ixx;
+            m.izz += f * s.izz;
+            m.ixz += f * s.ixz;
+            m.torsion_constant += f * s.torsion_constant;
+            m.shear_coefficient += f * s.shear_coefficient;
+        }
+        m
+    }
+}
+
+/// Cowper's (1966) shear coefficient of a hollow circle, with the diameter ratio squared
+/// recovered from area and polar moment as in seed 000 eq. 7b: m² = (1 - t)/(1 + t),
+/// t = A²/(2πJ). Limits: 0.886 solid (ν = 0.3), 0.531 thin-walled.
+pub fn cowper_shear_coefficient(area: f64, polar: f64, nu: f64) -> f64 {
+    let t = (area * area / (2.0 * std::f64::consts::PI * polar)).min(1.0);
+    let m2 = ((1.0 - t) / (1.0 + t)).max(0.0);
+    let p = (1.0 + m2) * (1.0 + m2);
+    6.0 * (1.0 + nu) * p / ((7.0 + 6.0 * nu) * p + (20.0 + 12.0 * nu) * m2)
+}
+
+fn perimeter(p: &Polygon) -> f64 {
+    let n = p.len();
+    (0..n).map(|i| {
+        let (a, b) = (p.0[i], p.0[(i + 1) % n]);
+        ((b[0] - a[0]).powi(2) + (b[1] - a[1]).powi(2)).sqrt()
+    }).sum()
+}
+
+fn region_section(
+    outer: &Polygon,
+    hole: Option<&Polygon>,
+    elastic: Option<f64>,
+    opts: &SectionOptions,
+) -> Result<Option<MaterialSection>, String> {
+    let mut m: AreaMoments = outer.moments();
+    if let Some(h) = hole {
+        m = m.minus(&h.moments());
+    }
+    // A region thinner than the digitising precision carries nothing.
+    if m.a <= 1e-9 * outer.moments().a {
+        return Ok(None);
+    }
+    let (ixx, izz, ixz) = m.central();
+    let mut s = MaterialSection { area: m.a, centroid: m.centroid(), ixx, izz, ixz, ..Default::default() };
+    if let Some(nu) = elastic {
+        s.shear_coefficient = cowper_shear_coefficient(s.area, s.polar(), nu);
+        s.torsion_constant = match opts.torsion {
+            TorsionMethod::PrandtlFe => {
+                // Edge length: a fraction of the section size, and at most half the mean wall
+                // thickness so thin cortices get at least two elements across.
+                let size = outer.moments().a.sqrt();
+                let wall = hole.map_or(f64::INFINITY, |h| 2.0 * s.area / (perimeter(outer) + perimeter(h)));
+                torsion::prandtl_torsion(outer, hole, (size * opts.mesh_fraction).min(0.5 * wall))
+                    .map_err(|e| format!("torsion analysis failed: {e}"))?
+                    .torsion_constant
+            }
+            TorsionMethod::PolarMoment => torsion::polar_moment_approximation(outer, hole),
+            TorsionMethod::EquivalentEllipse => torsion::equivalent_ellipse_approximation(outer, hole),
+        };
+    }
+    Ok(Some(s))
+}
+
+/// Properties of compact, cancellous and marrow regions of one contour set.
+pub fn from_contours(c: &Contours, nu: [f64; 2], opts: &SectionOptions) -> Result<[Option<MaterialSection>; 3], (MaterialId, String)> {
+    let compact = region_section(&c.periosteal, c.endosteal.as_ref(), Some(nu[0]), opts).map_err(|e| (MaterialId::Compact, e))?;
+    let (cancellous, marrow) = match (&c.endosteal, &c.marrow) {
+        (None, _) => (None, None),
+        (Some(e), None) => (region_section(e, None, Some(nu[1]), opts).map_err(|r| (MaterialId::Cancellous, r))?, None),
+        (Some(e), Some(mw)) => {
+            let canc = if e == mw {
+                None
+            } else {
+                region_section(e, Some(mw), Some(nu[1]), opts).map_err(|r| (MaterialId::Cancellous, r))?
+            };
+            (canc, region_section(mw, None, None, opts).map_err(|r| (MaterialId::Marrow, r))?)
+        }
+    };
+    Ok([compact, cancellous, marrow])
+}
+
+/// Section properties at every station of a subject.
+pub fn analyse_stations(stations: &[Station], nu: [f64; 2], opts: &SectionOptions) -> Result<Vec<StationSection>, SectionError> {
+    stations
+        .iter()
+        .enumerate()
+        .map(|(i, st)| {
+            let materials = match (&st.contours, &st.properties) {
+                (Some(c), _) => from_contours(c, nu, opts)
+                    .map_err(|(m, reason)| SectionError { station: i, material: m.name(), reason })?,
+                (None, Some(p)) => [Some(p.compact), p.cancellous, p.marrow],
+                (None, None) => {
+                    return Err(SectionError { station: i, material: "contours", reason: "station has no geometry".into() })
+                }
+            };
+            Ok(StationSection { y: st.y, materials })
+        })
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::geometry::ellipse;
+
+    #[test]
+    fn cowper_limits() {
+        // Cowper (1966): solid circle 6(1+ν)/(7+6ν) = 0.886 at ν = 0.3; thin tube 2(1+ν)/(4+3ν) = 0.531.
+        let r: f64 = 0.01;
+        let solid = cowper_shear_coefficient(std::f64::consts::PI * r * r, std::f64::consts::PI * r.powi(4) / 2.0, 0.3);
+        assert!((solid - 7.8 / 8.8).abs() < 1e-12, "{solid}");
+        let (ro, ri): (f64, f64) = (0.01, 0.00999);
+        let a = std::f64::consts::PI * (ro * ro - ri * ri);
+        let j = std::f64::consts::PI * (ro.powi(4) - ri.powi(4)) / 2.0;
+        let thin = cowper_shear_coefficient(a, j, 0.3);
+        assert!((thin - 2.6 / 4.9).abs() < 1e-4, "{thin}"); // m = 0.999, not exactly 1
+    }
+
+    #[test]
+    fn principal_axes_of_rotated_ellipse() {
+        // An ellipse with semi-axes 2 (along its own axis u) and 1, rotated so u makes 30° with Z
+        // toward X: the principal angle is 30°, i33 = π a³b/4 about the axis normal to e2.
+        let (a, b) = (0.02, 0.01);
+        let t = 30f64.to_radians();
+        let e = ellipse(b, a, [0.0, 0.0], 720); // semi-axis a along z before rotation
+        let rot = Polygon(e.0.iter().map(|p| [p[0] * t.cos() + p[1] * t.sin(), -p[0] * t.sin() + p[1] * t.cos()]).collect());
+        let m = rot.moments();
+        let (ixx, izz, ixz) = m.central();
+        let s = MaterialSection { area: m.a, ixx, izz, ixz, ..Default::default() };
+        let p = s.principal();
+        assert!((p.angle - t).abs() < 1e-9, "angle {}", p.angle.to_degrees());
+        let i33 = std::f64::consts::PI * a.powi(3) * b / 4.0;
+        assert!((p.i33 / i33 - 1.0).abs() < 1e-4); // polygon of 720 sides: area error ~ 1e-5
+    }
+}
