@@ -9,8 +9,7 @@
 //! Global DOFs per node: `ux uy uz θx θy θz` (body frame: X anterior, Y up the long axis,
 //! Z right), node `i` at `(0, y_i, 0)`.
 
-use faer::Mat;
-use nalgebra::Matrix3;
+use nalgebra::{DMatrix, Matrix3};
 use serde::{Deserialize, Serialize};
 
 use crate::element::{local_mass, local_stiffness, Inertias, Mat12, Rigidities, StiffnessParts};
@@ -57,10 +56,43 @@ impl Variant {
     }
 }
 
+/// Which physical effects the beam model includes (all on for the full model of seed 000).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Physics {
+    pub cancellous_stiffness: bool,
+    pub marrow_mass: bool,
+    /// Each element in its own principal axes; off: one mean angle for all.
+    pub twist: bool,
+    /// Timoshenko shear deformation; off: Euler–Bernoulli bending.
+    pub shear_deformation: bool,
+    /// Rotary inertia of the sections in flexure (torsional inertia always stays).
+    pub rotary_inertia: bool,
+}
+
+impl Default for Physics {
+    fn default() -> Self {
+        Physics { cancellous_stiffness: true, marrow_mass: true, twist: true, shear_deformation: true, rotary_inertia: true }
+    }
+}
+
+/// How element sections are taken from the stations.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum Uniformity {
+    /// Each element from its two bounding stations.
+    #[default]
+    AsMeasured,
+    /// Every element with the station nearest mid-length (variant f).
+    MidShaft,
+    /// Every element with the mean over the middle 3/5, plus the proximal fifth's
+    /// cancellous mass lumped at the knee end (variant g).
+    MiddleAverageWithProximalMass,
+}
+
 /// How the beam model is built.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct ModelOptions {
-    pub variant: Option<Variant>,
+    pub physics: Physics,
+    pub uniformity: Uniformity,
     /// Elements per station interval (1 = the seed's discretisation).
     pub elements_per_segment: usize,
     pub section: SectionOptions,
@@ -68,7 +100,25 @@ pub struct ModelOptions {
 
 impl Default for ModelOptions {
     fn default() -> Self {
-        ModelOptions { variant: None, elements_per_segment: 1, section: SectionOptions::default() }
+        ModelOptions { physics: Physics::default(), uniformity: Uniformity::default(), elements_per_segment: 1, section: SectionOptions::default() }
+    }
+}
+
+impl ModelOptions {
+    /// These options with one of the seed's simplifications switched on.
+    pub fn with_variant(mut self, v: Option<Variant>) -> Self {
+        let p = &mut self.physics;
+        match v {
+            None => {}
+            Some(Variant::A) => p.cancellous_stiffness = false,
+            Some(Variant::B) => p.marrow_mass = false,
+            Some(Variant::C) => p.twist = false,
+            Some(Variant::D) => p.shear_deformation = false,
+            Some(Variant::E) => p.rotary_inertia = false,
+            Some(Variant::F) => self.uniformity = Uniformity::MidShaft,
+            Some(Variant::G) => self.uniformity = Uniformity::MiddleAverageWithProximalMass,
+        }
+        self
     }
 }
 
@@ -95,9 +145,9 @@ pub struct BeamModel {
     pub node_y: Vec<f64>,
     pub elements: Vec<BeamElement>,
     /// Stiffness per elastic material at unit E: compact, cancellous.
-    pub k_unit: [Mat<f64>; 2],
+    pub k_unit: [DMatrix<f64>; 2],
     /// Mass per material at unit density: compact, cancellous, marrow.
-    pub m_unit: [Mat<f64>; 3],
+    pub m_unit: [DMatrix<f64>; 3],
     pub sections: Vec<StationSection>,
     pub options: ModelOptions,
 }
@@ -176,14 +226,14 @@ impl BeamModel {
         let y0 = sections[0].y;
         let length = sections[nseg].y - y0;
         let mut lumped_cancellous = 0.0;
-        match options.variant {
-            Some(Variant::F) => {
+        match options.uniformity {
+            Uniformity::MidShaft => {
                 let mid = y0 + 0.5 * length;
                 let i = (0..sections.len()).min_by(|&a, &b| (sections[a].y - mid).abs().total_cmp(&(sections[b].y - mid).abs())).unwrap();
                 let s = sections[i].materials;
                 seg.iter_mut().for_each(|e| *e = s);
             }
-            Some(Variant::G) => {
+            Uniformity::MiddleAverageWithProximalMass => {
                 let (lo, hi) = (y0 + 0.2 * length, y0 + 0.8 * length);
                 let mean: ElementSections = MaterialId::ALL.map(|m| {
                     let parts: Vec<(f64, MaterialSection)> = (0..nseg)
@@ -204,9 +254,10 @@ impl BeamModel {
                     .sum();
                 seg.iter_mut().for_each(|e| *e = mean);
             }
-            _ => {}
+            Uniformity::AsMeasured => {}
         }
-        let twist_free_angle = (options.variant == Some(Variant::C)).then(|| {
+        let ph = options.physics;
+        let twist_free_angle = (!ph.twist).then(|| {
             let (mut w, mut a) = (0.0, 0.0);
             for (i, s) in seg.iter().enumerate() {
                 let c = s[0].as_ref().unwrap();
@@ -225,13 +276,13 @@ impl BeamModel {
             }
         }
         let ndof = 6 * node_y.len();
-        let mut k_unit = [Mat::zeros(ndof, ndof), Mat::zeros(ndof, ndof)];
-        let mut m_unit = [Mat::zeros(ndof, ndof), Mat::zeros(ndof, ndof), Mat::zeros(ndof, ndof)];
+        let mut k_unit = [DMatrix::zeros(ndof, ndof), DMatrix::zeros(ndof, ndof)];
+        let mut m_unit = [DMatrix::zeros(ndof, ndof), DMatrix::zeros(ndof, ndof), DMatrix::zeros(ndof, ndof)];
         let mut elements = Vec::with_capacity(nseg * sub);
-        let no_shear = options.variant == Some(Variant::D);
-        let no_rotary = options.variant == Some(Variant::E);
-        let skip_cancellous_k = options.variant == Some(Variant::A);
-        let skip_marrow_m = options.variant == Some(Variant::B);
+        let no_shear = !ph.shear_deformation;
+        let no_rotary = !ph.rotary_inertia;
+        let skip_cancellous_k = !ph.cancellous_stiffness;
+        let skip_marrow_m = !ph.marrow_mass;
 
         for (i, s) in seg.iter().enumerate() {
             let compact = s[0].as_ref().unwrap();
@@ -297,12 +348,12 @@ impl BeamModel {
     }
 
     /// `K = E1 K̂1 + E2 K̂2`.
-    pub fn stiffness(&self, v: &MaterialValues) -> Mat<f64> {
+    pub fn stiffness(&self, v: &MaterialValues) -> DMatrix<f64> {
         &self.k_unit[0] * v.e[0] + &self.k_unit[1] * v.e[1]
     }
 
     /// `M = ρ1 M̂1 + ρ2 M̂2 + ρ3 M̂3`.
-    pub fn mass(&self, v: &MaterialValues) -> Mat<f64> {
+    pub fn mass(&self, v: &MaterialValues) -> DMatrix<f64> {
         &self.m_unit[0] * v.rho[0] + &self.m_unit[1] * v.rho[1] + &self.m_unit[2] * v.rho[2]
     }
 
@@ -321,7 +372,7 @@ impl BeamModel {
     }
 }
 
-fn add(g: &mut Mat<f64>, dofs: &[usize], k: &Mat12) {
+fn add(g: &mut DMatrix<f64>, dofs: &[usize], k: &Mat12) {
     for (i, &di) in dofs.iter().enumerate() {
         for (j, &dj) in dofs.iter().enumerate() {
             g[(di, dj)] += k[(i, j)];

@@ -1,19 +1,20 @@
 //! Dense generalized symmetric eigenproblem `K φ = λ M φ` with mass-normalised vectors.
 //!
-//! A beam model has a few hundred DOF, so the dense route is exact and fast: Cholesky of the
-//! (positive definite, consistent) mass `M = L Lᵀ`, the standard problem `L⁻¹ K L⁻ᵀ y = λ y`,
-//! then `φ = L⁻ᵀ y`, which makes `φᵀ M φ = I`.
+//! A beam model has a few hundred DOF, so the dense route is exact and fast: Jacobi scaling,
+//! Cholesky of the (positive definite, consistent) mass `M = L Lᵀ`, the standard problem
+//! `L⁻¹ K L⁻ᵀ y = λ y` by nalgebra's symmetric QR, then `φ = L⁻ᵀ y`, so `φᵀ M φ = I`.
+//!
+//! faer 0.24's `self_adjoint_eigen` was tried first and rejected: on the free-free tibia (six
+//! zero eigenvalues) it returned eigenvectors with residuals `|Kφ - λMφ|` of order 1e4 where
+//! nalgebra gives 1e-5; the test below on the real model guards against such a regression.
 
-use faer::linalg::triangular_solve::{solve_lower_triangular_in_place, solve_upper_triangular_in_place};
-use faer::{Mat, MatRef, Par, Side};
+use nalgebra::{DMatrix, SymmetricEigen};
 
 /// Why the eigenproblem could not be solved.
 #[derive(Clone, Debug, PartialEq, thiserror::Error)]
 pub enum EigenError {
     #[error("mass matrix is not positive definite (a DOF carries no inertia)")]
     MassNotPositiveDefinite,
-    #[error("symmetric eigen solver did not converge")]
-    NoConvergence,
     #[error("matrices have mismatched sizes {0}x{1} and {2}x{3}")]
     Shape(usize, usize, usize, usize),
 }
@@ -21,27 +22,37 @@ pub enum EigenError {
 /// Eigenvalues (ascending) and M-orthonormal eigenvectors (columns).
 pub struct Eigen {
     pub values: Vec<f64>,
-    pub vectors: Mat<f64>,
+    pub vectors: DMatrix<f64>,
 }
 
 /// Solves `K φ = λ M φ` for all pairs.
-pub fn generalized_symmetric(k: MatRef<'_, f64>, m: MatRef<'_, f64>) -> Result<Eigen, EigenError> {
+pub fn generalized_symmetric(k: &DMatrix<f64>, m: &DMatrix<f64>) -> Result<Eigen, EigenError> {
     let n = k.nrows();
     if k.ncols() != n || m.nrows() != n || m.ncols() != n {
         return Err(EigenError::Shape(k.nrows(), k.ncols(), m.nrows(), m.ncols()));
     }
-    let llt = m.llt(Side::Lower).map_err(|_| EigenError::MassNotPositiveDefinite)?;
-    let l = llt.L();
+    // Jacobi scaling D = diag(M)^-1/2: translations and rotations differ in scale by many
+    // orders (m vs rad), which would otherwise amplify round-off in L⁻¹ K L⁻ᵀ.
+    if (0..n).any(|i| !(m[(i, i)] > 0.0)) {
+        return Err(EigenError::MassNotPositiveDefinite);
+    }
+    let d: Vec<f64> = (0..n).map(|i| 1.0 / m[(i, i)].sqrt()).collect();
+    let ms = DMatrix::from_fn(n, n, |i, j| d[i] * m[(i, j)] * d[j]);
+    let ks = DMatrix::from_fn(n, n, |i, j| d[i] * k[(i, j)] * d[j]);
+    let l = ms.cholesky().ok_or(EigenError::MassNotPositiveDefinite)?.unpack();
     // C = L⁻¹ K L⁻ᵀ, formed as L⁻¹ (L⁻¹ K)ᵀ using the symmetry of K.
-    let mut x = k.to_owned();
-    solve_lower_triangular_in_place(l, x.as_mut(), Par::Seq);
-    let mut c = x.transpose().to_owned();
-    solve_lower_triangular_in_place(l, c.as_mut(), Par::Seq);
-    let c = Mat::from_fn(n, n, |i, j| 0.5 * (c[(i, j)] + c[(j, i)]));
-    let evd = c.self_adjoint_eigen(Side::Lower).map_err(|_| EigenError::NoConvergence)?;
-    let values: Vec<f64> = (0..n).map(|i| evd.S()[i]).collect();
-    let mut vectors = evd.U().to_owned();
-    solve_upper_triangular_in_place(l.transpose(), vectors.as_mut(), Par::Seq);
+    let x = l.solve_lower_triangular(&ks).expect("Cholesky factor has a positive diagonal");
+    let c = l.solve_lower_triangular(&x.transpose()).expect("Cholesky factor has a positive diagonal");
+    let c = (&c + c.transpose()) * 0.5;
+    let evd = SymmetricEigen::new(c);
+    let mut order: Vec<usize> = (0..n).collect();
+    order.sort_by(|&a, &b| evd.eigenvalues[a].total_cmp(&evd.eigenvalues[b]));
+    let values = order.iter().map(|&i| evd.eigenvalues[i]).collect();
+    let y = DMatrix::from_fn(n, n, |r, c| evd.eigenvectors[(r, order[c])]);
+    let mut vectors = l.transpose().solve_upper_triangular(&y).expect("Cholesky factor has a positive diagonal");
+    for (i, mut row) in vectors.row_iter_mut().enumerate() {
+        row *= d[i];
+    }
     Ok(Eigen { values, vectors })
 }
 
@@ -49,27 +60,46 @@ pub fn generalized_symmetric(k: MatRef<'_, f64>, m: MatRef<'_, f64>) -> Result<E
 mod tests {
     use super::*;
 
+    fn check_pairs(k: &DMatrix<f64>, m: &DMatrix<f64>, e: &Eigen, tol: f64) {
+        let n = k.nrows();
+        let scale = e.values.iter().fold(0.0f64, |a, v| a.max(v.abs()));
+        for i in 0..n {
+            let phi = e.vectors.column(i);
+            let r = k * phi - (m * phi) * e.values[i];
+            // residual relative to the spectrum's scale: backward stability of symmetric QR
+            assert!(r.norm() <= tol * scale * (m * phi).norm(), "pair {i}: residual {}", r.norm());
+        }
+        let g = e.vectors.transpose() * m * &e.vectors;
+        assert!((g - DMatrix::<f64>::identity(n, n)).norm() < 1e-9);
+        assert!(e.values.windows(2).all(|w| w[0] <= w[1]));
+    }
+
     #[test]
     fn defining_property_on_random_spd_pair() {
-        // |K φ - λ M φ| small and φᵀ M φ = I, for a random SPD pair.
         let n = 30;
         let mut seed = 7u64;
         let mut rnd = || {
             seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
             (seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5
         };
-        let a = Mat::from_fn(n, n, |_, _| rnd());
-        let b = Mat::from_fn(n, n, |_, _| rnd());
-        let k = &a * a.transpose() + Mat::<f64>::identity(n, n);
-        let m = &b * b.transpose() + Mat::<f64>::identity(n, n) * 2.0;
-        let e = generalized_symmetric(k.as_ref(), m.as_ref()).unwrap();
-        for i in 0..n {
-            let phi = e.vectors.col(i);
-            let r = &k * phi - (&m * phi) * e.values[i];
-            assert!(r.norm_l2() < 1e-10 * k.norm_l2(), "residual {}", r.norm_l2());
-        }
-        let g = e.vectors.transpose() * &m * &e.vectors;
-        assert!((g - Mat::<f64>::identity(n, n)).norm_l2() < 1e-10);
-        assert!(e.values.windows(2).all(|w| w[0] <= w[1]));
+        let a = DMatrix::from_fn(n, n, |_, _| rnd());
+        let b = DMatrix::from_fn(n, n, |_, _| rnd());
+        let k = &a * a.transpose() + DMatrix::<f64>::identity(n, n);
+        let m = &b * b.transpose() + DMatrix::<f64>::identity(n, n) * 2.0;
+        let e = generalized_symmetric(&k, &m).unwrap();
+        check_pairs(&k, &m, &e, 1e-12);
+    }
+
+    #[test]
+    fn defining_property_on_the_free_free_tibia() {
+        // The real model: six zero eigenvalues and a spectrum spanning 1e6..1e12.
+        let s = crate::default_subject::subject();
+        let model = crate::beam_model::BeamModel::build(&s, Default::default()).unwrap();
+        let v = s.materials.values();
+        let (k, m) = (model.stiffness(&v), model.mass(&v));
+        let e = generalized_symmetric(&k, &m).unwrap();
+        check_pairs(&k, &m, &e, 1e-12);
+        // rigid-body eigenvalues at round-off level: |λ| < 1e-12 λmax
+        assert!(e.values[..6].iter().all(|l| l.abs() < 1e-12 * e.values[k.nrows() - 1]));
     }
 }

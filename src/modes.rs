@@ -4,7 +4,7 @@
 //! FML (flexure, medio-lateral), FAP (flexure, anterior-posterior), T (torsion) or L
 //! (longitudinal) by where its strain energy goes, and numbered within its family.
 
-use faer::Mat;
+use nalgebra::DMatrix;
 use serde::Serialize;
 
 use crate::beam_model::{local_axes, BeamModel};
@@ -139,12 +139,12 @@ pub fn energy_fractions(model: &BeamModel, values: &MaterialValues, shape: &[f64
 pub fn free_free(model: &BeamModel, values: &MaterialValues) -> Result<ModalAnalysis, ModalError> {
     let k = model.stiffness(values);
     let m = model.mass(values);
-    let eig = generalized_symmetric(k.as_ref(), m.as_ref())?;
+    let eig = generalized_symmetric(&k, &m)?;
     classify(model, values, &eig.values, &eig.vectors)
 }
 
 /// Classifies eigenpairs of the free body (6 rigid-body modes first).
-pub fn classify(model: &BeamModel, values: &MaterialValues, eigenvalues: &[f64], vectors: &Mat<f64>) -> Result<ModalAnalysis, ModalError> {
+pub fn classify(model: &BeamModel, values: &MaterialValues, eigenvalues: &[f64], vectors: &DMatrix<f64>) -> Result<ModalAnalysis, ModalError> {
     if eigenvalues.len() < 7 || eigenvalues[5].abs() > 1e-6 * eigenvalues[6] {
         let l5 = eigenvalues.get(5).copied().unwrap_or(f64::NAN);
         let l6 = eigenvalues.get(6).copied().unwrap_or(f64::NAN);
