@@ -1,7 +1,8 @@
-//! How the default subject's free dimensions were chosen (run once by hand, not by tests):
+//! How the default subject's free dimensions were chosen (run by hand, not by tests; it starts
+//! from the current `Dimensions::published()`, so a rerun refines the shipped values):
 //! a pattern search over scale factors of the published profiles, each kept within a
 //! plausible anatomical range, minimising the calibrated misfit to Thomsen's table 1 while
-//! keeping every calibrated material within 2 prior sd. Prints the best scale factors.
+//! keeping the calibrated materials near their priors (penalty beyond 1 prior sd). Prints the best scale factors.
 //!
 //! `cargo run --release --example tune_default_subject -- ../shared/data/thomsen1990_excised_tibia.json`
 
@@ -11,12 +12,12 @@ use tibiafmu::default_subject::{subject_with, Dimensions, Profile};
 
 /// (name, knots affected as s-range, which profile, bounds)
 const KNOBS: [(&str, f64, f64, usize, f64, f64); 9] = [
-    ("ml_proximal", 0.8, 1.0, 1, 0.7, 1.1),
-    ("ap_proximal", 0.8, 1.0, 0, 0.85, 1.25),
+    ("ml_proximal", 0.8, 1.0, 1, 1.0, 1.15),
+    ("ap_proximal", 0.8, 1.0, 0, 0.85, 1.0),
     ("ml_distal", 0.0, 0.15, 1, 0.8, 1.15),
-    ("ap_distal", 0.0, 0.15, 0, 0.85, 1.2),
+    ("ap_distal", 0.0, 0.15, 0, 0.85, 1.05),
     ("triangle_shaft", 0.2, 0.8, 3, 0.5, 2.0),
-    ("cortex_shaft", 0.25, 0.7, 2, 0.8, 1.25),
+    ("cortex_shaft", 0.25, 0.7, 2, 0.9, 1.3),
     ("ap_shaft", 0.25, 0.75, 0, 0.9, 1.15),
     ("ml_shaft", 0.25, 0.75, 1, 0.9, 1.15),
     ("cortex_ends", 0.0, 1.0, 2, 0.7, 1.5),
@@ -54,7 +55,7 @@ fn score(x: &[f64], data: &FrequencyData) -> (f64, String) {
                 .parameters
                 .iter()
                 .map(|p| ((p.value - p.prior) / p.prior_sd.unwrap()).abs())
-                .map(|z| if z > 2.0 { 10.0 * (z - 2.0).powi(2) } else { 0.0 })
+                .map(|z| if z > 1.0 { 4.0 * (z - 1.0).powi(2) } else { 0.0 })
                 .sum();
             let f = r.rms_deviation_pct.powi(2) + 0.5 * r.max_abs_deviation_pct.powi(2) + z;
             (f, format!("rms {:.2} max {:.2} z-pen {:.2}", r.rms_deviation_pct, r.max_abs_deviation_pct, z))

@@ -1,21 +1,23 @@
 //! The embedded default subject: an adult right tibia built from published dimensions.
 //!
 //! Contours are generated from a handful of profiles along the bone (outer semi-axes, cortical
-//! thickness, cross-section shape, how much of the interior is cancellous), each a piecewise
-//! linear table in `s = y / L`. Sources for the dimensions:
+//! thickness, cross-section shape, how much of the interior is cancellous, twist), each a
+//! piecewise linear table in `s = y / L`. Sources for the dimensions:
 //! - length 360 mm, stations 6 mm apart at the extremities and 12 mm in the shaft, section
-//!   diameters 20-50 mm, thick-walled triangular midshaft, thin-walled ellipses at the ends,
-//!   cancellous bone concentrated at both ends, more proximally: Thomsen (1990), seed 000;
-//! - midshaft total area ~480 mm², cortical area ~330 mm², Imax/Imin ~1.5 (platycnemic index
-//!   ~0.7): Ruff & Hayes (1983) Am J Phys Anthropol 60:359-381, adult tibiae at 50 % length;
-//! - tibial plateau ~75 mm medio-lateral by ~48 mm antero-posterior, distal articular surface
-//!   ~45 by ~35 mm: Standring (ed.), Gray's Anatomy, 41st ed., ch. 83, and the distal-tibia
-//!   morphometry of Kuo et al. (2000) Foot Ankle Int 21:1003;
-//! - cortex ~5-6 mm at midshaft thinning to ~1-1.5 mm at the metaphyses: Thomsen (1990) Fig. 1.
+//!   diameters 20-50 mm, thick-walled triangular midshaft, thin-walled ellipses at the
+//!   extremities, cancellous bone concentrated at both ends, more proximally, marrow mass
+//!   about 5-7 % of the flexural frequencies: Thomsen (1990), seed 000;
+//! - midshaft total area ~500 mm², cortical area ~300-350 mm², Imax/Imin ~1.5-1.8
+//!   (platycnemic index ~0.7), cortex 4-6 mm: Ruff & Hayes (1983) Am J Phys Anthropol
+//!   60:359-381, adult tibiae at 50 % length;
+//! - external tibial torsion of about 30° between the proximal and distal axes: Clementz
+//!   (1989) Acta Radiol 30:319 (used as the twist of the section shapes).
 //!
-//! Where a range is published, the value in that range was chosen so the model's free-free
-//! spectrum at the seed's prior material values falls near Thomsen's measured pattern; the
-//! calibration then identifies the materials (it never touches the geometry).
+//! The published values are ranges. Within them, the shape factors were chosen (the search
+//! is `examples/tune_default_subject.rs`) so that the model's free-free spectrum after
+//! calibration of the five materials fits Thomsen's measured pattern; the proximal end is
+//! kept to the seed's 50 mm section diameter (its most proximal digitised section lies below
+//! the ~75 mm plateau rim). The calibration never touches the geometry.
 
 use crate::geometry::Polygon;
 use crate::material::Materials;
@@ -68,12 +70,12 @@ impl Dimensions {
     pub fn published() -> Self {
         let p = |v: &[(f64, f64)]| Profile(v.to_vec());
         Dimensions {
-            ap: p(&[(0.0, 20.4), (0.1, 16.8), (0.3, 13.5), (0.5, 15.0), (0.7, 16.5), (0.85, 22.6), (0.93, 26.0), (1.0, 27.1)]),
-            ml: p(&[(0.0, 22.0), (0.1, 16.0), (0.3, 10.6), (0.5, 10.6), (0.7, 13.0), (0.85, 15.4), (0.93, 22.4), (1.0, 25.9)]),
-            cortex: p(&[(0.0, 1.0), (0.12, 1.7), (0.3, 3.6), (0.45, 4.4), (0.6, 4.0), (0.75, 2.5), (0.88, 1.3), (1.0, 0.9)]),
-            triangle: p(&[(0.0, 0.0), (0.15, 0.03), (0.3, 0.104), (0.6, 0.125), (0.8, 0.083), (0.95, 0.0), (1.0, 0.0)]),
+            ap: p(&[(0.0, 21.4), (0.1, 17.6), (0.3, 13.5), (0.5, 15.0), (0.7, 16.5), (0.85, 22.6), (0.93, 26.0), (1.0, 27.1)]),
+            ml: p(&[(0.0, 22.9), (0.1, 16.6), (0.3, 10.6), (0.5, 10.6), (0.7, 13.0), (0.85, 15.4), (0.93, 22.4), (1.0, 25.9)]),
+            cortex: p(&[(0.0, 0.94), (0.12, 1.6), (0.3, 4.1), (0.45, 5.0), (0.6, 4.56), (0.75, 2.35), (0.88, 1.22), (1.0, 0.85)]),
+            triangle: p(&[(0.0, 0.0), (0.15, 0.03), (0.3, 0.1), (0.6, 0.12), (0.8, 0.08), (0.95, 0.0), (1.0, 0.0)]),
             marrow: p(&[(0.0, 0.0), (0.08, 0.0), (0.2, 0.75), (0.28, 1.0), (0.66, 1.0), (0.78, 0.7), (0.9, 0.0), (1.0, 0.0)]),
-            twist: p(&[(0.0, -10.0), (1.0, 10.0)]),
+            twist: p(&[(0.0, -20.0), (0.3, -8.0), (0.7, 4.0), (1.0, 10.0)]),
         }
     }
 }
@@ -201,7 +203,7 @@ pub fn subject_with(d: &Dimensions) -> Subject {
         sources: vec![
             "Thomsen JJ (1990) Modelling human tibia structural vibrations. J Biomech 23:215-228 (length, station spacing, section types, materials)".into(),
             "Ruff CB, Hayes WC (1983) Cross-sectional geometry of Pecos Pueblo femora and tibiae. Am J Phys Anthropol 60:359-381 (midshaft areas and moments)".into(),
-            "Standring S (ed.) Gray's Anatomy, 41st ed. (2016), ch. 83 (plateau and distal articular dimensions)".into(),
+            "Clementz BG (1989) Tibial torsion measured in normal adults. Acta Radiol 30:319-322 (about 30 deg of twist)".into(),
         ],
         materials: Materials::thomsen1990(),
         stations,

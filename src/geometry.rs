@@ -59,13 +59,13 @@ impl AreaMoments {
 pub enum PolygonError {
     #[error("polygon needs at least 3 vertices, has {0}")]
     TooFewVertices(usize),
-    #[error("vertex {0} is not finite")]
+    #[error("polygon vertex {0} is not finite")]
     NotFinite(usize),
     #[error("polygon has zero area")]
     ZeroArea,
     #[error("polygon is self-intersecting (edges {0} and {1})")]
     SelfIntersecting(usize, usize),
-    #[error("vertices {0} and {1} coincide")]
+    #[error("polygon vertices {0} and {1} coincide")]
     RepeatedVertex(usize, usize),
 }
 

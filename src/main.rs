@@ -50,7 +50,8 @@ enum Command {
         /// A model simplification of seed 000 section 5.
         #[arg(long, value_enum)]
         variant: Option<Variant>,
-        /// Calibrate against this measurement file first and report the calibrated modes.
+        /// Calibrate against this measurement file (or `thomsen1990`) first and report the
+        /// calibrated modes.
         #[arg(long)]
         data: Option<PathBuf>,
     },
@@ -58,7 +59,8 @@ enum Command {
     Calibrate {
         #[command(flatten)]
         model: ModelArgs,
-        /// Measurement file (the shape of thomsen1990_excised_tibia.json).
+        /// Measurement file (the shape of thomsen1990_excised_tibia.json), or `thomsen1990`
+        /// for the bundled table 1 of the seed.
         #[arg(long)]
         data: PathBuf,
     },
@@ -66,7 +68,8 @@ enum Command {
     Reductions {
         #[command(flatten)]
         model: ModelArgs,
-        /// Calibrate against this measurement file first (default: prior mean materials).
+        /// Calibrate against this measurement file (or `thomsen1990`) first (default: prior
+        /// mean materials).
         #[arg(long)]
         data: Option<PathBuf>,
     },
@@ -105,7 +108,13 @@ fn build(args: &ModelArgs, variant: Option<Variant>) -> Result<(Subject, BeamMod
     Ok((subject, model))
 }
 
+/// Thomsen (1990) table 1, bundled so `--data thomsen1990` needs no file.
+const THOMSEN1990: &str = include_str!("../examples/data/thomsen1990_measured.json");
+
 fn load_data(path: &PathBuf) -> Result<FrequencyData> {
+    if path.as_os_str() == "thomsen1990" {
+        return FrequencyData::from_json(THOMSEN1990).context("bundled Thomsen (1990) table 1");
+    }
     let text = std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
     FrequencyData::from_json(&text).with_context(|| format!("measurement file {}", path.display()))
 }
@@ -120,6 +129,12 @@ fn print_json(v: &serde_json::Value) {
 }
 
 fn main() {
+    // Die quietly like other Unix tools when stdout is a closed pipe (`| head`).
+    #[cfg(unix)]
+    // SAFETY: restoring the default disposition of SIGPIPE before any thread starts.
+    unsafe {
+        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
+    }
     if let Err(e) = run(Cli::parse()) {
         eprintln!("error: {e:#}");
         std::process::exit(1);

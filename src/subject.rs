@@ -330,7 +330,7 @@ fn validate_station(st: &Station, f: &str) -> Result<(), SubjectError> {
 }
 
 fn validate_contours(c: &Contours, f: &str) -> Result<(), SubjectError> {
-    let poly = |name: &str, p: &Polygon| p.validate().map_err(|e| field_err(format!("{f}.{name}"), format!("polygon {e}")));
+    let poly = |name: &str, p: &Polygon| p.validate().map_err(|e| field_err(format!("{f}.{name}"), e.to_string()));
     poly("periosteal", &c.periosteal)?;
     if let Some(e) = &c.endosteal {
         poly("endosteal", e)?;
@@ -381,7 +381,7 @@ fn validate_precomputed(p: &PrecomputedSection, f: &str) -> Result<(), SubjectEr
         check("marrow", m, false)?;
     }
     if let Some(poly) = &p.periosteal {
-        poly.validate().map_err(|e| field_err(format!("{f}.periosteal"), format!("polygon {e}")))?;
+        poly.validate().map_err(|e| field_err(format!("{f}.periosteal"), e.to_string()))?;
     }
     Ok(())
 }

@@ -190,9 +190,12 @@ pub fn from_contours(c: &Contours, nu: [f64; 2], opts: &SectionOptions) -> Resul
 }
 
 /// Section properties at every station of a subject.
+///
+/// Stations are independent, so they are analysed in parallel.
 pub fn analyse_stations(stations: &[Station], nu: [f64; 2], opts: &SectionOptions) -> Result<Vec<StationSection>, SectionError> {
+    use rayon::prelude::*;
     stations
-        .iter()
+        .par_iter()
         .enumerate()
         .map(|(i, st)| {
             let materials = match (&st.contours, &st.properties) {

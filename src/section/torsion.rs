@@ -678,26 +678,4 @@ mod tests {
         assert!(matches!(prandtl_torsion(&outer, None, f64::NAN), Err(TorsionError::InvalidTargetEdge(_))));
         assert!(matches!(prandtl_torsion(&outer, None, 1e-7), Err(TorsionError::MeshFailed(_))));
     }
-
-    #[test]
-    #[ignore = "timing only: cargo test --release -- --ignored --nocapture"]
-    fn timing() {
-        let outer = ellipse(0.014, 0.011, [0.0, 0.0], 256);
-        let hole = ellipse(0.008, 0.006, [0.001, 0.0], 256);
-        for (name, h) in [("solid", None), ("hollow", Some(&hole))] {
-            let t0 = std::time::Instant::now();
-            let runs = 20;
-            let mut tri = 0;
-            for _ in 0..runs {
-                tri = prandtl_torsion(&outer, h, 0.028 / 40.0).unwrap().triangles.len();
-            }
-            let total = t0.elapsed().as_secs_f64() * 1e3 / runs as f64;
-            let t1 = std::time::Instant::now();
-            for _ in 0..runs {
-                triangulate(&outer, h, 0.028 / 40.0).unwrap();
-            }
-            let mesh = t1.elapsed().as_secs_f64() * 1e3 / runs as f64;
-            println!("{name}: {tri} triangles, {total:.2} ms per call, of which meshing {mesh:.2} ms");
-        }
-    }
 }

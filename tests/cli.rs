@@ -1,0 +1,95 @@
+//! The `tibiafmu` command line as users call it: one JSON document on stdout with `--json`,
+//! clear errors (exit code 1, no panic) on bad input.
+
+use std::process::Command;
+
+fn tibiafmu(args: &[&str]) -> (i32, String, String) {
+    let out = Command::new(env!("CARGO_BIN_EXE_tibiafmu")).args(args).output().expect("binary runs");
+    (out.status.code().unwrap_or(-1), String::from_utf8(out.stdout).unwrap(), String::from_utf8(out.stderr).unwrap())
+}
+
+fn json(args: &[&str]) -> serde_json::Value {
+    let (code, out, err) = tibiafmu(args);
+    assert_eq!(code, 0, "{args:?} failed: {err}");
+    serde_json::from_str(&out).unwrap_or_else(|e| panic!("{args:?}: stdout is not one JSON document ({e}): {out}"))
+}
+
+#[test]
+fn modes_json() {
+    let v = json(&["modes", "--subject", "default", "--count", "9", "--json"]);
+    let modes = v["modes"].as_array().unwrap();
+    assert_eq!(modes.len(), 9);
+    let f: Vec<f64> = modes.iter().map(|m| m["f_hz"].as_f64().unwrap()).collect();
+    assert!(f.windows(2).all(|w| w[0] <= w[1]) && f[0] > 100.0, "{f:?}");
+    assert_eq!(modes[0]["type"], "FML-1");
+    assert_eq!(modes[0]["index"], 1);
+    let e = &modes[0]["energy_fractions"];
+    let sum: f64 = ["FML", "FAP", "T", "L"].iter().map(|k| e[k].as_f64().unwrap()).sum();
+    assert!((sum - 1.0).abs() < 1e-12);
+    // a variant changes the spectrum
+    let d = json(&["modes", "--variant", "d", "--count", "1", "--json"]);
+    assert!(d["modes"][0]["f_hz"].as_f64().unwrap() > f[0]);
+}
+
+#[test]
+fn calibrate_json_has_the_documented_shape() {
+    let data = concat!(env!("CARGO_MANIFEST_DIR"), "/../shared/data/thomsen1990_excised_tibia.json");
+    let v = json(&["calibrate", "--subject", "default", "--data", data, "--json"]);
+    for key in ["parameters", "modes", "rms_deviation_pct", "max_abs_deviation_pct", "iterations", "objective", "predicted"] {
+        assert!(!v[key].is_null(), "missing {key}");
+    }
+    let names: Vec<&str> = v["parameters"].as_array().unwrap().iter().map(|p| p["name"].as_str().unwrap()).collect();
+    assert_eq!(names, ["E1", "E2", "rho1", "rho2", "rho3"]);
+    for p in v["parameters"].as_array().unwrap() {
+        for k in ["prior", "prior_sd", "value", "sd"] {
+            assert!(p[k].is_number(), "{k} in {p}");
+        }
+    }
+    let m = &v["modes"][0];
+    for k in ["type", "measured_hz", "sd_hz", "model_hz", "deviation_pct"] {
+        assert!(!m[k].is_null(), "{k} in {m}");
+    }
+    // the bundled copy of table 1 gives the same fit as the shared transcription
+    let b = json(&["calibrate", "--data", "thomsen1990", "--json"]);
+    assert_eq!(b["rms_deviation_pct"], v["rms_deviation_pct"]);
+}
+
+#[test]
+fn reductions_json_covers_every_variant() {
+    let v = json(&["reductions", "--json"]);
+    let rows = v["variants"].as_array().unwrap();
+    let ids: Vec<&str> = rows.iter().map(|r| r["variant"].as_str().unwrap()).collect();
+    assert_eq!(ids, ["a", "b", "c", "d", "e", "f", "g"]);
+    for r in rows {
+        assert_eq!(r["changes"].as_array().unwrap().len(), 6);
+    }
+}
+
+#[test]
+fn default_subject_writes_out_and_checks_back() {
+    let (code, out, _) = tibiafmu(&["subject", "--default"]);
+    assert_eq!(code, 0);
+    let path = std::env::temp_dir().join(format!("tibiafmu-cli-{}.json", std::process::id()));
+    std::fs::write(&path, &out).unwrap();
+    let (code, _, err) = tibiafmu(&["subject", "--check", path.to_str().unwrap()]);
+    assert_eq!(code, 0, "{err}");
+    // the written file drives the same model as `--subject default`
+    let a = json(&["modes", "--count", "3", "--json"]);
+    let b = json(&["modes", "--subject", path.to_str().unwrap(), "--count", "3", "--json"]);
+    assert_eq!(a["modes"], b["modes"]);
+    std::fs::remove_file(path).ok();
+}
+
+#[test]
+fn bad_input_is_a_clear_error_not_a_panic() {
+    let path = std::env::temp_dir().join(format!("tibiafmu-bad-{}.json", std::process::id()));
+    std::fs::write(&path, r#"{"format": "tibiafmu-subject", "version": 1}"#).unwrap();
+    let (code, out, err) = tibiafmu(&["modes", "--subject", path.to_str().unwrap(), "--json"]);
+    assert_eq!(code, 1);
+    assert!(out.is_empty(), "nothing on stdout: {out}");
+    assert!(err.contains("missing field `id`") && !err.contains("panicked"), "{err}");
+    let (code, _, err) = tibiafmu(&["calibrate", "--data", "/nonexistent/file.json"]);
+    assert_eq!(code, 1);
+    assert!(err.contains("/nonexistent/file.json") && !err.contains("panicked"), "{err}");
+    std::fs::remove_file(path).ok();
+}
