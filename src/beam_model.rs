@@ -138,6 +138,12 @@ pub struct BeamElement {
     pub length: f64,
     /// Elastic materials' parts (compact, then cancellous if present and stiff).
     pub parts: Vec<MaterialElement>,
+    /// The compact bone's section of this element, whose principal frame (`frame_angle`)
+    /// and shear coupling `shape_c = 6EI/kGA` per plane define the displacement field used
+    /// for mass and strain recovery.
+    pub compact: MaterialSection,
+    pub frame_angle: f64,
+    pub shape_c: [f64; 2],
 }
 
 /// Assembled beam model of a tibia.
@@ -331,7 +337,7 @@ impl BeamModel {
                     let mg = t.transpose() * local_mass(l, &inert, shape_c) * t;
                     add(&mut m_unit[r], &dofs, &mg);
                 }
-                elements.push(BeamElement { nodes: [n0, n0 + 1], length: l, parts });
+                elements.push(BeamElement { nodes: [n0, n0 + 1], length: l, parts, compact: *compact, frame_angle: frame, shape_c });
             }
         }
         if lumped_cancellous > 0.0 {
@@ -345,6 +351,28 @@ impl BeamModel {
 
     pub fn ndof(&self) -> usize {
         6 * self.node_y.len()
+    }
+
+    /// The node at station `i` of the subject.
+    pub fn station_node(&self, i: usize) -> usize {
+        i * self.options.elements_per_segment.max(1)
+    }
+
+    /// Rigid-body modes about the body origin as columns (6N × 6): translations along X, Y, Z,
+    /// then small rotations about X, Y, Z (`u = θ × r`, nodes at `(0, y, 0)`).
+    pub fn rigid_body_modes(&self) -> DMatrix<f64> {
+        let mut r = DMatrix::zeros(self.ndof(), 6);
+        for (n, &y) in self.node_y.iter().enumerate() {
+            let d = 6 * n;
+            for k in 0..3 {
+                r[(d + k, k)] = 1.0;
+                r[(d + 3 + k, 3 + k)] = 1.0;
+            }
+            // θ × (0, y, 0): θx → uz = θx y; θz → ux = −θz y
+            r[(d + 2, 3)] = y;
+            r[(d, 5)] = -y;
+        }
+        r
     }
 
     /// `K = E1 K̂1 + E2 K̂2`.

@@ -102,6 +102,15 @@ pub fn plane_bending(l: f64, ei: f64, kga: Option<f64>, rho_a: f64, rho_i: f64, 
     (k, m)
 }
 
+/// Rows giving, at position `x` in an element of length `l`, the section-rotation gradient ψ'
+/// (curvature) and the shear strain γ = v' − ψ of one bending plane as linear functions of the
+/// plane's nodal values (v1, ψ1, v2, ψ2). `c = 6 EI/kGA` of the structural material (0 for
+/// Euler–Bernoulli). These are the strain-displacement operator D of strain recovery.
+pub fn plane_strain_rows(l: f64, c: f64, x: f64) -> (Vector4<f64>, Vector4<f64>) {
+    let [_, dv, psi, dpsi] = PlaneShape::new(l, c).eval(x);
+    (dpsi, dv - psi)
+}
+
 /// The parts of the element stiffness, kept apart for modal energy classification.
 #[derive(Clone, Debug)]
 pub struct StiffnessParts {

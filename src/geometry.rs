@@ -199,6 +199,20 @@ impl Polygon {
         !crossing && inner.0.iter().all(|&p| self.contains(p))
     }
 
+    /// Index of the edge nearest to `p` (edge i joins vertex i to i+1) and its distance.
+    pub fn nearest_edge(&self, p: [f64; 2]) -> (usize, f64) {
+        (0..self.len())
+            .map(|i| {
+                let (a, b) = self.edge(i);
+                let (dx, dz) = (b[0] - a[0], b[1] - a[1]);
+                let len2 = dx * dx + dz * dz;
+                let t = if len2 > 0.0 { (((p[0] - a[0]) * dx + (p[1] - a[1]) * dz) / len2).clamp(0.0, 1.0) } else { 0.0 };
+                (i, ((p[0] - a[0] - t * dx).powi(2) + (p[1] - a[1] - t * dz).powi(2)).sqrt())
+            })
+            .min_by(|x, y| x.1.total_cmp(&y.1))
+            .unwrap_or((0, f64::INFINITY))
+    }
+
     /// The polygon translated by `d` and scaled about the origin by `s` (x, z separately).
     pub fn transformed(&self, scale: [f64; 2], shift: [f64; 2]) -> Polygon {
         Polygon(

@@ -5,12 +5,15 @@
 
 pub mod beam_model;
 pub mod calibration;
+pub mod craig_bampton;
 pub mod default_subject;
 pub mod eigen;
 pub mod element;
 pub mod geometry;
+pub mod interface;
 pub mod material;
 pub mod modes;
+pub mod recovery;
 pub mod reductions;
 pub mod section;
 pub mod subject;

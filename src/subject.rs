@@ -388,15 +388,5 @@ fn validate_precomputed(p: &PrecomputedSection, f: &str) -> Result<(), SubjectEr
 
 /// Distance from a point to the nearest edge of a polygon.
 pub fn distance_to_boundary(poly: &Polygon, p: [f64; 2]) -> f64 {
-    let n = poly.len();
-    (0..n)
-        .map(|i| {
-            let a = poly.0[i];
-            let b = poly.0[(i + 1) % n];
-            let (dx, dz) = (b[0] - a[0], b[1] - a[1]);
-            let len2 = dx * dx + dz * dz;
-            let t = if len2 > 0.0 { (((p[0] - a[0]) * dx + (p[1] - a[1]) * dz) / len2).clamp(0.0, 1.0) } else { 0.0 };
-            ((p[0] - a[0] - t * dx).powi(2) + (p[1] - a[1] - t * dz).powi(2)).sqrt()
-        })
-        .fold(f64::INFINITY, f64::min)
+    poly.nearest_edge(p).1
 }
