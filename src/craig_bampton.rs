@@ -5,6 +5,12 @@
 //! the eigenvectors Ψ of `(K_CB, M_CB)` make the modal mass I and stiffness diag(ω*²), which
 //! brings out the six rigid-body modes of the free body. The result maps modal coordinates
 //! `p` to every DOF of the full model: `u = Φ p`, `Φ = T T_CB Ψ`.
+//!
+//! Optionally the basis is augmented with the six *inertia-relief vectors*
+//! `K_II⁻¹ (M R)_I`: the static response of the clamped interior to the d'Alembert loads of
+//! rigid-body acceleration. Pure Craig–Bampton misses those distributed loads (about 1 % of the
+//! midshaft strain under an unbalanced knee load on the default tibia); with them the
+//! quasi-static inertia-relief deformation of the floating body is exact.
 
 use nalgebra::DMatrix;
 
@@ -24,9 +30,9 @@ pub enum ModeSelection {
 }
 
 /// Factor between the requested cutoff and the highest fixed-interface mode kept. Measured on
-/// the default tibia: fixed-interface modes to 2.25× a free-free mode leave it 0.6 % high,
+/// the default tibia: fixed-interface modes to 2.2× a free-free mode leave it 0.5-0.6 % high,
 /// to 5× leave 0.07 % (the heavy cancellous ends make torsion and axial modes converge slowly).
-pub const CUTOFF_FACTOR: f64 = 3.0;
+pub const CUTOFF_FACTOR: f64 = 4.0;
 
 #[derive(Debug, thiserror::Error)]
 pub enum ReductionError {
@@ -76,7 +82,7 @@ impl CraigBampton {
 }
 
 /// Reduces a beam model with its materials at `values`.
-pub fn reduce(model: &BeamModel, values: &MaterialValues, ports: &[Port], modes: ModeSelection) -> Result<CraigBampton, ReductionError> {
+pub fn reduce(model: &BeamModel, values: &MaterialValues, ports: &[Port], modes: ModeSelection, inertia_relief: bool) -> Result<CraigBampton, ReductionError> {
     let cond = attach(model, ports)?;
     let (k, m) = (model.stiffness(values), model.mass(values));
     let kw = cond.t.transpose() * &k * &cond.t;
@@ -99,11 +105,15 @@ pub fn reduce(model: &BeamModel, values: &MaterialValues, ports: &[Port], modes:
         }
         ModeSelection::CutoffHz(f) => fixed.values.iter().take_while(|&&l| to_hz(l) <= CUTOFF_FACTOR * f).count(),
     };
-    // T_CB in w-order: boundary rows [I 0], interior rows [Φ_C Φ_N].
-    let mut tcb = DMatrix::zeros(n, nb + n_keep);
+    let phi_n = fixed.vectors.columns(0, n_keep).into_owned();
+    let extra = if inertia_relief { inertia_relief_vectors(model, &cond.t, &mw, &chol, &mii, &phi_n, nb) } else { DMatrix::zeros(ni, 0) };
+    let nx = extra.ncols();
+    // T_CB in w-order: boundary rows [I 0], interior rows [Φ_C Φ_N X].
+    let mut tcb = DMatrix::zeros(n, nb + n_keep + nx);
     tcb.view_mut((0, 0), (nb, nb)).fill_with_identity();
     tcb.view_mut((nb, 0), (ni, nb)).copy_from(&phi_c);
-    tcb.view_mut((nb, nb), (ni, n_keep)).copy_from(&fixed.vectors.columns(0, n_keep));
+    tcb.view_mut((nb, nb), (ni, n_keep)).copy_from(&phi_n);
+    tcb.view_mut((nb, nb + n_keep), (ni, nx)).copy_from(&extra);
     let kcb = tcb.transpose() * &kw * &tcb;
     let mcb = tcb.transpose() * &mw * &tcb;
     let kcb = (&kcb + kcb.transpose()) * 0.5;
@@ -127,6 +137,42 @@ pub fn reduce(model: &BeamModel, values: &MaterialValues, ports: &[Port], modes:
         phi,
         boundary,
     })
+}
+
+/// `K_II⁻¹ (M_w R_w)_I`, made M_II-orthonormal to the kept fixed-interface modes and to each
+/// other; directions already spanned (norm below 1e-8 after projection) are dropped.
+fn inertia_relief_vectors(
+    model: &BeamModel,
+    t: &DMatrix<f64>,
+    mw: &DMatrix<f64>,
+    kii: &nalgebra::Cholesky<f64, nalgebra::Dyn>,
+    mii: &DMatrix<f64>,
+    phi_n: &DMatrix<f64>,
+    nb: usize,
+) -> DMatrix<f64> {
+    let r = model.rigid_body_modes();
+    let rw = t.clone().lu().solve(&r).expect("the port condensation is invertible");
+    let f = mw * rw;
+    let ni = mii.nrows();
+    let mut x = kii.solve(&f.rows(nb, ni).into_owned());
+    let mut kept: Vec<nalgebra::DVector<f64>> = Vec::new();
+    for j in 0..x.ncols() {
+        let mut v = x.column(j).into_owned();
+        let norm0 = (v.transpose() * mii * &v)[0].sqrt();
+        for basis in phi_n.column_iter().map(|c| c.into_owned()).chain(kept.iter().cloned()) {
+            let c = (basis.transpose() * mii * &v)[0];
+            v -= basis * c;
+        }
+        let norm = (v.transpose() * mii * &v)[0].sqrt();
+        if norm > 1e-8 * norm0 {
+            kept.push(v / norm);
+        }
+    }
+    x = DMatrix::from_columns(&kept);
+    if kept.is_empty() {
+        x = DMatrix::zeros(ni, 0);
+    }
+    x
 }
 
 /// Mass, centre of mass and inertia tensor about the centre of mass, from the rigid-body

@@ -9,6 +9,10 @@ use serde_json::json;
 
 use tibiafmu::beam_model::{BeamModel, ModelOptions, Variant};
 use tibiafmu::calibration::{calibrate, CalibrationOptions, CalibrationResult, FrequencyData};
+use tibiafmu::loads::{LoadFrame, LoadTable};
+use tibiafmu::modal_stepper::Hold;
+use tibiafmu::reduced_model::{ModeSpec, ReducedModel, ReductionSettings};
+use tibiafmu::simulation::{Outputs, Simulation};
 use tibiafmu::material::MaterialValues;
 use tibiafmu::modes::free_free;
 use tibiafmu::section::{SectionOptions, TorsionMethod};
@@ -78,6 +82,39 @@ enum Command {
         #[command(flatten)]
         model: ModelArgs,
     },
+    /// Craig–Bampton reduced flexible tibia; writes the reduced model file (the FMU's resource).
+    Reduce {
+        #[command(flatten)]
+        model: ModelArgs,
+        #[command(flatten)]
+        reduction: ReductionArgs,
+        /// Where to write the reduced model (JSON).
+        #[arg(short = 'o', long)]
+        output: Option<PathBuf>,
+    },
+    /// Time-domain response to a joint-load table, in process (no FMU): gauge strains and
+    /// sensor accelerations.
+    Simulate {
+        #[command(flatten)]
+        model: ModelArgs,
+        #[command(flatten)]
+        reduction: ReductionArgs,
+        /// Use this reduced model file instead of reducing the subject.
+        #[arg(long)]
+        reduced: Option<PathBuf>,
+        /// Load table (CSV).
+        #[arg(long)]
+        loads: PathBuf,
+        /// Layout of the load table.
+        #[arg(long, value_enum, default_value_t = LoadFrame::Body)]
+        frame: LoadFrame,
+        /// Communication step [s].
+        #[arg(long, default_value_t = 1e-3)]
+        step: f64,
+        /// Output table (CSV, strains in microstrain, accelerations in m/s²).
+        #[arg(short = 'o', long)]
+        output: Option<PathBuf>,
+    },
     /// Write the embedded default subject, or check a subject file.
     Subject {
         /// Print the embedded default subject as JSON (a starting point for your own).
@@ -87,6 +124,39 @@ enum Command {
         #[arg(long, conflicts_with = "default")]
         check: Option<PathBuf>,
     },
+}
+
+#[derive(Args, Clone)]
+struct ReductionArgs {
+    /// Number of fixed-interface modes (seed 002 used 10).
+    #[arg(long, conflicts_with = "cutoff_hz")]
+    modes: Option<usize>,
+    /// Keep fixed-interface modes up to 4x this frequency, so free-free modes below it are
+    /// accurate to 0.5 % (default 3000 Hz).
+    #[arg(long)]
+    cutoff_hz: Option<f64>,
+    /// Modal damping ratio of the elastic modes.
+    #[arg(long, default_value_t = tibiafmu::reduced_model::DEFAULT_DAMPING)]
+    damping: f64,
+    /// Calibrate the materials against this measurement file (or `thomsen1990`) first.
+    #[arg(long)]
+    data: Option<PathBuf>,
+}
+
+fn reduction_settings(args: &ModelArgs, r: &ReductionArgs, subject: &Subject, model: &BeamModel) -> Result<ReductionSettings> {
+    let mut s = ReductionSettings::for_subject(subject);
+    s.modes = match (r.modes, r.cutoff_hz) {
+        (Some(n), _) => ModeSpec::Count(n),
+        (None, Some(f)) => ModeSpec::CutoffHz(f),
+        (None, None) => s.modes,
+    };
+    s.damping_ratio = r.damping;
+    s.elements_per_segment = args.elements_per_segment;
+    s.torsion = args.torsion;
+    if let Some(d) = &r.data {
+        s.materials = run_calibration(subject, model, d)?.values.to_vec();
+    }
+    Ok(s)
 }
 
 fn load_subject(name: &str) -> Result<Subject> {
@@ -122,6 +192,83 @@ fn load_data(path: &PathBuf) -> Result<FrequencyData> {
 fn run_calibration(subject: &Subject, model: &BeamModel, data: &PathBuf) -> Result<CalibrationResult> {
     let data = load_data(data)?;
     calibrate(model, &subject.materials, &data, &CalibrationOptions::default()).context("calibration")
+}
+
+/// Writes a file atomically: a temporary file beside it, then a rename.
+fn write_atomic(path: &std::path::Path, bytes: &[u8]) -> Result<()> {
+    let dir = path.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(std::path::Path::new("."));
+    let tmp = dir.join(format!(".{}.tmp{}", path.file_name().and_then(|n| n.to_str()).unwrap_or("out"), std::process::id()));
+    std::fs::write(&tmp, bytes).with_context(|| format!("writing {}", tmp.display()))?;
+    std::fs::rename(&tmp, path).with_context(|| format!("renaming {} to {}", tmp.display(), path.display())).inspect_err(|_| {
+        let _ = std::fs::remove_file(&tmp);
+    })
+}
+
+struct Run {
+    csv: String,
+    rows: usize,
+    duration: f64,
+    peaks: serde_json::Value,
+}
+
+/// Steps the reduced model through a load table with first-order hold (exact for the table's
+/// piecewise-linear interpolation when `step` divides its sampling interval).
+fn simulate(rm: ReducedModel, table: &LoadTable, step: f64) -> Result<Run> {
+    let gauge_names: Vec<String> = rm.gauges.iter().map(|g| g.name.clone()).collect();
+    let sensor_names: Vec<String> = rm.sensors.iter().map(|s| s.name.clone()).collect();
+    let mut sim = Simulation::new(rm)?;
+    let (t0, t1) = (table.time[0], *table.time.last().unwrap());
+    let n = ((t1 - t0) / step).round() as usize;
+    let q = ["axial", "hoop", "shear", "principal_max", "principal_min", "shear_max"];
+    let mut csv = String::from("t");
+    for g in &gauge_names {
+        for c in q {
+            csv.push_str(&format!(",{g}.{c}"));
+        }
+    }
+    for s in &sensor_names {
+        for c in ["x", "y", "z"] {
+            csv.push_str(&format!(",{s}.acceleration.{c}"));
+        }
+    }
+    csv.push('\n');
+    let ni = table.names.len();
+    let (mut u0, mut u1) = (vec![0.0; ni], vec![0.0; ni]);
+    let mut out = Outputs::default();
+    let mut ext = vec![[f64::INFINITY, f64::NEG_INFINITY]; gauge_names.len() * q.len()];
+    for k in 0..=n {
+        let t = t0 + k as f64 * step;
+        table.at(t, &mut u0);
+        sim.outputs(&u0, &mut out);
+        csv.push_str(&format!("{t:.6}"));
+        for (gi, r) in out.gauges.iter().enumerate() {
+            for (qi, v) in [r.axial, r.hoop, r.shear, r.principal_max, r.principal_min, r.shear_max].into_iter().enumerate() {
+                let v = v * 1e6;
+                let e = &mut ext[gi * q.len() + qi];
+                e[0] = e[0].min(v);
+                e[1] = e[1].max(v);
+                csv.push_str(&format!(",{v:.6}"));
+            }
+        }
+        for a in &out.sensors {
+            csv.push_str(&format!(",{:.6},{:.6},{:.6}", a[0], a[1], a[2]));
+        }
+        csv.push('\n');
+        if k < n {
+            table.at(t + step, &mut u1);
+            sim.step(step, Hold::First, &u0, Some(&u1))?;
+        }
+    }
+    let mut peaks = serde_json::Map::new();
+    for (gi, g) in gauge_names.iter().enumerate() {
+        let e = |qi: usize| ext[gi * q.len() + qi];
+        peaks.insert(
+            g.clone(),
+            json!({"principal_max": e(3)[1], "principal_min": e(4)[0], "shear_max": e(5)[1],
+                   "axial_max": e(0)[1], "axial_min": e(0)[0], "hoop_max": e(1)[1], "hoop_min": e(1)[0], "shear_strain_min": e(2)[0], "shear_strain_max": e(2)[1]}),
+        );
+    }
+    Ok(Run { csv, rows: n + 1, duration: t1 - t0, peaks: serde_json::Value::Object(peaks) })
 }
 
 fn print_json(v: &serde_json::Value) {
@@ -237,6 +384,77 @@ fn run(cli: Cli) -> Result<()> {
                         "{:7.1} {:8.1} {:8.1} {:8.1} {:8.0} {:8.0}  {:5.2}  {:5.3} {:6.1}",
                         s.y * 1e3, a(0), a(1), a(2), p.i22 * 1e12, p.i33 * 1e12, c.torsion_constant / c.polar(), c.shear_coefficient, p.angle.to_degrees()
                     );
+                }
+            }
+        }
+        Command::Reduce { model: args, reduction, output } => {
+            let (subject, model) = build(&args, None)?;
+            let settings = reduction_settings(&args, &reduction, &subject, &model)?;
+            let rm = ReducedModel::build(&subject, &settings).context("reducing the model")?;
+            if let Some(path) = &output {
+                write_atomic(path, rm.to_json().as_bytes())?;
+                eprintln!("wrote {} ({} modes)", path.display(), rm.n_modes());
+            }
+            // free-free elastic modes of the full model vs the reduced one
+            let values = tibiafmu::material::MaterialValues::from_vec(settings.materials);
+            let full = free_free(&model, &values)?;
+            let cutoff = match settings.modes {
+                ModeSpec::CutoffHz(f) => Some(f),
+                ModeSpec::Count(_) => None,
+            };
+            let reduced: Vec<_> = rm.modes.iter().filter(|m| !m.rigid).collect();
+            let rows: Vec<_> = reduced
+                .iter()
+                .zip(&full.modes)
+                .filter(|(_, f)| cutoff.is_none_or(|c| f.f_hz <= c))
+                .enumerate()
+                .map(|(i, (r, f))| json!({"index": i + 1, "type": f.label(), "full_hz": f.f_hz, "reduced_hz": r.f_hz, "error_pct": 100.0 * (r.f_hz / f.f_hz - 1.0)}))
+                .collect();
+            let summary = json!({
+                "subject": rm.subject_id, "content_hash": rm.content_hash,
+                "rigid_body_modes": rm.modes.iter().filter(|m| m.rigid).count(),
+                "cutoff_hz": cutoff, "fixed_interface_modes": rm.fixed_interface_hz.len(),
+                "modal_coordinates": rm.n_modes(), "mass_properties": rm.mass_properties, "modes": rows,
+            });
+            if args.json {
+                print_json(&summary);
+            } else {
+                println!(
+                    "{}: {} modal coordinates ({} constraint + {} fixed-interface modes, orthonormalised: 6 rigid-body), mass {:.4} kg",
+                    rm.subject_id, rm.n_modes(), 6 * rm.ports.len(), rm.fixed_interface_hz.len(), rm.mass_properties.mass
+                );
+                println!("{:>3} {:>6} {:>10} {:>10} {:>9}", "#", "type", "full [Hz]", "reduced", "error");
+                for r in summary["modes"].as_array().unwrap() {
+                    println!("{:>3} {:>6} {:>10.1} {:>10.1} {:>+8.3} %", r["index"].as_u64().unwrap(), r["type"].as_str().unwrap(), r["full_hz"].as_f64().unwrap(), r["reduced_hz"].as_f64().unwrap(), r["error_pct"].as_f64().unwrap());
+                }
+            }
+        }
+        Command::Simulate { model: args, reduction, reduced, loads, frame, step, output } => {
+            let rm = match &reduced {
+                Some(p) => ReducedModel::from_json(&std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?)
+                    .with_context(|| format!("reduced model {}", p.display()))?,
+                None => {
+                    let (subject, model) = build(&args, None)?;
+                    let settings = reduction_settings(&args, &reduction, &subject, &model)?;
+                    ReducedModel::build(&subject, &settings).context("reducing the model")?
+                }
+            };
+            let table = LoadTable::from_file(&loads, frame, &rm.inputs).with_context(|| format!("load table {}", loads.display()))?;
+            if !(step.is_finite() && step > 0.0) {
+                anyhow::bail!("--step must be a positive number of seconds, found {step}");
+            }
+            let run = simulate(rm, &table, step)?;
+            if let Some(path) = &output {
+                write_atomic(path, run.csv.as_bytes())?;
+                eprintln!("wrote {} ({} rows)", path.display(), run.rows);
+            }
+            if args.json {
+                print_json(&json!({"step_s": step, "steps": run.rows - 1, "gauges": run.peaks}));
+            } else {
+                println!("peak strains over {:.3} s at h = {step} s [microstrain]:", run.duration);
+                for (name, p) in run.peaks.as_object().unwrap() {
+                    println!("  {name:<28} principal max {:>8.1}  principal min {:>8.1}  max shear {:>8.1}  axial [{:>8.1}, {:>8.1}]",
+                        p["principal_max"].as_f64().unwrap(), p["principal_min"].as_f64().unwrap(), p["shear_max"].as_f64().unwrap(), p["axial_min"].as_f64().unwrap(), p["axial_max"].as_f64().unwrap());
                 }
             }
         }

@@ -26,7 +26,7 @@ fn reduced_free_free_frequencies_match_the_full_model_below_the_cutoff() {
     let v = s.materials.values();
     let full = free_free(&m, &v).unwrap();
     let cutoff = 4000.0;
-    let cb = reduce(&m, &v, &joint_ports(&s), ModeSelection::CutoffHz(cutoff)).unwrap();
+    let cb = reduce(&m, &v, &joint_ports(&s), ModeSelection::CutoffHz(cutoff), false).unwrap();
     let red = cb.elastic_hz();
     let below: Vec<f64> = full.modes.iter().map(|m| m.f_hz).take_while(|&f| f <= cutoff).collect();
     assert!(below.len() >= 10, "{} modes below {cutoff} Hz", below.len());
@@ -44,7 +44,7 @@ fn orthonormal_modes_and_mass_properties() {
     // mass and inertia equal the full model's (1e-10 relative: the basis spans rigid motion).
     let (s, m) = default_model();
     let v = s.materials.values();
-    let cb = reduce(&m, &v, &joint_ports(&s), ModeSelection::Count(10)).unwrap();
+    let cb = reduce(&m, &v, &joint_ports(&s), ModeSelection::Count(10), false).unwrap();
     assert_eq!(cb.n_modes(), 12 + 10);
     let (k, mm) = (m.stiffness(&v), m.mass(&v));
     let gm = cb.phi.transpose() * &mm * &cb.phi;
@@ -112,7 +112,7 @@ fn clamped_static_knee_load_matches_the_full_model() {
     // strains recovered from modal coordinates equal D applied to the full displacement field.
     let (s, m) = default_model();
     let v = s.materials.values();
-    let cb = reduce(&m, &v, &joint_ports(&s), ModeSelection::Count(10)).unwrap();
+    let cb = reduce(&m, &v, &joint_ports(&s), ModeSelection::Count(10), false).unwrap();
     let rows = gauge_rows(&s, &m).unwrap();
     // a walking-like knee load: 2 kN compression, 300 N anterior, 100 N lateral, 20 N·m moments
     let knee = [300.0, -2000.0, 100.0, 20.0, 5.0, -15.0];
