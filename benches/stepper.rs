@@ -594,4 +594,43 @@ fn main() {
         t_rk4_lin / t_exact,
         t_rk4 / t_exact
     );
+
+    default_model_section();
+}
+
+/// The shipped default reduced model (`ReductionSettings::for_subject`): one FOH step plus the
+/// outputs (5 gauges, 3 sensors, port displacements), as `fmi2DoStep` + `fmi2GetReal` will do.
+fn default_model_section() {
+    use tibiafmu::reduced_model::{ReducedModel, ReductionSettings};
+    use tibiafmu::simulation::{Outputs, Simulation};
+    let s = tibiafmu::default_subject::subject();
+    for (label, modes) in [("default (cutoff 3 kHz)", None), ("seed 002 size (10 fixed-interface modes)", Some(10))] {
+        let mut settings = ReductionSettings::for_subject(&s);
+        if let Some(n) = modes {
+            settings.modes = tibiafmu::reduced_model::ModeSpec::Count(n);
+            settings.inertia_relief_vectors = false;
+        }
+        let rm = ReducedModel::build(&s, &settings).unwrap();
+        let n = rm.n_modes();
+        let mut sim = Simulation::new(rm).unwrap();
+        let mut out = Outputs::default();
+        let mut rng = Lcg(7);
+        let inputs: Vec<Vec<f64>> = (0..1024).map(|_| (0..12).map(|_| 1000.0 * rng.next()).collect()).collect();
+        let step = time_ns(200, 1000, |k| {
+            let (u0, u1) = (&inputs[k % 1024], &inputs[(k + 1) % 1024]);
+            sim.step(1e-3, Hold::First, u0, Some(u1)).unwrap();
+            black_box(sim.state());
+        });
+        let with_outputs = time_ns(200, 1000, |k| {
+            let (u0, u1) = (&inputs[k % 1024], &inputs[(k + 1) % 1024]);
+            sim.step(1e-3, Hold::First, u0, Some(u1)).unwrap();
+            sim.outputs(u1, &mut out);
+            black_box(&out);
+        });
+        println!(
+            "{label}: {n} modal coordinates ({} elastic, state size {}): step {step:.0} ns, step + outputs {with_outputs:.0} ns",
+            n - 6,
+            2 * (n - 6)
+        );
+    }
 }

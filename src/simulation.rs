@@ -27,7 +27,7 @@ pub struct Simulation {
     model: ReducedModel,
     stepper: Stepper,
     state: ModalState,
-    /// Scratch: modal forces of all modes, accelerations of the elastic modes.
+    /// Scratch: modal forces of the rigid-body modes, accelerations of the elastic modes.
     g: Vec<f64>,
     acc: Vec<f64>,
 }
@@ -39,7 +39,7 @@ impl Simulation {
         let elastic = &model.modes[RIGID_MODES..];
         let input: Vec<f64> = model.input_matrix[RIGID_MODES..].iter().flatten().copied().collect();
         let system = ModalSystem::new(elastic.iter().map(|m| m.omega).collect(), elastic.iter().map(|m| m.damping_ratio).collect(), input, ni)?;
-        Ok(Simulation { stepper: Stepper::new(system), state: ModalState::zeros(ne), g: vec![0.0; model.n_modes()], acc: vec![0.0; ne], model })
+        Ok(Simulation { stepper: Stepper::new(system), state: ModalState::zeros(ne), g: vec![0.0; RIGID_MODES], acc: vec![0.0; ne], model })
     }
 
     pub fn model(&self) -> &ReducedModel {
@@ -69,6 +69,7 @@ impl Simulation {
     pub fn outputs(&mut self, u: &[f64], out: &mut Outputs) {
         let m = &self.model;
         let ne = m.n_modes() - RIGID_MODES;
+        // rigid-body modal accelerations p̈_r = g_r (elastic ones come from the stepper)
         for (i, gi) in self.g.iter_mut().enumerate() {
             *gi = m.input_matrix[i].iter().zip(u).map(|(a, b)| a * b).sum();
         }
