@@ -104,6 +104,17 @@ impl Polygon {
     }
 
     /// Area moments of the enclosed region (independent of orientation).
+    ///
+    /// # Example
+    /// ```
+    /// use tibiafmu::geometry::Polygon;
+    /// // 20 mm x 10 mm rectangle: I about the centroid = b h³/12
+    /// let r = Polygon(vec![[0.0, 0.0], [0.02, 0.0], [0.02, 0.01], [0.0, 0.01]]);
+    /// let (ixx, izz, _) = r.moments().central();
+    /// assert!((r.moments().a - 2e-4).abs() < 1e-18);
+    /// assert!((izz - 0.02 * 0.01f64.powi(3) / 12.0).abs() < 1e-20); // ∫z² dA
+    /// assert!((ixx - 0.01 * 0.02f64.powi(3) / 12.0).abs() < 1e-20);
+    /// ```
     pub fn moments(&self) -> AreaMoments {
         let mut m = AreaMoments::default();
         for i in 0..self.len() {

@@ -29,6 +29,15 @@ pub struct Rosette {
 
 impl Rosette {
     /// Principal and maximum shear strains from the in-plane strains (standard Mohr formulas).
+    ///
+    /// # Example
+    /// ```
+    /// use tibiafmu::recovery::Rosette;
+    /// // uniaxial compression with Poisson expansion: principal strains are the components
+    /// let r = Rosette::from_components(-600e-6, 180e-6, 0.0);
+    /// assert!((r.principal_min + 600e-6).abs() < 1e-15 && (r.principal_max - 180e-6).abs() < 1e-15);
+    /// assert!((r.shear_max - 780e-6).abs() < 1e-15);
+    /// ```
     pub fn from_components(axial: f64, hoop: f64, shear: f64) -> Rosette {
         let c = 0.5 * (axial + hoop);
         let r = ((0.5 * (axial - hoop)).powi(2) + (0.5 * shear).powi(2)).sqrt();

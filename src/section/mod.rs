@@ -121,6 +121,14 @@ impl MaterialSection {
 /// Cowper's (1966) shear coefficient of a hollow circle, with the diameter ratio squared
 /// recovered from area and polar moment as in seed 000 eq. 7b: m² = (1 - t)/(1 + t),
 /// t = A²/(2πJ). Limits: 0.886 solid (ν = 0.3), 0.531 thin-walled.
+///
+/// # Example
+/// ```
+/// use tibiafmu::section::cowper_shear_coefficient;
+/// let (r, pi) = (0.01_f64, std::f64::consts::PI);
+/// let k = cowper_shear_coefficient(pi * r * r, pi * r.powi(4) / 2.0, 0.3);
+/// assert!((k - 6.0 * 1.3 / 8.8).abs() < 1e-12); // solid circle: 6(1+ν)/(7+6ν)
+/// ```
 pub fn cowper_shear_coefficient(area: f64, polar: f64, nu: f64) -> f64 {
     let t = (area * area / (2.0 * std::f64::consts::PI * polar)).min(1.0);
     let m2 = ((1.0 - t) / (1.0 + t)).max(0.0);
