@@ -5,10 +5,13 @@
 
 pub mod beam_model;
 pub mod calibration;
+pub mod cosim;
 pub mod craig_bampton;
 pub mod default_subject;
+pub mod driver;
 pub mod eigen;
 pub mod element;
+pub mod fmi2;
 pub mod geometry;
 pub mod interface;
 pub mod loads;
@@ -16,6 +19,7 @@ pub mod material;
 pub mod modal_stepper;
 pub mod modes;
 pub mod recovery;
+pub mod package;
 pub mod reduced_model;
 pub mod reductions;
 pub mod section;

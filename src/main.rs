@@ -115,6 +115,42 @@ enum Command {
         #[arg(short = 'o', long)]
         output: Option<PathBuf>,
     },
+    /// Package the subject's reduced tibia as an FMI 2.0 Co-Simulation FMU.
+    Package {
+        #[command(flatten)]
+        model: ModelArgs,
+        #[command(flatten)]
+        reduction: ReductionArgs,
+        /// The .fmu to write (atomically).
+        #[arg(short = 'o', long)]
+        output: PathBuf,
+        /// The FMU shared library (default: libtibiafmu_fmu.so beside this executable, or
+        /// TIBIAFMU_FMU_LIBRARY).
+        #[arg(long)]
+        library: Option<PathBuf>,
+    },
+    /// Run an FMU through the FMI 2.0 C ABI (libloading driver) on a joint-load table.
+    Cosim {
+        /// The .fmu to run.
+        #[arg(long)]
+        fmu: PathBuf,
+        /// Load table (CSV).
+        #[arg(long)]
+        loads: PathBuf,
+        #[arg(long, value_enum, default_value_t = LoadFrame::Body)]
+        frame: LoadFrame,
+        /// Communication step [s].
+        #[arg(long, default_value_t = 1e-3)]
+        step: f64,
+        /// Output table (CSV: t and every output variable).
+        #[arg(short = 'o', long)]
+        output: Option<PathBuf>,
+        /// Gauge to report (default: every rosette gauge).
+        #[arg(long, default_value = "anteromedial_midshaft")]
+        gauge: String,
+        #[arg(long)]
+        json: bool,
+    },
     /// Write the embedded default subject, or check a subject file.
     Subject {
         /// Print the embedded default subject as JSON (a starting point for your own).
@@ -456,6 +492,60 @@ fn run(cli: Cli) -> Result<()> {
                     println!("  {name:<28} principal max {:>8.1}  principal min {:>8.1}  max shear {:>8.1}  axial [{:>8.1}, {:>8.1}]",
                         p["principal_max"].as_f64().unwrap(), p["principal_min"].as_f64().unwrap(), p["shear_max"].as_f64().unwrap(), p["axial_min"].as_f64().unwrap(), p["axial_max"].as_f64().unwrap());
                 }
+            }
+        }
+        Command::Package { model: args, reduction, output, library } => {
+            let (subject, model) = build(&args, None)?;
+            let settings = reduction_settings(&args, &reduction, &subject, &model)?;
+            let rm = ReducedModel::build(&subject, &settings).context("reducing the model")?;
+            let library = match library {
+                Some(l) => l,
+                None => tibiafmu::package::find_library()?,
+            };
+            let md = tibiafmu::package::package(&rm, &library, &output).with_context(|| format!("packaging {}", output.display()))?;
+            let count = |c: model_description::Causality| md.variables.iter().filter(|v| v.causality == c).count();
+            let summary = json!({
+                "fmu": output.display().to_string(), "guid": md.guid, "model_identifier": md.model_identifier,
+                "modal_coordinates": rm.n_modes(), "inputs": count(model_description::Causality::Input),
+                "outputs": count(model_description::Causality::Output), "parameters": count(model_description::Causality::Parameter),
+            });
+            if args.json {
+                print_json(&summary);
+            } else {
+                println!("wrote {} (GUID {}, {} inputs, {} outputs, {} modal coordinates)", output.display(), md.guid, summary["inputs"], summary["outputs"], rm.n_modes());
+            }
+        }
+        Command::Cosim { fmu, loads, frame, step, output, gauge, json: as_json } => {
+            if !(step.is_finite() && step > 0.0) {
+                anyhow::bail!("--step must be a positive number of seconds, found {step}");
+            }
+            let loaded = tibiafmu::driver::LoadedFmu::open(&fmu).with_context(|| format!("loading {}", fmu.display()))?;
+            let inputs: Vec<String> = loaded.md.variables.iter().filter(|v| v.causality == model_description::Causality::Input).map(|v| v.name.clone()).collect();
+            let table = LoadTable::from_file(&loads, frame, &inputs).with_context(|| format!("load table {}", loads.display()))?;
+            let run = tibiafmu::driver::simulate(&loaded, &table, step).context("co-simulation")?;
+            if let Some(path) = &output {
+                let mut csv = run.names.join(",");
+                csv.push('\n');
+                for r in &run.rows {
+                    csv.push_str(&r.iter().map(|v| format!("{v:.9e}")).collect::<Vec<_>>().join(","));
+                    csv.push('\n');
+                }
+                write_atomic(path, csv.as_bytes())?;
+                eprintln!("wrote {} ({} rows)", path.display(), run.rows.len());
+            }
+            let col = |q: &str| run.names.iter().position(|n| n == &format!("{gauge}.{q}")).ok_or_else(|| anyhow::anyhow!("the FMU has no gauge `{gauge}`"));
+            let (a, b, c) = (col("principal_max")?, col("principal_min")?, col("shear_max")?);
+            let max = |i: usize| run.rows.iter().map(|r| r[i]).fold(f64::NEG_INFINITY, f64::max);
+            let min = |i: usize| run.rows.iter().map(|r| r[i]).fold(f64::INFINITY, f64::min);
+            let peaks = json!({"principal_max": max(a), "principal_min": min(b), "shear_max": max(c)});
+            let seed = json!({"principal_max": 305.0, "principal_min": -645.0, "shear_max": 948.0});
+            if as_json {
+                print_json(&json!({"fmu": fmu.display().to_string(), "steps": run.rows.len() - 1, "step_s": step, "gauge": gauge, "peaks_microstrain": peaks, "seed002_table3_simulation": seed}));
+            } else {
+                println!("{gauge}, peaks over the run [microstrain]      this FMU   seed 002 table 3 (simulation / in vivo range)");
+                println!("  max principal strain                        {:>8.1}   305 / 394-840", peaks["principal_max"].as_f64().unwrap());
+                println!("  min principal strain                        {:>8.1}   -645 / -434 to -672", peaks["principal_min"].as_f64().unwrap());
+                println!("  max shear strain                            {:>8.1}   948 / 829-1183", peaks["shear_max"].as_f64().unwrap());
             }
         }
         Command::Subject { default, check } => {
