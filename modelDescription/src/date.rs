@@ -18,7 +18,10 @@ pub fn date_time_utc(unix_seconds: u64) -> String {
 
 /// [`date_time_utc`] for now (the Unix epoch if the clock is before it).
 pub fn date_time_utc_now() -> String {
-    let secs = SystemTime::now().duration_since(UNIX_EPOCH).map(|d| d.as_secs()).unwrap_or(0);
+    let secs = SystemTime::now()
+        .duration_since(UNIX_EPOCH)
+        .map(|d| d.as_secs())
+        .unwrap_or(0);
     date_time_utc(secs)
 }
 

@@ -95,7 +95,18 @@ pub struct BaseUnit {
 
 impl Default for BaseUnit {
     fn default() -> Self {
-        BaseUnit { kg: 0, m: 0, s: 0, a: 0, k: 0, mol: 0, cd: 0, rad: 0, factor: 1.0, offset: 0.0 }
+        BaseUnit {
+            kg: 0,
+            m: 0,
+            s: 0,
+            a: 0,
+            k: 0,
+            mol: 0,
+            cd: 0,
+            rad: 0,
+            factor: 1.0,
+            offset: 0.0,
+        }
     }
 }
 
@@ -185,7 +196,12 @@ pub struct ScalarVariable {
 
 impl ScalarVariable {
     /// A variable with everything optional left out, to fill in with struct update syntax.
-    pub fn new(name: &str, value_reference: u32, causality: Causality, variability: Variability) -> Self {
+    pub fn new(
+        name: &str,
+        value_reference: u32,
+        causality: Causality,
+        variability: Variability,
+    ) -> Self {
         ScalarVariable {
             name: name.to_string(),
             value_reference,
@@ -279,7 +295,9 @@ impl Initial {
         }
     }
     fn parse(s: &str) -> Option<Self> {
-        [Initial::Exact, Initial::Approx, Initial::Calculated].into_iter().find(|i| i.as_str() == s)
+        [Initial::Exact, Initial::Approx, Initial::Calculated]
+            .into_iter()
+            .find(|i| i.as_str() == s)
     }
 }
 
@@ -311,7 +329,10 @@ impl ModelDescription {
 
     /// 1-based ModelVariables index of `name`, as used in dependency lists.
     pub fn variable_index(&self, name: &str) -> Option<usize> {
-        self.variables.iter().position(|v| v.name == name).map(|i| i + 1)
+        self.variables
+            .iter()
+            .position(|v| v.name == name)
+            .map(|i| i + 1)
     }
 }
 
@@ -363,7 +384,14 @@ mod tests {
             assert_eq!(format_f64(x), s);
             assert_eq!(parse_f64(s), Some(x));
         }
-        for x in [0.1, 1.0 / 3.0, 123456.789e-12, f64::MIN_POSITIVE, f64::MAX, 9.999e15] {
+        for x in [
+            0.1,
+            1.0 / 3.0,
+            123456.789e-12,
+            f64::MIN_POSITIVE,
+            f64::MAX,
+            9.999e15,
+        ] {
             assert_eq!(parse_f64(&format_f64(x)), Some(x), "{x}");
         }
         assert!(parse_f64("NaN").unwrap().is_nan());
@@ -378,7 +406,10 @@ mod tests {
         use Variability as V;
         let e = |c, v| ScalarVariable::new("x", 0, c, v).effective_initial();
         assert_eq!(e(C::Parameter, V::Tunable), Some(Initial::Exact));
-        assert_eq!(e(C::CalculatedParameter, V::Fixed), Some(Initial::Calculated));
+        assert_eq!(
+            e(C::CalculatedParameter, V::Fixed),
+            Some(Initial::Calculated)
+        );
         assert_eq!(e(C::Input, V::Continuous), None);
         assert_eq!(e(C::Output, V::Continuous), Some(Initial::Calculated));
         assert_eq!(e(C::Output, V::Constant), Some(Initial::Exact));

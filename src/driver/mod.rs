@@ -224,6 +224,7 @@ pub struct Instance<'a> {
 }
 
 /// An FMU state held by the master.
+#[derive(Debug)]
 pub struct FmuState(fmi2FMUstate);
 
 impl Instance<'_> {

@@ -1,0 +1,275 @@
+//! The FMU through its C ABI, loaded with the libloading driver as any master would.
+
+mod support;
+
+use tibiafmu::driver::{DriverError, LoadedFmu};
+use tibiafmu::fmi2::*;
+
+fn open() -> LoadedFmu {
+    LoadedFmu::open(&support::default_fmu()).unwrap()
+}
+
+#[test]
+fn version_and_a_standard_run() {
+    let fmu = open();
+    assert_eq!(fmu.version(), ("2.0".to_string(), "default".to_string()));
+    let inst = fmu.instantiate("a", false).unwrap();
+    inst.setup_experiment(0.0, Some(1.0)).unwrap();
+    inst.enter_initialization_mode().unwrap();
+    inst.exit_initialization_mode().unwrap();
+    let fy = fmu.vr("knee.force.y").unwrap();
+    inst.set_real(&[fy], &[-1000.0]).unwrap();
+    for k in 0..10 {
+        inst.do_step(k as f64 * 1e-3, 1e-3).unwrap();
+    }
+    let ax = fmu.vr("anteromedial_midshaft.axial").unwrap();
+    let mut v = [0.0];
+    inst.get_real(&[ax], &mut v).unwrap();
+    assert!(v[0] < -10.0 && v[0] > -1000.0, "compression in microstrain: {}", v[0]);
+    assert!((inst.last_successful_time().unwrap() - 0.01).abs() < 1e-12);
+    for (f, s) in inst.probe_other_functions() {
+        let expect = match f {
+            "fmi2CancelStep" => fmi2Error, // steps are synchronous: nothing to cancel
+            "fmi2GetIntegerStatus" | "fmi2GetStringStatus" => fmi2Discard,
+            _ => fmi2OK,
+        };
+        assert_eq!(s, expect, "{f}");
+    }
+    // fmi2CancelStep (last) was an illegal call: the instance is in the error state until reset
+    assert!(inst.terminate().is_err());
+    inst.reset().unwrap();
+}
+
+fn status(e: DriverError) -> fmi2Status {
+    match e {
+        DriverError::Status { status, .. } => status,
+        other => panic!("expected a status error, got {other}"),
+    }
+}
+
+#[test]
+fn illegal_call_sequences_are_refused_and_logged() {
+    let fmu = open();
+    // each case: a fresh instance, calls up to the illegal one
+    type Case = (&'static str, fn(&tibiafmu::driver::Instance) -> Result<(), DriverError>);
+    let cases: Vec<Case> = vec![
+        ("fmi2DoStep", |i| i.do_step(0.0, 1e-3)),
+        ("fmi2ExitInitializationMode", |i| i.exit_initialization_mode()),
+        ("fmi2Terminate", |i| i.terminate()),
+        ("fmi2GetReal", |i| i.get_real(&[0], &mut [0.0])),
+        ("fmi2DoStep", |i| {
+            i.enter_initialization_mode()?;
+            i.do_step(0.0, 1e-3)
+        }),
+        ("fmi2SetupExperiment", |i| {
+            i.enter_initialization_mode()?;
+            i.exit_initialization_mode()?;
+            i.setup_experiment(0.0, None)
+        }),
+        ("fmi2EnterInitializationMode", |i| {
+            i.enter_initialization_mode()?;
+            i.enter_initialization_mode()
+        }),
+        ("fmi2DoStep", |i| {
+            i.enter_initialization_mode()?;
+            i.exit_initialization_mode()?;
+            i.terminate()?;
+            i.do_step(0.0, 1e-3)
+        }),
+        ("fmi2SetReal", |i| {
+            i.enter_initialization_mode()?;
+            i.exit_initialization_mode()?;
+            i.terminate()?;
+            i.set_real(&[0], &[1.0])
+        }),
+    ];
+    for (k, (function, run)) in cases.iter().enumerate() {
+        let inst = fmu.instantiate(&format!("case{k}"), false).unwrap();
+        let e = run(&inst).unwrap_err();
+        assert_eq!(status(e), fmi2Error, "case {k}");
+        let log = inst.messages().join("\n");
+        assert!(log.contains(function) && log.contains("illegal call sequence"), "case {k}: {log}");
+        // after fmi2Error only reset/free (and queries) are allowed: a step is refused...
+        assert_eq!(status(inst.do_step(0.0, 1e-3).unwrap_err()), fmi2Error);
+        // ...and reset brings the instance back to a usable state
+        inst.reset().unwrap();
+        inst.enter_initialization_mode().unwrap();
+        inst.exit_initialization_mode().unwrap();
+        inst.do_step(0.0, 1e-3).unwrap();
+    }
+}
+
+#[test]
+fn bad_arguments_are_refused_with_a_logged_reason() {
+    let fmu = open();
+    let started = |name: &str| {
+        let i = fmu.instantiate(name, false).unwrap();
+        i.enter_initialization_mode().unwrap();
+        i.exit_initialization_mode().unwrap();
+        i
+    };
+    let i = started("nan");
+    let e = i.set_real(&[0], &[f64::NAN]).unwrap_err();
+    assert!(e.to_string().contains("non-finite") && e.to_string().contains("knee.force.x"), "{e}");
+    let i = started("inf");
+    assert!(i.set_real(&[3], &[f64::INFINITY]).is_err());
+    let i = started("zero step");
+    assert!(i.do_step(0.0, 0.0).unwrap_err().to_string().contains("communicationStepSize must be positive"));
+    let i = started("negative step");
+    assert!(i.do_step(0.0, -1e-3).is_err());
+    let i = started("wrong time");
+    assert!(i.do_step(0.5, 1e-3).unwrap_err().to_string().contains("is not the FMU's time"));
+    let i = started("output");
+    let out = fmu.vr("anteromedial_midshaft.axial").unwrap();
+    assert!(i.set_real(&[out], &[1.0]).unwrap_err().to_string().contains("cannot be set"));
+    let i = started("unknown vr");
+    assert!(i.get_real(&[100_000], &mut [0.0]).unwrap_err().to_string().contains("does not exist"));
+    let i = started("damping range");
+    let d = fmu.vr("damping_ratio").unwrap();
+    assert!(i.set_real(&[d], &[1.5]).unwrap_err().to_string().contains("outside"));
+    // NULL pointers with a non-zero count
+    let i = started("null");
+    let api_status = unsafe {
+        let lib = libloading::Library::new(fmu.dir.join("binaries/linux64/tibiafmu.so")).unwrap();
+        let get: libloading::Symbol<unsafe extern "C" fn(fmi2Component, *const u32, usize, *mut f64) -> fmi2Status> = lib.get(b"fmi2GetReal\0").unwrap();
+        get(i.raw(), std::ptr::null(), 1, std::ptr::null_mut())
+    };
+    assert_eq!(api_status, fmi2Error);
+    assert!(i.messages().iter().any(|m| m.contains("NULL")));
+}
+
+#[test]
+fn missing_or_corrupt_resources_and_wrong_guid_give_null() {
+    let fmu = open();
+    let e = fmu.instantiate_with("g", "{00000000-0000-0000-0000-000000000000}", &format!("file://{}", fmu.dir.join("resources").display()), false);
+    let Err(DriverError::Instantiate { log }) = e else { panic!("wrong GUID accepted") };
+    assert!(log.iter().any(|m| m.contains("GUID")), "{log:?}");
+    let e = fmu.instantiate_with("r", &fmu.md.guid, "file:///nonexistent/resources", false);
+    let Err(DriverError::Instantiate { log }) = e else { panic!("missing resources accepted") };
+    assert!(log.iter().any(|m| m.contains("cannot read the reduced model")), "{log:?}");
+    // a corrupt resource
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(dir.path().join("reduced.json"), "{\"format\": \"tibiafmu-reduced\", \"version\": 1}").unwrap();
+    let e = fmu.instantiate_with("c", &fmu.md.guid, &format!("file://{}", dir.path().display()), false);
+    let Err(DriverError::Instantiate { log }) = e else { panic!("corrupt resources accepted") };
+    assert!(log.iter().any(|m| m.contains("corrupt reduced model")), "{log:?}");
+    // the URI forms masters pass, percent-encoded included
+    let res = fmu.dir.join("resources");
+    let enc = res.display().to_string().replace(' ', "%20");
+    for uri in [format!("file:{}", res.display()), format!("file://{enc}"), format!("file:///{}/", enc.trim_start_matches('/')), format!("file://localhost{enc}")] {
+        fmu.instantiate_with("u", &fmu.md.guid, &uri, false).unwrap_or_else(|e| panic!("{uri}: {e}"));
+    }
+}
+
+fn run_steps(inst: &tibiafmu::driver::Instance, fmu: &LoadedFmu, t0: f64, n: usize) -> Vec<f64> {
+    let inputs: Vec<u32> = (0..12).collect();
+    let outs: Vec<u32> = fmu.md.variables.iter().filter(|v| v.causality == model_description::Causality::Output).map(|v| v.value_reference).collect();
+    let mut y = vec![0.0; outs.len()];
+    let mut all = Vec::new();
+    for k in 0..n {
+        let t = t0 + k as f64 * 1e-3;
+        let u: Vec<f64> = (0..12).map(|j| 300.0 * ((j as f64 + 1.0) * 7.0 * t).sin()).collect();
+        inst.set_real(&inputs, &u).unwrap();
+        inst.do_step(t, 1e-3).unwrap();
+        inst.get_real(&outs, &mut y).unwrap();
+        all.extend_from_slice(&y);
+    }
+    all
+}
+
+#[test]
+fn fmu_state_round_trips_replay_bit_identically() {
+    let fmu = open();
+    let a = fmu.instantiate("a", false).unwrap();
+    a.enter_initialization_mode().unwrap();
+    a.exit_initialization_mode().unwrap();
+    run_steps(&a, &fmu, 0.0, 50);
+    let state = a.get_state().unwrap();
+    let bytes = a.serialize_state(&state).unwrap();
+    assert_eq!(&bytes[..8], b"TIBIAFMU");
+    let first = run_steps(&a, &fmu, 0.05, 50);
+    // back in time on the same instance
+    a.set_state(&state).unwrap();
+    let again = run_steps(&a, &fmu, 0.05, 50);
+    assert!(first.iter().zip(&again).all(|(x, y)| x.to_bits() == y.to_bits()), "get/set replay");
+    // into another instance through serialisation
+    let b = fmu.instantiate("b", false).unwrap();
+    b.enter_initialization_mode().unwrap();
+    b.exit_initialization_mode().unwrap();
+    let s2 = b.deserialize_state(&bytes).unwrap();
+    b.set_state(&s2).unwrap();
+    let other = run_steps(&b, &fmu, 0.05, 50);
+    assert!(first.iter().zip(&other).all(|(x, y)| x.to_bits() == y.to_bits()), "serialised replay in another instance");
+    a.free_state(state).unwrap();
+    b.free_state(s2).unwrap();
+    // a corrupt blob is refused
+    let mut bad = bytes.clone();
+    bad[0] = b'X';
+    assert!(b.deserialize_state(&bad).unwrap_err().to_string().contains("magic"));
+    assert!(b.deserialize_state(&bytes[..bytes.len() - 8]).is_err());
+}
+
+#[test]
+fn two_instances_on_two_threads_match_one() {
+    let fmu = open();
+    let single = {
+        let i = fmu.instantiate("single", false).unwrap();
+        i.enter_initialization_mode().unwrap();
+        i.exit_initialization_mode().unwrap();
+        run_steps(&i, &fmu, 0.0, 300)
+    };
+    let results: Vec<Vec<f64>> = std::thread::scope(|s| {
+        let hs: Vec<_> = (0..2)
+            .map(|k| {
+                let fmu = &fmu;
+                s.spawn(move || {
+                    let i = fmu.instantiate(&format!("thread{k}"), false).unwrap();
+                    i.enter_initialization_mode().unwrap();
+                    i.exit_initialization_mode().unwrap();
+                    run_steps(&i, fmu, 0.0, 300)
+                })
+            })
+            .collect();
+        hs.into_iter().map(|h| h.join().unwrap()).collect()
+    });
+    for r in results {
+        assert!(r.iter().zip(&single).all(|(x, y)| x.to_bits() == y.to_bits()));
+    }
+}
+
+#[test]
+fn directional_derivatives_and_output_derivatives_are_exact() {
+    let fmu = open();
+    let i = fmu.instantiate("d", false).unwrap();
+    i.enter_initialization_mode().unwrap();
+    i.exit_initialization_mode().unwrap();
+    run_steps(&i, &fmu, 0.0, 20);
+    let acc = fmu.vr("medial_malleolus.acceleration.x").unwrap();
+    let strain = fmu.vr("anteromedial_midshaft.axial").unwrap();
+    let fx = fmu.vr("knee.force.x").unwrap();
+    // linear system: ∂a/∂u from a finite difference of SetReal equals the directional
+    // derivative to round-off (1e-7 relative: the difference of two O(1e3) accelerations)
+    let mut base = [0.0];
+    i.get_real(&[acc], &mut base).unwrap();
+    let mut u0 = [0.0];
+    i.get_real(&[fx], &mut u0).unwrap();
+    i.set_real(&[fx], &[u0[0] + 1.0]).unwrap();
+    let mut bumped = [0.0];
+    i.get_real(&[acc], &mut bumped).unwrap();
+    i.set_real(&[fx], &[u0[0]]).unwrap();
+    let mut dd = [0.0, 0.0];
+    i.directional_derivative(&[acc, strain], &[fx], &[1.0], &mut dd).unwrap();
+    assert!((dd[0] - (bumped[0] - base[0])).abs() < 1e-7 * dd[0].abs().max(1.0), "{} vs {}", dd[0], bumped[0] - base[0]);
+    assert_eq!(dd[1], 0.0, "strains do not feed through");
+    // output derivative of a strain vs its change over a tiny step with held inputs
+    let mut d = [0.0];
+    i.get_real_output_derivatives(&[strain], &[1], &mut d).unwrap();
+    let mut s0 = [0.0];
+    i.get_real(&[strain], &mut s0).unwrap();
+    let t = i.last_successful_time().unwrap();
+    i.do_step(t, 1e-8).unwrap();
+    let mut s1 = [0.0];
+    i.get_real(&[strain], &mut s1).unwrap();
+    let fd = (s1[0] - s0[0]) / 1e-8;
+    assert!((fd - d[0]).abs() < 1e-3 * d[0].abs().max(1.0), "{fd} vs {}", d[0]);
+}

@@ -1,0 +1,43 @@
+//! Shared by the FMU tests: build the FMU shared library and package the default subject once.
+
+use std::path::PathBuf;
+use std::sync::OnceLock;
+
+/// `target/release` (the test binary lives in `target/release/deps`).
+pub fn target_dir() -> PathBuf {
+    std::env::current_exe().unwrap().parent().unwrap().parent().unwrap().to_path_buf()
+}
+
+/// Builds `libtibiafmu_fmu.so` with the same profile (cargo test does not build cdylibs) and
+/// returns its path.
+pub fn fmu_library() -> PathBuf {
+    static LIB: OnceLock<PathBuf> = OnceLock::new();
+    LIB.get_or_init(|| {
+        let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
+        let status = std::process::Command::new(cargo)
+            .args(["build", "--release", "-p", "tibiafmu-fmu"])
+            .current_dir(env!("CARGO_MANIFEST_DIR"))
+            .status()
+            .expect("cargo runs");
+        assert!(status.success(), "building the FMU library failed");
+        let lib = target_dir().join("libtibiafmu_fmu.so");
+        assert!(lib.is_file(), "{} missing", lib.display());
+        lib
+    })
+    .clone()
+}
+
+/// The default subject packaged as an FMU (once per test binary).
+pub fn default_fmu() -> PathBuf {
+    static FMU: OnceLock<PathBuf> = OnceLock::new();
+    FMU.get_or_init(|| {
+        let s = tibiafmu::default_subject::subject();
+        let rm = tibiafmu::reduced_model::ReducedModel::build(&s, &tibiafmu::reduced_model::ReductionSettings::for_subject(&s)).unwrap();
+        let dir = target_dir().join("test-fmus");
+        std::fs::create_dir_all(&dir).unwrap();
+        let out = dir.join(format!("default-{}.fmu", std::process::id()));
+        tibiafmu::package::package(&rm, &fmu_library(), &out).unwrap();
+        out
+    })
+    .clone()
+}
