@@ -111,6 +111,11 @@ enum Command {
         /// Communication step [s].
         #[arg(long, default_value_t = 1e-3)]
         step: f64,
+        /// Inputs between steps: `first` = linear between table rows (exact first-order
+        /// hold), `zero` = held at the value at the step's start (what a master does that
+        /// sets inputs without derivatives).
+        #[arg(long, value_enum, default_value_t = HoldArg::First)]
+        hold: HoldArg,
         /// Output table (CSV, strains in microstrain, accelerations in m/s²).
         #[arg(short = 'o', long)]
         output: Option<PathBuf>,
@@ -160,6 +165,12 @@ enum Command {
         #[arg(long, conflicts_with = "default")]
         check: Option<PathBuf>,
     },
+}
+
+#[derive(Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+enum HoldArg {
+    Zero,
+    First,
 }
 
 #[derive(Args, Clone)]
@@ -247,11 +258,12 @@ struct Run {
     peaks: serde_json::Value,
 }
 
-/// Steps the reduced model through a load table with first-order hold (exact for the table's
-/// piecewise-linear interpolation when `step` divides its sampling interval).
-fn simulate(rm: ReducedModel, table: &LoadTable, step: f64) -> Result<Run> {
+/// Steps the reduced model through a load table, with first-order hold (exact for the table's
+/// piecewise-linear interpolation) or zero-order hold. Numbers are written in full precision.
+fn simulate(rm: ReducedModel, table: &LoadTable, step: f64, hold: HoldArg) -> Result<Run> {
     let gauge_names: Vec<String> = rm.gauges.iter().map(|g| g.name.clone()).collect();
     let sensor_names: Vec<String> = rm.sensors.iter().map(|s| s.name.clone()).collect();
+    let port_names: Vec<String> = rm.ports.iter().map(|p| p.name.clone()).collect();
     let mut sim = Simulation::new(rm)?;
     let (t0, t1) = (table.time[0], *table.time.last().unwrap());
     let n = ((t1 - t0) / step).round() as usize;
@@ -267,6 +279,13 @@ fn simulate(rm: ReducedModel, table: &LoadTable, step: f64) -> Result<Run> {
             csv.push_str(&format!(",{s}.acceleration.{c}"));
         }
     }
+    for p in &port_names {
+        for q in ["displacement", "rotation"] {
+            for c in ["x", "y", "z"] {
+                csv.push_str(&format!(",{p}.{q}.{c}"));
+            }
+        }
+    }
     csv.push('\n');
     let ni = table.names.len();
     let (mut u0, mut u1) = (vec![0.0; ni], vec![0.0; ni]);
@@ -276,23 +295,31 @@ fn simulate(rm: ReducedModel, table: &LoadTable, step: f64) -> Result<Run> {
         let t = t0 + k as f64 * step;
         table.at(t, &mut u0);
         sim.outputs(&u0, &mut out);
-        csv.push_str(&format!("{t:.6}"));
+        csv.push_str(&format!("{t}"));
         for (gi, r) in out.gauges.iter().enumerate() {
             for (qi, v) in [r.axial, r.hoop, r.shear, r.principal_max, r.principal_min, r.shear_max].into_iter().enumerate() {
                 let v = v * 1e6;
                 let e = &mut ext[gi * q.len() + qi];
                 e[0] = e[0].min(v);
                 e[1] = e[1].max(v);
-                csv.push_str(&format!(",{v:.6}"));
+                csv.push_str(&format!(",{v}"));
             }
         }
         for a in &out.sensors {
-            csv.push_str(&format!(",{:.6},{:.6},{:.6}", a[0], a[1], a[2]));
+            csv.push_str(&format!(",{},{},{}", a[0], a[1], a[2]));
+        }
+        for d in &out.interface {
+            csv.push_str(&format!(",{d}"));
         }
         csv.push('\n');
         if k < n {
-            table.at(t + step, &mut u1);
-            sim.step(step, Hold::First, &u0, Some(&u1))?;
+            match hold {
+                HoldArg::First => {
+                    table.at(t + step, &mut u1);
+                    sim.step(step, Hold::First, &u0, Some(&u1))?;
+                }
+                HoldArg::Zero => sim.step(step, Hold::Zero, &u0, None)?,
+            }
         }
     }
     let mut peaks = serde_json::Map::new();
@@ -465,7 +492,7 @@ fn run(cli: Cli) -> Result<()> {
                 }
             }
         }
-        Command::Simulate { model: args, reduction, reduced, loads, frame, step, output } => {
+        Command::Simulate { model: args, reduction, reduced, loads, frame, step, hold, output } => {
             let rm = match &reduced {
                 Some(p) => ReducedModel::from_json(&std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?)
                     .with_context(|| format!("reduced model {}", p.display()))?,
@@ -479,7 +506,7 @@ fn run(cli: Cli) -> Result<()> {
             if !(step.is_finite() && step > 0.0) {
                 anyhow::bail!("--step must be a positive number of seconds, found {step}");
             }
-            let run = simulate(rm, &table, step)?;
+            let run = simulate(rm, &table, step, hold)?;
             if let Some(path) = &output {
                 write_atomic(path, run.csv.as_bytes())?;
                 eprintln!("wrote {} ({} rows)", path.display(), run.rows);
