@@ -151,6 +151,8 @@ pub struct Slave {
     damping: f64,
     time: f64,
     out: Outputs,
+    /// Outputs are recomputed on the first read after an input, parameter or state changes.
+    stale: bool,
     u1: Vec<f64>,
 }
 
@@ -178,9 +180,7 @@ impl Slave {
         }
         let damping = rm.settings.damping_ratio;
         let sim = Simulation::new(rm)?;
-        let mut s = Slave { vars, outputs_map, n_inputs, sim, inputs: vec![0.0; n_inputs], slopes: vec![0.0; n_inputs], damping, time: 0.0, out: Outputs::default(), u1: vec![0.0; n_inputs] };
-        s.refresh();
-        Ok(s)
+        Ok(Slave { vars, outputs_map, n_inputs, sim, inputs: vec![0.0; n_inputs], slopes: vec![0.0; n_inputs], damping, time: 0.0, out: Outputs::default(), stale: true, u1: vec![0.0; n_inputs] })
     }
 
     pub fn variables(&self) -> &[Variable] {
@@ -201,7 +201,7 @@ impl Slave {
     }
 
     fn refresh(&mut self) {
-        self.sim.outputs(&self.inputs, &mut self.out);
+        self.stale = true;
     }
 
     /// Sets an input or parameter (refusing outputs, non-finite and out-of-range values).
@@ -242,8 +242,12 @@ impl Slave {
         Ok(())
     }
 
-    /// Current value of any variable (outputs as of the last step or set).
-    pub fn get(&self, vr: usize) -> Result<f64, SlaveError> {
+    /// Current value of any variable (outputs for the current state and inputs).
+    pub fn get(&mut self, vr: usize) -> Result<f64, SlaveError> {
+        if self.stale {
+            self.sim.outputs(&self.inputs, &mut self.out);
+            self.stale = false;
+        }
         if vr < self.n_inputs {
             return Ok(self.inputs[vr]);
         }

@@ -20,6 +20,7 @@ pub mod modal_stepper;
 pub mod modes;
 pub mod recovery;
 pub mod package;
+pub mod plot;
 pub mod reduced_model;
 pub mod reductions;
 pub mod section;

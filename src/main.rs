@@ -150,9 +150,12 @@ enum Command {
         /// Output table (CSV: t and every output variable).
         #[arg(short = 'o', long)]
         output: Option<PathBuf>,
-        /// Gauge to report (default: every rosette gauge).
+        /// Gauge to report and plot.
         #[arg(long, default_value = "anteromedial_midshaft")]
         gauge: String,
+        /// Write an SVG plot of the gauge's principal and max-shear strains.
+        #[arg(long)]
+        plot: Option<PathBuf>,
         #[arg(long)]
         json: bool,
     },
@@ -542,7 +545,7 @@ fn run(cli: Cli) -> Result<()> {
                 println!("wrote {} (GUID {}, {} inputs, {} outputs, {} modal coordinates)", output.display(), md.guid, summary["inputs"], summary["outputs"], rm.n_modes());
             }
         }
-        Command::Cosim { fmu, loads, frame, step, output, gauge, json: as_json } => {
+        Command::Cosim { fmu, loads, frame, step, output, gauge, plot, json: as_json } => {
             if !(step.is_finite() && step > 0.0) {
                 anyhow::bail!("--step must be a positive number of seconds, found {step}");
             }
@@ -565,6 +568,15 @@ fn run(cli: Cli) -> Result<()> {
             let max = |i: usize| run.rows.iter().map(|r| r[i]).fold(f64::NEG_INFINITY, f64::max);
             let min = |i: usize| run.rows.iter().map(|r| r[i]).fold(f64::INFINITY, f64::min);
             let peaks = json!({"principal_max": max(a), "principal_min": min(b), "shear_max": max(c)});
+            if let Some(p) = &plot {
+                let t: Vec<f64> = run.rows.iter().map(|r| r[0]).collect();
+                let series: Vec<(String, Vec<f64>)> = [(a, "max principal"), (b, "min principal"), (c, "max shear")]
+                    .iter()
+                    .map(|(i, n)| (n.to_string(), run.rows.iter().map(|r| r[*i]).collect()))
+                    .collect();
+                tibiafmu::plot::strains_svg(p, &format!("{gauge} strains through the FMU ({})", loads.file_name().and_then(|n| n.to_str()).unwrap_or("loads")), &t, &series).map_err(|e| anyhow::anyhow!("plot {}: {e}", p.display()))?;
+                eprintln!("wrote {}", p.display());
+            }
             let seed = json!({"principal_max": 305.0, "principal_min": -645.0, "shear_max": 948.0});
             if as_json {
                 print_json(&json!({"fmu": fmu.display().to_string(), "steps": run.rows.len() - 1, "step_s": step, "gauge": gauge, "peaks_microstrain": peaks, "seed002_table3_simulation": seed}));

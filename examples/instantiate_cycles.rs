@@ -1,0 +1,29 @@
+//! Instantiates and frees an FMU many times through the C ABI, with a few steps each: run it
+//! under valgrind to check that nothing leaks (tests/fmu_leaks.rs does).
+//!
+//! `cargo run --release --example instantiate_cycles -- tibia.fmu 1000`
+
+use tibiafmu::driver::LoadedFmu;
+
+fn main() {
+    let mut args = std::env::args().skip(1);
+    let path = args.next().expect("usage: instantiate_cycles FMU [CYCLES]");
+    let cycles: usize = args.next().map_or(1000, |n| n.parse().expect("cycles"));
+    let fmu = LoadedFmu::open(path.as_ref()).expect("FMU loads");
+    let fy = fmu.vr("knee.force.y").unwrap();
+    for k in 0..cycles {
+        let i = fmu.instantiate(&format!("cycle{k}"), k % 2 == 0).expect("instantiate");
+        i.setup_experiment(0.0, None).unwrap();
+        i.enter_initialization_mode().unwrap();
+        i.exit_initialization_mode().unwrap();
+        i.set_real(&[fy], &[-1000.0]).unwrap();
+        i.do_step(0.0, 1e-3).unwrap();
+        let s = i.get_state().unwrap();
+        i.free_state(s).unwrap();
+        if k % 100 == 0 {
+            // an error path too: a NaN input
+            let _ = i.set_real(&[fy], &[f64::NAN]);
+        }
+    }
+    println!("{cycles} instantiate/free cycles done");
+}

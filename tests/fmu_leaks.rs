@@ -1,0 +1,29 @@
+//! No leak over 1000 instantiate/free cycles of the FMU (valgrind memcheck, definite and
+//! indirect leaks are errors; the one possibly-lost block is std's main-thread handle).
+
+mod support;
+
+use std::process::Command;
+
+#[test]
+fn thousand_instantiate_free_cycles_leak_nothing() {
+    if Command::new("valgrind").arg("--version").output().is_err() {
+        panic!("valgrind is required for this test (apt-get install valgrind)");
+    }
+    let fmu = support::default_fmu();
+    let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
+    let ok = Command::new(cargo).args(["build", "--release", "--example", "instantiate_cycles"]).current_dir(env!("CARGO_MANIFEST_DIR")).status().unwrap();
+    assert!(ok.success());
+    let exe = support::target_dir().join("examples/instantiate_cycles");
+    let out = Command::new("valgrind")
+        .args(["--leak-check=full", "--errors-for-leak-kinds=definite,indirect", "--error-exitcode=9"])
+        .arg(&exe)
+        .arg(&fmu)
+        .arg("1000")
+        .output()
+        .unwrap();
+    let log = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "valgrind reported errors:\n{log}");
+    assert!(log.contains("definitely lost: 0 bytes") && log.contains("indirectly lost: 0 bytes"), "{log}");
+    assert!(String::from_utf8_lossy(&out.stdout).contains("1000 instantiate/free cycles done"));
+}
