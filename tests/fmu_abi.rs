@@ -273,3 +273,31 @@ fn directional_derivatives_and_output_derivatives_are_exact() {
     let fd = (s1[0] - s0[0]) / 1e-8;
     assert!((fd - d[0]).abs() < 1e-3 * d[0].abs().max(1.0), "{fd} vs {}", d[0]);
 }
+
+#[test]
+fn logging_follows_set_debug_logging() {
+    let fmu = open();
+    let events = |i: &tibiafmu::driver::Instance| i.messages().iter().filter(|m| m.contains("logEvents")).count();
+    // logging off: no events, but errors are still reported
+    let i = fmu.instantiate("quiet", false).unwrap();
+    i.enter_initialization_mode().unwrap();
+    assert_eq!(events(&i), 0);
+    // on, errors only: still no events
+    i.set_debug_logging(true, &["logStatusError"]).unwrap();
+    i.exit_initialization_mode().unwrap();
+    assert_eq!(events(&i), 0);
+    // on for events
+    i.set_debug_logging(true, &["logEvents"]).unwrap();
+    i.terminate().unwrap();
+    assert_eq!(events(&i), 1, "{:?}", i.messages());
+    // all categories with an empty list; an unknown category is an error that names it
+    i.reset().unwrap();
+    assert_eq!(events(&i), 2);
+    let e = i.set_debug_logging(true, &["logFoo"]).unwrap_err().to_string();
+    assert!(e.contains("unknown log category `logFoo`"), "{e}");
+    // user text is passed as the argument of "%s", never as the format: a category name full
+    // of conversions (a %n would write through a garbage pointer) arrives verbatim
+    let j = fmu.instantiate("pct", false).unwrap();
+    assert!(j.set_debug_logging(true, &["log%s%n%x"]).is_err());
+    assert!(j.messages().iter().any(|m| m.contains("unknown log category `log%s%n%x`")), "{:?}", j.messages());
+}

@@ -195,6 +195,7 @@ pub unsafe extern "C" fn fmi2SetupExperiment(c: fmi2Component, _toleranceDefined
 pub unsafe extern "C" fn fmi2EnterInitializationMode(c: fmi2Component) -> fmi2Status {
     with_instance(c, "fmi2EnterInitializationMode", allowed::ENTER_INITIALIZATION_MODE, |inst| {
         inst.state = INITIALIZATION_MODE;
+        inst.event("fmi2EnterInitializationMode: initialization mode");
         fmi2OK
     })
 }
@@ -203,6 +204,7 @@ pub unsafe extern "C" fn fmi2EnterInitializationMode(c: fmi2Component) -> fmi2St
 pub unsafe extern "C" fn fmi2ExitInitializationMode(c: fmi2Component) -> fmi2Status {
     with_instance(c, "fmi2ExitInitializationMode", allowed::EXIT_INITIALIZATION_MODE, |inst| {
         inst.state = STEP_COMPLETE;
+        inst.event(&format!("fmi2ExitInitializationMode: stepping from t = {}", inst.slave.time()));
         fmi2OK
     })
 }
@@ -211,6 +213,7 @@ pub unsafe extern "C" fn fmi2ExitInitializationMode(c: fmi2Component) -> fmi2Sta
 pub unsafe extern "C" fn fmi2Terminate(c: fmi2Component) -> fmi2Status {
     with_instance(c, "fmi2Terminate", allowed::TERMINATE, |inst| {
         inst.state = TERMINATED;
+        inst.event(&format!("fmi2Terminate: terminated at t = {}", inst.slave.time()));
         fmi2OK
     })
 }
@@ -222,6 +225,7 @@ pub unsafe extern "C" fn fmi2Reset(c: fmi2Component) -> fmi2Status {
             inst.state = INSTANTIATED;
             inst.start_time = 0.0;
             inst.stop_time = None;
+            inst.event("fmi2Reset: start values restored");
             fmi2OK
         }
         Err(e) => inst.fail("fmi2Reset", &e.to_string()),
