@@ -301,3 +301,33 @@ fn logging_follows_set_debug_logging() {
     assert!(j.set_debug_logging(true, &["log%s%n%x"]).is_err());
     assert!(j.messages().iter().any(|m| m.contains("unknown log category `log%s%n%x`")), "{:?}", j.messages());
 }
+
+#[test]
+fn failed_packaging_leaves_no_file() {
+    let s = tibiafmu::default_subject::subject();
+    let rm = tibiafmu::reduced_model::ReducedModel::build(&s, &tibiafmu::reduced_model::ReductionSettings::for_subject(&s)).unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("tibia.fmu");
+    let e = tibiafmu::package::package(&rm, std::path::Path::new("/nonexistent/libtibiafmu_fmu.so"), &out).unwrap_err();
+    assert!(e.to_string().contains("/nonexistent/libtibiafmu_fmu.so"), "{e}");
+    assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 0, "nothing written, not even a temporary file");
+    // a good packaging replaces an existing file in one step and leaves nothing else
+    std::fs::write(&out, b"old").unwrap();
+    tibiafmu::package::package(&rm, &support::fmu_library(), &out).unwrap();
+    assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 1);
+    assert!(LoadedFmu::open(&out).is_ok());
+    // the CLI reports the package
+    let o = std::process::Command::new(env!("CARGO_BIN_EXE_tibiafmu"))
+        .args(["package", "--subject", "default", "--library"])
+        .arg(support::fmu_library())
+        .arg("-o")
+        .arg(&out)
+        .arg("--json")
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(v["inputs"], 12);
+    assert_eq!(v["model_identifier"], "tibiafmu");
+    assert!(v["guid"].as_str().unwrap().starts_with('{'));
+}
