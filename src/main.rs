@@ -159,6 +159,24 @@ enum Command {
         #[arg(long)]
         json: bool,
     },
+    /// Accelerance of the viscoelastic tibia for a run of seed 001 (runs 1-3: tibia alone,
+    /// pinned ends; the leg of runs 4-8 is not built yet).
+    Frf {
+        #[command(flatten)]
+        model: ModelArgs,
+        /// `tibia` or `leg` (runs 1-3 are the tibia alone under either).
+        #[arg(long = "model", default_value = "leg")]
+        which: String,
+        /// Seed 001 run number.
+        #[arg(long)]
+        run: usize,
+        /// Frequencies over (0, 1000] Hz.
+        #[arg(long, default_value_t = 50)]
+        points: usize,
+        /// `modal` (pinned modes to 5 kHz + static residual) or `full` (complex solve).
+        #[arg(long, default_value = "modal")]
+        method: String,
+    },
     /// Write the embedded default subject, or check a subject file.
     Subject {
         /// Print the embedded default subject as JSON (a starting point for your own).
@@ -207,6 +225,16 @@ fn reduction_settings(args: &ModelArgs, r: &ReductionArgs, subject: &Subject, mo
         s.materials = run_calibration(subject, model, d)?.values.to_vec();
     }
     Ok(s)
+}
+
+/// The seed-001 shaker and accelerometer: the anteromedial midshaft gauge point, loaded and
+/// read along the radial direction from the compact bone's centroid.
+fn drive_point(subject: &Subject, model: &BeamModel) -> Result<tibiafmu::frf::DrivePoint> {
+    let g = subject.gauge("anteromedial_midshaft").ok_or_else(|| anyhow::anyhow!("the subject has no gauge `anteromedial_midshaft` to drive the FRF at"))?;
+    let c = model.sections[g.station].materials[0].map(|m| m.centroid).unwrap_or([0.0, 0.0]);
+    let (dx, dz) = (g.point[0] - c[0], g.point[1] - c[1]);
+    let n = (dx * dx + dz * dz).sqrt();
+    Ok(tibiafmu::frf::DrivePoint { node: model.station_node(g.station), arm: g.point, direction: [dx / n, 0.0, dz / n] })
 }
 
 fn load_subject(name: &str) -> Result<Subject> {
@@ -585,6 +613,35 @@ fn run(cli: Cli) -> Result<()> {
                 println!("  max principal strain                        {:>8.1}   305 / 394-840", peaks["principal_max"].as_f64().unwrap());
                 println!("  min principal strain                        {:>8.1}   -645 / -434 to -672", peaks["principal_min"].as_f64().unwrap());
                 println!("  max shear strain                            {:>8.1}   948 / 829-1183", peaks["shear_max"].as_f64().unwrap());
+            }
+        }
+        Command::Frf { model: args, which, run, points, method } => {
+            if which != "tibia" && which != "leg" {
+                anyhow::bail!("--model must be `tibia` or `leg`, found `{which}`");
+            }
+            if !tibiafmu::frf::tibia_only(run) {
+                anyhow::bail!("run {run} needs the viscoelastic leg (flesh, fibula, interosseous ligament, elastic supports), which is not built yet; runs 1-3 (tibia alone, pinned) are available");
+            }
+            if points < 2 {
+                anyhow::bail!("--points must be at least 2");
+            }
+            let (subject, model) = build(&args, None)?;
+            let law = tibiafmu::frf::seed_bone_law(run).map_err(anyhow::Error::msg)?;
+            let pinned = tibiafmu::frf::PinnedTibia::new(&model, &subject.materials.values(), law)?;
+            let point = drive_point(&subject, &model)?;
+            let f = tibiafmu::frf::sweep(1000.0, points);
+            let frf = match method.as_str() {
+                "modal" => pinned.modal(&point, model.ndof(), &f, 5000.0)?,
+                "full" => pinned.full(&point, model.ndof(), &f)?,
+                other => anyhow::bail!("--method must be `modal` or `full`, found `{other}`"),
+            };
+            if args.json {
+                print_json(&json!({"run": run, "f_hz": frf.f_hz, "accelerance": frf.accelerance, "peaks": frf.peaks, "unit": "m/s2 per N"}));
+            } else {
+                println!("seed 001 run {run}: drive-point accelerance at anteromedial_midshaft, pinned tibia");
+                for p in &frf.peaks {
+                    println!("  peak {:>7.1} Hz  {:>10.3} m/s2/N", p.f_hz, p.amplitude);
+                }
             }
         }
         Command::Subject { default, check } => {

@@ -93,3 +93,20 @@ fn bad_input_is_a_clear_error_not_a_panic() {
     assert!(err.contains("/nonexistent/file.json") && !err.contains("panicked"), "{err}");
     std::fs::remove_file(path).ok();
 }
+
+#[test]
+fn frf_json_and_the_runs_not_built_yet() {
+    let v = json(&["frf", "--subject", "default", "--model", "leg", "--run", "2", "--json"]);
+    let f = v["f_hz"].as_array().unwrap();
+    let a = v["accelerance"].as_array().unwrap();
+    assert_eq!(f.len(), 50, "the seed's 50 points by default");
+    assert_eq!(a.len(), 50);
+    assert!((f[49].as_f64().unwrap() - 1000.0).abs() < 1e-9);
+    assert!(!v["peaks"].as_array().unwrap().is_empty());
+    for p in v["peaks"].as_array().unwrap() {
+        assert!(p["f_hz"].is_number() && p["amplitude"].is_number());
+    }
+    let (code, out, err) = tibiafmu(&["frf", "--run", "5", "--json"]);
+    assert_eq!(code, 1);
+    assert!(out.is_empty() && err.contains("run 5 needs the viscoelastic leg"), "{err}");
+}

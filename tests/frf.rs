@@ -1,0 +1,70 @@
+//! Seed 001 runs 1-3 (tibia alone, pinned): the three-parameter-solid bone through the modal
+//! and the unreduced complex solutions, and the seed's qualitative findings.
+
+use tibiafmu::beam_model::{BeamModel, ModelOptions};
+use tibiafmu::default_subject;
+use tibiafmu::frf::{seed_bone_law, sweep, DrivePoint, Frf, PinnedTibia};
+
+fn setup(run: usize) -> (PinnedTibia, DrivePoint, usize) {
+    let s = default_subject::subject();
+    let m = BeamModel::build(&s, ModelOptions::default()).unwrap();
+    let g = s.gauge("anteromedial_midshaft").unwrap();
+    let c = m.sections[g.station].materials[0].unwrap().centroid;
+    let (dx, dz) = (g.point[0] - c[0], g.point[1] - c[1]);
+    let n = (dx * dx + dz * dz).sqrt();
+    let p = DrivePoint { node: m.station_node(g.station), arm: g.point, direction: [dx / n, 0.0, dz / n] };
+    (PinnedTibia::new(&m, &s.materials.values(), seed_bone_law(run).unwrap()).unwrap(), p, m.ndof())
+}
+
+fn modal(run: usize, f: &[f64]) -> Frf {
+    let (t, p, n) = setup(run);
+    t.modal(&p, n, f, 5000.0).unwrap()
+}
+
+#[test]
+fn modal_matches_the_unreduced_complex_solve() {
+    // Issue 5: reduced vs unreduced within 1 % up to 1 kHz (the modal sum with the static
+    // residual is exact to round-off here, since bone is the only viscoelastic material).
+    let f = sweep(1000.0, 60);
+    for run in 1..=3 {
+        let (t, p, n) = setup(run);
+        let (a, b) = (t.modal(&p, n, &f, 5000.0).unwrap(), t.full(&p, n, &f).unwrap());
+        for (i, (x, y)) in a.complex.iter().zip(&b.complex).enumerate() {
+            assert!((x - y).norm() <= 1e-2 * y.norm(), "run {run}, {} Hz: {x} vs {y}", f[i]);
+        }
+    }
+}
+
+#[test]
+fn stiffer_bone_raises_frequencies_by_the_square_root_of_the_stiffness_ratio() {
+    // Seed finding, run 1 -> 2 (E 17.2 -> 20.7 GPa): peak frequencies scale by √(E2/E1)
+    // within 1 % (0.1 Hz sweep, undamped runs).
+    let f = sweep(1000.0, 10_000);
+    let (p1, p2) = (modal(1, &f).peaks, modal(2, &f).peaks);
+    let e = |r| seed_bone_law(r).unwrap().standard_linear_solid().relaxed;
+    let ratio = (e(2) / e(1)).sqrt();
+    assert!(p1.len() >= 3 && p2.len() >= 3, "{p1:?} {p2:?}");
+    for k in 0..3 {
+        let r = p2[k].f_hz / p1[k].f_hz;
+        assert!((r / ratio - 1.0).abs() < 0.01, "peak {k}: ratio {r} vs √(E2/E1) = {ratio}");
+    }
+}
+
+#[test]
+fn three_peaks_below_one_kilohertz_and_bone_damping_reshapes_them() {
+    // Run 2: peaks A, B (first bending in the two planes, within 40 % of each other) and C
+    // (second bending, 3-5x A) below 1 kHz, as the seed's experiment. Run 3 (B3 = 2e4/s):
+    // damped bone lowers every peak and changes the ratio of the first two by more than 30 %
+    // (measured: 0.91 -> 1.49; undamped peaks are sharp, hence the 0.5 Hz sweep).
+    let f = sweep(1000.0, 2000);
+    let (r2, r3) = (modal(2, &f), modal(3, &f));
+    let p = &r2.peaks;
+    assert!(p.len() >= 3, "{p:?}");
+    assert!(p[1].f_hz / p[0].f_hz < 1.4, "A {} B {}", p[0].f_hz, p[1].f_hz);
+    assert!((3.0..5.0).contains(&(p[2].f_hz / p[0].f_hz)), "C/A = {}", p[2].f_hz / p[0].f_hz);
+    let q = &r3.peaks;
+    assert!(q.len() >= 2);
+    assert!(q[0].amplitude < p[0].amplitude && q[1].amplitude < p[1].amplitude);
+    let (before, after) = (p[0].amplitude / p[1].amplitude, q[0].amplitude / q[1].amplitude);
+    assert!(after / before > 1.3 || before / after > 1.3, "ratio of the first two peaks {before} -> {after}");
+}
