@@ -173,3 +173,42 @@ pub fn seed_bone_law(run: usize) -> Result<ThreeParameterSolid, String> {
 pub fn tibia_only(run: usize) -> bool {
     (1..=3).contains(&run)
 }
+
+/// The pinned viscoelastic tibia in the time domain: per pinned mode `p̈ = −ω²p − (ΔE/E_r)ω²(p − z) + φᵀb F`
+/// with the relaxing spring's internal variable `ż = β(p − z)` (the standard-linear-solid form
+/// of the law), and the drive-point acceleration `y = C x + D F`. The static residual of the
+/// truncated modes is left out (it carries no acceleration below the cutoff).
+pub struct TimeDomain {
+    pub lti: crate::lti_stepper::Lti,
+    pub c: DVector<f64>,
+    pub d: f64,
+}
+
+impl PinnedTibia {
+    pub fn time_domain(&self, p: &DrivePoint, ndof: usize, cutoff_hz: f64) -> Result<TimeDomain, FrfError> {
+        let b = self.load(p, ndof);
+        let eig = generalized_symmetric(&self.k, &self.m)?;
+        let keep = eig.values.iter().take_while(|&&l| l.sqrt() / (2.0 * std::f64::consts::PI) <= cutoff_hz).count();
+        let sls = self.law.standard_linear_solid();
+        let r = (sls.unrelaxed - sls.relaxed) / sls.relaxed;
+        let mut a = DMatrix::zeros(3 * keep, 3 * keep);
+        let mut bb = DMatrix::zeros(3 * keep, 1);
+        let mut c = DVector::zeros(3 * keep);
+        let mut d = 0.0;
+        for i in 0..keep {
+            let (w2, g) = (eig.values[i], eig.vectors.column(i).dot(&b));
+            let k = 3 * i;
+            a[(k, k + 1)] = 1.0;
+            a[(k + 1, k)] = -w2 * (1.0 + r);
+            a[(k + 1, k + 2)] = w2 * r;
+            a[(k + 2, k)] = sls.rate;
+            a[(k + 2, k + 2)] = -sls.rate;
+            bb[(k + 1, 0)] = g;
+            // acceleration at the drive point: Σ g v̇_i
+            c[k] = -g * w2 * (1.0 + r);
+            c[k + 2] = g * w2 * r;
+            d += g * g;
+        }
+        Ok(TimeDomain { lti: crate::lti_stepper::Lti::new(a, bb).map_err(FrfError::Law)?, c, d })
+    }
+}

@@ -16,6 +16,7 @@ pub mod frf;
 pub mod geometry;
 pub mod interface;
 pub mod loads;
+pub mod lti_stepper;
 pub mod material;
 pub mod modal_stepper;
 pub mod modes;

@@ -68,3 +68,64 @@ fn three_peaks_below_one_kilohertz_and_bone_damping_reshapes_them() {
     let (before, after) = (p[0].amplitude / p[1].amplitude, q[0].amplitude / q[1].amplitude);
     assert!(after / before > 1.3 || before / after > 1.3, "ratio of the first two peaks {before} -> {after}");
 }
+
+#[test]
+fn time_domain_internal_variables_reproduce_the_frf() {
+    // The relaxing-spring state space of run 3 (damped bone): its transfer function equals the
+    // modal FRF up to the static residual of the truncated modes (absent from the time domain:
+    // below 1 % of the peak response), and stepping it exactly (h = 20 µs,
+    // first-order hold) with a sine at each sweep frequency around the first two peaks gives,
+    // after the transient, the FRF's peak frequencies within 1 % and amplitudes within 3 %
+    // (issue 5's criterion for the leg FMU).
+    use tibiafmu::lti_stepper::Lti;
+    let (t, p, n) = setup(3);
+    let td = t.time_domain(&p, n, 5000.0).unwrap();
+    let transfer = |lti: &Lti, w: f64| {
+        let x = lti.frequency_response(w, 0).unwrap();
+        let y: nalgebra::Complex<f64> = x.iter().zip(td.c.iter()).map(|(a, c)| a * *c).sum::<nalgebra::Complex<f64>>() + td.d;
+        y
+    };
+    let f = sweep(1000.0, 100);
+    // modal FRF without residual (cutoff 5 kHz): compare with a huge-cutoff-free version by
+    // recomputing the sum directly from the transfer function
+    let reference = t.modal(&p, n, &f, 5000.0).unwrap();
+    let top = reference.accelerance.iter().cloned().fold(0.0, f64::max);
+    for (i, fi) in f.iter().enumerate() {
+        let y = transfer(&td.lti, 2.0 * std::f64::consts::PI * fi);
+        assert!((y - reference.complex[i]).norm() <= 1e-2 * top, "{fi} Hz: {y} vs {}", reference.complex[i]);
+    }
+    // time domain around the peaks
+    let h = 2e-5;
+    let step = td.lti.discretise(h).unwrap();
+    let fine = sweep(1000.0, 4000);
+    let frf = t.full(&p, n, &fine.iter().copied().filter(|x| *x < 400.0).collect::<Vec<_>>()).unwrap();
+    for pk in frf.peaks.iter().take(2) {
+        let grid: Vec<f64> = (-8..=8).map(|k| pk.f_hz * (1.0 + 0.005 * k as f64)).collect();
+        let amp: Vec<f64> = grid
+            .iter()
+            .map(|&fg| {
+                let w = 2.0 * std::f64::consts::PI * fg;
+                let mut x = nalgebra::DVector::zeros(td.c.len());
+                let mut tmp = x.clone();
+                let periods = (0.4 * fg).ceil(); // 0.4 s: > 10 decay times of the damped modes
+                let steps = (periods / fg / h).round() as usize;
+                let (mut re, mut im) = (0.0, 0.0);
+                let window = (5.0 / fg / h).round() as usize; // last 5 periods
+                for k in 0..steps {
+                    let (t0, t1) = (k as f64 * h, (k + 1) as f64 * h);
+                    let (u0, u1) = (nalgebra::DVector::from_element(1, (w * t0).sin()), nalgebra::DVector::from_element(1, (w * t1).sin()));
+                    step.step(&mut x, &u0, Some(&u1), &mut tmp);
+                    if k + window >= steps {
+                        let y = td.c.dot(&x) + td.d * u1[0];
+                        re += y * (w * t1).sin();
+                        im += y * (w * t1).cos();
+                    }
+                }
+                2.0 * (re * re + im * im).sqrt() / window as f64
+            })
+            .collect();
+        let best = (0..grid.len()).max_by(|&a, &b| amp[a].total_cmp(&amp[b])).unwrap();
+        assert!((grid[best] / pk.f_hz - 1.0).abs() <= 0.01, "peak {} Hz found at {} Hz", pk.f_hz, grid[best]);
+        assert!((amp[best] / pk.amplitude - 1.0).abs() <= 0.03, "peak {} Hz: amplitude {} vs FRF {}", pk.f_hz, amp[best], pk.amplitude);
+    }
+}
