@@ -87,7 +87,12 @@ fn main() {
     );
     let out = Command::new(&python).arg("-c").arg(&script).output().unwrap();
     let fmpy_s: f64 = String::from_utf8_lossy(&out.stdout).trim().parse().unwrap_or(f64::NAN);
-    let table = tibiafmu::loads::LoadTable::from_file(&loads, tibiafmu::loads::LoadFrame::OpensimTibia, &slave.variables()[..12].iter().map(|v| v.name.clone()).collect::<Vec<_>>()).unwrap();
+    let table = tibiafmu::loads::LoadTable::from_file(
+        &loads,
+        tibiafmu::loads::LoadFrame::OpensimTibia,
+        &slave.variables()[..12].iter().map(|v| v.name.clone()).collect::<Vec<_>>(),
+    )
+    .unwrap();
     let mut best = f64::INFINITY;
     for _ in 0..5 {
         slave.reset().unwrap();

@@ -40,10 +40,7 @@ const H: f64 = 1e-3;
 struct Lcg(u64);
 impl Lcg {
     fn next(&mut self) -> f64 {
-        self.0 = self
-            .0
-            .wrapping_mul(6364136223846793005)
-            .wrapping_add(1442695040888963407);
+        self.0 = self.0.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
         ((self.0 >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0
     }
 }
@@ -97,24 +94,14 @@ struct SmoothInput {
 impl SmoothInput {
     fn new() -> Self {
         let mut rng = Lcg(1234);
-        let amp = (0..N_IN)
-            .map(|_| [rng.next(), rng.next(), rng.next()])
-            .collect();
-        let phase = (0..N_IN)
-            .map(|_| [PI * rng.next(), PI * rng.next(), PI * rng.next()])
-            .collect();
-        Self {
-            freq: [2.0 * PI * 7.0, 2.0 * PI * 19.0, 2.0 * PI * 43.0],
-            amp,
-            phase,
-        }
+        let amp = (0..N_IN).map(|_| [rng.next(), rng.next(), rng.next()]).collect();
+        let phase = (0..N_IN).map(|_| [PI * rng.next(), PI * rng.next(), PI * rng.next()]).collect();
+        Self { freq: [2.0 * PI * 7.0, 2.0 * PI * 19.0, 2.0 * PI * 43.0], amp, phase }
     }
 
     fn eval(&self, t: f64, u: &mut [f64]) {
         for (j, uj) in u.iter_mut().enumerate() {
-            *uj = (0..3)
-                .map(|m| self.amp[j][m] * (self.freq[m] * t + self.phase[j][m]).sin())
-                .sum();
+            *uj = (0..3).map(|m| self.amp[j][m] * (self.freq[m] * t + self.phase[j][m]).sin()).sum();
         }
     }
 
@@ -191,12 +178,7 @@ impl Rk4 {
             }
         }
         Self {
-            c: sys
-                .omega
-                .iter()
-                .zip(&sys.zeta)
-                .map(|(w, z)| 2.0 * z * w)
-                .collect(),
+            c: sys.omega.iter().zip(&sys.zeta).map(|(w, z)| 2.0 * z * w).collect(),
             w2: sys.omega.iter().map(|w| w * w).collect(),
             bt,
             ga: vec![0.0; n_pad],
@@ -209,9 +191,7 @@ impl Rk4 {
     #[inline]
     fn substep(&self, x: &mut ModalState, k: f64) {
         for i in 0..x.p.len() {
-            (x.p[i], x.v[i]) = rk4_mode(
-                x.p[i], x.v[i], self.c[i], self.w2[i], k, self.ga[i], self.gm[i], self.gb[i],
-            );
+            (x.p[i], x.v[i]) = rk4_mode(x.p[i], x.v[i], self.c[i], self.w2[i], k, self.ga[i], self.gm[i], self.gb[i]);
         }
     }
 
@@ -221,16 +201,7 @@ impl Rk4 {
     fn substep_lin(&self, x: &mut ModalState, k: f64, f0: f64, fm: f64, f1: f64) {
         for i in 0..x.p.len() {
             let (g0, dg) = (self.ga[i], self.gb[i] - self.ga[i]);
-            (x.p[i], x.v[i]) = rk4_mode(
-                x.p[i],
-                x.v[i],
-                self.c[i],
-                self.w2[i],
-                k,
-                g0 + f0 * dg,
-                g0 + fm * dg,
-                g0 + f1 * dg,
-            );
+            (x.p[i], x.v[i]) = rk4_mode(x.p[i], x.v[i], self.c[i], self.w2[i], k, g0 + f0 * dg, g0 + fm * dg, g0 + f1 * dg);
         }
     }
 
@@ -280,10 +251,7 @@ fn rk4_mode(p: f64, v: f64, c: f64, w2: f64, k: f64, ga: f64, gm: f64, gb: f64) 
     let (k3p, k3v) = (v3, gm - c * v3 - w2 * p3);
     let (p4, v4) = (p + k * k3p, v + k * k3v);
     let (k4p, k4v) = (v4, gb - c * v4 - w2 * p4);
-    (
-        p + k6 * (k1p + 2.0 * k2p + 2.0 * k3p + k4p),
-        v + k6 * (k1v + 2.0 * k2v + 2.0 * k3v + k4v),
-    )
+    (p + k6 * (k1p + 2.0 * k2p + 2.0 * k3p + k4p), v + k6 * (k1v + 2.0 * k2v + 2.0 * k3v + k4v))
 }
 
 /// Per-mode normalised max error: max_i max_t |p_i − p_i,ref| / max_t |p_i,ref|.
@@ -293,19 +261,12 @@ struct ErrorMeter {
 }
 impl ErrorMeter {
     fn new(n: usize) -> Self {
-        Self {
-            err: vec![0.0; n],
-            peak: vec![0.0; n],
-        }
+        Self { err: vec![0.0; n], peak: vec![0.0; n] }
     }
     fn add(&mut self, p: &[f64], p_ref: &[f64]) {
         for i in 0..p.len() {
             let e = (p[i] - p_ref[i]).abs();
-            self.err[i] = if e.is_finite() {
-                self.err[i].max(e)
-            } else {
-                f64::INFINITY
-            };
+            self.err[i] = if e.is_finite() { self.err[i].max(e) } else { f64::INFINITY };
             self.peak[i] = self.peak[i].max(p_ref[i].abs());
         }
     }
@@ -314,18 +275,11 @@ impl ErrorMeter {
     }
     /// (mode, normalised error) of the worst mode.
     fn worst(&self) -> (usize, f64) {
-        self.err
-            .iter()
-            .zip(&self.peak)
-            .map(|(e, p)| e / p)
-            .enumerate()
-            .fold((0, 0.0), |a, (i, e)| if e > a.1 { (i, e) } else { a })
+        self.err.iter().zip(&self.peak).map(|(e, p)| e / p).enumerate().fold((0, 0.0), |a, (i, e)| if e > a.1 { (i, e) } else { a })
     }
     /// Worst normalised error over the modes in `range`.
     fn worst_in(&self, range: std::ops::Range<usize>) -> f64 {
-        range
-            .map(|i| self.err[i] / self.peak[i])
-            .fold(0.0, f64::max)
+        range.map(|i| self.err[i] / self.peak[i]).fold(0.0, f64::max)
     }
 }
 
@@ -337,59 +291,29 @@ fn main() {
     // ------------------------------------------------------------ 1. cost per cached step
     let mut rng = Lcg(99);
     const NU: usize = 1024;
-    let ua: Vec<[f64; N_IN]> = (0..NU)
-        .map(|_| std::array::from_fn(|_| rng.next()))
-        .collect();
-    let ub: Vec<[f64; N_IN]> = (0..NU)
-        .map(|_| std::array::from_fn(|_| rng.next()))
-        .collect();
+    let ua: Vec<[f64; N_IN]> = (0..NU).map(|_| std::array::from_fn(|_| rng.next())).collect();
+    let ub: Vec<[f64; N_IN]> = (0..NU).map(|_| std::array::from_fn(|_| rng.next())).collect();
     let mut stp = Stepper::new(sys.clone());
     let mut x = ModalState::zeros(n);
-    stp.step(&mut x, H, Hold::First, &ua[0], Some(&ua[1]))
-        .unwrap(); // fills the cache
+    stp.step(&mut x, H, Hold::First, &ua[0], Some(&ua[1])).unwrap(); // fills the cache
     let (reps, block) = (401, 2000);
     // Allocation check: 3 × 10⁵ cached steps of each kind, nothing else in between.
     let allocs0 = ALLOCS.load(Ordering::Relaxed);
     for k in 0..100_000 {
         stp.step(&mut x, H, Hold::Zero, &ua[k % NU], None).unwrap();
-        stp.step(&mut x, H, Hold::First, &ua[k % NU], Some(&ub[k % NU]))
-            .unwrap();
-        stp.step(&mut x, H, Hold::First, &ub[k % NU], Some(&ua[(k + 1) % NU]))
-            .unwrap();
+        stp.step(&mut x, H, Hold::First, &ua[k % NU], Some(&ub[k % NU])).unwrap();
+        stp.step(&mut x, H, Hold::First, &ub[k % NU], Some(&ua[(k + 1) % NU])).unwrap();
     }
     let allocs = ALLOCS.load(Ordering::Relaxed) - allocs0;
     // Inputs change every step, so B·u is recomputed each time.
-    let zoh = time_ns(reps, block, |k| {
-        stp.step(
-            black_box(&mut x),
-            black_box(H),
-            Hold::Zero,
-            black_box(&ua[k % NU]),
-            None,
-        )
-        .unwrap()
-    });
+    let zoh = time_ns(reps, block, |k| stp.step(black_box(&mut x), black_box(H), Hold::Zero, black_box(&ua[k % NU]), None).unwrap());
     // FOH with unrelated u0/u1 each step: two B·u products.
     let foh = time_ns(reps, block, |k| {
-        stp.step(
-            black_box(&mut x),
-            black_box(H),
-            Hold::First,
-            black_box(&ua[k % NU]),
-            Some(black_box(&ub[k % NU])),
-        )
-        .unwrap()
+        stp.step(black_box(&mut x), black_box(H), Hold::First, black_box(&ua[k % NU]), Some(black_box(&ub[k % NU]))).unwrap()
     });
     // FOH chained as a master drives it (u0 of a step = u1 of the previous one): B·u0 reused.
     let foh_chain = time_ns(reps, block, |k| {
-        stp.step(
-            black_box(&mut x),
-            black_box(H),
-            Hold::First,
-            black_box(&ua[k % NU]),
-            Some(black_box(&ua[(k + 1) % NU])),
-        )
-        .unwrap()
+        stp.step(black_box(&mut x), black_box(H), Hold::First, black_box(&ua[k % NU]), Some(black_box(&ua[(k + 1) % NU]))).unwrap()
     });
     assert!(x.p.iter().chain(&x.v).all(|v| v.is_finite()));
 
@@ -405,13 +329,8 @@ fn main() {
     let input = SmoothInput::new();
     let n_comm = 200usize; // 0.2 s
     let (p_start, v_start) = input.exact(&sys, 0.0);
-    let x_start = ModalState {
-        p: p_start,
-        v: v_start,
-    };
-    let refs: Vec<Vec<f64>> = (1..=n_comm)
-        .map(|c| input.exact(&sys, c as f64 * H).0)
-        .collect();
+    let x_start = ModalState { p: p_start, v: v_start };
+    let refs: Vec<Vec<f64>> = (1..=n_comm).map(|c| input.exact(&sys, c as f64 * H).0).collect();
     let u_comm: Vec<[f64; N_IN]> = (0..=n_comm)
         .map(|c| {
             let mut w = [0.0; N_IN];
@@ -426,8 +345,7 @@ fn main() {
         let mut x = x_start.clone();
         let mut meter = ErrorMeter::new(n);
         for c in 0..n_comm {
-            stp.step(&mut x, H, hold, &u_comm[c], Some(&u_comm[c + 1]))
-                .unwrap();
+            stp.step(&mut x, H, hold, &u_comm[c], Some(&u_comm[c + 1])).unwrap();
             meter.add(&x.p, &refs[c]);
         }
         meter
@@ -468,16 +386,8 @@ fn main() {
     println!("error = max over modes of max_t |p_i − p_i,ref| / max_t |p_i,ref|");
     println!("| integrator                          | ω_max·step | error    |");
     println!("|-------------------------------------|-----------:|----------|");
-    println!(
-        "| exact ZOH, h = 1e-3                 |     {:>6.1} | {:<8} |",
-        2.0 * PI * 5000.0 * H,
-        format!("{e_zoh:.2e}")
-    );
-    println!(
-        "| exact FOH, h = 1e-3                 |     {:>6.1} | {:<8} |",
-        2.0 * PI * 5000.0 * H,
-        format!("{e_foh:.2e}")
-    );
+    println!("| exact ZOH, h = 1e-3                 |     {:>6.1} | {:<8} |", 2.0 * PI * 5000.0 * H, format!("{e_zoh:.2e}"));
+    println!("| exact FOH, h = 1e-3                 |     {:>6.1} | {:<8} |", 2.0 * PI * 5000.0 * H, format!("{e_foh:.2e}"));
     let mut m_star = None;
     let mut e_star = f64::NAN;
     let mut table_star = Vec::new();
@@ -485,16 +395,8 @@ fn main() {
         let table = stage_inputs(m);
         let e = rk4_err(m, &table);
         let wk = 2.0 * PI * 5000.0 * H / (1u32 << m) as f64;
-        let shown = if e.is_finite() && e < 1e3 {
-            format!("{e:.2e}")
-        } else {
-            "unstable".to_string()
-        };
-        println!(
-            "| RK4, h/{:<4} = {:.3e} s, exact u   |     {wk:>6.3} | {shown:<8} |",
-            1u32 << m,
-            H / (1u32 << m) as f64
-        );
+        let shown = if e.is_finite() && e < 1e3 { format!("{e:.2e}") } else { "unstable".to_string() };
+        println!("| RK4, h/{:<4} = {:.3e} s, exact u   |     {wk:>6.3} | {shown:<8} |", 1u32 << m, H / (1u32 << m) as f64);
         if m_star.is_none() && e <= e_foh {
             m_star = Some(m);
             e_star = e;
@@ -538,18 +440,10 @@ fn main() {
     // Timing per communication step (median over repetitions of a 0.2 s run).
     let mut stp = Stepper::new(sys.clone());
     let mut x = x_start.clone();
-    stp.step(&mut x, H, Hold::First, &u_comm[0], Some(&u_comm[1]))
-        .unwrap();
+    stp.step(&mut x, H, Hold::First, &u_comm[0], Some(&u_comm[1])).unwrap();
     let t_exact = time_ns(301, n_comm, |k| {
         let c = k % n_comm;
-        stp.step(
-            black_box(&mut x),
-            H,
-            Hold::First,
-            black_box(&u_comm[c]),
-            Some(black_box(&u_comm[c + 1])),
-        )
-        .unwrap()
+        stp.step(black_box(&mut x), H, Hold::First, black_box(&u_comm[c]), Some(black_box(&u_comm[c + 1]))).unwrap()
     });
     let mut rk = Rk4::new(&sys);
     let mut xr = x_start.clone();

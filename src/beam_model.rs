@@ -100,7 +100,12 @@ pub struct ModelOptions {
 
 impl Default for ModelOptions {
     fn default() -> Self {
-        ModelOptions { physics: Physics::default(), uniformity: Uniformity::default(), elements_per_segment: 1, section: SectionOptions::default() }
+        ModelOptions {
+            physics: Physics::default(),
+            uniformity: Uniformity::default(),
+            elements_per_segment: 1,
+            section: SectionOptions::default(),
+        }
     }
 }
 
@@ -184,10 +189,7 @@ fn transform(r: &Matrix3<f64>) -> Mat12 {
 /// Second moments (i33, i22) of a section in the frame of angle `a` (products dropped).
 fn moments_in_frame(s: &MaterialSection, a: f64) -> (f64, f64) {
     let (sn, c) = a.sin_cos();
-    (
-        c * c * s.izz + sn * sn * s.ixx + 2.0 * sn * c * s.ixz,
-        c * c * s.ixx + sn * sn * s.izz - 2.0 * sn * c * s.ixz,
-    )
+    (c * c * s.izz + sn * sn * s.ixx + 2.0 * sn * c * s.ixz, c * c * s.ixx + sn * sn * s.izz - 2.0 * sn * c * s.ixz)
 }
 
 /// Element section of one material: mean of the two bounding stations; a material present at
@@ -223,9 +225,8 @@ impl BeamModel {
     pub fn from_sections(sections: Vec<StationSection>, g_over_e: [f64; 2], options: ModelOptions) -> Result<BeamModel, ModelError> {
         let nseg = sections.len() - 1;
         let sub = options.elements_per_segment.max(1);
-        let mut seg: Vec<ElementSections> = (0..nseg)
-            .map(|i| MaterialId::ALL.map(|m| average_pair(sections[i].get(m), sections[i + 1].get(m))))
-            .collect();
+        let mut seg: Vec<ElementSections> =
+            (0..nseg).map(|i| MaterialId::ALL.map(|m| average_pair(sections[i].get(m), sections[i + 1].get(m)))).collect();
         if seg.iter().any(|s| s[0].is_none()) {
             return Err(ModelError::Geometry("every element needs compact bone".into()));
         }
@@ -329,11 +330,7 @@ impl BeamModel {
                         continue;
                     }
                     let (i33, i22) = moments_in_frame(sec, frame);
-                    let inert = Inertias {
-                        rho_a: sec.area,
-                        rho_i: if no_rotary { [0.0, 0.0] } else { [i33, i22] },
-                        rho_ip: i33 + i22,
-                    };
+                    let inert = Inertias { rho_a: sec.area, rho_i: if no_rotary { [0.0, 0.0] } else { [i33, i22] }, rho_ip: i33 + i22 };
                     let mg = t.transpose() * local_mass(l, &inert, shape_c) * t;
                     add(&mut m_unit[r], &dofs, &mg);
                 }

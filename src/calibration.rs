@@ -68,10 +68,8 @@ impl FrequencyData {
     }
 
     fn validate(&self) -> Result<(), CalibrationError> {
-        let field = |i: usize, f: &str, reason: String| CalibrationError::Field {
-            field: format!("measured_frequencies_table1[{i}].{f}"),
-            reason,
-        };
+        let field =
+            |i: usize, f: &str, reason: String| CalibrationError::Field { field: format!("measured_frequencies_table1[{i}].{f}"), reason };
         if self.frequencies.is_empty() {
             return Err(CalibrationError::Data("no measured frequencies".into()));
         }
@@ -190,7 +188,12 @@ struct Evaluation {
 }
 
 /// Calibrates the parameters that have a prior sd.
-pub fn calibrate(model: &BeamModel, materials: &Materials, data: &FrequencyData, opts: &CalibrationOptions) -> Result<CalibrationResult, CalibrationError> {
+pub fn calibrate(
+    model: &BeamModel,
+    materials: &Materials,
+    data: &FrequencyData,
+    opts: &CalibrationOptions,
+) -> Result<CalibrationResult, CalibrationError> {
     let priors = materials.priors();
     let prior_mean: Vec<f64> = priors.iter().map(|p| p.mean).collect();
     let free: Vec<usize> = (0..5).filter(|&j| priors[j].sd.is_some()).collect();
@@ -212,7 +215,8 @@ pub fn calibrate(model: &BeamModel, materials: &Materials, data: &FrequencyData,
     };
     let evaluate = |u: &DVector<f64>| -> Result<Evaluation, CalibrationError> {
         let modal = free_free(model, &values_of(u))?;
-        let f = DVector::from_iterator(labels.len(), labels.iter().map(|l| find(&modal, l).map(|m| m.f_hz)).collect::<Result<Vec<_>, _>>()?);
+        let f =
+            DVector::from_iterator(labels.len(), labels.iter().map(|l| find(&modal, l).map(|m| m.f_hz)).collect::<Result<Vec<_>, _>>()?);
         let r = &y - &f;
         let data_term: f64 = r.iter().zip(w.iter()).map(|(r, w)| r * r * w).sum();
         let prior_term: f64 = u.iter().zip(&u_sd).map(|(u, s)| ((1.0 - u) / s).powi(2)).sum();
@@ -282,9 +286,8 @@ pub fn calibrate(model: &BeamModel, materials: &Materials, data: &FrequencyData,
             }
         })
         .collect();
-    let correlation = (0..free.len())
-        .map(|a| (0..free.len()).map(|b| cov[(a, b)] / (cov[(a, a)] * cov[(b, b)]).sqrt()).collect())
-        .collect();
+    let correlation =
+        (0..free.len()).map(|a| (0..free.len()).map(|b| cov[(a, b)] / (cov[(a, a)] * cov[(b, b)]).sqrt()).collect()).collect();
     let modes: Vec<ModeFit> = data
         .frequencies
         .iter()

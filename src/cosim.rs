@@ -53,7 +53,9 @@ pub fn variables(rm: &ReducedModel) -> Vec<Variable> {
         let unit = if what == "force" { "N" } else { "N.m" };
         v.push(Variable {
             name: name.clone(),
-            description: format!("{what} on the tibia at the {port} joint centre, body-frame {axis} axis (X anterior, Y toward the knee, Z right)"),
+            description: format!(
+                "{what} on the tibia at the {port} joint centre, body-frame {axis} axis (X anterior, Y toward the knee, Z right)"
+            ),
             role: Role::Input,
             unit,
             start: Some(0.0),
@@ -76,7 +78,7 @@ pub fn variables(rm: &ReducedModel) -> Vec<Variable> {
         for q in GAUGE_QUANTITIES {
             v.push(Variable {
                 name: format!("{}.{q}", g.name),
-                description: format!("{q} strain of the {:?} gauge {} (periosteal surface)", g.kind, g.name).to_lowercase().replace(" strain strain", " strain"),
+                description: format!("{q} strain at {:?} gauge {} on the periosteal surface", g.kind, g.name).to_lowercase(),
                 role: Role::Output,
                 unit: "ustrain",
                 start: None,
@@ -180,7 +182,19 @@ impl Slave {
         }
         let damping = rm.settings.damping_ratio;
         let sim = Simulation::new(rm)?;
-        Ok(Slave { vars, outputs_map, n_inputs, sim, inputs: vec![0.0; n_inputs], slopes: vec![0.0; n_inputs], damping, time: 0.0, out: Outputs::default(), stale: true, u1: vec![0.0; n_inputs] })
+        Ok(Slave {
+            vars,
+            outputs_map,
+            n_inputs,
+            sim,
+            inputs: vec![0.0; n_inputs],
+            slopes: vec![0.0; n_inputs],
+            damping,
+            time: 0.0,
+            out: Outputs::default(),
+            stale: true,
+            u1: vec![0.0; n_inputs],
+        })
     }
 
     pub fn variables(&self) -> &[Variable] {
@@ -413,7 +427,11 @@ impl Slave {
         }
         let (ni, nm) = (word(12) as usize, word(16) as usize);
         if ni != self.inputs.len() || nm != self.sim.state().p.len() {
-            return Err(err(&format!("state is for {ni} inputs and {nm} modes, this model has {} and {}", self.inputs.len(), self.sim.state().p.len())));
+            return Err(err(&format!(
+                "state is for {ni} inputs and {nm} modes, this model has {} and {}",
+                self.inputs.len(),
+                self.sim.state().p.len()
+            )));
         }
         let need = 20 + 8 * (2 + 2 * ni + 2 * nm);
         if b.len() != need {

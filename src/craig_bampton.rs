@@ -82,7 +82,13 @@ impl CraigBampton {
 }
 
 /// Reduces a beam model with its materials at `values`.
-pub fn reduce(model: &BeamModel, values: &MaterialValues, ports: &[Port], modes: ModeSelection, inertia_relief: bool) -> Result<CraigBampton, ReductionError> {
+pub fn reduce(
+    model: &BeamModel,
+    values: &MaterialValues,
+    ports: &[Port],
+    modes: ModeSelection,
+    inertia_relief: bool,
+) -> Result<CraigBampton, ReductionError> {
     let cond = attach(model, ports)?;
     let (k, m) = (model.stiffness(values), model.mass(values));
     let kw = cond.t.transpose() * &k * &cond.t;

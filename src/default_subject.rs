@@ -153,10 +153,7 @@ pub fn subject() -> Subject {
 /// A tibia of the default's construction with other dimensions.
 pub fn subject_with(d: &Dimensions) -> Subject {
     let ys = station_heights();
-    let stations: Vec<Station> = ys
-        .iter()
-        .map(|&y| Station { y, contours: Some(contours_at(d, y / LENGTH)), properties: None })
-        .collect();
+    let stations: Vec<Station> = ys.iter().map(|&y| Station { y, contours: Some(contours_at(d, y / LENGTH)), properties: None }).collect();
     let side = Side::Right;
     let medial = side.medial_z();
     let station_at = |y: f64| ys.iter().position(|&v| (v - y).abs() < 1e-9).expect("station exists");

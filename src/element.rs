@@ -50,10 +50,22 @@ impl PlaneShape {
     fn new(l: f64, c: f64) -> Self {
         // Rows: v(0), ψ(0), v(L), ψ(L) in terms of (a0, a1, a2, a3).
         let g = Matrix4::new(
-            1.0, 0.0, 0.0, 0.0, //
-            0.0, 1.0, 0.0, c, //
-            1.0, l, l * l, l * l * l, //
-            0.0, 1.0, 2.0 * l, 3.0 * l * l + c,
+            1.0,
+            0.0,
+            0.0,
+            0.0, //
+            0.0,
+            1.0,
+            0.0,
+            c, //
+            1.0,
+            l,
+            l * l,
+            l * l * l, //
+            0.0,
+            1.0,
+            2.0 * l,
+            3.0 * l * l + c,
         );
         let a = g.try_inverse().expect("Timoshenko shape matrix is regular for L > 0");
         PlaneShape { a, c }
@@ -186,10 +198,22 @@ mod tests {
         let phi = 12.0 * ei / (kga * l * l);
         let f = ei / ((1.0 + phi) * l.powi(3));
         Matrix4::new(
-            12.0, 6.0 * l, -12.0, 6.0 * l,
-            6.0 * l, (4.0 + phi) * l * l, -6.0 * l, (2.0 - phi) * l * l,
-            -12.0, -6.0 * l, 12.0, -6.0 * l,
-            6.0 * l, (2.0 - phi) * l * l, -6.0 * l, (4.0 + phi) * l * l,
+            12.0,
+            6.0 * l,
+            -12.0,
+            6.0 * l,
+            6.0 * l,
+            (4.0 + phi) * l * l,
+            -6.0 * l,
+            (2.0 - phi) * l * l,
+            -12.0,
+            -6.0 * l,
+            12.0,
+            -6.0 * l,
+            6.0 * l,
+            (2.0 - phi) * l * l,
+            -6.0 * l,
+            (4.0 + phi) * l * l,
         ) * f
     }
 
@@ -209,10 +233,22 @@ mod tests {
         let (_, m) = plane_bending(l, 0.0, None, ra, 0.0, 0.0);
         let f = ra * l / 420.0;
         let r = Matrix4::new(
-            156.0, 22.0 * l, 54.0, -13.0 * l,
-            22.0 * l, 4.0 * l * l, 13.0 * l, -3.0 * l * l,
-            54.0, 13.0 * l, 156.0, -22.0 * l,
-            -13.0 * l, -3.0 * l * l, -22.0 * l, 4.0 * l * l,
+            156.0,
+            22.0 * l,
+            54.0,
+            -13.0 * l,
+            22.0 * l,
+            4.0 * l * l,
+            13.0 * l,
+            -3.0 * l * l,
+            54.0,
+            13.0 * l,
+            156.0,
+            -22.0 * l,
+            -13.0 * l,
+            -3.0 * l * l,
+            -22.0 * l,
+            4.0 * l * l,
         ) * f;
         assert!((m - r).norm() < 1e-12 * r.norm());
     }

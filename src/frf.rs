@@ -164,7 +164,10 @@ const JOHNSON_RUNS: &str = include_str!("../examples/data/johnson_leg_runs.json"
 /// Bone law of seed 001 run `n` (table 1; B1, B2, B4 printed in GPa).
 pub fn seed_bone_law(run: usize) -> Result<ThreeParameterSolid, String> {
     let v: serde_json::Value = serde_json::from_str(JOHNSON_RUNS).map_err(|e| e.to_string())?;
-    let row = v["bone_table1"].as_array().and_then(|t| t.iter().find(|r| r["run"] == run)).ok_or_else(|| format!("seed 001 has runs 1-8, not {run}"))?;
+    let row = v["bone_table1"]
+        .as_array()
+        .and_then(|t| t.iter().find(|r| r["run"] == run))
+        .ok_or_else(|| format!("seed 001 has runs 1-8, not {run}"))?;
     let g = |k: &str| row[k].as_f64().ok_or_else(|| format!("bone_table1 run {run}: `{k}` missing"));
     Ok(ThreeParameterSolid { b1: g("B1_GPa")? * 1e9, b2: g("B2_GPa")? * 1e9, b3: g("B3_per_s")?, b4: g("B4_GPa")? * 1e9 })
 }

@@ -34,23 +34,12 @@ impl AreaMoments {
     /// Second moments about the centroid: (∫x'², ∫z'², ∫x'z').
     pub fn central(&self) -> (f64, f64, f64) {
         let [cx, cz] = self.centroid();
-        (
-            self.xx - self.a * cx * cx,
-            self.zz - self.a * cz * cz,
-            self.xz - self.a * cx * cz,
-        )
+        (self.xx - self.a * cx * cx, self.zz - self.a * cz * cz, self.xz - self.a * cx * cz)
     }
 
     /// Moments of `self` minus `other` (a hole).
     pub fn minus(&self, o: &AreaMoments) -> AreaMoments {
-        AreaMoments {
-            a: self.a - o.a,
-            sx: self.sx - o.sx,
-            sz: self.sz - o.sz,
-            xx: self.xx - o.xx,
-            zz: self.zz - o.zz,
-            xz: self.xz - o.xz,
-        }
+        AreaMoments { a: self.a - o.a, sx: self.sx - o.sx, sz: self.sz - o.sz, xx: self.xx - o.xx, zz: self.zz - o.zz, xz: self.xz - o.xz }
     }
 }
 
@@ -128,14 +117,7 @@ impl Polygon {
             m.xz += (x0 * z1 + 2.0 * x0 * z0 + 2.0 * x1 * z1 + x1 * z0) * c / 24.0;
         }
         if m.a < 0.0 {
-            m = AreaMoments {
-                a: -m.a,
-                sx: -m.sx,
-                sz: -m.sz,
-                xx: -m.xx,
-                zz: -m.zz,
-                xz: -m.xz,
-            };
+            m = AreaMoments { a: -m.a, sx: -m.sx, sz: -m.sz, xx: -m.xx, zz: -m.zz, xz: -m.xz };
         }
         m
     }
@@ -226,12 +208,7 @@ impl Polygon {
 
     /// The polygon translated by `d` and scaled about the origin by `s` (x, z separately).
     pub fn transformed(&self, scale: [f64; 2], shift: [f64; 2]) -> Polygon {
-        Polygon(
-            self.0
-                .iter()
-                .map(|p| [p[0] * scale[0] + shift[0], p[1] * scale[1] + shift[1]])
-                .collect(),
-        )
+        Polygon(self.0.iter().map(|p| [p[0] * scale[0] + shift[0], p[1] * scale[1] + shift[1]]).collect())
     }
 }
 
@@ -249,11 +226,7 @@ pub fn segments_intersect(p0: [f64; 2], p1: [f64; 2], q0: [f64; 2], q1: [f64; 2]
         return true;
     }
     let on = |a: [f64; 2], b: [f64; 2], c: [f64; 2], d: f64| {
-        d == 0.0
-            && c[0] >= a[0].min(b[0])
-            && c[0] <= a[0].max(b[0])
-            && c[1] >= a[1].min(b[1])
-            && c[1] <= a[1].max(b[1])
+        d == 0.0 && c[0] >= a[0].min(b[0]) && c[0] <= a[0].max(b[0]) && c[1] >= a[1].min(b[1]) && c[1] <= a[1].max(b[1])
     };
     on(q0, q1, p0, d1) || on(q0, q1, p1, d2) || on(p0, p1, q0, d3) || on(p0, p1, q1, d4)
 }
@@ -279,7 +252,12 @@ mod tests {
     fn rectangle_moments_match_closed_form() {
         // b x h rectangle centred at (1, 2): I about centroid = b h^3 / 12 etc.
         let (b, h) = (0.3, 0.1);
-        let r = Polygon(vec![[1.0 - b / 2.0, 2.0 - h / 2.0], [1.0 + b / 2.0, 2.0 - h / 2.0], [1.0 + b / 2.0, 2.0 + h / 2.0], [1.0 - b / 2.0, 2.0 + h / 2.0]]);
+        let r = Polygon(vec![
+            [1.0 - b / 2.0, 2.0 - h / 2.0],
+            [1.0 + b / 2.0, 2.0 - h / 2.0],
+            [1.0 + b / 2.0, 2.0 + h / 2.0],
+            [1.0 - b / 2.0, 2.0 + h / 2.0],
+        ]);
         let m = r.moments();
         let (ixx, izz, ixz) = m.central();
         assert!((m.a - b * h).abs() < 1e-15);

@@ -20,10 +20,7 @@ pub struct Port {
 
 /// The subject's standard ports: knee then ankle joint centre.
 pub fn joint_ports(subject: &Subject) -> Vec<Port> {
-    vec![
-        Port { name: "knee".into(), position: subject.joints.knee },
-        Port { name: "ankle".into(), position: subject.joints.ankle },
-    ]
+    vec![Port { name: "knee".into(), position: subject.joints.knee }, Port { name: "ankle".into(), position: subject.joints.ankle }]
 }
 
 /// A port tied to a beam node.

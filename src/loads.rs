@@ -42,7 +42,8 @@ pub enum LoadError {
 }
 
 const OPENSIM_COLUMNS: [&str; 12] = [
-    "knee_fx", "knee_fy", "knee_fz", "knee_mx", "knee_my", "knee_mz", "ankle_fx", "ankle_fy", "ankle_fz", "ankle_mx", "ankle_my", "ankle_mz",
+    "knee_fx", "knee_fy", "knee_fz", "knee_mx", "knee_my", "knee_mz", "ankle_fx", "ankle_fy", "ankle_fz", "ankle_mx", "ankle_my",
+    "ankle_mz",
 ];
 
 impl LoadTable {
@@ -59,7 +60,10 @@ impl LoadTable {
         let header = header.trim_start_matches('#').split('(').next().unwrap_or_default();
         let header: Vec<String> = header.split(',').map(|s| s.trim().to_string()).filter(|s| !s.is_empty()).collect();
         if header.first().map(|s| s.as_str()) != Some("t") && header.first().map(|s| s.as_str()) != Some("time") {
-            return Err(LoadError::Header(format!("first column must be `t` or `time`, found `{}`", header.first().cloned().unwrap_or_default())));
+            return Err(LoadError::Header(format!(
+                "first column must be `t` or `time`, found `{}`",
+                header.first().cloned().unwrap_or_default()
+            )));
         }
         let wanted: Vec<String> = match frame {
             LoadFrame::Body => inputs.to_vec(),
@@ -85,7 +89,8 @@ impl LoadTable {
             }
             let num = |i: usize| -> Result<f64, LoadError> {
                 let s = rec.get(i).ok_or_else(|| LoadError::Line { line, reason: format!("missing column {}", i + 1) })?;
-                let v: f64 = s.parse().map_err(|_| LoadError::Line { line, reason: format!("`{s}` is not a number (column `{}`)", header[i]) })?;
+                let v: f64 =
+                    s.parse().map_err(|_| LoadError::Line { line, reason: format!("`{s}` is not a number (column `{}`)", header[i]) })?;
                 if !v.is_finite() {
                     return Err(LoadError::Line { line, reason: format!("non-finite value in column `{}`", header[i]) });
                 }

@@ -10,17 +10,21 @@ use serde_json::json;
 use tibiafmu::beam_model::{BeamModel, ModelOptions, Variant};
 use tibiafmu::calibration::{calibrate, CalibrationOptions, CalibrationResult, FrequencyData};
 use tibiafmu::loads::{LoadFrame, LoadTable};
-use tibiafmu::modal_stepper::Hold;
-use tibiafmu::reduced_model::{ModeSpec, ReducedModel, ReductionSettings};
-use tibiafmu::simulation::{Outputs, Simulation};
 use tibiafmu::material::MaterialValues;
+use tibiafmu::modal_stepper::Hold;
 use tibiafmu::modes::free_free;
+use tibiafmu::reduced_model::{ModeSpec, ReducedModel, ReductionSettings};
 use tibiafmu::section::{SectionOptions, TorsionMethod};
+use tibiafmu::simulation::{Outputs, Simulation};
 use tibiafmu::subject::Subject;
 use tibiafmu::{default_subject, reductions};
 
 #[derive(Parser)]
-#[command(name = "tibiafmu", version, about = "Per-subject flexible human tibia: beam FE from section contours, free-free modes, Bayesian calibration")]
+#[command(
+    name = "tibiafmu",
+    version,
+    about = "Per-subject flexible human tibia: beam FE from section contours, free-free modes, Bayesian calibration"
+)]
 struct Cli {
     #[command(subcommand)]
     command: Command,
@@ -230,7 +234,9 @@ fn reduction_settings(args: &ModelArgs, r: &ReductionArgs, subject: &Subject, mo
 /// The seed-001 shaker and accelerometer: the anteromedial midshaft gauge point, loaded and
 /// read along the radial direction from the compact bone's centroid.
 fn drive_point(subject: &Subject, model: &BeamModel) -> Result<tibiafmu::frf::DrivePoint> {
-    let g = subject.gauge("anteromedial_midshaft").ok_or_else(|| anyhow::anyhow!("the subject has no gauge `anteromedial_midshaft` to drive the FRF at"))?;
+    let g = subject
+        .gauge("anteromedial_midshaft")
+        .ok_or_else(|| anyhow::anyhow!("the subject has no gauge `anteromedial_midshaft` to drive the FRF at"))?;
     let c = model.sections[g.station].materials[0].map(|m| m.centroid).unwrap_or([0.0, 0.0]);
     let (dx, dz) = (g.point[0] - c[0], g.point[1] - c[1]);
     let n = (dx * dx + dz * dz).sqrt();
@@ -398,7 +404,9 @@ fn run(cli: Cli) -> Result<()> {
                     .enumerate()
                     .map(|(i, m)| json!({"index": i + 1, "f_hz": m.f_hz, "type": m.label(), "energy_fractions": m.fractions}))
                     .collect();
-                print_json(&json!({"subject": subject.id, "variant": variant.map(|v| v.letter()), "dof": model.ndof(), "mass_kg": model.total_mass(&values), "modes": list}));
+                print_json(
+                    &json!({"subject": subject.id, "variant": variant.map(|v| v.letter()), "dof": model.ndof(), "mass_kg": model.total_mass(&values), "modes": list}),
+                );
             } else {
                 println!("{}: {} DOF, mass {:.4} kg", subject.id, model.ndof(), model.total_mass(&values));
                 println!("{:>3} {:>9} {:>6}   FML    FAP    T      L", "#", "f [Hz]", "type");
@@ -423,7 +431,10 @@ fn run(cli: Cli) -> Result<()> {
                 for m in &r.modes {
                     println!("{:<7} {:>8.0} {:>4.0} {:>9.1} {:>+8.2} %", m.label, m.measured_hz, m.sd_hz, m.model_hz, m.deviation_pct);
                 }
-                println!("\nRMS deviation {:.2} %, max |deviation| {:.2} %, {} iterations, S = {:.3}", r.rms_deviation_pct, r.max_abs_deviation_pct, r.iterations, r.objective);
+                println!(
+                    "\nRMS deviation {:.2} %, max |deviation| {:.2} %, {} iterations, S = {:.3}",
+                    r.rms_deviation_pct, r.max_abs_deviation_pct, r.iterations, r.objective
+                );
                 println!("predicted (not fitted):");
                 for p in &r.predicted {
                     println!("  {:<7} {:>8.1} Hz", p.label, p.model_hz);
@@ -444,7 +455,14 @@ fn run(cli: Cli) -> Result<()> {
                 println!("variant  |change| range   per mode (FML-1 FAP-1 FML-2 FAP-2 FML-3 FAP-3) [%]");
                 for r in &rows {
                     let per: Vec<String> = r.changes.iter().map(|c| format!("{:+6.2}", c.change_pct)).collect();
-                    println!("({})  {:5.2}-{:5.2} %   {}   {}", r.variant, r.abs_change_range_pct[0], r.abs_change_range_pct[1], per.join(" "), r.description);
+                    println!(
+                        "({})  {:5.2}-{:5.2} %   {}   {}",
+                        r.variant,
+                        r.abs_change_range_pct[0],
+                        r.abs_change_range_pct[1],
+                        per.join(" "),
+                        r.description
+                    );
                 }
             }
         }
@@ -476,7 +494,15 @@ fn run(cli: Cli) -> Result<()> {
                     let a = |i: usize| s.materials[i].map_or(0.0, |m| m.area * 1e6);
                     println!(
                         "{:7.1} {:8.1} {:8.1} {:8.1} {:8.0} {:8.0}  {:5.2}  {:5.3} {:6.1}",
-                        s.y * 1e3, a(0), a(1), a(2), p.i22 * 1e12, p.i33 * 1e12, c.torsion_constant / c.polar(), c.shear_coefficient, p.angle.to_degrees()
+                        s.y * 1e3,
+                        a(0),
+                        a(1),
+                        a(2),
+                        p.i22 * 1e12,
+                        p.i33 * 1e12,
+                        c.torsion_constant / c.polar(),
+                        c.shear_coefficient,
+                        p.angle.to_degrees()
                     );
                 }
             }
@@ -515,11 +541,22 @@ fn run(cli: Cli) -> Result<()> {
             } else {
                 println!(
                     "{}: {} modal coordinates ({} constraint + {} fixed-interface modes, orthonormalised: 6 rigid-body), mass {:.4} kg",
-                    rm.subject_id, rm.n_modes(), 6 * rm.ports.len(), rm.fixed_interface_hz.len(), rm.mass_properties.mass
+                    rm.subject_id,
+                    rm.n_modes(),
+                    6 * rm.ports.len(),
+                    rm.fixed_interface_hz.len(),
+                    rm.mass_properties.mass
                 );
                 println!("{:>3} {:>6} {:>10} {:>10} {:>9}", "#", "type", "full [Hz]", "reduced", "error");
                 for r in summary["modes"].as_array().unwrap() {
-                    println!("{:>3} {:>6} {:>10.1} {:>10.1} {:>+8.3} %", r["index"].as_u64().unwrap(), r["type"].as_str().unwrap(), r["full_hz"].as_f64().unwrap(), r["reduced_hz"].as_f64().unwrap(), r["error_pct"].as_f64().unwrap());
+                    println!(
+                        "{:>3} {:>6} {:>10.1} {:>10.1} {:>+8.3} %",
+                        r["index"].as_u64().unwrap(),
+                        r["type"].as_str().unwrap(),
+                        r["full_hz"].as_f64().unwrap(),
+                        r["reduced_hz"].as_f64().unwrap(),
+                        r["error_pct"].as_f64().unwrap()
+                    );
                 }
             }
         }
@@ -547,8 +584,14 @@ fn run(cli: Cli) -> Result<()> {
             } else {
                 println!("peak strains over {:.3} s at h = {step} s [microstrain]:", run.duration);
                 for (name, p) in run.peaks.as_object().unwrap() {
-                    println!("  {name:<28} principal max {:>8.1}  principal min {:>8.1}  max shear {:>8.1}  axial [{:>8.1}, {:>8.1}]",
-                        p["principal_max"].as_f64().unwrap(), p["principal_min"].as_f64().unwrap(), p["shear_max"].as_f64().unwrap(), p["axial_min"].as_f64().unwrap(), p["axial_max"].as_f64().unwrap());
+                    println!(
+                        "  {name:<28} principal max {:>8.1}  principal min {:>8.1}  max shear {:>8.1}  axial [{:>8.1}, {:>8.1}]",
+                        p["principal_max"].as_f64().unwrap(),
+                        p["principal_min"].as_f64().unwrap(),
+                        p["shear_max"].as_f64().unwrap(),
+                        p["axial_min"].as_f64().unwrap(),
+                        p["axial_max"].as_f64().unwrap()
+                    );
                 }
             }
         }
@@ -570,7 +613,14 @@ fn run(cli: Cli) -> Result<()> {
             if args.json {
                 print_json(&summary);
             } else {
-                println!("wrote {} (GUID {}, {} inputs, {} outputs, {} modal coordinates)", output.display(), md.guid, summary["inputs"], summary["outputs"], rm.n_modes());
+                println!(
+                    "wrote {} (GUID {}, {} inputs, {} outputs, {} modal coordinates)",
+                    output.display(),
+                    md.guid,
+                    summary["inputs"],
+                    summary["outputs"],
+                    rm.n_modes()
+                );
             }
         }
         Command::Cosim { fmu, loads, frame, step, output, gauge, plot, json: as_json } => {
@@ -578,7 +628,8 @@ fn run(cli: Cli) -> Result<()> {
                 anyhow::bail!("--step must be a positive number of seconds, found {step}");
             }
             let loaded = tibiafmu::driver::LoadedFmu::open(&fmu).with_context(|| format!("loading {}", fmu.display()))?;
-            let inputs: Vec<String> = loaded.md.variables.iter().filter(|v| v.causality == model_description::Causality::Input).map(|v| v.name.clone()).collect();
+            let inputs: Vec<String> =
+                loaded.md.variables.iter().filter(|v| v.causality == model_description::Causality::Input).map(|v| v.name.clone()).collect();
             let table = LoadTable::from_file(&loads, frame, &inputs).with_context(|| format!("load table {}", loads.display()))?;
             let run = tibiafmu::driver::simulate(&loaded, &table, step).context("co-simulation")?;
             if let Some(path) = &output {
@@ -591,7 +642,9 @@ fn run(cli: Cli) -> Result<()> {
                 write_atomic(path, csv.as_bytes())?;
                 eprintln!("wrote {} ({} rows)", path.display(), run.rows.len());
             }
-            let col = |q: &str| run.names.iter().position(|n| n == &format!("{gauge}.{q}")).ok_or_else(|| anyhow::anyhow!("the FMU has no gauge `{gauge}`"));
+            let col = |q: &str| {
+                run.names.iter().position(|n| n == &format!("{gauge}.{q}")).ok_or_else(|| anyhow::anyhow!("the FMU has no gauge `{gauge}`"))
+            };
             let (a, b, c) = (col("principal_max")?, col("principal_min")?, col("shear_max")?);
             let max = |i: usize| run.rows.iter().map(|r| r[i]).fold(f64::NEG_INFINITY, f64::max);
             let min = |i: usize| run.rows.iter().map(|r| r[i]).fold(f64::INFINITY, f64::min);
@@ -602,16 +655,27 @@ fn run(cli: Cli) -> Result<()> {
                     .iter()
                     .map(|(i, n)| (n.to_string(), run.rows.iter().map(|r| r[*i]).collect()))
                     .collect();
-                tibiafmu::plot::strains_svg(p, &format!("{gauge} strains through the FMU ({})", loads.file_name().and_then(|n| n.to_str()).unwrap_or("loads")), &t, &series).map_err(|e| anyhow::anyhow!("plot {}: {e}", p.display()))?;
+                tibiafmu::plot::strains_svg(
+                    p,
+                    &format!("{gauge} strains through the FMU ({})", loads.file_name().and_then(|n| n.to_str()).unwrap_or("loads")),
+                    &t,
+                    &series,
+                )
+                .map_err(|e| anyhow::anyhow!("plot {}: {e}", p.display()))?;
                 eprintln!("wrote {}", p.display());
             }
             let seed = json!({"principal_max": 305.0, "principal_min": -645.0, "shear_max": 948.0});
             if as_json {
-                print_json(&json!({"fmu": fmu.display().to_string(), "steps": run.rows.len() - 1, "step_s": step, "gauge": gauge, "peaks_microstrain": peaks, "seed002_table3_simulation": seed}));
+                print_json(
+                    &json!({"fmu": fmu.display().to_string(), "steps": run.rows.len() - 1, "step_s": step, "gauge": gauge, "peaks_microstrain": peaks, "seed002_table3_simulation": seed}),
+                );
             } else {
                 println!("{gauge}, peaks over the run [microstrain]      this FMU   seed 002 table 3 (simulation / in vivo range)");
                 println!("  max principal strain                        {:>8.1}   305 / 394-840", peaks["principal_max"].as_f64().unwrap());
-                println!("  min principal strain                        {:>8.1}   -645 / -434 to -672", peaks["principal_min"].as_f64().unwrap());
+                println!(
+                    "  min principal strain                        {:>8.1}   -645 / -434 to -672",
+                    peaks["principal_min"].as_f64().unwrap()
+                );
                 println!("  max shear strain                            {:>8.1}   948 / 829-1183", peaks["shear_max"].as_f64().unwrap());
             }
         }
@@ -636,7 +700,9 @@ fn run(cli: Cli) -> Result<()> {
                 other => anyhow::bail!("--method must be `modal` or `full`, found `{other}`"),
             };
             if args.json {
-                print_json(&json!({"run": run, "f_hz": frf.f_hz, "accelerance": frf.accelerance, "peaks": frf.peaks, "unit": "m/s2 per N"}));
+                print_json(
+                    &json!({"run": run, "f_hz": frf.f_hz, "accelerance": frf.accelerance, "peaks": frf.peaks, "unit": "m/s2 per N"}),
+                );
             } else {
                 println!("seed 001 run {run}: drive-point accelerance at anteromedial_midshaft, pinned tibia");
                 for p in &frf.peaks {
@@ -649,7 +715,14 @@ fn run(cli: Cli) -> Result<()> {
                 println!("{}", default_subject::subject().to_json());
             } else if let Some(path) = check {
                 let s = Subject::from_file(&path).with_context(|| format!("subject file {}", path.display()))?;
-                eprintln!("{}: valid, {} stations over {:.1} mm, {} gauges, {} accelerometers", s.id, s.stations.len(), s.length() * 1e3, s.gauges.len(), s.accelerometers.len());
+                eprintln!(
+                    "{}: valid, {} stations over {:.1} mm, {} gauges, {} accelerometers",
+                    s.id,
+                    s.stations.len(),
+                    s.length() * 1e3,
+                    s.gauges.len(),
+                    s.accelerometers.len()
+                );
             } else {
                 anyhow::bail!("give --default or --check FILE");
             }

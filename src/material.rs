@@ -108,13 +108,7 @@ impl Materials {
 
     /// The priors of the five calibration parameters in seed order (E1, E2, rho1, rho2, rho3).
     pub fn priors(&self) -> [Prior; 5] {
-        [
-            self.compact.youngs_modulus,
-            self.cancellous.youngs_modulus,
-            self.compact.density,
-            self.cancellous.density,
-            self.marrow.density,
-        ]
+        [self.compact.youngs_modulus, self.cancellous.youngs_modulus, self.compact.density, self.cancellous.density, self.marrow.density]
     }
 
     /// Seed 000 table 2 priors. The prior sd of rho2 and rho3 is illegible in the scan; we take

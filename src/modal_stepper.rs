@@ -77,11 +77,7 @@ pub enum StepError {
     NonFiniteInput(usize),
     /// A vector or matrix has the wrong length.
     #[error("dimension mismatch for {what}: expected {expected}, got {got}")]
-    Dimension {
-        what: &'static str,
-        expected: usize,
-        got: usize,
-    },
+    Dimension { what: &'static str, expected: usize, got: usize },
     /// `Hold::First` needs the inputs at `t + h`.
     #[error("Hold::First requires the inputs at t+h (u1 was None)")]
     MissingNextInput,
@@ -114,10 +110,7 @@ pub struct ModalState {
 impl ModalState {
     /// The state at rest (all zeros) for `n_modes` modes.
     pub fn zeros(n_modes: usize) -> Self {
-        Self {
-            p: vec![0.0; n_modes],
-            v: vec![0.0; n_modes],
-        }
+        Self { p: vec![0.0; n_modes], v: vec![0.0; n_modes] }
     }
 }
 
@@ -180,18 +173,8 @@ impl Discretisation {
 
 impl ModalSystem {
     /// Builds and validates a system (ω ≥ 0, ζ ≥ 0, all finite, consistent lengths).
-    pub fn new(
-        omega: Vec<f64>,
-        zeta: Vec<f64>,
-        input: Vec<f64>,
-        n_inputs: usize,
-    ) -> Result<Self, StepError> {
-        let sys = Self {
-            omega,
-            zeta,
-            input,
-            n_inputs,
-        };
+    pub fn new(omega: Vec<f64>, zeta: Vec<f64>, input: Vec<f64>, n_inputs: usize) -> Result<Self, StepError> {
+        let sys = Self { omega, zeta, input, n_inputs };
         sys.validate()?;
         Ok(sys)
     }
@@ -205,32 +188,18 @@ impl ModalSystem {
     fn validate(&self) -> Result<(), StepError> {
         let n = self.omega.len();
         if self.zeta.len() != n {
-            return Err(StepError::Dimension {
-                what: "zeta (one per mode)",
-                expected: n,
-                got: self.zeta.len(),
-            });
+            return Err(StepError::Dimension { what: "zeta (one per mode)", expected: n, got: self.zeta.len() });
         }
-        let expected = n
-            .checked_mul(self.n_inputs)
-            .ok_or_else(|| StepError::InvalidSystem("n_modes × n_inputs overflows usize".into()))?;
+        let expected = n.checked_mul(self.n_inputs).ok_or_else(|| StepError::InvalidSystem("n_modes × n_inputs overflows usize".into()))?;
         if self.input.len() != expected {
-            return Err(StepError::Dimension {
-                what: "input matrix (n_modes × n_inputs)",
-                expected,
-                got: self.input.len(),
-            });
+            return Err(StepError::Dimension { what: "input matrix (n_modes × n_inputs)", expected, got: self.input.len() });
         }
         for (i, (&w, &z)) in self.omega.iter().zip(&self.zeta).enumerate() {
             if !(w.is_finite() && w >= 0.0) {
-                return Err(StepError::InvalidSystem(format!(
-                    "omega[{i}] = {w} must be finite and >= 0"
-                )));
+                return Err(StepError::InvalidSystem(format!("omega[{i}] = {w} must be finite and >= 0")));
             }
             if !(z.is_finite() && z >= 0.0) {
-                return Err(StepError::InvalidSystem(format!(
-                    "zeta[{i}] = {z} must be finite and >= 0"
-                )));
+                return Err(StepError::InvalidSystem(format!("zeta[{i}] = {z} must be finite and >= 0")));
             }
         }
         if let Some(k) = self.input.iter().position(|b| !b.is_finite()) {
@@ -245,11 +214,7 @@ impl ModalSystem {
 
     /// Exact ZOH/FOH coefficients for step size `h` (O(n_modes), a few transcendentals per mode).
     pub fn discretise(&self, h: f64) -> Result<Discretisation, StepError> {
-        let mut d = Discretisation {
-            h: f64::NAN,
-            n: 0,
-            coef: Vec::with_capacity(N_COEF * self.n_modes()),
-        };
+        let mut d = Discretisation { h: f64::NAN, n: 0, coef: Vec::with_capacity(N_COEF * self.n_modes()) };
         self.discretise_into(h, &mut d)?;
         Ok(d)
     }
@@ -285,16 +250,8 @@ impl ModalSystem {
     ///
     /// Panics if `u.len() != n_inputs` or `g.len() != n_modes`.
     pub fn modal_forces(&self, u: &[f64], g: &mut [f64]) {
-        assert_eq!(
-            u.len(),
-            self.n_inputs,
-            "modal_forces: u has the wrong length"
-        );
-        assert_eq!(
-            g.len(),
-            self.n_modes(),
-            "modal_forces: g has the wrong length"
-        );
+        assert_eq!(u.len(), self.n_inputs, "modal_forces: u has the wrong length");
+        assert_eq!(g.len(), self.n_modes(), "modal_forces: g has the wrong length");
         mat_vec(&self.input, self.n_inputs, u, g);
     }
 
@@ -304,18 +261,9 @@ impl ModalSystem {
     /// Panics if `u`, `out` or the state have the wrong length.
     pub fn accelerations(&self, state: &ModalState, u: &[f64], out: &mut [f64]) {
         let n = self.n_modes();
-        assert!(
-            state.p.len() == n && state.v.len() == n,
-            "accelerations: state has the wrong length"
-        );
+        assert!(state.p.len() == n && state.v.len() == n, "accelerations: state has the wrong length");
         self.modal_forces(u, out);
-        for ((((a, &w), &z), &p), &v) in out
-            .iter_mut()
-            .zip(&self.omega)
-            .zip(&self.zeta)
-            .zip(&state.p)
-            .zip(&state.v)
-        {
+        for ((((a, &w), &z), &p), &v) in out.iter_mut().zip(&self.omega).zip(&self.zeta).zip(&state.p).zip(&state.v) {
             *a -= 2.0 * z * w * v + w * w * p;
         }
     }
@@ -381,14 +329,7 @@ impl Stepper {
     ///
     /// Errors (state untouched): non-finite or non-positive h, wrong lengths, missing `u1`,
     /// non-finite inputs, invalid system.
-    pub fn step(
-        &mut self,
-        state: &mut ModalState,
-        h: f64,
-        hold: Hold,
-        u0: &[f64],
-        u1: Option<&[f64]>,
-    ) -> Result<(), StepError> {
+    pub fn step(&mut self, state: &mut ModalState, h: f64, hold: Hold, u0: &[f64], u1: Option<&[f64]>) -> Result<(), StepError> {
         if !(h.is_finite() && h > 0.0) {
             return Err(StepError::NonPositiveStep(h));
         }
@@ -413,12 +354,7 @@ impl Stepper {
         }
         self.select(h)?;
 
-        let hit = self.memo_valid
-            && self
-                .u_memo
-                .iter()
-                .zip(u0)
-                .all(|(a, b)| a.to_bits() == b.to_bits());
+        let hit = self.memo_valid && self.u_memo.iter().zip(u0).all(|(a, b)| a.to_bits() == b.to_bits());
         let d = &self.cache[0];
         match u1 {
             None => {
@@ -459,10 +395,7 @@ impl Stepper {
             let d = self.system.discretise(h)?;
             self.cache.push(d);
         } else {
-            let lru = self
-                .cache
-                .last_mut()
-                .expect("cache is full, hence non-empty");
+            let lru = self.cache.last_mut().expect("cache is full, hence non-empty");
             self.system.discretise_into(h, lru)?;
         }
         self.cache.rotate_right(1);
@@ -474,11 +407,7 @@ fn check_len(what: &'static str, expected: usize, got: usize) -> Result<(), Step
     if expected == got {
         Ok(())
     } else {
-        Err(StepError::Dimension {
-            what,
-            expected,
-            got,
-        })
+        Err(StepError::Dimension { what, expected, got })
     }
 }
 
@@ -546,11 +475,7 @@ fn mat_vec_t(bt: &[f64], u: &[f64], g: &mut [f64]) {
 #[inline]
 fn mat_vec2_t(bt: &[f64], u0: &[f64], u1: &[f64], g0: &mut [f64], g1: &mut [f64]) {
     let n_pad = g0.len();
-    for (b, (gb0, gb1)) in g0
-        .chunks_exact_mut(BLOCK)
-        .zip(g1.chunks_exact_mut(BLOCK))
-        .enumerate()
-    {
+    for (b, (gb0, gb1)) in g0.chunks_exact_mut(BLOCK).zip(g1.chunks_exact_mut(BLOCK)).enumerate() {
         let mut acc0 = [0.0f64; BLOCK];
         let mut acc1 = [0.0f64; BLOCK];
         for (j, (&a, &c)) in u0.iter().zip(u1).enumerate() {
@@ -575,28 +500,9 @@ fn mode_coefficients(omega: f64, zeta: f64, h: f64) -> Coef {
     let d11 = -w2 * k.s1;
     let d22 = -(two_a * k.s + w2 * k.s1);
     let (f11, f22) = k.direct.unwrap_or((1.0 + d11, 1.0 + d22));
-    let (c11, kp) = if d11.abs() <= 0.5 {
-        (d11, 1.0)
-    } else {
-        (f11, 0.0)
-    };
-    let (c22, kv) = if d22.abs() <= 0.5 {
-        (d22, 1.0)
-    } else {
-        (f22, 0.0)
-    };
-    [
-        c11,
-        k.s,
-        -w2 * k.s,
-        c22,
-        k.s1,
-        k.s,
-        k.s2 / h,
-        k.s1 / h,
-        kp,
-        kv,
-    ]
+    let (c11, kp) = if d11.abs() <= 0.5 { (d11, 1.0) } else { (f11, 0.0) };
+    let (c22, kv) = if d22.abs() <= 0.5 { (d22, 1.0) } else { (f22, 0.0) };
+    [c11, k.s, -w2 * k.s, c22, k.s1, k.s, k.s2 / h, k.s1 / h, kp, kv]
 }
 
 /// Impulse-response quantities of one mode over a step t.
@@ -616,12 +522,7 @@ struct Kernel {
 fn kernel(omega: f64, zeta: f64, t: f64) -> Kernel {
     if omega == 0.0 {
         // Rigid-body mode: double integrator, ζ irrelevant.
-        return Kernel {
-            s: t,
-            s1: 0.5 * t * t,
-            s2: t * t * t / 6.0,
-            direct: None,
-        };
+        return Kernel { s: t, s1: 0.5 * t * t, s2: t * t * t / 6.0, direct: None };
     }
     if spectral_radius(omega, zeta) * t <= SERIES_LIMIT {
         kernel_series(omega, zeta, t)
@@ -671,12 +572,7 @@ fn kernel_series(omega: f64, zeta: f64, t: f64) -> Kernel {
             break;
         }
     }
-    Kernel {
-        s: t * s0,
-        s1: t * t * s1,
-        s2: t * t * t * s2,
-        direct: None,
-    }
+    Kernel { s: t * s0, s1: t * t * s1, s2: t * t * t * s2, direct: None }
 }
 
 /// Closed forms for |λ_max| t > 1 (see the module docs for why these are cancellation-free).
@@ -696,12 +592,7 @@ fn kernel_closed(omega: f64, zeta: f64, t: f64) -> Kernel {
         let phi22 = e * (c - at * sc);
         let s1 = (1.0 - phi11) / w2;
         let s2 = (t - s - 2.0 * a * s1) / w2;
-        Kernel {
-            s,
-            s1,
-            s2,
-            direct: Some((phi11, phi22)),
-        }
+        Kernel { s, s1, s2, direct: Some((phi11, phi22)) }
     } else {
         // Overdamped: real roots λ1 = −ω²/|λ2| (slow, computed without cancellation),
         // λ2 = −(ζω + μ), μ = ω√(ζ²−1).
@@ -714,12 +605,7 @@ fn kernel_closed(omega: f64, zeta: f64, t: f64) -> Kernel {
         let s1 = (t * phi1(z1) - s) / big;
         let s2 = (t * t * phi2(z1) - s1) / big;
         // ṡ = λ1 s + e^{λ2 t}; Φ11 = ṡ + 2ζω s = |λ2| s + e^{λ2 t} (sum of positives).
-        Kernel {
-            s,
-            s1,
-            s2,
-            direct: Some((big * s + e2, l1 * s + e2)),
-        }
+        Kernel { s, s1, s2, direct: Some((big * s + e2, l1 * s + e2)) }
     }
 }
 
@@ -776,16 +662,11 @@ mod tests {
     fn canon(d: &Discretisation, i: usize) -> [f64; 8] {
         let f = d.phi_minus_identity(i);
         let (g0, g1) = (d.gamma0(i), d.gamma1(i));
-        [
-            f[0][0], f[0][1], f[1][0], f[1][1], g0[0], g0[1], g1[0], g1[1],
-        ]
+        [f[0][0], f[0][1], f[1][0], f[1][1], g0[0], g0[1], g1[0], g1[1]]
     }
 
     fn st(p: f64, v: f64) -> ModalState {
-        ModalState {
-            p: vec![p],
-            v: vec![v],
-        }
+        ModalState { p: vec![p], v: vec![v] }
     }
 
     #[derive(Clone, Copy, Debug)]
@@ -804,17 +685,11 @@ mod tests {
             C::new(self.re - o.re, self.im - o.im)
         }
         fn mul(self, o: C) -> C {
-            C::new(
-                self.re * o.re - self.im * o.im,
-                self.re * o.im + self.im * o.re,
-            )
+            C::new(self.re * o.re - self.im * o.im, self.re * o.im + self.im * o.re)
         }
         fn div(self, o: C) -> C {
             let d = o.re * o.re + o.im * o.im;
-            C::new(
-                (self.re * o.re + self.im * o.im) / d,
-                (self.im * o.re - self.re * o.im) / d,
-            )
+            C::new((self.re * o.re + self.im * o.im) / d, (self.im * o.re - self.re * o.im) / d)
         }
         fn exp(self) -> C {
             let e = self.re.exp();
@@ -826,20 +701,9 @@ mod tests {
     /// p̈ + 2ζωṗ + ω²p = c0 + c1 τ from (p0, v0), by eigen-decomposition
     /// (particular A + Bτ plus homogeneous K1 e^{λ1 τ} + K2 e^{λ2 τ}). Well conditioned
     /// for ω t ≳ 0.5 and |ζ − 1| not tiny, which is where it is used.
-    fn linear_input_reference(
-        omega: f64,
-        zeta: f64,
-        p0: f64,
-        v0: f64,
-        c0: f64,
-        c1: f64,
-        t: f64,
-    ) -> (f64, f64) {
+    fn linear_input_reference(omega: f64, zeta: f64, p0: f64, v0: f64, c0: f64, c1: f64, t: f64) -> (f64, f64) {
         if omega == 0.0 {
-            return (
-                p0 + v0 * t + c0 * t * t / 2.0 + c1 * t * t * t / 6.0,
-                v0 + c0 * t + c1 * t * t / 2.0,
-            );
+            return (p0 + v0 * t + c0 * t * t / 2.0 + c1 * t * t * t / 6.0, v0 + c0 * t + c1 * t * t / 2.0);
         }
         let w2 = omega * omega;
         let a = zeta * omega;
@@ -873,10 +737,7 @@ mod tests {
     struct Lcg(u64);
     impl Lcg {
         fn next(&mut self) -> f64 {
-            self.0 = self
-                .0
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
+            self.0 = self.0.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
             ((self.0 >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0
         }
     }
@@ -918,9 +779,7 @@ mod tests {
                 stp.step(&mut x, h, Hold::Zero, &[1.0], None).unwrap();
                 let t = k as f64 * h;
                 let e = (-zeta * omega * t).exp();
-                let p_ref = (1.0
-                    - e * ((wd * t).cos() + zeta / (1.0 - zeta * zeta).sqrt() * (wd * t).sin()))
-                    / (omega * omega);
+                let p_ref = (1.0 - e * ((wd * t).cos() + zeta / (1.0 - zeta * zeta).sqrt() * (wd * t).sin())) / (omega * omega);
                 let v_ref = e * (wd * t).sin() / wd;
                 let ep = rel(x.p[0], p_ref, 1.0 / (omega * omega));
                 let ev = rel(x.v[0], v_ref, 1.0 / omega);
@@ -941,9 +800,7 @@ mod tests {
         let n = sys.n_modes();
         let mut rng = Lcg(7);
         let segs = 10usize;
-        let knots: Vec<Vec<f64>> = (0..=segs)
-            .map(|_| (0..12).map(|_| rng.next()).collect())
-            .collect();
+        let knots: Vec<Vec<f64>> = (0..=segs).map(|_| (0..12).map(|_| rng.next()).collect()).collect();
         for hold in [Hold::Zero, Hold::First] {
             // Returns the states at the 1e-2 grid and each mode's peak |p|, |v| over all steps.
             let run = |h_fine: bool| -> (Vec<ModalState>, Vec<f64>, Vec<f64>) {
@@ -983,9 +840,7 @@ mod tests {
             let mut worst: f64 = 0.0;
             for i in 0..n {
                 for (a, b) in fine.iter().zip(&coarse) {
-                    worst = worst
-                        .max(rel(a.p[i], b.p[i], sp[i]))
-                        .max(rel(a.v[i], b.v[i], sv[i]));
+                    worst = worst.max(rel(a.p[i], b.p[i], sp[i])).max(rel(a.v[i], b.v[i], sv[i]));
                 }
             }
             eprintln!("h invariance ({hold:?}): max per-mode rel diff {worst:.2e}");
@@ -1009,20 +864,10 @@ mod tests {
                     let mut traj = vec![];
                     for k in 0..n {
                         let (t0, t1) = (k as f64 * h, (k + 1) as f64 * h);
-                        stp.step(
-                            &mut x,
-                            h,
-                            Hold::First,
-                            &[c0 + c1 * t0],
-                            Some(&[c0 + c1 * t1]),
-                        )
-                        .unwrap();
+                        stp.step(&mut x, h, Hold::First, &[c0 + c1 * t0], Some(&[c0 + c1 * t1])).unwrap();
                         traj.push((t1, x.p[0], x.v[0]));
                     }
-                    let refs: Vec<(f64, f64)> = traj
-                        .iter()
-                        .map(|&(t, _, _)| linear_input_reference(w, zeta, p0, v0, c0, c1, t))
-                        .collect();
+                    let refs: Vec<(f64, f64)> = traj.iter().map(|&(t, _, _)| linear_input_reference(w, zeta, p0, v0, c0, c1, t)).collect();
                     let sp = refs.iter().map(|r| r.0.abs()).fold(p0.abs(), f64::max);
                     let sv = refs.iter().map(|r| r.1.abs()).fold(v0.abs(), f64::max);
                     for (&(_, p, v), &(pr, vr)) in traj.iter().zip(&refs) {
@@ -1041,10 +886,7 @@ mod tests {
     #[test]
     fn sine_input_convergence_orders() {
         let (omega, zeta, big_w) = (2.0 * PI * 10.0, 0.1, 2.0 * PI * 3.0);
-        let hcoef = C::new(1.0, 0.0).div(C::new(
-            omega * omega - big_w * big_w,
-            2.0 * zeta * omega * big_w,
-        ));
+        let hcoef = C::new(1.0, 0.0).div(C::new(omega * omega - big_w * big_w, 2.0 * zeta * omega * big_w));
         let exact = |t: f64| {
             let e = C::new(0.0, big_w * t).exp().mul(hcoef);
             (e.im, e.mul(C::new(0.0, big_w)).im)
@@ -1065,10 +907,7 @@ mod tests {
             err
         };
         for (hold, order) in [(Hold::Zero, 2.0), (Hold::First, 4.0)] {
-            let errs: Vec<f64> = [50usize, 100, 200, 400]
-                .iter()
-                .map(|&n| run(hold, n))
-                .collect();
+            let errs: Vec<f64> = [50usize, 100, 200, 400].iter().map(|&n| run(hold, n)).collect();
             let ratios: Vec<f64> = errs.windows(2).map(|w| w[0] / w[1]).collect();
             let es: Vec<String> = errs.iter().map(|e| format!("{e:.2e}")).collect();
             eprintln!("sine {hold:?}: errors {es:?}, ratios {ratios:.3?}");
@@ -1085,15 +924,9 @@ mod tests {
     fn damping_regimes_vs_reference() {
         let omega = 2.0 * PI * 100.0;
         let mut worst: f64 = 0.0;
-        for &(zeta, tol) in &[
-            (1.0, 1e-12),
-            (1.5, 1e-12),
-            (3.0, 1e-12),
-            (50.0, 1e-12),
-            (1e3, 1e-12),
-            (1.0 - 1e-4, 1e-11),
-            (1.0 + 1e-4, 1e-11),
-        ] {
+        for &(zeta, tol) in
+            &[(1.0, 1e-12), (1.5, 1e-12), (3.0, 1e-12), (50.0, 1e-12), (1e3, 1e-12), (1.0 - 1e-4, 1e-11), (1.0 + 1e-4, 1e-11)]
+        {
             for &(h, n) in &[(2e-4, 200usize), (0.01, 5), (0.5, 2)] {
                 let (p0, v0, c0, c1) = (1e-3, 2.0, 50.0, -400.0);
                 let mut stp = Stepper::new(single(omega, zeta));
@@ -1101,14 +934,7 @@ mod tests {
                 let mut e: f64 = 0.0;
                 for k in 0..n {
                     let (t0, t1) = (k as f64 * h, (k + 1) as f64 * h);
-                    stp.step(
-                        &mut x,
-                        h,
-                        Hold::First,
-                        &[c0 + c1 * t0],
-                        Some(&[c0 + c1 * t1]),
-                    )
-                    .unwrap();
+                    stp.step(&mut x, h, Hold::First, &[c0 + c1 * t0], Some(&[c0 + c1 * t1])).unwrap();
                     let (pr, vr) = linear_input_reference(omega, zeta, p0, v0, c0, c1, t1);
                     let sp = p0.abs().max(pr.abs()).max(v0.abs() / omega);
                     let sv = v0.abs().max(vr.abs()).max(p0.abs() * omega);
@@ -1141,14 +967,8 @@ mod tests {
                     let (a, b, c) = (canon(&dp, 0)[k], canon(&d0, 0)[k], canon(&dm, 0)[k]);
                     let e1 = (a - b).abs().max((c - b).abs()) / b.abs();
                     let e2 = (0.5 * (a + c) - b).abs() / b.abs();
-                    assert!(
-                        e1 < 5.0 * dz * (1.0 + wh).powi(2),
-                        "h {h} dz {dz} k {k}: first diff {e1:e}"
-                    );
-                    assert!(
-                        e2 < 2e-14 + dz * dz * (1.0 + wh).powi(4),
-                        "h {h} dz {dz} k {k}: second diff {e2:e}"
-                    );
+                    assert!(e1 < 5.0 * dz * (1.0 + wh).powi(2), "h {h} dz {dz} k {k}: first diff {e1:e}");
+                    assert!(e2 < 2e-14 + dz * dz * (1.0 + wh).powi(4), "h {h} dz {dz} k {k}: second diff {e2:e}");
                     if dz == 1e-9 && wh <= 2.0 {
                         worst1 = worst1.max(e1);
                         worst2 = worst2.max(e2);
@@ -1169,14 +989,7 @@ mod tests {
         let mut worst: f64 = 0.0;
         for k in 0..1000 {
             let (t0, t1) = (k as f64 * h, (k + 1) as f64 * h);
-            stp.step(
-                &mut x,
-                h,
-                Hold::First,
-                &[c0 + c1 * t0],
-                Some(&[c0 + c1 * t1]),
-            )
-            .unwrap();
+            stp.step(&mut x, h, Hold::First, &[c0 + c1 * t0], Some(&[c0 + c1 * t1])).unwrap();
             let (pr, vr) = linear_input_reference(0.0, 0.0, p0, v0, c0, c1, t1);
             worst = worst.max(rel(x.p[0], pr, 1.0)).max(rel(x.v[0], vr, 1.0));
         }
@@ -1199,24 +1012,15 @@ mod tests {
         let mut stp = Stepper::new(single(omega, 0.02));
         let mut x = st(1e-3, 5.0);
         stp.step(&mut x, h, Hold::Zero, &[1.0], None).unwrap();
-        assert!(
-            rel(x.p[0], 1.0 / (omega * omega), 1.0 / (omega * omega)) < 1e-14,
-            "{:?}",
-            x
-        );
+        assert!(rel(x.p[0], 1.0 / (omega * omega), 1.0 / (omega * omega)) < 1e-14, "{:?}", x);
         assert!(x.v[0].abs() < 1e-14 / omega, "{:?}", x);
         // FOH ramp 1 → 2: quasi-static p = (g1 − 2ζ/ω·slope)/ω², v = slope/ω².
         let mut x = st(1e-3, 5.0);
-        stp.step(&mut x, h, Hold::First, &[1.0], Some(&[2.0]))
-            .unwrap();
+        stp.step(&mut x, h, Hold::First, &[1.0], Some(&[2.0])).unwrap();
         let slope = 1.0 / h;
         let pr = (2.0 - 2.0 * 0.02 / omega * slope) / (omega * omega);
         assert!(rel(x.p[0], pr, pr) < 1e-14, "{:?}", x);
-        assert!(
-            rel(x.v[0], slope / (omega * omega), slope / (omega * omega)) < 1e-12,
-            "{:?}",
-            x
-        );
+        assert!(rel(x.v[0], slope / (omega * omega), slope / (omega * omega)) < 1e-12, "{:?}", x);
         // ζ = 0: energy conservation, bounded.
         let mut stp = Stepper::new(single(omega, 0.0));
         let mut x = st(1e-3, 0.5);
@@ -1233,20 +1037,11 @@ mod tests {
         for &zeta in &[50.0, 1e3] {
             let mut stp = Stepper::new(single(omega, zeta));
             let mut x = st(1e-3, 5.0);
-            stp.step(&mut x, h, Hold::First, &[1.0], Some(&[2.0]))
-                .unwrap();
+            stp.step(&mut x, h, Hold::First, &[1.0], Some(&[2.0])).unwrap();
             let (pr, vr) = linear_input_reference(omega, zeta, 1e-3, 5.0, 1.0, 1.0 / h, h);
             assert!(x.p[0].is_finite() && x.v[0].is_finite());
-            assert!(
-                rel(x.p[0], pr, pr.abs()) < 1e-12,
-                "zeta {zeta}: {} vs {pr}",
-                x.p[0]
-            );
-            assert!(
-                rel(x.v[0], vr, vr.abs()) < 1e-11,
-                "zeta {zeta}: {} vs {vr}",
-                x.v[0]
-            );
+            assert!(rel(x.p[0], pr, pr.abs()) < 1e-12, "zeta {zeta}: {} vs {pr}", x.p[0]);
+            assert!(rel(x.v[0], vr, vr.abs()) < 1e-11, "zeta {zeta}: {} vs {vr}", x.v[0]);
         }
     }
 
@@ -1255,33 +1050,16 @@ mod tests {
     #[test]
     fn tiny_step_vs_taylor() {
         let mut worst: f64 = 0.0;
-        for &(omega, h) in &[
-            (2.0 * PI * 100.0, 1e-7),
-            (2.0 * PI * 5000.0, 1e-9 / (2.0 * PI * 5000.0)),
-            (1.0, 1e-9),
-        ] {
+        for &(omega, h) in &[(2.0 * PI * 100.0, 1e-7), (2.0 * PI * 5000.0, 1e-9 / (2.0 * PI * 5000.0)), (1.0, 1e-9)] {
             for &zeta in &[0.0, 0.02, 1.0, 5.0] {
                 let a = zeta * omega;
                 let w2 = omega * omega;
                 let c3 = 4.0 * a * a - w2;
                 let c4 = -8.0 * a * a * a + 4.0 * a * w2;
                 let s = h - a * h * h + c3 * h.powi(3) / 6.0 + c4 * h.powi(4) / 24.0;
-                let s1 = h * h / 2.0 - 2.0 * a * h.powi(3) / 6.0
-                    + c3 * h.powi(4) / 24.0
-                    + c4 * h.powi(5) / 120.0;
-                let s2 = h.powi(3) / 6.0 - 2.0 * a * h.powi(4) / 24.0
-                    + c3 * h.powi(5) / 120.0
-                    + c4 * h.powi(6) / 720.0;
-                let expect = [
-                    -w2 * s1,
-                    s,
-                    -w2 * s,
-                    -(2.0 * a * s + w2 * s1),
-                    s1,
-                    s,
-                    s2 / h,
-                    s1 / h,
-                ];
+                let s1 = h * h / 2.0 - 2.0 * a * h.powi(3) / 6.0 + c3 * h.powi(4) / 24.0 + c4 * h.powi(5) / 120.0;
+                let s2 = h.powi(3) / 6.0 - 2.0 * a * h.powi(4) / 24.0 + c3 * h.powi(5) / 120.0 + c4 * h.powi(6) / 720.0;
+                let expect = [-w2 * s1, s, -w2 * s, -(2.0 * a * s + w2 * s1), s1, s, s2 / h, s1 / h];
                 let d = single(omega, zeta).discretise(h).unwrap();
                 for k in 0..8 {
                     let e = (canon(&d, 0)[k] - expect[k]).abs() / expect[k].abs();
@@ -1300,15 +1078,9 @@ mod tests {
     fn semigroup_grid() {
         let omega = 2.0 * PI * 100.0;
         let mut worst: f64 = 0.0;
-        for &wh in &[
-            0.0, 1e-9, 1e-4, 0.3, 0.49999, 0.50001, 0.99999, 1.00001, 2.0, 10.0, 1e4,
-        ] {
+        for &wh in &[0.0, 1e-9, 1e-4, 0.3, 0.49999, 0.50001, 0.99999, 1.00001, 2.0, 10.0, 1e4] {
             for &zeta in &[0.0, 0.02, 0.5, 1.0 - 1e-9, 1.0, 1.0 + 1e-9, 1.5, 10.0, 1e3] {
-                let (w, h) = if wh == 0.0 {
-                    (0.0, 1e-3)
-                } else {
-                    (omega, wh / omega)
-                };
+                let (w, h) = if wh == 0.0 { (0.0, 1e-3) } else { (omega, wh / omega) };
                 let sys = single(w, zeta);
                 let ws = w.max(1.0 / h);
                 let (p0, v0) = (0.7 / (ws * ws), -0.3 / ws);
@@ -1316,25 +1088,16 @@ mod tests {
                 for hold in [Hold::Zero, Hold::First] {
                     let mut one = Stepper::new(sys.clone());
                     let mut xa = st(p0, v0);
-                    one.step(&mut xa, 2.0 * h, hold, &[g0], Some(&[g2]))
-                        .unwrap();
+                    one.step(&mut xa, 2.0 * h, hold, &[g0], Some(&[g2])).unwrap();
                     let mut two = Stepper::new(sys.clone());
                     let mut xb = st(p0, v0);
-                    let gm = if hold == Hold::Zero {
-                        g0
-                    } else {
-                        0.5 * (g0 + g2)
-                    };
+                    let gm = if hold == Hold::Zero { g0 } else { 0.5 * (g0 + g2) };
                     two.step(&mut xb, h, hold, &[g0], Some(&[gm])).unwrap();
                     two.step(&mut xb, h, hold, &[gm], Some(&[g2])).unwrap();
                     let d = sys.discretise(2.0 * h).unwrap();
                     let c = canon(&d, 0);
-                    let sp = [p0, c[1] * v0, c[4] * g0, xa.p[0], c[6] * (g2 - g0)]
-                        .iter()
-                        .fold(0.0f64, |m, x| m.max(x.abs()));
-                    let sv = [v0, c[2] * p0, c[5] * g0, xa.v[0], c[7] * (g2 - g0)]
-                        .iter()
-                        .fold(0.0f64, |m, x| m.max(x.abs()));
+                    let sp = [p0, c[1] * v0, c[4] * g0, xa.p[0], c[6] * (g2 - g0)].iter().fold(0.0f64, |m, x| m.max(x.abs()));
+                    let sv = [v0, c[2] * p0, c[5] * g0, xa.v[0], c[7] * (g2 - g0)].iter().fold(0.0f64, |m, x| m.max(x.abs()));
                     let e = rel(xa.p[0], xb.p[0], sp).max(rel(xa.v[0], xb.v[0], sv));
                     assert!(e < 1e-14, "wh {wh} zeta {zeta} {hold:?}: {e:e}");
                     worst = worst.max(e);
@@ -1356,18 +1119,10 @@ mod tests {
                 let a = kernel_series(omega, zeta, t);
                 let b = kernel_closed(omega, zeta, t);
                 let (f11, f22) = b.direct.unwrap();
-                let (d11, d22) = (
-                    -omega * omega * a.s1,
-                    -(2.0 * zeta * omega * a.s + omega * omega * a.s1),
-                );
+                let (d11, d22) = (-omega * omega * a.s1, -(2.0 * zeta * omega * a.s + omega * omega * a.s1));
                 // Φ11, Φ22 are O(1) quantities that may cross zero: compared on that scale.
-                for (x, y, scale) in [
-                    (a.s, b.s, b.s),
-                    (a.s1, b.s1, b.s1),
-                    (a.s2, b.s2, b.s2),
-                    (1.0 + d11, f11, 1.0),
-                    (1.0 + d22, f22, 1.0),
-                ] {
+                for (x, y, scale) in [(a.s, b.s, b.s), (a.s1, b.s1, b.s1), (a.s2, b.s2, b.s2), (1.0 + d11, f11, 1.0), (1.0 + d22, f22, 1.0)]
+                {
                     let e = (x - y).abs() / scale.abs();
                     worst = worst.max(e);
                     assert!(e < 1e-13, "zeta {zeta} r {r}: {x} vs {y} ({e:e})");
@@ -1381,123 +1136,43 @@ mod tests {
 
     #[test]
     fn errors() {
-        let sys =
-            ModalSystem::new(vec![0.0, 10.0], vec![0.0, 0.1], vec![1.0, 2.0, 3.0, 4.0], 2).unwrap();
+        let sys = ModalSystem::new(vec![0.0, 10.0], vec![0.0, 0.1], vec![1.0, 2.0, 3.0, 4.0], 2).unwrap();
         let mut stp = Stepper::new(sys);
-        let mut x = ModalState {
-            p: vec![0.1, 0.2],
-            v: vec![0.3, 0.4],
-        };
+        let mut x = ModalState { p: vec![0.1, 0.2], v: vec![0.3, 0.4] };
         let x0 = x.clone();
         for h in [0.0, -1e-3, f64::NAN, f64::INFINITY] {
-            let e = stp
-                .step(&mut x, h, Hold::Zero, &[1.0, 1.0], None)
-                .unwrap_err();
+            let e = stp.step(&mut x, h, Hold::Zero, &[1.0, 1.0], None).unwrap_err();
             assert!(matches!(e, StepError::NonPositiveStep(_)), "{e:?}");
         }
-        assert_eq!(
-            stp.step(&mut x, 1e-3, Hold::Zero, &[1.0, f64::NAN], None),
-            Err(StepError::NonFiniteInput(1))
-        );
-        assert_eq!(
-            stp.step(
-                &mut x,
-                1e-3,
-                Hold::First,
-                &[1.0, 1.0],
-                Some(&[f64::INFINITY, 0.0])
-            ),
-            Err(StepError::NonFiniteInput(0))
-        );
-        assert_eq!(
-            stp.step(&mut x, 1e-3, Hold::First, &[1.0, 1.0], None),
-            Err(StepError::MissingNextInput)
-        );
+        assert_eq!(stp.step(&mut x, 1e-3, Hold::Zero, &[1.0, f64::NAN], None), Err(StepError::NonFiniteInput(1)));
+        assert_eq!(stp.step(&mut x, 1e-3, Hold::First, &[1.0, 1.0], Some(&[f64::INFINITY, 0.0])), Err(StepError::NonFiniteInput(0)));
+        assert_eq!(stp.step(&mut x, 1e-3, Hold::First, &[1.0, 1.0], None), Err(StepError::MissingNextInput));
+        assert!(matches!(stp.step(&mut x, 1e-3, Hold::Zero, &[1.0], None), Err(StepError::Dimension { expected: 2, got: 1, .. })));
         assert!(matches!(
-            stp.step(&mut x, 1e-3, Hold::Zero, &[1.0], None),
-            Err(StepError::Dimension {
-                expected: 2,
-                got: 1,
-                ..
-            })
-        ));
-        assert!(matches!(
-            stp.step(
-                &mut x,
-                1e-3,
-                Hold::First,
-                &[1.0, 2.0],
-                Some(&[1.0, 2.0, 3.0])
-            ),
-            Err(StepError::Dimension {
-                expected: 2,
-                got: 3,
-                ..
-            })
+            stp.step(&mut x, 1e-3, Hold::First, &[1.0, 2.0], Some(&[1.0, 2.0, 3.0])),
+            Err(StepError::Dimension { expected: 2, got: 3, .. })
         ));
         assert_eq!(x, x0, "failed steps must not touch the state");
-        let mut bad = ModalState {
-            p: vec![0.0],
-            v: vec![0.0, 0.0],
-        };
-        assert!(matches!(
-            stp.step(&mut bad, 1e-3, Hold::Zero, &[1.0, 1.0], None),
-            Err(StepError::Dimension { .. })
-        ));
-        let mut bad = ModalState {
-            p: vec![0.0, 0.0],
-            v: vec![0.0],
-        };
-        assert!(matches!(
-            stp.step(&mut bad, 1e-3, Hold::Zero, &[1.0, 1.0], None),
-            Err(StepError::Dimension { .. })
-        ));
+        let mut bad = ModalState { p: vec![0.0], v: vec![0.0, 0.0] };
+        assert!(matches!(stp.step(&mut bad, 1e-3, Hold::Zero, &[1.0, 1.0], None), Err(StepError::Dimension { .. })));
+        let mut bad = ModalState { p: vec![0.0, 0.0], v: vec![0.0] };
+        assert!(matches!(stp.step(&mut bad, 1e-3, Hold::Zero, &[1.0, 1.0], None), Err(StepError::Dimension { .. })));
         // Hold::Zero ignores a malformed u1.
-        stp.step(&mut x, 1e-3, Hold::Zero, &[1.0, 1.0], Some(&[f64::NAN]))
-            .unwrap();
+        stp.step(&mut x, 1e-3, Hold::Zero, &[1.0, 1.0], Some(&[f64::NAN])).unwrap();
 
         // Invalid systems.
-        for (w, z) in [
-            (-1.0, 0.1),
-            (1.0, -0.1),
-            (f64::NAN, 0.1),
-            (1.0, f64::NAN),
-            (f64::INFINITY, 0.0),
-        ] {
-            assert!(matches!(
-                ModalSystem::new(vec![w], vec![z], vec![1.0], 1),
-                Err(StepError::InvalidSystem(_))
-            ));
+        for (w, z) in [(-1.0, 0.1), (1.0, -0.1), (f64::NAN, 0.1), (1.0, f64::NAN), (f64::INFINITY, 0.0)] {
+            assert!(matches!(ModalSystem::new(vec![w], vec![z], vec![1.0], 1), Err(StepError::InvalidSystem(_))));
         }
-        assert!(matches!(
-            ModalSystem::new(vec![1.0], vec![0.1], vec![f64::NAN], 1),
-            Err(StepError::InvalidSystem(_))
-        ));
-        assert!(matches!(
-            ModalSystem::new(vec![1.0], vec![0.1, 0.2], vec![1.0], 1),
-            Err(StepError::Dimension { .. })
-        ));
-        assert!(matches!(
-            ModalSystem::new(vec![1.0], vec![0.1], vec![1.0, 2.0], 1),
-            Err(StepError::Dimension { .. })
-        ));
+        assert!(matches!(ModalSystem::new(vec![1.0], vec![0.1], vec![f64::NAN], 1), Err(StepError::InvalidSystem(_))));
+        assert!(matches!(ModalSystem::new(vec![1.0], vec![0.1, 0.2], vec![1.0], 1), Err(StepError::Dimension { .. })));
+        assert!(matches!(ModalSystem::new(vec![1.0], vec![0.1], vec![1.0, 2.0], 1), Err(StepError::Dimension { .. })));
         // A system corrupted through its public fields is caught on the first step.
-        let mut stp = Stepper::new(ModalSystem {
-            omega: vec![-1.0],
-            zeta: vec![0.0],
-            input: vec![1.0],
-            n_inputs: 1,
-        });
+        let mut stp = Stepper::new(ModalSystem { omega: vec![-1.0], zeta: vec![0.0], input: vec![1.0], n_inputs: 1 });
         let mut x = st(0.0, 0.0);
-        assert!(matches!(
-            stp.step(&mut x, 1e-3, Hold::Zero, &[1.0], None),
-            Err(StepError::InvalidSystem(_))
-        ));
+        assert!(matches!(stp.step(&mut x, 1e-3, Hold::Zero, &[1.0], None), Err(StepError::InvalidSystem(_))));
         assert_eq!(x, st(0.0, 0.0));
-        assert!(matches!(
-            single(1.0, 0.0).discretise(-1.0),
-            Err(StepError::NonPositiveStep(_))
-        ));
+        assert!(matches!(single(1.0, 0.0).discretise(-1.0), Err(StepError::NonPositiveStep(_))));
     }
 
     /// Cached stepping with many alternating step sizes (more than CACHE_SIZE, so entries are
@@ -1505,16 +1180,10 @@ mod tests {
     /// bitwise identical to fresh discretisations and fresh modal forces every step.
     #[test]
     fn cache_and_memo_bitwise() {
-        let sys = ModalSystem::new(
-            vec![0.0, 2.0 * PI * 700.0, 2.0 * PI * 3000.0],
-            vec![0.0, 0.02, 4.0],
-            vec![1.0, -0.5, 0.3, 2.0, -1.2, 0.7],
-            2,
-        )
-        .unwrap();
-        let hs = [
-            1e-3, 5e-4, 1e-3, 5e-4, 2e-3, 3e-3, 7e-4, 1e-3, 5e-4, 1e-4, 1e-3, 1e-3, 2e-3,
-        ];
+        let sys =
+            ModalSystem::new(vec![0.0, 2.0 * PI * 700.0, 2.0 * PI * 3000.0], vec![0.0, 0.02, 4.0], vec![1.0, -0.5, 0.3, 2.0, -1.2, 0.7], 2)
+                .unwrap();
+        let hs = [1e-3, 5e-4, 1e-3, 5e-4, 2e-3, 3e-3, 7e-4, 1e-3, 5e-4, 1e-4, 1e-3, 1e-3, 2e-3];
         let mut stp = Stepper::new(sys.clone());
         let mut x = ModalState::zeros(3);
         let mut y = ModalState::zeros(3);
@@ -1522,11 +1191,7 @@ mod tests {
         let mut u_prev = vec![rng.next(), rng.next()];
         for (k, &h) in hs.iter().cycle().take(60).enumerate() {
             let hold = if k % 3 == 2 { Hold::Zero } else { Hold::First };
-            let u0 = if k % 4 == 1 {
-                vec![rng.next(), rng.next()]
-            } else {
-                u_prev.clone()
-            };
+            let u0 = if k % 4 == 1 { vec![rng.next(), rng.next()] } else { u_prev.clone() };
             let u1 = vec![rng.next(), rng.next()];
             stp.step(&mut x, h, hold, &u0, Some(&u1)).unwrap();
             assert!(stp.cache.len() <= CACHE_SIZE);
@@ -1548,15 +1213,11 @@ mod tests {
 
     #[test]
     fn forces_and_accelerations() {
-        let sys =
-            ModalSystem::new(vec![0.0, 3.0], vec![0.5, 0.1], vec![1.0, 2.0, -1.0, 0.5], 2).unwrap();
+        let sys = ModalSystem::new(vec![0.0, 3.0], vec![0.5, 0.1], vec![1.0, 2.0, -1.0, 0.5], 2).unwrap();
         let mut g = [0.0; 2];
         sys.modal_forces(&[2.0, -1.0], &mut g);
         assert_eq!(g, [0.0, -2.5]);
-        let x = ModalState {
-            p: vec![1.0, 0.2],
-            v: vec![0.5, -0.4],
-        };
+        let x = ModalState { p: vec![1.0, 0.2], v: vec![0.5, -0.4] };
         let mut a = [0.0; 2];
         sys.accelerations(&x, &[2.0, -1.0], &mut a);
         assert_eq!(a[0], 0.0); // rigid: ζ ignored
@@ -1565,15 +1226,10 @@ mod tests {
         let mut stp = Stepper::new(sys.clone());
         let h = 1e-6;
         let mut xp = x.clone();
-        stp.step(&mut xp, h, Hold::Zero, &[2.0, -1.0], None)
-            .unwrap();
+        stp.step(&mut xp, h, Hold::Zero, &[2.0, -1.0], None).unwrap();
         for i in 0..2 {
             let fd = (xp.v[i] - x.v[i]) / h;
-            assert!(
-                (fd - a[i]).abs() < 1e-5 * (1.0 + a[i].abs()),
-                "{i}: {fd} vs {}",
-                a[i]
-            );
+            assert!((fd - a[i]).abs() < 1e-5 * (1.0 + a[i].abs()), "{i}: {fd} vs {}", a[i]);
         }
         // No inputs at all: free vibration.
         let sys0 = ModalSystem::new(vec![5.0], vec![0.0], vec![], 0).unwrap();

@@ -144,7 +144,12 @@ pub fn free_free(model: &BeamModel, values: &MaterialValues) -> Result<ModalAnal
 }
 
 /// Classifies eigenpairs of the free body (6 rigid-body modes first).
-pub fn classify(model: &BeamModel, values: &MaterialValues, eigenvalues: &[f64], vectors: &DMatrix<f64>) -> Result<ModalAnalysis, ModalError> {
+pub fn classify(
+    model: &BeamModel,
+    values: &MaterialValues,
+    eigenvalues: &[f64],
+    vectors: &DMatrix<f64>,
+) -> Result<ModalAnalysis, ModalError> {
     if eigenvalues.len() < 7 || eigenvalues[5].abs() > 1e-6 * eigenvalues[6] {
         let l5 = eigenvalues.get(5).copied().unwrap_or(f64::NAN);
         let l6 = eigenvalues.get(6).copied().unwrap_or(f64::NAN);

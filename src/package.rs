@@ -7,7 +7,8 @@ use std::io::Write;
 use std::path::{Path, PathBuf};
 
 use model_description::{
-    BaseUnit, Causality, CoSimulationCapabilities, DefaultExperiment, Initial, LogCategory, ModelDescription, RealType, ScalarVariable, Unit, Variability,
+    BaseUnit, Causality, CoSimulationCapabilities, DefaultExperiment, Initial, LogCategory, ModelDescription, RealType, ScalarVariable,
+    Unit, Variability,
 };
 
 use crate::cosim::{variables, Role};

@@ -6,7 +6,8 @@ use plotters::prelude::*;
 pub fn strains_svg(path: &std::path::Path, title: &str, t: &[f64], series: &[(String, Vec<f64>)]) -> Result<(), String> {
     let root = SVGBackend::new(path, (960, 540)).into_drawing_area();
     root.fill(&WHITE).map_err(|e| e.to_string())?;
-    let (lo, hi) = series.iter().flat_map(|(_, v)| v.iter().copied()).fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), x| (a.min(x), b.max(x)));
+    let (lo, hi) =
+        series.iter().flat_map(|(_, v)| v.iter().copied()).fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), x| (a.min(x), b.max(x)));
     let pad = 0.05 * (hi - lo).max(1.0);
     let (t0, t1) = (t.first().copied().unwrap_or(0.0), t.last().copied().unwrap_or(1.0));
     let mut chart = ChartBuilder::on(&root)

@@ -121,7 +121,11 @@ pub fn gauge_rows(subject: &Subject, model: &BeamModel) -> Result<Vec<GaugeRows>
                     ((gr[0] * gr[0] + gr[1] * gr[1]).sqrt(), c.periosteal.clone())
                 }
                 None => {
-                    let poly = st.properties.as_ref().and_then(|p| p.periosteal.clone()).expect("validated: gauge station has a periosteal contour");
+                    let poly = st
+                        .properties
+                        .as_ref()
+                        .and_then(|p| p.periosteal.clone())
+                        .expect("validated: gauge station has a periosteal contour");
                     ((s[0] * s[0] + s[1] * s[1]).sqrt() * sec.torsion_constant / sec.polar(), poly)
                 }
             };

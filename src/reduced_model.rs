@@ -183,7 +183,13 @@ impl ReducedModel {
             .map(|i| {
                 let rigid = i < RIGID_MODES;
                 let omega = cb.omega2[i].max(0.0).sqrt();
-                ModeInfo { index: i, rigid, f_hz: omega / (2.0 * std::f64::consts::PI), omega, damping_ratio: if rigid { 0.0 } else { settings.damping_ratio } }
+                ModeInfo {
+                    index: i,
+                    rigid,
+                    f_hz: omega / (2.0 * std::f64::consts::PI),
+                    omega,
+                    damping_ratio: if rigid { 0.0 } else { settings.damping_ratio },
+                }
             })
             .collect();
         for &(i, z) in &settings.damping_overrides {
@@ -197,7 +203,13 @@ impl ReducedModel {
         }
         let gauges = gauge_rows(subject, &model)?
             .into_iter()
-            .map(|g| GaugeModal { axial: modal_rows(&g.axial, &cb.phi), shear: modal_rows(&g.shear, &cb.phi), name: g.name, kind: g.kind, poisson: g.poisson })
+            .map(|g| GaugeModal {
+                axial: modal_rows(&g.axial, &cb.phi),
+                shear: modal_rows(&g.shear, &cb.phi),
+                name: g.name,
+                kind: g.kind,
+                poisson: g.poisson,
+            })
             .collect();
         let sensors = sensor_rows(subject, &model)
             .into_iter()
@@ -241,7 +253,8 @@ impl ReducedModel {
     /// Reads a reduced model and checks that it is complete and consistent.
     pub fn from_json(text: &str) -> Result<ReducedModel, ReducedModelError> {
         let de = &mut serde_json::Deserializer::from_str(text);
-        let rm: ReducedModel = serde_path_to_error::deserialize(de).map_err(|e| ReducedModelError::Parse(format!("{}: {}", e.path(), e.inner())))?;
+        let rm: ReducedModel =
+            serde_path_to_error::deserialize(de).map_err(|e| ReducedModelError::Parse(format!("{}: {}", e.path(), e.inner())))?;
         rm.validate()?;
         Ok(rm)
     }

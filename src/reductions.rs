@@ -40,7 +40,12 @@ pub enum ReductionError {
 }
 
 /// Runs every variant against the full model built from the same analysed sections.
-pub fn run(sections: &[StationSection], g_over_e: [f64; 2], base: ModelOptions, values: &MaterialValues) -> Result<Vec<VariantResult>, ReductionError> {
+pub fn run(
+    sections: &[StationSection],
+    g_over_e: [f64; 2],
+    base: ModelOptions,
+    values: &MaterialValues,
+) -> Result<Vec<VariantResult>, ReductionError> {
     let full = BeamModel::from_sections(sections.to_vec(), g_over_e, base)?;
     let full_modes = free_free(&full, values)?;
     Variant::ALL

@@ -38,7 +38,8 @@ impl Simulation {
         let ni = model.inputs.len();
         let elastic = &model.modes[RIGID_MODES..];
         let input: Vec<f64> = model.input_matrix[RIGID_MODES..].iter().flatten().copied().collect();
-        let system = ModalSystem::new(elastic.iter().map(|m| m.omega).collect(), elastic.iter().map(|m| m.damping_ratio).collect(), input, ni)?;
+        let system =
+            ModalSystem::new(elastic.iter().map(|m| m.omega).collect(), elastic.iter().map(|m| m.damping_ratio).collect(), input, ni)?;
         Ok(Simulation { stepper: Stepper::new(system), state: ModalState::zeros(ne), g: vec![0.0; RIGID_MODES], acc: vec![0.0; ne], model })
     }
 

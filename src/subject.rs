@@ -175,16 +175,15 @@ fn field_err(field: impl Into<String>, reason: impl Into<String>) -> SubjectErro
 impl Subject {
     /// Reads a JSON subject file and validates it.
     pub fn from_file(path: &Path) -> Result<Subject, SubjectError> {
-        let text = std::fs::read_to_string(path)
-            .map_err(|source| SubjectError::Io { path: path.display().to_string(), source })?;
+        let text = std::fs::read_to_string(path).map_err(|source| SubjectError::Io { path: path.display().to_string(), source })?;
         Subject::from_json(&text)
     }
 
     /// Parses and validates a JSON subject.
     pub fn from_json(text: &str) -> Result<Subject, SubjectError> {
         let de = &mut serde_json::Deserializer::from_str(text);
-        let subject: Subject = serde_path_to_error::deserialize(de)
-            .map_err(|e| SubjectError::Parse(format!("{}: {}", e.path(), e.inner())))?;
+        let subject: Subject =
+            serde_path_to_error::deserialize(de).map_err(|e| SubjectError::Parse(format!("{}: {}", e.path(), e.inner())))?;
         subject.validate()?;
         Ok(subject)
     }
@@ -285,10 +284,7 @@ impl Subject {
             return Err(field_err(format!("{f}.name"), format!("\"{name}\" must be non-empty ASCII letters, digits or '_'")));
         }
         let Some(st) = self.stations.get(station) else {
-            return Err(field_err(
-                format!("{f}.station"),
-                format!("station {station} does not exist ({} stations)", self.stations.len()),
-            ));
+            return Err(field_err(format!("{f}.station"), format!("station {station} does not exist ({} stations)", self.stations.len())));
         };
         if point.iter().any(|v| !v.is_finite()) {
             return Err(field_err(format!("{f}.point"), "coordinates must be finite"));

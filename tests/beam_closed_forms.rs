@@ -44,10 +44,8 @@ fn euler_bernoulli_free_free_beam() {
     // Cubic Hermite elements converge as h⁴: 40 elements give ~1e-6 on the third mode; we
     // allow 1e-4 for the 5-digit βL values.
     let (a, b) = (0.015, 0.011);
-    let opts = ModelOptions {
-        physics: Physics { shear_deformation: false, rotary_inertia: false, ..Default::default() },
-        ..Default::default()
-    };
+    let opts =
+        ModelOptions { physics: Physics { shear_deformation: false, rotary_inertia: false, ..Default::default() }, ..Default::default() };
     let model = BeamModel::from_sections(uniform(a, b, 0.85, 41), [G_OVER_E, G_OVER_E], opts).unwrap();
     let beta_l = [4.730_040_7, 7.853_204_6, 10.995_607_8];
     // FML: deflection along z bends about x, I = ∫z² dA = π a b³ / 4
@@ -179,7 +177,9 @@ fn tibia_frequencies_converge_under_refinement() {
     let base = BeamModel::build(&s, ModelOptions::default()).unwrap();
     let labels = ["FML-1", "FAP-1", "T-1", "FML-2", "FAP-2", "FML-3", "FAP-3"];
     let f_of = |n: usize| -> Vec<f64> {
-        let m = BeamModel::from_sections(base.sections.clone(), [0.23, 0.23], ModelOptions { elements_per_segment: n, ..Default::default() }).unwrap();
+        let m =
+            BeamModel::from_sections(base.sections.clone(), [0.23, 0.23], ModelOptions { elements_per_segment: n, ..Default::default() })
+                .unwrap();
         let modal = free_free(&m, &v).unwrap();
         labels.iter().map(|l| modal.by_label(l).unwrap().f_hz).collect()
     };

@@ -131,7 +131,8 @@ fn bad_arguments_are_refused_with_a_logged_reason() {
     let i = started("null");
     let api_status = unsafe {
         let lib = libloading::Library::new(fmu.dir.join("binaries/linux64/tibiafmu.so")).unwrap();
-        let get: libloading::Symbol<unsafe extern "C" fn(fmi2Component, *const u32, usize, *mut f64) -> fmi2Status> = lib.get(b"fmi2GetReal\0").unwrap();
+        let get: libloading::Symbol<unsafe extern "C" fn(fmi2Component, *const u32, usize, *mut f64) -> fmi2Status> =
+            lib.get(b"fmi2GetReal\0").unwrap();
         get(i.raw(), std::ptr::null(), 1, std::ptr::null_mut())
     };
     assert_eq!(api_status, fmi2Error);
@@ -141,7 +142,12 @@ fn bad_arguments_are_refused_with_a_logged_reason() {
 #[test]
 fn missing_or_corrupt_resources_and_wrong_guid_give_null() {
     let fmu = open();
-    let e = fmu.instantiate_with("g", "{00000000-0000-0000-0000-000000000000}", &format!("file://{}", fmu.dir.join("resources").display()), false);
+    let e = fmu.instantiate_with(
+        "g",
+        "{00000000-0000-0000-0000-000000000000}",
+        &format!("file://{}", fmu.dir.join("resources").display()),
+        false,
+    );
     let Err(DriverError::Instantiate { log }) = e else { panic!("wrong GUID accepted") };
     assert!(log.iter().any(|m| m.contains("GUID")), "{log:?}");
     let e = fmu.instantiate_with("r", &fmu.md.guid, "file:///nonexistent/resources", false);
@@ -156,14 +162,20 @@ fn missing_or_corrupt_resources_and_wrong_guid_give_null() {
     // the URI forms masters pass, percent-encoded included
     let res = fmu.dir.join("resources");
     let enc = res.display().to_string().replace(' ', "%20");
-    for uri in [format!("file:{}", res.display()), format!("file://{enc}"), format!("file:///{}/", enc.trim_start_matches('/')), format!("file://localhost{enc}")] {
+    for uri in [
+        format!("file:{}", res.display()),
+        format!("file://{enc}"),
+        format!("file:///{}/", enc.trim_start_matches('/')),
+        format!("file://localhost{enc}"),
+    ] {
         fmu.instantiate_with("u", &fmu.md.guid, &uri, false).unwrap_or_else(|e| panic!("{uri}: {e}"));
     }
 }
 
 fn run_steps(inst: &tibiafmu::driver::Instance, fmu: &LoadedFmu, t0: f64, n: usize) -> Vec<f64> {
     let inputs: Vec<u32> = (0..12).collect();
-    let outs: Vec<u32> = fmu.md.variables.iter().filter(|v| v.causality == model_description::Causality::Output).map(|v| v.value_reference).collect();
+    let outs: Vec<u32> =
+        fmu.md.variables.iter().filter(|v| v.causality == model_description::Causality::Output).map(|v| v.value_reference).collect();
     let mut y = vec![0.0; outs.len()];
     let mut all = Vec::new();
     for k in 0..n {

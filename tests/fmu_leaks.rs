@@ -9,12 +9,20 @@ use std::process::Command;
 fn thousand_instantiate_free_cycles_leak_nothing() {
     if Command::new("valgrind").arg("--version").output().is_err() {
         // the test command installs what it needs (CI runs as root on Debian)
-        let ok = Command::new("sh").args(["-c", "apt-get update -qq && apt-get install -y -qq valgrind"]).status().map(|s| s.success()).unwrap_or(false);
+        let ok = Command::new("sh")
+            .args(["-c", "apt-get update -qq && apt-get install -y -qq valgrind"])
+            .status()
+            .map(|s| s.success())
+            .unwrap_or(false);
         assert!(ok, "valgrind is required for this test and could not be installed (apt-get install valgrind)");
     }
     let fmu = support::default_fmu();
     let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
-    let ok = Command::new(cargo).args(["build", "--release", "--example", "instantiate_cycles"]).current_dir(env!("CARGO_MANIFEST_DIR")).status().unwrap();
+    let ok = Command::new(cargo)
+        .args(["build", "--release", "--example", "instantiate_cycles"])
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .status()
+        .unwrap();
     assert!(ok.success());
     let exe = support::target_dir().join("examples/instantiate_cycles");
     let out = Command::new("valgrind")

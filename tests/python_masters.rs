@@ -20,7 +20,17 @@ fn fmpy_and_libcosim_run_the_fmu_like_the_in_process_simulation() {
         run(Command::new("python3").args(["-m", "venv"]).arg(&venv));
     }
     // pinned versions: the ones this suite was written against
-    run(Command::new(&python).args(["-m", "pip", "install", "-q", "--disable-pip-version-check", "fmpy==0.3.32", "libcosimpy==0.0.6", "numpy<3", "pytest==8.3.4"]));
+    run(Command::new(&python).args([
+        "-m",
+        "pip",
+        "install",
+        "-q",
+        "--disable-pip-version-check",
+        "fmpy==0.3.32",
+        "libcosimpy==0.0.6",
+        "numpy<3",
+        "pytest==8.3.4",
+    ]));
     let fmu = support::default_fmu();
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
     let loads = root.join("examples/data/gait2392_walk_tibia_r_joint_loads.csv");

@@ -119,27 +119,43 @@ fn reduce_and_simulate_commands() {
 
     let loads = concat!(env!("CARGO_MANIFEST_DIR"), "/../shared/data/gait2392_walk_tibia_r_joint_loads.csv");
     let csv = dir.join("out.csv");
-    let (code, out, err) = tibiafmu(&["simulate", "--reduced", file.to_str().unwrap(), "--loads", loads, "--frame", "opensim-tibia", "-o", csv.to_str().unwrap(), "--json"]);
+    let (code, out, err) = tibiafmu(&[
+        "simulate",
+        "--reduced",
+        file.to_str().unwrap(),
+        "--loads",
+        loads,
+        "--frame",
+        "opensim-tibia",
+        "-o",
+        csv.to_str().unwrap(),
+        "--json",
+    ]);
     assert_eq!(code, 0, "{err}");
     let v: serde_json::Value = serde_json::from_str(&out).unwrap();
     let am = &v["gauges"]["anteromedial_midshaft"];
-    let (pmax, pmin, smax) = (am["principal_max"].as_f64().unwrap(), am["principal_min"].as_f64().unwrap(), am["shear_max"].as_f64().unwrap());
+    let (pmax, pmin, smax) =
+        (am["principal_max"].as_f64().unwrap(), am["principal_min"].as_f64().unwrap(), am["shear_max"].as_f64().unwrap());
     // seed 002 table 3 spans (in vivo and simulated): max 305-840, min -434 to -672, max shear
     // 829-1183 microstrain. Joint reactions alone (no muscles on the tibia) are a different
     // loading; we require the same order of magnitude: within a factor 2 of those ranges.
     assert!(pmax > 150.0 && pmax < 1700.0, "{pmax}");
     assert!(pmin < -200.0 && pmin > -1400.0, "{pmin}");
     assert!(smax > 400.0 && smax < 2400.0, "{smax}");
-    assert!((smax - (pmax - pmin)).abs() < 0.5 * smax, "max shear is the principal difference at the same instant, bounded by the extremes");
+    assert!(
+        (smax - (pmax - pmin)).abs() < 0.5 * smax,
+        "max shear is the principal difference at the same instant, bounded by the extremes"
+    );
     let table = std::fs::read_to_string(&csv).unwrap();
     assert!(table.starts_with("t,anteromedial_midshaft.axial"));
     assert_eq!(table.lines().count(), 1 + 1500); // 0.5 s to 1.999 s at 1 ms
-    // simulate straight from the subject gives the same peaks
+                                                 // simulate straight from the subject gives the same peaks
     let (_, out2, _) = tibiafmu(&["simulate", "--subject", "default", "--loads", loads, "--frame", "opensim-tibia", "--json"]);
     let v2: serde_json::Value = serde_json::from_str(&out2).unwrap();
     assert_eq!(v2["gauges"], v["gauges"]);
     // bad step
-    let (code, _, err) = tibiafmu(&["simulate", "--reduced", file.to_str().unwrap(), "--loads", loads, "--frame", "opensim-tibia", "--step", "0"]);
+    let (code, _, err) =
+        tibiafmu(&["simulate", "--reduced", file.to_str().unwrap(), "--loads", loads, "--frame", "opensim-tibia", "--step", "0"]);
     assert_eq!(code, 1);
     assert!(err.contains("--step") && !err.contains("panicked"), "{err}");
     std::fs::remove_dir_all(dir).ok();

@@ -48,7 +48,8 @@ impl FullReference {
         let omega: Vec<f64> = modal.modes.iter().map(|m| m.omega2.sqrt()).collect();
         let zeta = vec![0.02; omega.len()];
         let rows = gauge_rows(s, m).unwrap();
-        let axial = rows.iter().map(|g| modal.modes.iter().map(|md| (&g.axial * DVector::from_column_slice(&md.shape))[0]).collect()).collect();
+        let axial =
+            rows.iter().map(|g| modal.modes.iter().map(|md| (&g.axial * DVector::from_column_slice(&md.shape))[0]).collect()).collect();
         let omega2 = omega.iter().map(|w| w * w).collect();
         let system = ModalSystem::new(omega.clone(), zeta, input, 12).unwrap();
         FullReference { state: ModalState::zeros(omega.len()), stepper: Stepper::new(system), axial, omega2 }
@@ -87,15 +88,18 @@ fn step_and_swept_sine_match_the_full_fe_transient() {
         // unbalanced step: 500 N anterior + 2 kN compression at the knee only, 0.5 ms rise
         (0.0, Box::new(move |t| knee_load(500.0 * rise(t), -2000.0 * rise(t)))),
         // swept sine 50 Hz → 1.5 kHz over 40 ms, balanced axial + bending pair
-        (0.0, Box::new(|t| {
-            let f = 50.0 + (1500.0 - 50.0) * t / 0.04;
-            let a = (2.0 * std::f64::consts::PI * f * t).sin();
-            let mut u = knee_load(300.0 * a, -1000.0 * a);
-            u[6] = -300.0 * a;
-            u[7] = 1000.0 * a;
-            u[11] = 300.0 * a * 0.36; // moment about Z keeping the pair in balance
-            u
-        })),
+        (
+            0.0,
+            Box::new(|t| {
+                let f = 50.0 + (1500.0 - 50.0) * t / 0.04;
+                let a = (2.0 * std::f64::consts::PI * f * t).sin();
+                let mut u = knee_load(300.0 * a, -1000.0 * a);
+                u[6] = -300.0 * a;
+                u[7] = 1000.0 * a;
+                u[11] = 300.0 * a * 0.36; // moment about Z keeping the pair in balance
+                u
+            }),
+        ),
     ];
     for (c, (from, load)) in cases.iter().enumerate() {
         full.state = ModalState::zeros(full.omega2.len());

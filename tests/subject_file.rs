@@ -33,12 +33,18 @@ fn each_malformed_field_is_named() {
     let cases: Vec<(Box<dyn FnOnce(&mut serde_json::Value)>, &str)> = vec![
         (Box::new(|v| v["stations"][3].as_object_mut().unwrap().remove("y").map(|_| ()).unwrap()), "stations[3]: missing field `y`"),
         (Box::new(|v| v["materials"]["compact"]["youngs_modulus"]["mean"] = "20 GPa".into()), "materials.compact.youngs_modulus.mean"),
-        (Box::new(|v| v["materials"]["compact"]["density"]["mean"] = (-1.0).into()), "materials.compact.density.mean: must be a positive number"),
+        (
+            Box::new(|v| v["materials"]["compact"]["density"]["mean"] = (-1.0).into()),
+            "materials.compact.density.mean: must be a positive number",
+        ),
         (Box::new(|v| v["materials"]["cancellous"]["g_over_e"] = 0.9.into()), "materials.cancellous.g_over_e"),
         (Box::new(|v| v["stations"][5]["y"] = 0.001.into()), "stations[5].y: stations must be ordered"),
         (Box::new(|v| v["version"] = 7.into()), "version: this build reads version 1"),
         (Box::new(|v| v["side"] = "up".into()), "side: unknown variant `up`"),
-        (Box::new(|v| v["gauges"][0]["point"] = serde_json::json!([0.0, 0.0])), "gauges[0].point: a gauge must sit on the periosteal surface"),
+        (
+            Box::new(|v| v["gauges"][0]["point"] = serde_json::json!([0.0, 0.0])),
+            "gauges[0].point: a gauge must sit on the periosteal surface",
+        ),
         (Box::new(|v| v["gauges"][1]["station"] = 99.into()), "gauges[1].station: station 99 does not exist"),
         (Box::new(|v| v["gauges"][1]["name"] = "anteromedial_midshaft".into()), "gauges[1].name: duplicate instrument name"),
         (
@@ -48,7 +54,10 @@ fn each_malformed_field_is_named() {
             }),
             "stations[20].contours.endosteal: must lie strictly inside",
         ),
-        (Box::new(|v| v["stations"][2]["contours"]["periosteal"] = serde_json::json!([[0.0, 0.0], [1.0, 0.0]])), "stations[2].contours.periosteal: polygon needs at least 3 vertices"),
+        (
+            Box::new(|v| v["stations"][2]["contours"]["periosteal"] = serde_json::json!([[0.0, 0.0], [1.0, 0.0]])),
+            "stations[2].contours.periosteal: polygon needs at least 3 vertices",
+        ),
         (Box::new(|v| v["joints"]["knee"] = serde_json::json!([0.0, -1.0, 0.0])), "joints.knee: the knee must lie above the ankle"),
         (Box::new(|v| v["colour"] = "blue".into()), "unknown field `colour`"),
     ];

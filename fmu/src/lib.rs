@@ -77,7 +77,12 @@ pub extern "C" fn fmi2GetVersion() -> *const c_char {
 }
 
 #[no_mangle]
-pub unsafe extern "C" fn fmi2SetDebugLogging(c: fmi2Component, loggingOn: fmi2Boolean, nCategories: usize, categories: *const fmi2String) -> fmi2Status {
+pub unsafe extern "C" fn fmi2SetDebugLogging(
+    c: fmi2Component,
+    loggingOn: fmi2Boolean,
+    nCategories: usize,
+    categories: *const fmi2String,
+) -> fmi2Status {
     with_instance(c, "fmi2SetDebugLogging", allowed::SET_DEBUG_LOGGING, |inst| {
         let Some(cats) = slice(categories, nCategories) else {
             return inst.fail("fmi2SetDebugLogging", "categories is NULL");
@@ -94,7 +99,9 @@ pub unsafe extern "C" fn fmi2SetDebugLogging(c: fmi2Component, loggingOn: fmi2Bo
             let name = CStr::from_ptr(p).to_string_lossy();
             match CATEGORIES.iter().position(|c| *c == name) {
                 Some(i) => inst.enabled[i] = inst.logging_on,
-                None => return inst.fail("fmi2SetDebugLogging", &format!("unknown log category `{name}` (known: {})", CATEGORIES.join(", "))),
+                None => {
+                    return inst.fail("fmi2SetDebugLogging", &format!("unknown log category `{name}` (known: {})", CATEGORIES.join(", ")))
+                }
             }
         }
         fmi2OK
@@ -114,7 +121,14 @@ pub unsafe extern "C" fn fmi2Instantiate(
     catch_unwind(|| instantiate(instanceName, fmuType, fmuGUID, fmuResourceLocation, functions, loggingOn)).unwrap_or(ptr::null_mut())
 }
 
-unsafe fn instantiate(name: fmi2String, fmu_type: fmi2Type, guid: fmi2String, resources: fmi2String, functions: *const fmi2CallbackFunctions, logging_on: fmi2Boolean) -> fmi2Component {
+unsafe fn instantiate(
+    name: fmi2String,
+    fmu_type: fmi2Type,
+    guid: fmi2String,
+    resources: fmi2String,
+    functions: *const fmi2CallbackFunctions,
+    logging_on: fmi2Boolean,
+) -> fmi2Component {
     if functions.is_null() {
         return ptr::null_mut();
     }
@@ -150,7 +164,9 @@ unsafe fn instantiate(name: fmi2String, fmu_type: fmi2Type, guid: fmi2String, re
     };
     let expected = guid_from_hash(&rm.content_hash);
     if guid != expected {
-        return fail(&format!("GUID {guid} does not match the resources' {expected} (modelDescription.xml and resources/ come from different packagings)"));
+        return fail(&format!(
+            "GUID {guid} does not match the resources' {expected} (modelDescription.xml and resources/ come from different packagings)"
+        ));
     }
     let slave = match Slave::new(rm) {
         Ok(s) => s,
@@ -179,7 +195,14 @@ pub unsafe extern "C" fn fmi2FreeInstance(c: fmi2Component) {
 }
 
 #[no_mangle]
-pub unsafe extern "C" fn fmi2SetupExperiment(c: fmi2Component, _toleranceDefined: fmi2Boolean, _tolerance: fmi2Real, startTime: fmi2Real, stopTimeDefined: fmi2Boolean, stopTime: fmi2Real) -> fmi2Status {
+pub unsafe extern "C" fn fmi2SetupExperiment(
+    c: fmi2Component,
+    _toleranceDefined: fmi2Boolean,
+    _tolerance: fmi2Real,
+    startTime: fmi2Real,
+    stopTimeDefined: fmi2Boolean,
+    stopTime: fmi2Real,
+) -> fmi2Status {
     with_instance(c, "fmi2SetupExperiment", allowed::SETUP_EXPERIMENT, |inst| {
         if !startTime.is_finite() || (stopTimeDefined != fmi2False && !(stopTime.is_finite() && stopTime >= startTime)) {
             return inst.fail("fmi2SetupExperiment", &format!("startTime {startTime} / stopTime {stopTime} invalid"));
@@ -276,32 +299,62 @@ fn no_variables_of_type(c: fmi2Component, function: &str, mask: instance::State,
 }
 
 #[no_mangle]
-pub unsafe extern "C" fn fmi2GetInteger(c: fmi2Component, _vr: *const fmi2ValueReference, nvr: usize, _value: *mut fmi2Integer) -> fmi2Status {
+pub unsafe extern "C" fn fmi2GetInteger(
+    c: fmi2Component,
+    _vr: *const fmi2ValueReference,
+    nvr: usize,
+    _value: *mut fmi2Integer,
+) -> fmi2Status {
     no_variables_of_type(c, "fmi2GetInteger", allowed::GET_OTHER, nvr)
 }
 
 #[no_mangle]
-pub unsafe extern "C" fn fmi2GetBoolean(c: fmi2Component, _vr: *const fmi2ValueReference, nvr: usize, _value: *mut fmi2Boolean) -> fmi2Status {
+pub unsafe extern "C" fn fmi2GetBoolean(
+    c: fmi2Component,
+    _vr: *const fmi2ValueReference,
+    nvr: usize,
+    _value: *mut fmi2Boolean,
+) -> fmi2Status {
     no_variables_of_type(c, "fmi2GetBoolean", allowed::GET_OTHER, nvr)
 }
 
 #[no_mangle]
-pub unsafe extern "C" fn fmi2GetString(c: fmi2Component, _vr: *const fmi2ValueReference, nvr: usize, _value: *mut fmi2String) -> fmi2Status {
+pub unsafe extern "C" fn fmi2GetString(
+    c: fmi2Component,
+    _vr: *const fmi2ValueReference,
+    nvr: usize,
+    _value: *mut fmi2String,
+) -> fmi2Status {
     no_variables_of_type(c, "fmi2GetString", allowed::GET_OTHER, nvr)
 }
 
 #[no_mangle]
-pub unsafe extern "C" fn fmi2SetInteger(c: fmi2Component, _vr: *const fmi2ValueReference, nvr: usize, _value: *const fmi2Integer) -> fmi2Status {
+pub unsafe extern "C" fn fmi2SetInteger(
+    c: fmi2Component,
+    _vr: *const fmi2ValueReference,
+    nvr: usize,
+    _value: *const fmi2Integer,
+) -> fmi2Status {
     no_variables_of_type(c, "fmi2SetInteger", allowed::SET_OTHER, nvr)
 }
 
 #[no_mangle]
-pub unsafe extern "C" fn fmi2SetBoolean(c: fmi2Component, _vr: *const fmi2ValueReference, nvr: usize, _value: *const fmi2Boolean) -> fmi2Status {
+pub unsafe extern "C" fn fmi2SetBoolean(
+    c: fmi2Component,
+    _vr: *const fmi2ValueReference,
+    nvr: usize,
+    _value: *const fmi2Boolean,
+) -> fmi2Status {
     no_variables_of_type(c, "fmi2SetBoolean", allowed::SET_OTHER, nvr)
 }
 
 #[no_mangle]
-pub unsafe extern "C" fn fmi2SetString(c: fmi2Component, _vr: *const fmi2ValueReference, nvr: usize, _value: *const fmi2String) -> fmi2Status {
+pub unsafe extern "C" fn fmi2SetString(
+    c: fmi2Component,
+    _vr: *const fmi2ValueReference,
+    nvr: usize,
+    _value: *const fmi2String,
+) -> fmi2Status {
     no_variables_of_type(c, "fmi2SetString", allowed::SET_OTHER, nvr)
 }
 
@@ -360,7 +413,12 @@ pub unsafe extern "C" fn fmi2SerializedFMUstateSize(c: fmi2Component, state: fmi
 }
 
 #[no_mangle]
-pub unsafe extern "C" fn fmi2SerializeFMUstate(c: fmi2Component, state: fmi2FMUstate, serializedState: *mut fmi2Byte, size: usize) -> fmi2Status {
+pub unsafe extern "C" fn fmi2SerializeFMUstate(
+    c: fmi2Component,
+    state: fmi2FMUstate,
+    serializedState: *mut fmi2Byte,
+    size: usize,
+) -> fmi2Status {
     with_instance(c, "fmi2SerializeFMUstate", allowed::SERIALIZE, |inst| {
         if state.is_null() {
             return inst.fail("fmi2SerializeFMUstate", "FMUstate is NULL");
@@ -378,7 +436,12 @@ pub unsafe extern "C" fn fmi2SerializeFMUstate(c: fmi2Component, state: fmi2FMUs
 }
 
 #[no_mangle]
-pub unsafe extern "C" fn fmi2DeSerializeFMUstate(c: fmi2Component, serializedState: *const fmi2Byte, size: usize, state: *mut fmi2FMUstate) -> fmi2Status {
+pub unsafe extern "C" fn fmi2DeSerializeFMUstate(
+    c: fmi2Component,
+    serializedState: *const fmi2Byte,
+    size: usize,
+    state: *mut fmi2FMUstate,
+) -> fmi2Status {
     with_instance(c, "fmi2DeSerializeFMUstate", allowed::SERIALIZE, |inst| {
         let (Some(bytes), false) = (slice(serializedState as *const u8, size), state.is_null()) else {
             return inst.fail("fmi2DeSerializeFMUstate", "serializedState or FMUstate pointer is NULL");
@@ -405,7 +468,9 @@ pub unsafe extern "C" fn fmi2GetDirectionalDerivative(
     dvUnknown: *mut fmi2Real,
 ) -> fmi2Status {
     with_instance(c, "fmi2GetDirectionalDerivative", allowed::DIRECTIONAL_DERIVATIVE, |inst| {
-        let (Some(unk), Some(kn), Some(dk), Some(du)) = (slice(vUnknown_ref, nUnknown), slice(vKnown_ref, nKnown), slice(dvKnown, nKnown), slice_mut(dvUnknown, nUnknown)) else {
+        let (Some(unk), Some(kn), Some(dk), Some(du)) =
+            (slice(vUnknown_ref, nUnknown), slice(vKnown_ref, nKnown), slice(dvKnown, nKnown), slice_mut(dvUnknown, nUnknown))
+        else {
             return inst.fail("fmi2GetDirectionalDerivative", "an array argument is NULL");
         };
         for (u, d) in unk.iter().zip(du.iter_mut()) {
@@ -423,7 +488,13 @@ pub unsafe extern "C" fn fmi2GetDirectionalDerivative(
 }
 
 #[no_mangle]
-pub unsafe extern "C" fn fmi2SetRealInputDerivatives(c: fmi2Component, vr: *const fmi2ValueReference, nvr: usize, order: *const fmi2Integer, value: *const fmi2Real) -> fmi2Status {
+pub unsafe extern "C" fn fmi2SetRealInputDerivatives(
+    c: fmi2Component,
+    vr: *const fmi2ValueReference,
+    nvr: usize,
+    order: *const fmi2Integer,
+    value: *const fmi2Real,
+) -> fmi2Status {
     with_instance(c, "fmi2SetRealInputDerivatives", allowed::SET_INPUT_DERIVATIVES, |inst| {
         let (Some(vr), Some(order), Some(value)) = (slice(vr, nvr), slice(order, nvr), slice(value, nvr)) else {
             return inst.fail("fmi2SetRealInputDerivatives", "vr, order or value is NULL");
@@ -438,7 +509,13 @@ pub unsafe extern "C" fn fmi2SetRealInputDerivatives(c: fmi2Component, vr: *cons
 }
 
 #[no_mangle]
-pub unsafe extern "C" fn fmi2GetRealOutputDerivatives(c: fmi2Component, vr: *const fmi2ValueReference, nvr: usize, order: *const fmi2Integer, value: *mut fmi2Real) -> fmi2Status {
+pub unsafe extern "C" fn fmi2GetRealOutputDerivatives(
+    c: fmi2Component,
+    vr: *const fmi2ValueReference,
+    nvr: usize,
+    order: *const fmi2Integer,
+    value: *mut fmi2Real,
+) -> fmi2Status {
     with_instance(c, "fmi2GetRealOutputDerivatives", allowed::GET_OUTPUT_DERIVATIVES, |inst| {
         let (Some(vr), Some(order), Some(value)) = (slice(vr, nvr), slice(order, nvr), slice_mut(value, nvr)) else {
             return inst.fail("fmi2GetRealOutputDerivatives", "vr, order or value is NULL");
@@ -457,7 +534,12 @@ pub unsafe extern "C" fn fmi2GetRealOutputDerivatives(c: fmi2Component, vr: *con
 }
 
 #[no_mangle]
-pub unsafe extern "C" fn fmi2DoStep(c: fmi2Component, currentCommunicationPoint: fmi2Real, communicationStepSize: fmi2Real, _noSetFMUStatePriorToCurrentPoint: fmi2Boolean) -> fmi2Status {
+pub unsafe extern "C" fn fmi2DoStep(
+    c: fmi2Component,
+    currentCommunicationPoint: fmi2Real,
+    communicationStepSize: fmi2Real,
+    _noSetFMUStatePriorToCurrentPoint: fmi2Boolean,
+) -> fmi2Status {
     with_instance(c, "fmi2DoStep", allowed::DO_STEP, |inst| {
         let (t, h) = (currentCommunicationPoint, communicationStepSize);
         if !(h.is_finite() && h > 0.0) {

@@ -42,7 +42,12 @@ mod tests {
 
     #[test]
     fn the_forms_masters_pass() {
-        for uri in ["file:/tmp/a b/resources", "file:///tmp/a%20b/resources", "file:////tmp/a%20b/resources/", "file://localhost/tmp/a%20b/resources"] {
+        for uri in [
+            "file:/tmp/a b/resources",
+            "file:///tmp/a%20b/resources",
+            "file:////tmp/a%20b/resources/",
+            "file://localhost/tmp/a%20b/resources",
+        ] {
             let p = resource_dir(uri).unwrap();
             assert_eq!(p.to_str().unwrap().trim_end_matches('/'), "/tmp/a b/resources", "{uri}");
         }

@@ -95,18 +95,7 @@ pub struct BaseUnit {
 
 impl Default for BaseUnit {
     fn default() -> Self {
-        BaseUnit {
-            kg: 0,
-            m: 0,
-            s: 0,
-            a: 0,
-            k: 0,
-            mol: 0,
-            cd: 0,
-            rad: 0,
-            factor: 1.0,
-            offset: 0.0,
-        }
+        BaseUnit { kg: 0, m: 0, s: 0, a: 0, k: 0, mol: 0, cd: 0, rad: 0, factor: 1.0, offset: 0.0 }
     }
 }
 
@@ -196,12 +185,7 @@ pub struct ScalarVariable {
 
 impl ScalarVariable {
     /// A variable with everything optional left out, to fill in with struct update syntax.
-    pub fn new(
-        name: &str,
-        value_reference: u32,
-        causality: Causality,
-        variability: Variability,
-    ) -> Self {
+    pub fn new(name: &str, value_reference: u32, causality: Causality, variability: Variability) -> Self {
         ScalarVariable {
             name: name.to_string(),
             value_reference,
@@ -274,15 +258,9 @@ impl Variability {
         }
     }
     fn parse(s: &str) -> Option<Self> {
-        [
-            Variability::Constant,
-            Variability::Fixed,
-            Variability::Tunable,
-            Variability::Discrete,
-            Variability::Continuous,
-        ]
-        .into_iter()
-        .find(|v| v.as_str() == s)
+        [Variability::Constant, Variability::Fixed, Variability::Tunable, Variability::Discrete, Variability::Continuous]
+            .into_iter()
+            .find(|v| v.as_str() == s)
     }
 }
 
@@ -295,9 +273,7 @@ impl Initial {
         }
     }
     fn parse(s: &str) -> Option<Self> {
-        [Initial::Exact, Initial::Approx, Initial::Calculated]
-            .into_iter()
-            .find(|i| i.as_str() == s)
+        [Initial::Exact, Initial::Approx, Initial::Calculated].into_iter().find(|i| i.as_str() == s)
     }
 }
 
@@ -329,10 +305,7 @@ impl ModelDescription {
 
     /// 1-based ModelVariables index of `name`, as used in dependency lists.
     pub fn variable_index(&self, name: &str) -> Option<usize> {
-        self.variables
-            .iter()
-            .position(|v| v.name == name)
-            .map(|i| i + 1)
+        self.variables.iter().position(|v| v.name == name).map(|i| i + 1)
     }
 }
 
@@ -384,14 +357,7 @@ mod tests {
             assert_eq!(format_f64(x), s);
             assert_eq!(parse_f64(s), Some(x));
         }
-        for x in [
-            0.1,
-            1.0 / 3.0,
-            123456.789e-12,
-            f64::MIN_POSITIVE,
-            f64::MAX,
-            9.999e15,
-        ] {
+        for x in [0.1, 1.0 / 3.0, 123456.789e-12, f64::MIN_POSITIVE, f64::MAX, 9.999e15] {
             assert_eq!(parse_f64(&format_f64(x)), Some(x), "{x}");
         }
         assert!(parse_f64("NaN").unwrap().is_nan());
@@ -406,10 +372,7 @@ mod tests {
         use Variability as V;
         let e = |c, v| ScalarVariable::new("x", 0, c, v).effective_initial();
         assert_eq!(e(C::Parameter, V::Tunable), Some(Initial::Exact));
-        assert_eq!(
-            e(C::CalculatedParameter, V::Fixed),
-            Some(Initial::Calculated)
-        );
+        assert_eq!(e(C::CalculatedParameter, V::Fixed), Some(Initial::Calculated));
         assert_eq!(e(C::Input, V::Continuous), None);
         assert_eq!(e(C::Output, V::Continuous), Some(Initial::Calculated));
         assert_eq!(e(C::Output, V::Constant), Some(Initial::Exact));

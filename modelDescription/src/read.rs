@@ -4,8 +4,8 @@ use quick_xml::events::Event;
 use quick_xml::Reader;
 
 use crate::{
-    parse_f64, BaseUnit, Causality, CoSimulationCapabilities, DefaultExperiment, DisplayUnit,
-    Error, Initial, LogCategory, ModelDescription, RealType, ScalarVariable, Unit, Variability,
+    parse_f64, BaseUnit, Causality, CoSimulationCapabilities, DefaultExperiment, DisplayUnit, Error, Initial, LogCategory,
+    ModelDescription, RealType, ScalarVariable, Unit, Variability,
 };
 
 fn err(msg: impl Into<String>) -> Error {
@@ -20,14 +20,10 @@ struct Node {
 
 impl Node {
     fn get(&self, key: &str) -> Option<&str> {
-        self.attrs
-            .iter()
-            .find(|(k, _)| k == key)
-            .map(|(_, v)| v.as_str())
+        self.attrs.iter().find(|(k, _)| k == key).map(|(_, v)| v.as_str())
     }
     fn req(&self, key: &str, ctx: &str) -> Result<&str, Error> {
-        self.get(key)
-            .ok_or_else(|| err(format!("{ctx}: missing attribute {key}")))
+        self.get(key).ok_or_else(|| err(format!("{ctx}: missing attribute {key}")))
     }
     fn string(&self, key: &str) -> String {
         self.get(key).unwrap_or_default().to_string()
@@ -42,23 +38,13 @@ impl Node {
         self.children.iter().filter(move |c| c.name == name)
     }
     fn f64(&self, key: &str, ctx: &str) -> Result<Option<f64>, Error> {
-        self.get(key)
-            .map(|s| {
-                parse_f64(s).ok_or_else(|| err(format!("{ctx}: {key}=\"{s}\" is not a number")))
-            })
-            .transpose()
+        self.get(key).map(|s| parse_f64(s).ok_or_else(|| err(format!("{ctx}: {key}=\"{s}\" is not a number")))).transpose()
     }
     fn f64_or(&self, key: &str, default: f64, ctx: &str) -> Result<f64, Error> {
         Ok(self.f64(key, ctx)?.unwrap_or(default))
     }
     fn int<T: std::str::FromStr>(&self, key: &str, ctx: &str) -> Result<Option<T>, Error> {
-        self.get(key)
-            .map(|s| {
-                s.trim()
-                    .parse()
-                    .map_err(|_| err(format!("{ctx}: {key}=\"{s}\" is not an integer")))
-            })
-            .transpose()
+        self.get(key).map(|s| s.trim().parse().map_err(|_| err(format!("{ctx}: {key}=\"{s}\" is not an integer")))).transpose()
     }
     fn flag(&self, key: &str, ctx: &str) -> Result<bool, Error> {
         match self.get(key).map(str::trim) {
@@ -75,31 +61,18 @@ fn parse_tree(xml: &str) -> Result<Node, Error> {
     let mut stack: Vec<Node> = Vec::new();
     loop {
         let pos = reader.buffer_position();
-        let ev = reader
-            .read_event()
-            .map_err(|e| err(format!("at byte {pos}: {e}")))?;
+        let ev = reader.read_event().map_err(|e| err(format!("at byte {pos}: {e}")))?;
         match ev {
             Event::Start(e) => {
-                let name = std::str::from_utf8(e.name().as_ref())
-                    .map_err(|e| err(e.to_string()))?
-                    .to_string();
+                let name = std::str::from_utf8(e.name().as_ref()).map_err(|e| err(e.to_string()))?.to_string();
                 let mut attrs = Vec::new();
                 for a in e.attributes() {
                     let a = a.map_err(|e| err(format!("<{name}> at byte {pos}: {e}")))?;
-                    let key = std::str::from_utf8(a.key.as_ref())
-                        .map_err(|e| err(e.to_string()))?
-                        .to_string();
-                    let value = a
-                        .unescape_value()
-                        .map_err(|e| err(format!("<{name}> {key}: {e}")))?
-                        .into_owned();
+                    let key = std::str::from_utf8(a.key.as_ref()).map_err(|e| err(e.to_string()))?.to_string();
+                    let value = a.unescape_value().map_err(|e| err(format!("<{name}> {key}: {e}")))?.into_owned();
                     attrs.push((key, value));
                 }
-                stack.push(Node {
-                    name,
-                    attrs,
-                    children: Vec::new(),
-                });
+                stack.push(Node { name, attrs, children: Vec::new() });
             }
             Event::End(_) => {
                 let node = stack.pop().ok_or_else(|| err("unbalanced end tag"))?;
@@ -118,44 +91,30 @@ fn parse_tree(xml: &str) -> Result<Node, Error> {
 pub(crate) fn from_xml(xml: &str) -> Result<ModelDescription, Error> {
     let root = parse_tree(xml)?;
     if root.name != "fmiModelDescription" {
-        return Err(err(format!(
-            "root element is <{}>, not <fmiModelDescription>",
-            root.name
-        )));
+        return Err(err(format!("root element is <{}>, not <fmiModelDescription>", root.name)));
     }
     let ctx = "fmiModelDescription";
     let version = root.req("fmiVersion", ctx)?;
     if version != "2.0" {
-        return Err(err(format!(
-            "fmiVersion=\"{version}\", only \"2.0\" is read"
-        )));
+        return Err(err(format!("fmiVersion=\"{version}\", only \"2.0\" is read")));
     }
-    let cs = root
-        .child("CoSimulation")
-        .ok_or_else(|| err("no <CoSimulation> element (not a Co-Simulation FMU)"))?;
+    let cs = root.child("CoSimulation").ok_or_else(|| err("no <CoSimulation> element (not a Co-Simulation FMU)"))?;
     let c = "CoSimulation";
     let capabilities = CoSimulationCapabilities {
         needs_execution_tool: cs.flag("needsExecutionTool", c)?,
-        can_handle_variable_communication_step_size: cs
-            .flag("canHandleVariableCommunicationStepSize", c)?,
+        can_handle_variable_communication_step_size: cs.flag("canHandleVariableCommunicationStepSize", c)?,
         can_interpolate_inputs: cs.flag("canInterpolateInputs", c)?,
         max_output_derivative_order: cs.int("maxOutputDerivativeOrder", c)?.unwrap_or(0),
         can_run_asynchronuously: cs.flag("canRunAsynchronuously", c)?,
-        can_be_instantiated_only_once_per_process: cs
-            .flag("canBeInstantiatedOnlyOncePerProcess", c)?,
-        can_not_use_memory_management_functions: cs
-            .flag("canNotUseMemoryManagementFunctions", c)?,
+        can_be_instantiated_only_once_per_process: cs.flag("canBeInstantiatedOnlyOncePerProcess", c)?,
+        can_not_use_memory_management_functions: cs.flag("canNotUseMemoryManagementFunctions", c)?,
         can_get_and_set_fmu_state: cs.flag("canGetAndSetFMUstate", c)?,
         can_serialize_fmu_state: cs.flag("canSerializeFMUstate", c)?,
         provides_directional_derivative: cs.flag("providesDirectionalDerivative", c)?,
     };
 
     let mut units = Vec::new();
-    for u in root
-        .child("UnitDefinitions")
-        .into_iter()
-        .flat_map(|n| n.kids("Unit"))
-    {
+    for u in root.child("UnitDefinitions").into_iter().flat_map(|n| n.kids("Unit")) {
         let name = u.req("name", "Unit")?.to_string();
         let ctx = format!("Unit \"{name}\"");
         let base = match u.child("BaseUnit") {
@@ -184,25 +143,13 @@ pub(crate) fn from_xml(xml: &str) -> Result<ModelDescription, Error> {
                 offset: d.f64_or("offset", 0.0, &ctx)?,
             });
         }
-        units.push(Unit {
-            name,
-            base,
-            display,
-        });
+        units.push(Unit { name, base, display });
     }
 
     let mut types = Vec::new();
-    for t in root
-        .child("TypeDefinitions")
-        .into_iter()
-        .flat_map(|n| n.kids("SimpleType"))
-    {
+    for t in root.child("TypeDefinitions").into_iter().flat_map(|n| n.kids("SimpleType")) {
         let name = t.req("name", "SimpleType")?.to_string();
-        let real = t.child("Real").ok_or_else(|| {
-            err(format!(
-                "SimpleType \"{name}\": only Real types are supported"
-            ))
-        })?;
+        let real = t.child("Real").ok_or_else(|| err(format!("SimpleType \"{name}\": only Real types are supported")))?;
         types.push(RealType {
             name,
             quantity: real.opt_string("quantity"),
@@ -215,12 +162,7 @@ pub(crate) fn from_xml(xml: &str) -> Result<ModelDescription, Error> {
         .child("LogCategories")
         .into_iter()
         .flat_map(|n| n.kids("Category"))
-        .map(|c| {
-            Ok(LogCategory {
-                name: c.req("name", "Category")?.to_string(),
-                description: c.string("description"),
-            })
-        })
+        .map(|c| Ok(LogCategory { name: c.req("name", "Category")?.to_string(), description: c.string("description") }))
         .collect::<Result<Vec<_>, Error>>()?;
 
     let default_experiment = match root.child("DefaultExperiment") {
@@ -229,66 +171,40 @@ pub(crate) fn from_xml(xml: &str) -> Result<ModelDescription, Error> {
             let c = "DefaultExperiment";
             Some(DefaultExperiment {
                 start_time: e.f64_or("startTime", 0.0, c)?,
-                stop_time: e
-                    .f64("stopTime", c)?
-                    .ok_or_else(|| err("DefaultExperiment: stopTime not given"))?,
+                stop_time: e.f64("stopTime", c)?.ok_or_else(|| err("DefaultExperiment: stopTime not given"))?,
                 tolerance: e.f64("tolerance", c)?,
-                step_size: e
-                    .f64("stepSize", c)?
-                    .ok_or_else(|| err("DefaultExperiment: stepSize not given"))?,
+                step_size: e.f64("stepSize", c)?.ok_or_else(|| err("DefaultExperiment: stepSize not given"))?,
             })
         }
     };
 
-    let mv = root
-        .child("ModelVariables")
-        .ok_or_else(|| err("no <ModelVariables>"))?;
+    let mv = root.child("ModelVariables").ok_or_else(|| err("no <ModelVariables>"))?;
     let mut variables = Vec::new();
     for (i, sv) in mv.kids("ScalarVariable").enumerate() {
         variables.push(read_variable(sv, i + 1)?);
     }
 
-    if let Some(outputs) = root
-        .child("ModelStructure")
-        .and_then(|m| m.child("Outputs"))
-    {
+    if let Some(outputs) = root.child("ModelStructure").and_then(|m| m.child("Outputs")) {
         let mut seen = std::collections::HashSet::new();
         for u in outputs.kids("Unknown") {
-            let index: usize = u
-                .int("index", "Outputs/Unknown")?
-                .ok_or_else(|| err("Outputs/Unknown: missing index"))?;
+            let index: usize = u.int("index", "Outputs/Unknown")?.ok_or_else(|| err("Outputs/Unknown: missing index"))?;
             let n = variables.len();
             let v = index
                 .checked_sub(1)
                 .and_then(|k| variables.get_mut(k))
-                .ok_or_else(|| {
-                    err(format!(
-                        "Outputs/Unknown index {index} is out of range 1..={n}"
-                    ))
-                })?;
+                .ok_or_else(|| err(format!("Outputs/Unknown index {index} is out of range 1..={n}")))?;
             if v.causality != Causality::Output {
-                return Err(err(format!(
-                    "Outputs/Unknown index {index} is \"{}\", not an output",
-                    v.name
-                )));
+                return Err(err(format!("Outputs/Unknown index {index} is \"{}\", not an output", v.name)));
             }
             if !seen.insert(index) {
-                return Err(err(format!(
-                    "output \"{}\" is listed twice in Outputs",
-                    v.name
-                )));
+                return Err(err(format!("output \"{}\" is listed twice in Outputs", v.name)));
             }
             if let Some(list) = u.get("dependencies") {
                 let deps = list
                     .split_whitespace()
                     .map(|s| s.parse::<usize>())
                     .collect::<Result<Vec<_>, _>>()
-                    .map_err(|_| {
-                        err(format!(
-                            "output \"{}\": dependencies=\"{list}\" is not a list of indices",
-                            v.name
-                        ))
-                    })?;
+                    .map_err(|_| err(format!("output \"{}\": dependencies=\"{list}\" is not a list of indices", v.name)))?;
                 v.dependencies = Some(deps);
             }
         }
@@ -316,8 +232,7 @@ fn read_variable(sv: &Node, index: usize) -> Result<ScalarVariable, Error> {
     let ctx = format!("ScalarVariable {index}");
     let name = sv.req("name", &ctx)?.to_string();
     let ctx = format!("variable \"{name}\"");
-    let bad =
-        |key: &str, value: &str| err(format!("{ctx}: {key}=\"{value}\" is not an FMI 2.0 value"));
+    let bad = |key: &str, value: &str| err(format!("{ctx}: {key}=\"{value}\" is not an FMI 2.0 value"));
     let causality = match sv.get("causality") {
         None => Causality::Local,
         Some(s) => Causality::parse(s).ok_or_else(|| bad("causality", s))?,
@@ -334,15 +249,11 @@ fn read_variable(sv: &Node, index: usize) -> Result<ScalarVariable, Error> {
         Some(r) => r,
         None => {
             let other = sv.children.first().map_or("none", |c| c.name.as_str());
-            return Err(err(format!(
-                "{ctx}: type {other} is not supported (only Real)"
-            )));
+            return Err(err(format!("{ctx}: type {other} is not supported (only Real)")));
         }
     };
     Ok(ScalarVariable {
-        value_reference: sv
-            .int("valueReference", &ctx)?
-            .ok_or_else(|| err(format!("{ctx}: missing valueReference")))?,
+        value_reference: sv.int("valueReference", &ctx)?.ok_or_else(|| err(format!("{ctx}: missing valueReference")))?,
         description: sv.string("description"),
         causality,
         variability,

@@ -6,17 +6,11 @@ use std::collections::{HashMap, HashSet};
 use crate::{Causality as C, Error, Initial, ModelDescription, ScalarVariable, Variability as V};
 
 fn field(field: impl Into<String>, message: impl Into<String>) -> Error {
-    Error::Field {
-        field: field.into(),
-        message: message.into(),
-    }
+    Error::Field { field: field.into(), message: message.into() }
 }
 
 fn var(v: &ScalarVariable, message: impl Into<String>) -> Error {
-    Error::Variable {
-        variable: v.name.clone(),
-        message: message.into(),
-    }
+    Error::Variable { variable: v.name.clone(), message: message.into() }
 }
 
 /// Characters XML 1.0 can carry at all (`multi_line`: also tab, LF, CR).
@@ -26,10 +20,7 @@ fn check_text(name: &str, s: &str, multi_line: bool) -> Result<(), Error> {
         (ws && !multi_line) || (!ws && (c < ' ' || c == '\u{FFFE}' || c == '\u{FFFF}'))
     });
     match bad {
-        Some(c) => Err(field(
-            name,
-            format!("contains character {c:?}, which this attribute cannot hold"),
-        )),
+        Some(c) => Err(field(name, format!("contains character {c:?}, which this attribute cannot hold"))),
         None => Ok(()),
     }
 }
@@ -64,10 +55,7 @@ fn check_model(md: &ModelDescription) -> Result<(), Error> {
     if !is_c_identifier(&md.model_identifier) {
         return Err(field(
             "modelIdentifier",
-            format!(
-                "\"{}\" is not a C identifier (it names the shared library and C functions)",
-                md.model_identifier
-            ),
+            format!("\"{}\" is not a C identifier (it names the shared library and C functions)", md.model_identifier),
         ));
     }
     check_name("guid", &md.guid)?;
@@ -77,31 +65,18 @@ fn check_model(md: &ModelDescription) -> Result<(), Error> {
     check_text("generationTool", &md.generation_tool, false)?;
     let dt = &md.generation_date_and_time;
     if !dt.is_empty() && !is_xs_date_time(dt) {
-        return Err(field(
-            "generationDateAndTime",
-            format!("\"{dt}\" is not an xs:dateTime like 2026-12-13T10:00:00Z"),
-        ));
+        return Err(field("generationDateAndTime", format!("\"{dt}\" is not an xs:dateTime like 2026-12-13T10:00:00Z")));
     }
     let caps = &md.capabilities;
     if caps.can_serialize_fmu_state && !caps.can_get_and_set_fmu_state {
-        return Err(field(
-            "CoSimulation",
-            "canSerializeFMUstate needs canGetAndSetFMUstate",
-        ));
+        return Err(field("CoSimulation", "canSerializeFMUstate needs canGetAndSetFMUstate"));
     }
     let mut seen = HashSet::new();
     for c in &md.log_categories {
         check_name("LogCategories/Category name", &c.name)?;
-        check_text(
-            &format!("LogCategories/Category \"{}\" description", c.name),
-            &c.description,
-            true,
-        )?;
+        check_text(&format!("LogCategories/Category \"{}\" description", c.name), &c.description, true)?;
         if !seen.insert(c.name.as_str()) {
-            return Err(field(
-                format!("LogCategories/Category \"{}\"", c.name),
-                "name is defined twice",
-            ));
+            return Err(field(format!("LogCategories/Category \"{}\"", c.name), "name is defined twice"));
         }
     }
     if let Some(e) = &md.default_experiment {
@@ -109,20 +84,14 @@ fn check_model(md: &ModelDescription) -> Result<(), Error> {
         check_finite("DefaultExperiment stopTime", e.stop_time)?;
         check_finite("DefaultExperiment stepSize", e.step_size)?;
         if e.stop_time <= e.start_time {
-            return Err(field(
-                "DefaultExperiment stopTime",
-                "must be greater than startTime",
-            ));
+            return Err(field("DefaultExperiment stopTime", "must be greater than startTime"));
         }
         if e.step_size <= 0.0 {
             return Err(field("DefaultExperiment stepSize", "must be positive"));
         }
         if let Some(t) = e.tolerance {
             if !(t.is_finite() && t > 0.0) {
-                return Err(field(
-                    "DefaultExperiment tolerance",
-                    "must be positive and finite",
-                ));
+                return Err(field("DefaultExperiment tolerance", "must be positive and finite"));
             }
         }
     }
@@ -161,10 +130,7 @@ fn check_units(md: &ModelDescription) -> Result<HashMap<&str, HashSet<&str>>, Er
     Ok(units)
 }
 
-fn check_types<'a>(
-    md: &'a ModelDescription,
-    units: &HashMap<&str, HashSet<&str>>,
-) -> Result<HashSet<&'a str>, Error> {
+fn check_types<'a>(md: &'a ModelDescription, units: &HashMap<&str, HashSet<&str>>) -> Result<HashSet<&'a str>, Error> {
     let mut types = HashSet::new();
     for t in &md.types {
         check_name("TypeDefinitions/SimpleType name", &t.name)?;
@@ -177,24 +143,15 @@ fn check_types<'a>(
         }
         match (&t.unit, &t.display_unit) {
             (None, Some(d)) => {
-                return Err(field(
-                    what,
-                    format!("displayUnit \"{d}\" given without a unit"),
-                ));
+                return Err(field(what, format!("displayUnit \"{d}\" given without a unit")));
             }
             (Some(u), d) => {
                 let Some(display) = units.get(u.as_str()) else {
-                    return Err(field(
-                        what,
-                        format!("unit \"{u}\" is not in UnitDefinitions"),
-                    ));
+                    return Err(field(what, format!("unit \"{u}\" is not in UnitDefinitions")));
                 };
                 if let Some(d) = d {
                     if !display.contains(d.as_str()) {
-                        return Err(field(
-                            what,
-                            format!("displayUnit \"{d}\" is not a DisplayUnit of unit \"{u}\""),
-                        ));
+                        return Err(field(what, format!("displayUnit \"{d}\" is not a DisplayUnit of unit \"{u}\"")));
                     }
                 }
             }
@@ -204,54 +161,28 @@ fn check_types<'a>(
     Ok(types)
 }
 
-fn check_variables(
-    md: &ModelDescription,
-    units: &HashMap<&str, HashSet<&str>>,
-    types: &HashSet<&str>,
-) -> Result<(), Error> {
+fn check_variables(md: &ModelDescription, units: &HashMap<&str, HashSet<&str>>, types: &HashSet<&str>) -> Result<(), Error> {
     if md.variables.is_empty() {
-        return Err(field(
-            "ModelVariables",
-            "must hold at least one variable (schema)",
-        ));
+        return Err(field("ModelVariables", "must hold at least one variable (schema)"));
     }
     let mut names: HashMap<&str, usize> = HashMap::new();
     let mut vrs: HashMap<u32, &str> = HashMap::new();
     let mut independent: Option<&str> = None;
     for (i, v) in md.variables.iter().enumerate() {
         if !is_structured_name(&v.name) {
-            return Err(var(
-                v,
-                "not a legal name for variableNamingConvention=\"structured\"",
-            ));
+            return Err(var(v, "not a legal name for variableNamingConvention=\"structured\""));
         }
         if let Some(first) = names.insert(v.name.as_str(), i + 1) {
-            return Err(var(
-                v,
-                format!("name used twice (variables {first} and {})", i + 1),
-            ));
+            return Err(var(v, format!("name used twice (variables {first} and {})", i + 1)));
         }
         // Every variable is Real, so "unique per type" is unique over all.
         if let Some(other) = vrs.insert(v.value_reference, v.name.as_str()) {
-            return Err(var(
-                v,
-                format!(
-                    "valueReference {} is already used by \"{other}\"",
-                    v.value_reference
-                ),
-            ));
+            return Err(var(v, format!("valueReference {} is already used by \"{other}\"", v.value_reference)));
         }
-        check_text(
-            &format!("variable \"{}\" description", v.name),
-            &v.description,
-            true,
-        )?;
+        check_text(&format!("variable \"{}\" description", v.name), &v.description, true)?;
         if v.causality == C::Independent {
             if let Some(first) = independent {
-                return Err(var(
-                    v,
-                    format!("second independent variable (first is \"{first}\")"),
-                ));
+                return Err(var(v, format!("second independent variable (first is \"{first}\")")));
             }
             independent = Some(&v.name);
         }
@@ -265,10 +196,7 @@ fn check_variables(
         }
         if let Some(t) = &v.declared_type {
             if !types.contains(t.as_str()) {
-                return Err(var(
-                    v,
-                    format!("declaredType \"{t}\" is not in TypeDefinitions"),
-                ));
+                return Err(var(v, format!("declaredType \"{t}\" is not in TypeDefinitions")));
             }
         }
         check_dependencies(md, v)?;
@@ -310,10 +238,7 @@ fn check_combination(v: &ScalarVariable) -> Result<(), Error> {
     if let Some(i) = v.initial {
         if !allowed.contains(&i) {
             let msg = if allowed.is_empty() {
-                format!(
-                    "initial must not be given for causality=\"{}\"",
-                    v.causality.as_str()
-                )
+                format!("initial must not be given for causality=\"{}\"", v.causality.as_str())
             } else {
                 let names: Vec<_> = allowed.iter().map(|a| a.as_str()).collect();
                 format!(
@@ -334,8 +259,7 @@ fn check_combination(v: &ScalarVariable) -> Result<(), Error> {
 /// initial calculated and the independent variable.
 fn check_start(v: &ScalarVariable) -> Result<(), Error> {
     let init = v.effective_initial();
-    let required =
-        v.causality == C::Input || matches!(init, Some(Initial::Exact | Initial::Approx));
+    let required = v.causality == C::Input || matches!(init, Some(Initial::Exact | Initial::Approx));
     let forbidden = v.causality == C::Independent || init == Some(Initial::Calculated);
     match v.start {
         None if required => {
@@ -352,14 +276,7 @@ fn check_start(v: &ScalarVariable) -> Result<(), Error> {
             };
             Err(var(
                 v,
-                format!(
-                    "start must not be given ({why}{})",
-                    if v.initial.is_none() && init.is_some() {
-                        ", the default"
-                    } else {
-                        ""
-                    }
-                ),
+                format!("start must not be given ({why}{})", if v.initial.is_none() && init.is_some() { ", the default" } else { "" }),
             ))
         }
         _ => Ok(()),
@@ -402,10 +319,7 @@ fn check_dependencies(md: &ModelDescription, v: &ScalarVariable) -> Result<(), E
     let n = md.variables.len();
     for (k, &d) in deps.iter().enumerate() {
         if d == 0 || d > n {
-            return Err(var(
-                v,
-                format!("dependency index {d} is out of range 1..={n}"),
-            ));
+            return Err(var(v, format!("dependency index {d} is out of range 1..={n}")));
         }
         let target = &md.variables[d - 1];
         if !matches!(target.causality, C::Input | C::Independent) {
@@ -427,35 +341,21 @@ fn check_dependencies(md: &ModelDescription, v: &ScalarVariable) -> Result<(), E
 
 fn is_c_identifier(s: &str) -> bool {
     let mut c = s.chars();
-    matches!(c.next(), Some(ch) if ch == '_' || ch.is_ascii_alphabetic())
-        && c.all(|ch| ch == '_' || ch.is_ascii_alphanumeric())
+    matches!(c.next(), Some(ch) if ch == '_' || ch.is_ascii_alphabetic()) && c.all(|ch| ch == '_' || ch.is_ascii_alphanumeric())
 }
 
 /// `YYYY-MM-DDThh:mm:ss[.fff][Z|(+|-)hh:mm]`.
 fn is_xs_date_time(s: &str) -> bool {
     let b = s.as_bytes();
-    let digits = |r: std::ops::Range<usize>| {
-        b.get(r.clone())
-            .is_some_and(|x| x.iter().all(u8::is_ascii_digit))
-    };
+    let digits = |r: std::ops::Range<usize>| b.get(r.clone()).is_some_and(|x| x.iter().all(u8::is_ascii_digit));
     let num = |r: std::ops::Range<usize>| s[r].parse::<u32>().unwrap_or(99);
     if b.len() < 19
-        || !(digits(0..4)
-            && b[4] == b'-'
-            && digits(5..7)
-            && b[7] == b'-'
-            && digits(8..10)
-            && b[10] == b'T')
+        || !(digits(0..4) && b[4] == b'-' && digits(5..7) && b[7] == b'-' && digits(8..10) && b[10] == b'T')
         || !(digits(11..13) && b[13] == b':' && digits(14..16) && b[16] == b':' && digits(17..19))
     {
         return false;
     }
-    if !(1..=12).contains(&num(5..7))
-        || !(1..=31).contains(&num(8..10))
-        || num(11..13) > 24
-        || num(14..16) > 59
-        || num(17..19) > 59
-    {
+    if !(1..=12).contains(&num(5..7)) || !(1..=31).contains(&num(8..10)) || num(11..13) > 24 || num(14..16) > 59 || num(17..19) > 59 {
         return false;
     }
     let mut rest = &s[19..];
@@ -478,10 +378,7 @@ fn is_xs_date_time(s: &str) -> bool {
 /// `identifier = B-name [arrayIndices] {"." B-name [arrayIndices]}`.
 pub(crate) fn is_structured_name(s: &str) -> bool {
     if let Some(inner) = s.strip_prefix("der(").and_then(|r| r.strip_suffix(')')) {
-        let mut p = Parser {
-            s: inner.as_bytes(),
-            i: 0,
-        };
+        let mut p = Parser { s: inner.as_bytes(), i: 0 };
         if !p.identifier() {
             return false;
         }
@@ -490,10 +387,7 @@ pub(crate) fn is_structured_name(s: &str) -> bool {
         }
         return p.i == p.s.len();
     }
-    let mut p = Parser {
-        s: s.as_bytes(),
-        i: 0,
-    };
+    let mut p = Parser { s: s.as_bytes(), i: 0 };
     p.identifier() && p.i == p.s.len()
 }
 
@@ -527,10 +421,7 @@ impl Parser<'_> {
     fn b_name(&mut self) -> bool {
         match self.peek() {
             Some(c) if c == b'_' || c.is_ascii_alphabetic() => {
-                while self
-                    .peek()
-                    .is_some_and(|c| c == b'_' || c.is_ascii_alphanumeric())
-                {
+                while self.peek().is_some_and(|c| c == b'_' || c.is_ascii_alphanumeric()) {
                     self.i += 1;
                 }
                 true
@@ -551,17 +442,12 @@ impl Parser<'_> {
                 Some(b'\\') => {
                     self.i += 1;
                     match self.peek() {
-                        Some(
-                            b'\'' | b'"' | b'?' | b'\\' | b'a' | b'b' | b'f' | b'n' | b'r' | b't'
-                            | b'v',
-                        ) => self.i += 1,
+                        Some(b'\'' | b'"' | b'?' | b'\\' | b'a' | b'b' | b'f' | b'n' | b'r' | b't' | b'v') => self.i += 1,
                         _ => return false,
                     }
                 }
                 // Q-char: printable ASCII other than quote and backslash, or space.
-                Some(c) if (b' '..=b'~').contains(&c) && c != b'\'' && c != b'"' && c != b'`' => {
-                    self.i += 1
-                }
+                Some(c) if (b' '..=b'~').contains(&c) && c != b'\'' && c != b'"' && c != b'`' => self.i += 1,
                 _ => return false,
             }
         }
@@ -609,21 +495,7 @@ mod tests {
         ] {
             assert!(is_structured_name(ok), "{ok}");
         }
-        for bad in [
-            "",
-            "1x",
-            "a..b",
-            "a.",
-            ".a",
-            "a b",
-            "a[]",
-            "a[1",
-            "a[x]",
-            "der(x",
-            "''",
-            "a-b",
-            "knee.force.x ",
-        ] {
+        for bad in ["", "1x", "a..b", "a.", ".a", "a b", "a[]", "a[1", "a[x]", "der(x", "''", "a-b", "knee.force.x "] {
             assert!(!is_structured_name(bad), "{bad}");
         }
     }
@@ -631,20 +503,10 @@ mod tests {
     // generationDateAndTime must satisfy xs:dateTime or the schema rejects the file.
     #[test]
     fn date_time_shapes() {
-        for ok in [
-            "2026-12-13T10:00:00Z",
-            "2026-12-13T10:00:00",
-            "2026-12-13T10:00:00.25+01:00",
-        ] {
+        for ok in ["2026-12-13T10:00:00Z", "2026-12-13T10:00:00", "2026-12-13T10:00:00.25+01:00"] {
             assert!(is_xs_date_time(ok), "{ok}");
         }
-        for bad in [
-            "2026-12-13 10:00:00Z",
-            "2026-13-13T10:00:00Z",
-            "2026-12-13T10:00Z",
-            "2026-12-13T10:00:00.Z",
-            "yesterday",
-        ] {
+        for bad in ["2026-12-13 10:00:00Z", "2026-13-13T10:00:00Z", "2026-12-13T10:00Z", "2026-12-13T10:00:00.Z", "yesterday"] {
             assert!(!is_xs_date_time(bad), "{bad}");
         }
     }

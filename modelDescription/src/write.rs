@@ -35,10 +35,7 @@ impl El {
         El(BytesStart::new(name))
     }
     fn attr(mut self, key: &'static str, value: &str) -> Self {
-        self.0.push_attribute(Attribute {
-            key: QName(key.as_bytes()),
-            value: Cow::Owned(escape_attr(value).into_bytes()),
-        });
+        self.0.push_attribute(Attribute { key: QName(key.as_bytes()), value: Cow::Owned(escape_attr(value).into_bytes()) });
         self
     }
     /// Omitted when empty: the struct uses "" for "not given".
@@ -88,9 +85,7 @@ struct Out(Writer<Vec<u8>>);
 
 impl Out {
     fn ev(&mut self, e: Event<'_>) -> Result<(), Error> {
-        self.0
-            .write_event(e)
-            .map_err(|e| Error::Parse(format!("writing XML: {e}")))
+        self.0.write_event(e).map_err(|e| Error::Parse(format!("writing XML: {e}")))
     }
     fn start(&mut self, el: El) -> Result<(), Error> {
         self.ev(Event::Start(el.0))
@@ -108,20 +103,14 @@ impl Out {
 /// expose no states or derivatives).
 pub(crate) fn is_initial_unknown(v: &ScalarVariable) -> bool {
     match v.causality {
-        Causality::Output => matches!(
-            v.effective_initial(),
-            Some(Initial::Approx | Initial::Calculated)
-        ),
+        Causality::Output => matches!(v.effective_initial(), Some(Initial::Approx | Initial::Calculated)),
         Causality::CalculatedParameter => true,
         _ => false,
     }
 }
 
 fn index_list(deps: &[usize]) -> String {
-    deps.iter()
-        .map(usize::to_string)
-        .collect::<Vec<_>>()
-        .join(" ")
+    deps.iter().map(usize::to_string).collect::<Vec<_>>().join(" ")
 }
 
 pub(crate) fn to_xml(md: &ModelDescription) -> Result<String, Error> {
@@ -147,30 +136,15 @@ pub(crate) fn to_xml(md: &ModelDescription) -> Result<String, Error> {
         El::new("CoSimulation")
             .attr("modelIdentifier", &md.model_identifier)
             .flag("needsExecutionTool", c.needs_execution_tool)
-            .flag(
-                "canHandleVariableCommunicationStepSize",
-                c.can_handle_variable_communication_step_size,
-            )
+            .flag("canHandleVariableCommunicationStepSize", c.can_handle_variable_communication_step_size)
             .flag("canInterpolateInputs", c.can_interpolate_inputs)
-            .attr(
-                "maxOutputDerivativeOrder",
-                &c.max_output_derivative_order.to_string(),
-            )
+            .attr("maxOutputDerivativeOrder", &c.max_output_derivative_order.to_string())
             .flag("canRunAsynchronuously", c.can_run_asynchronuously)
-            .flag(
-                "canBeInstantiatedOnlyOncePerProcess",
-                c.can_be_instantiated_only_once_per_process,
-            )
-            .flag(
-                "canNotUseMemoryManagementFunctions",
-                c.can_not_use_memory_management_functions,
-            )
+            .flag("canBeInstantiatedOnlyOncePerProcess", c.can_be_instantiated_only_once_per_process)
+            .flag("canNotUseMemoryManagementFunctions", c.can_not_use_memory_management_functions)
             .flag("canGetAndSetFMUstate", c.can_get_and_set_fmu_state)
             .flag("canSerializeFMUstate", c.can_serialize_fmu_state)
-            .flag(
-                "providesDirectionalDerivative",
-                c.provides_directional_derivative,
-            ),
+            .flag("providesDirectionalDerivative", c.provides_directional_derivative),
     )?;
 
     // The schema wants at least one child in each list element, so empty lists are omitted.
@@ -194,10 +168,7 @@ pub(crate) fn to_xml(md: &ModelDescription) -> Result<String, Error> {
             )?;
             for d in &u.display {
                 w.empty(
-                    El::new("DisplayUnit")
-                        .attr("name", &d.name)
-                        .num_unless("factor", d.factor, 1.0)
-                        .num_unless("offset", d.offset, 0.0),
+                    El::new("DisplayUnit").attr("name", &d.name).num_unless("factor", d.factor, 1.0).num_unless("offset", d.offset, 0.0),
                 )?;
             }
             w.end("Unit")?;
@@ -223,11 +194,7 @@ pub(crate) fn to_xml(md: &ModelDescription) -> Result<String, Error> {
     if !md.log_categories.is_empty() {
         w.start(El::new("LogCategories"))?;
         for c in &md.log_categories {
-            w.empty(
-                El::new("Category")
-                    .attr("name", &c.name)
-                    .text("description", &c.description),
-            )?;
+            w.empty(El::new("Category").attr("name", &c.name).text("description", &c.description))?;
         }
         w.end("LogCategories")?;
     }
@@ -244,10 +211,7 @@ pub(crate) fn to_xml(md: &ModelDescription) -> Result<String, Error> {
 
     w.start(El::new("ModelVariables"))?;
     for (i, v) in md.variables.iter().enumerate() {
-        w.ev(Event::Comment(quick_xml::events::BytesText::new(&format!(
-            " index {} ",
-            i + 1
-        ))))?;
+        w.ev(Event::Comment(quick_xml::events::BytesText::new(&format!(" index {} ", i + 1))))?;
         w.start(
             El::new("ScalarVariable")
                 .attr("name", &v.name)
@@ -270,33 +234,19 @@ pub(crate) fn to_xml(md: &ModelDescription) -> Result<String, Error> {
     w.end("ModelVariables")?;
 
     w.start(El::new("ModelStructure"))?;
-    let outputs: Vec<(usize, &ScalarVariable)> = md
-        .variables
-        .iter()
-        .enumerate()
-        .filter(|(_, v)| v.causality == Causality::Output)
-        .collect();
+    let outputs: Vec<(usize, &ScalarVariable)> =
+        md.variables.iter().enumerate().filter(|(_, v)| v.causality == Causality::Output).collect();
     if !outputs.is_empty() {
         w.start(El::new("Outputs"))?;
         for (i, v) in &outputs {
             let deps = v.dependencies.as_deref().map(index_list);
-            w.empty(
-                El::new("Unknown")
-                    .attr("index", &(i + 1).to_string())
-                    .opt("dependencies", deps.as_deref()),
-            )?;
+            w.empty(El::new("Unknown").attr("index", &(i + 1).to_string()).opt("dependencies", deps.as_deref()))?;
         }
         w.end("Outputs")?;
     }
     // Dependencies omitted = "depends on all knowns"; at initialization the
     // knowns include parameters, which the output lists above do not cover.
-    let initial: Vec<usize> = md
-        .variables
-        .iter()
-        .enumerate()
-        .filter(|(_, v)| is_initial_unknown(v))
-        .map(|(i, _)| i + 1)
-        .collect();
+    let initial: Vec<usize> = md.variables.iter().enumerate().filter(|(_, v)| is_initial_unknown(v)).map(|(i, _)| i + 1).collect();
     if !initial.is_empty() {
         w.start(El::new("InitialUnknowns"))?;
         for i in initial {
@@ -307,8 +257,7 @@ pub(crate) fn to_xml(md: &ModelDescription) -> Result<String, Error> {
     w.end("ModelStructure")?;
     w.end("fmiModelDescription")?;
 
-    let mut s = String::from_utf8(w.0.into_inner())
-        .map_err(|e| Error::Parse(format!("writing XML: {e}")))?;
+    let mut s = String::from_utf8(w.0.into_inner()).map_err(|e| Error::Parse(format!("writing XML: {e}")))?;
     s.push('\n');
     Ok(s)
 }

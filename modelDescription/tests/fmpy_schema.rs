@@ -45,13 +45,14 @@ print("fmpy: valid")
 fn python() -> Option<PathBuf> {
     // the workspace's test venv (made by tests/python_masters.rs) if it exists
     let workspace = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../target/release/python-venv/bin/python");
-    let py = std::env::var_os("FMPY_PYTHON")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| if workspace.is_file() { workspace } else { "/tmp/md_venv/bin/python".into() });
-    let ok = Command::new(&py)
-        .args(["-c", "import fmpy"])
-        .output()
-        .is_ok_and(|o| o.status.success());
+    let py = std::env::var_os("FMPY_PYTHON").map(PathBuf::from).unwrap_or_else(|| {
+        if workspace.is_file() {
+            workspace
+        } else {
+            "/tmp/md_venv/bin/python".into()
+        }
+    });
+    let ok = Command::new(&py).args(["-c", "import fmpy"]).output().is_ok_and(|o| o.status.success());
     if !ok {
         println!(
             "SKIPPED fmpy check: no fmpy at {} (python3 -m venv /tmp/md_venv && /tmp/md_venv/bin/pip install fmpy, or set FMPY_PYTHON)",
@@ -67,19 +68,9 @@ fn fmpy_check(py: &PathBuf, xml: &str, tag: &str) -> (bool, String) {
     std::fs::create_dir_all(&dir).unwrap();
     let path = dir.join("modelDescription.xml");
     std::fs::write(&path, xml).unwrap();
-    let out = Command::new(py)
-        .arg("-c")
-        .arg(CHECK)
-        .arg(&path)
-        .arg(tag)
-        .output()
-        .unwrap();
+    let out = Command::new(py).arg("-c").arg(CHECK).arg(&path).arg(tag).output().unwrap();
     std::fs::remove_dir_all(&dir).ok();
-    let text = format!(
-        "{}{}",
-        String::from_utf8_lossy(&out.stdout),
-        String::from_utf8_lossy(&out.stderr)
-    );
+    let text = format!("{}{}", String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr));
     (out.status.success(), text)
 }
 
@@ -100,10 +91,7 @@ fn fmpy_accepts_the_tibia_description() {
 fn fmpy_check_can_fail() {
     let Some(py) = python() else { return };
     let xml = common::tibia().to_xml().unwrap();
-    let (a, b) = (
-        xml.find("    <InitialUnknowns>").unwrap(),
-        xml.find("</InitialUnknowns>\n").unwrap(),
-    );
+    let (a, b) = (xml.find("    <InitialUnknowns>").unwrap(), xml.find("</InitialUnknowns>\n").unwrap());
     let broken = format!("{}{}", &xml[..a], &xml[b + "</InitialUnknowns>\n".len()..]);
     let (ok, text) = fmpy_check(&py, &broken, "broken");
     assert!(!ok, "fmpy accepted a file without InitialUnknowns:\n{text}");

@@ -19,8 +19,7 @@ fn tibia_description_round_trips() {
 }
 
 fn pos(xml: &str, needle: &str) -> usize {
-    xml.find(needle)
-        .unwrap_or_else(|| panic!("{needle} not in XML:\n{xml}"))
+    xml.find(needle).unwrap_or_else(|| panic!("{needle} not in XML:\n{xml}"))
 }
 
 // The schema is a sequence: elements out of order make the whole file invalid.
@@ -40,19 +39,10 @@ fn elements_follow_schema_order() {
         "<InitialUnknowns>",
     ];
     for w in order.windows(2) {
-        assert!(
-            pos(&xml, w[0]) < pos(&xml, w[1]),
-            "{} must come before {}",
-            w[0],
-            w[1]
-        );
+        assert!(pos(&xml, w[0]) < pos(&xml, w[1]), "{} must come before {}", w[0], w[1]);
     }
     assert!(xml.starts_with("<?xml version=\"1.0\" encoding=\"UTF-8\"?>"));
-    for attr in [
-        "fmiVersion=\"2.0\"",
-        "variableNamingConvention=\"structured\"",
-        "numberOfEventIndicators=\"0\"",
-    ] {
+    for attr in ["fmiVersion=\"2.0\"", "variableNamingConvention=\"structured\"", "numberOfEventIndicators=\"0\""] {
         pos(&xml, attr);
     }
 }
@@ -62,15 +52,9 @@ fn elements_follow_schema_order() {
 #[test]
 fn units_are_written_compactly() {
     let xml = tibia().to_xml().unwrap();
-    pos(
-        &xml,
-        "<Unit name=\"N\">\n      <BaseUnit kg=\"1\" m=\"1\" s=\"-2\"/>",
-    );
+    pos(&xml, "<Unit name=\"N\">\n      <BaseUnit kg=\"1\" m=\"1\" s=\"-2\"/>");
     pos(&xml, "<Unit name=\"1\">\n      <BaseUnit/>\n      <DisplayUnit name=\"ustrain\" factor=\"1000000\"/>");
-    pos(
-        &xml,
-        "<DefaultExperiment startTime=\"0\" stopTime=\"1\" tolerance=\"1e-6\" stepSize=\"0.001\"/>",
-    );
+    pos(&xml, "<DefaultExperiment startTime=\"0\" stopTime=\"1\" tolerance=\"1e-6\" stepSize=\"0.001\"/>");
     pos(&xml, "<Real declaredType=\"Strain\"/>");
 }
 
@@ -81,30 +65,18 @@ fn units_are_written_compactly() {
 fn model_structure_is_derived_from_variables() {
     let md = tibia();
     let xml = md.to_xml().unwrap();
-    let deps = (1..=INPUTS)
-        .map(|i| i.to_string())
-        .collect::<Vec<_>>()
-        .join(" ");
+    let deps = (1..=INPUTS).map(|i| i.to_string()).collect::<Vec<_>>().join(" ");
     let outputs = &xml[pos(&xml, "<Outputs>")..pos(&xml, "</Outputs>")];
     for i in 13..=18 {
-        assert!(
-            outputs.contains(&format!("<Unknown index=\"{i}\" dependencies=\"{deps}\"/>")),
-            "{outputs}"
-        );
+        assert!(outputs.contains(&format!("<Unknown index=\"{i}\" dependencies=\"{deps}\"/>")), "{outputs}");
     }
     for i in 19..=21 {
-        assert!(
-            outputs.contains(&format!("<Unknown index=\"{i}\"/>")),
-            "{outputs}"
-        );
+        assert!(outputs.contains(&format!("<Unknown index=\"{i}\"/>")), "{outputs}");
     }
     assert_eq!(outputs.matches("<Unknown").count(), 9);
     assert!(!xml.contains("dependenciesKind"));
     let initial = &xml[pos(&xml, "<InitialUnknowns>")..pos(&xml, "</InitialUnknowns>")];
-    let expected: String = (13..=21)
-        .map(|i| format!("<Unknown index=\"{i}\"/>"))
-        .collect::<Vec<_>>()
-        .join("\n      ");
+    let expected: String = (13..=21).map(|i| format!("<Unknown index=\"{i}\"/>")).collect::<Vec<_>>().join("\n      ");
     assert!(initial.contains(&expected), "{initial}");
     assert_eq!(initial.matches("<Unknown").count(), 9);
 }
@@ -122,28 +94,13 @@ fn initial_unknowns_follow_initial_and_causality() {
     md.variables[20].start = Some(0.0);
     md.variables.push(ScalarVariable {
         initial: Some(Initial::Calculated),
-        ..ScalarVariable::new(
-            "natural_frequency_1",
-            400,
-            Causality::CalculatedParameter,
-            Variability::Tunable,
-        )
+        ..ScalarVariable::new("natural_frequency_1", 400, Causality::CalculatedParameter, Variability::Tunable)
     });
     let xml = md.to_xml().unwrap();
-    assert!(
-        xml.contains("<Unknown index=\"19\" dependencies=\"\"/>"),
-        "{xml}"
-    );
+    assert!(xml.contains("<Unknown index=\"19\" dependencies=\"\"/>"), "{xml}");
     let initial = &xml[pos(&xml, "<InitialUnknowns>")..pos(&xml, "</InitialUnknowns>")];
-    let listed: Vec<&str> = initial
-        .split("index=\"")
-        .skip(1)
-        .map(|s| &s[..s.find('"').unwrap()])
-        .collect();
-    assert_eq!(
-        listed,
-        ["13", "14", "15", "16", "17", "18", "19", "21", "23"]
-    );
+    let listed: Vec<&str> = initial.split("index=\"").skip(1).map(|s| &s[..s.find('"').unwrap()]).collect();
+    assert_eq!(listed, ["13", "14", "15", "16", "17", "18", "19", "21", "23"]);
     assert_eq!(ModelDescription::from_xml(&xml).unwrap(), md);
 }
 
@@ -153,10 +110,7 @@ fn initial_unknowns_follow_initial_and_causality() {
 fn awkward_text_is_escaped() {
     let md = tibia();
     let xml = md.to_xml().unwrap();
-    pos(
-        &xml,
-        "Reduced flexible tibia &lt;Craig-Bampton&gt; &amp; modal&#10;second line",
-    );
+    pos(&xml, "Reduced flexible tibia &lt;Craig-Bampton&gt; &amp; modal&#10;second line");
     pos(&xml, "Modal damping ratio &quot;zeta&quot;");
     let back = ModelDescription::from_xml(&xml).unwrap();
     assert_eq!(back.description, md.description);
@@ -194,15 +148,9 @@ fn reads_defaults_and_ignores_unmodelled_parts() {
     assert_eq!(md.units[0].base, BaseUnit::default());
     assert_eq!(md.units[0].display[0].factor, 57.29577951308232);
     let e = md.default_experiment.unwrap();
-    assert_eq!(
-        (e.start_time, e.stop_time, e.tolerance, e.step_size),
-        (0.0, 2.0, None, 0.5)
-    );
+    assert_eq!((e.start_time, e.stop_time, e.tolerance, e.step_size), (0.0, 2.0, None, 0.5));
     let x = md.variable("x").unwrap();
-    assert_eq!(
-        (x.causality, x.variability),
-        (Causality::Local, Variability::Continuous)
-    );
+    assert_eq!((x.causality, x.variability), (Causality::Local, Variability::Continuous));
     assert_eq!(md.variable("y").unwrap().dependencies, Some(vec![1, 2]));
     assert_eq!(md.variable_index("y"), Some(4));
     md.validate().unwrap();
@@ -219,14 +167,24 @@ fn refuses_what_it_cannot_represent() {
     };
     let real = r#"<ScalarVariable name="a" valueReference="1"><Real/></ScalarVariable>"#;
     let cases = [
-        (wrap(r#"<ScalarVariable name="count" valueReference="1" causality="output"><Integer/></ScalarVariable>"#, ""), "\"count\": type Integer"),
+        (
+            wrap(r#"<ScalarVariable name="count" valueReference="1" causality="output"><Integer/></ScalarVariable>"#, ""),
+            "\"count\": type Integer",
+        ),
         (wrap(real, r#"<Outputs><Unknown index="1"/></Outputs>"#), "\"a\", not an output"),
         (wrap(real, r#"<Outputs><Unknown index="2"/></Outputs>"#), "index 2 is out of range"),
-        (wrap(r#"<ScalarVariable name="b" valueReference="1" causality="sideways"><Real/></ScalarVariable>"#, ""), "\"b\": causality=\"sideways\""),
+        (
+            wrap(r#"<ScalarVariable name="b" valueReference="1" causality="sideways"><Real/></ScalarVariable>"#, ""),
+            "\"b\": causality=\"sideways\"",
+        ),
         (wrap(r#"<ScalarVariable name="c" valueReference="x"><Real/></ScalarVariable>"#, ""), "\"c\": valueReference=\"x\""),
         (wrap(r#"<ScalarVariable name="d" valueReference="1"><Real start="one"/></ScalarVariable>"#, ""), "\"d\": start=\"one\""),
         (r#"<fmiModelDescription fmiVersion="3.0" modelName="m" guid="g"/>"#.to_string(), "fmiVersion=\"3.0\""),
-        (r#"<fmiModelDescription fmiVersion="2.0" modelName="m" guid="g"><ModelExchange modelIdentifier="m"/></fmiModelDescription>"#.to_string(), "no <CoSimulation>"),
+        (
+            r#"<fmiModelDescription fmiVersion="2.0" modelName="m" guid="g"><ModelExchange modelIdentifier="m"/></fmiModelDescription>"#
+                .to_string(),
+            "no <CoSimulation>",
+        ),
         (r#"<fmiModelDescription fmiVersion="2.0"><CoSimulation></fmiModelDescription>"#.to_string(), "ill-formed document"),
     ];
     for (xml, expected) in cases {

@@ -39,12 +39,25 @@ fn log_suffix(log: &[String]) -> String {
 
 extern "C" {
     /// The C shim that formats printf-style messages (src/driver/logger.c).
-    fn tibiafmu_logger(env: fmi2ComponentEnvironment, instance: fmi2String, status: fmi2Status, category: fmi2String, message: fmi2String, ...);
+    fn tibiafmu_logger(
+        env: fmi2ComponentEnvironment,
+        instance: fmi2String,
+        status: fmi2Status,
+        category: fmi2String,
+        message: fmi2String,
+        ...
+    );
 }
 
 /// Receives formatted log messages; `env` is the instance's message list.
 #[no_mangle]
-extern "C" fn tibiafmu_log_sink(env: *mut c_void, instance: *const c_char, status: fmi2Status, category: *const c_char, text: *const c_char) {
+extern "C" fn tibiafmu_log_sink(
+    env: *mut c_void,
+    instance: *const c_char,
+    status: fmi2Status,
+    category: *const c_char,
+    text: *const c_char,
+) {
     let s = |p: *const c_char| if p.is_null() { String::new() } else { unsafe { CStr::from_ptr(p) }.to_string_lossy().into_owned() };
     if env.is_null() {
         return;
@@ -152,13 +165,15 @@ impl LoadedFmu {
 
     /// Loads an already unpacked FMU directory.
     pub fn open_dir(dir: &Path) -> Result<LoadedFmu, DriverError> {
-        let xml = std::fs::read_to_string(dir.join("modelDescription.xml")).map_err(|e| DriverError::Io(format!("modelDescription.xml: {e}")))?;
+        let xml =
+            std::fs::read_to_string(dir.join("modelDescription.xml")).map_err(|e| DriverError::Io(format!("modelDescription.xml: {e}")))?;
         let md = ModelDescription::from_xml(&xml).map_err(|e| DriverError::ModelDescription(e.to_string()))?;
         let so = dir.join("binaries").join("linux64").join(format!("{}.so", md.model_identifier));
         let path = so.display().to_string();
         // SAFETY: loading a shared library runs its initialisers; an FMU's are trusted by the
         // user who asked to run it.
-        let lib = unsafe { libloading::Library::new(&so) }.map_err(|e| DriverError::Library { path: path.clone(), reason: e.to_string() })?;
+        let lib =
+            unsafe { libloading::Library::new(&so) }.map_err(|e| DriverError::Library { path: path.clone(), reason: e.to_string() })?;
         // SAFETY: the symbols have the FMI 2.0 signatures declared in `api!`.
         let api = unsafe { Api::load(&lib, &path)? };
         Ok(LoadedFmu { md, dir: dir.to_path_buf(), _tmp: None, api, _lib: lib })
@@ -172,7 +187,12 @@ impl LoadedFmu {
     /// `fmi2GetVersion()` and `fmi2GetTypesPlatform()`.
     pub fn version(&self) -> (String, String) {
         // SAFETY: both return static NUL-terminated strings.
-        unsafe { (CStr::from_ptr((self.api.get_version)()).to_string_lossy().into(), CStr::from_ptr((self.api.get_types_platform)()).to_string_lossy().into()) }
+        unsafe {
+            (
+                CStr::from_ptr((self.api.get_version)()).to_string_lossy().into(),
+                CStr::from_ptr((self.api.get_types_platform)()).to_string_lossy().into(),
+            )
+        }
     }
 
     /// Instantiates with this FMU's GUID and resource location.
@@ -194,7 +214,9 @@ impl LoadedFmu {
         });
         let (n, g, u) = (cstring(name), cstring(guid), cstring(resource_uri));
         // SAFETY: all strings and the callback table outlive the instance (owned by it).
-        let c = unsafe { (self.api.instantiate)(n.as_ptr(), fmi2CoSimulation, g.as_ptr(), u.as_ptr(), &*callbacks, fmi2False, logging as fmi2Boolean) };
+        let c = unsafe {
+            (self.api.instantiate)(n.as_ptr(), fmi2CoSimulation, g.as_ptr(), u.as_ptr(), &*callbacks, fmi2False, logging as fmi2Boolean)
+        };
         if c.is_null() {
             let log = log.lock().map(|l| l.clone()).unwrap_or_default();
             return Err(DriverError::Instantiate { log });
@@ -253,7 +275,9 @@ impl Instance<'_> {
     }
 
     pub fn setup_experiment(&self, start: f64, stop: Option<f64>) -> Result<(), DriverError> {
-        self.check("fmi2SetupExperiment", unsafe { (self.fmu.api.setup_experiment)(self.c, fmi2False, 0.0, start, stop.is_some() as fmi2Boolean, stop.unwrap_or(0.0)) })
+        self.check("fmi2SetupExperiment", unsafe {
+            (self.fmu.api.setup_experiment)(self.c, fmi2False, 0.0, start, stop.is_some() as fmi2Boolean, stop.unwrap_or(0.0))
+        })
     }
 
     pub fn enter_initialization_mode(&self) -> Result<(), DriverError> {
@@ -275,16 +299,34 @@ impl Instance<'_> {
     }
 
     pub fn set_real_input_derivatives(&self, vr: &[fmi2ValueReference], order: &[i32], v: &[f64]) -> Result<(), DriverError> {
-        self.check("fmi2SetRealInputDerivatives", unsafe { (self.fmu.api.set_real_input_derivatives)(self.c, vr.as_ptr(), vr.len(), order.as_ptr(), v.as_ptr()) })
+        self.check("fmi2SetRealInputDerivatives", unsafe {
+            (self.fmu.api.set_real_input_derivatives)(self.c, vr.as_ptr(), vr.len(), order.as_ptr(), v.as_ptr())
+        })
     }
 
     pub fn get_real_output_derivatives(&self, vr: &[fmi2ValueReference], order: &[i32], v: &mut [f64]) -> Result<(), DriverError> {
-        self.check("fmi2GetRealOutputDerivatives", unsafe { (self.fmu.api.get_real_output_derivatives)(self.c, vr.as_ptr(), vr.len(), order.as_ptr(), v.as_mut_ptr()) })
+        self.check("fmi2GetRealOutputDerivatives", unsafe {
+            (self.fmu.api.get_real_output_derivatives)(self.c, vr.as_ptr(), vr.len(), order.as_ptr(), v.as_mut_ptr())
+        })
     }
 
-    pub fn directional_derivative(&self, unknown: &[fmi2ValueReference], known: &[fmi2ValueReference], dv_known: &[f64], dv_unknown: &mut [f64]) -> Result<(), DriverError> {
+    pub fn directional_derivative(
+        &self,
+        unknown: &[fmi2ValueReference],
+        known: &[fmi2ValueReference],
+        dv_known: &[f64],
+        dv_unknown: &mut [f64],
+    ) -> Result<(), DriverError> {
         self.check("fmi2GetDirectionalDerivative", unsafe {
-            (self.fmu.api.get_directional_derivative)(self.c, unknown.as_ptr(), unknown.len(), known.as_ptr(), known.len(), dv_known.as_ptr(), dv_unknown.as_mut_ptr())
+            (self.fmu.api.get_directional_derivative)(
+                self.c,
+                unknown.as_ptr(),
+                unknown.len(),
+                known.as_ptr(),
+                known.len(),
+                dv_known.as_ptr(),
+                dv_unknown.as_mut_ptr(),
+            )
         })
     }
 
@@ -318,13 +360,17 @@ impl Instance<'_> {
         let mut n = 0usize;
         self.check("fmi2SerializedFMUstateSize", unsafe { (self.fmu.api.serialized_fmu_state_size)(self.c, s.0, &mut n) })?;
         let mut b = vec![0u8; n];
-        self.check("fmi2SerializeFMUstate", unsafe { (self.fmu.api.serialize_fmu_state)(self.c, s.0, b.as_mut_ptr() as *mut fmi2Byte, n) })?;
+        self.check("fmi2SerializeFMUstate", unsafe {
+            (self.fmu.api.serialize_fmu_state)(self.c, s.0, b.as_mut_ptr() as *mut fmi2Byte, n)
+        })?;
         Ok(b)
     }
 
     pub fn deserialize_state(&self, b: &[u8]) -> Result<FmuState, DriverError> {
         let mut s: fmi2FMUstate = std::ptr::null_mut();
-        self.check("fmi2DeSerializeFMUstate", unsafe { (self.fmu.api.deserialize_fmu_state)(self.c, b.as_ptr() as *const fmi2Byte, b.len(), &mut s) })?;
+        self.check("fmi2DeSerializeFMUstate", unsafe {
+            (self.fmu.api.deserialize_fmu_state)(self.c, b.as_ptr() as *const fmi2Byte, b.len(), &mut s)
+        })?;
         Ok(FmuState(s))
     }
 

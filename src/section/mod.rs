@@ -86,11 +86,7 @@ impl MaterialSection {
             a += 2.0 * quarter;
         }
         let (s, c) = a.sin_cos();
-        Principal {
-            angle: a,
-            i33: c * c * zz + s * s * xx + 2.0 * s * c * xz,
-            i22: c * c * xx + s * s * zz - 2.0 * s * c * xz,
-        }
+        Principal { angle: a, i33: c * c * zz + s * s * xx + 2.0 * s * c * xz, i22: c * c * xx + s * s * zz - 2.0 * s * c * xz }
     }
 
     /// Polar moment about the centroid.
@@ -138,10 +134,12 @@ pub fn cowper_shear_coefficient(area: f64, polar: f64, nu: f64) -> f64 {
 
 fn perimeter(p: &Polygon) -> f64 {
     let n = p.len();
-    (0..n).map(|i| {
-        let (a, b) = (p.0[i], p.0[(i + 1) % n]);
-        ((b[0] - a[0]).powi(2) + (b[1] - a[1]).powi(2)).sqrt()
-    }).sum()
+    (0..n)
+        .map(|i| {
+            let (a, b) = (p.0[i], p.0[(i + 1) % n]);
+            ((b[0] - a[0]).powi(2) + (b[1] - a[1]).powi(2)).sqrt()
+        })
+        .sum()
 }
 
 fn region_section(
@@ -186,11 +184,8 @@ pub fn from_contours(c: &Contours, nu: [f64; 2], opts: &SectionOptions) -> Resul
         (None, _) => (None, None),
         (Some(e), None) => (region_section(e, None, Some(nu[1]), opts).map_err(|r| (MaterialId::Cancellous, r))?, None),
         (Some(e), Some(mw)) => {
-            let canc = if e == mw {
-                None
-            } else {
-                region_section(e, Some(mw), Some(nu[1]), opts).map_err(|r| (MaterialId::Cancellous, r))?
-            };
+            let canc =
+                if e == mw { None } else { region_section(e, Some(mw), Some(nu[1]), opts).map_err(|r| (MaterialId::Cancellous, r))? };
             (canc, region_section(mw, None, None, opts).map_err(|r| (MaterialId::Marrow, r))?)
         }
     };
@@ -207,12 +202,11 @@ pub fn analyse_stations(stations: &[Station], nu: [f64; 2], opts: &SectionOption
         .enumerate()
         .map(|(i, st)| {
             let materials = match (&st.contours, &st.properties) {
-                (Some(c), _) => from_contours(c, nu, opts)
-                    .map_err(|(m, reason)| SectionError { station: i, material: m.name(), reason })?,
-                (None, Some(p)) => [Some(p.compact), p.cancellous, p.marrow],
-                (None, None) => {
-                    return Err(SectionError { station: i, material: "contours", reason: "station has no geometry".into() })
+                (Some(c), _) => {
+                    from_contours(c, nu, opts).map_err(|(m, reason)| SectionError { station: i, material: m.name(), reason })?
                 }
+                (None, Some(p)) => [Some(p.compact), p.cancellous, p.marrow],
+                (None, None) => return Err(SectionError { station: i, material: "contours", reason: "station has no geometry".into() }),
             };
             Ok(StationSection { y: st.y, materials })
         })

@@ -68,11 +68,7 @@ pub enum TorsionError {
 /// `target_edge` is the refinement edge length in metres (e.g. section size / 40, which gives
 /// about 0.5 % error in K for compact sections). Contour edges shorter than it are kept as they
 /// are, so the mesh is finer near a densely sampled contour.
-pub fn prandtl_torsion(
-    outer: &Polygon,
-    hole: Option<&Polygon>,
-    target_edge: f64,
-) -> Result<TorsionSolution, TorsionError> {
+pub fn prandtl_torsion(outer: &Polygon, hole: Option<&Polygon>, target_edge: f64) -> Result<TorsionSolution, TorsionError> {
     outer.validate().map_err(TorsionError::InvalidOuter)?;
     if let Some(h) = hole {
         h.validate().map_err(TorsionError::InvalidHole)?;
@@ -663,10 +659,7 @@ mod tests {
     fn invalid_input() {
         // asymmetric, so that its signed area is not zero (a symmetric bow-tie fails as ZeroArea)
         let bowtie = Polygon(vec![[0.0, 0.0], [0.01, 0.01], [0.01, 0.0], [0.0, 0.02]]);
-        assert!(matches!(
-            prandtl_torsion(&bowtie, None, 1e-3),
-            Err(TorsionError::InvalidOuter(PolygonError::SelfIntersecting(..)))
-        ));
+        assert!(matches!(prandtl_torsion(&bowtie, None, 1e-3), Err(TorsionError::InvalidOuter(PolygonError::SelfIntersecting(..)))));
         let outer = ellipse(0.01, 0.01, [0.0, 0.0], 64);
         let outside = ellipse(0.002, 0.002, [0.03, 0.0], 32);
         assert_eq!(prandtl_torsion(&outer, Some(&outside), 1e-3).unwrap_err(), TorsionError::HoleNotInside);

@@ -6,16 +6,7 @@ use model_description::*;
 pub const INPUTS: usize = 12;
 
 pub fn unit(name: &str, kg: i32, m: i32, s: i32) -> Unit {
-    Unit {
-        name: name.into(),
-        base: BaseUnit {
-            kg,
-            m,
-            s,
-            ..BaseUnit::default()
-        },
-        display: vec![],
-    }
+    Unit { name: name.into(), base: BaseUnit { kg, m, s, ..BaseUnit::default() }, display: vec![] }
 }
 
 /// Shaped like the project's FMU; also carries awkward text (quotes, <, &,
@@ -30,38 +21,18 @@ pub fn tibia() -> ModelDescription {
                     description: format!("{site} {what} on the tibia, {axis} component"),
                     unit: Some(unit.into()),
                     start: Some(0.0),
-                    ..ScalarVariable::new(
-                        &format!("{site}.{what}.{axis}"),
-                        vr,
-                        Causality::Input,
-                        Variability::Continuous,
-                    )
+                    ..ScalarVariable::new(&format!("{site}.{what}.{axis}"), vr, Causality::Input, Variability::Continuous)
                 });
                 vr += 1;
             }
         }
     }
     let all_inputs: Vec<usize> = (1..=INPUTS).collect();
-    for (k, s) in [
-        "axial",
-        "hoop",
-        "shear",
-        "principal_max",
-        "principal_min",
-        "shear_max",
-    ]
-    .iter()
-    .enumerate()
-    {
+    for (k, s) in ["axial", "hoop", "shear", "principal_max", "principal_min", "shear_max"].iter().enumerate() {
         variables.push(ScalarVariable {
             declared_type: Some("Strain".into()),
             dependencies: Some(all_inputs.clone()),
-            ..ScalarVariable::new(
-                &format!("anteromedial_midshaft.{s}"),
-                100 + k as u32,
-                Causality::Output,
-                Variability::Continuous,
-            )
+            ..ScalarVariable::new(&format!("anteromedial_midshaft.{s}"), 100 + k as u32, Causality::Output, Variability::Continuous)
         });
     }
     for (k, axis) in ["x", "y", "z"].iter().enumerate() {
@@ -81,20 +52,11 @@ pub fn tibia() -> ModelDescription {
         start: Some(0.02),
         min: Some(0.0),
         max: Some(1.0),
-        ..ScalarVariable::new(
-            "damping_ratio",
-            300,
-            Causality::Parameter,
-            Variability::Tunable,
-        )
+        ..ScalarVariable::new("damping_ratio", 300, Causality::Parameter, Variability::Tunable)
     });
 
     let mut dimensionless = unit("1", 0, 0, 0);
-    dimensionless.display.push(DisplayUnit {
-        name: "ustrain".into(),
-        factor: 1e6,
-        offset: 0.0,
-    });
+    dimensionless.display.push(DisplayUnit { name: "ustrain".into(), factor: 1e6, offset: 0.0 });
 
     ModelDescription {
         model_name: "tibia.subject01".into(),
@@ -111,12 +73,7 @@ pub fn tibia() -> ModelDescription {
             can_serialize_fmu_state: true,
             ..CoSimulationCapabilities::default()
         },
-        units: vec![
-            unit("N", 1, 1, -2),
-            unit("N.m", 1, 2, -2),
-            unit("m/s2", 0, 1, -2),
-            dimensionless,
-        ],
+        units: vec![unit("N", 1, 1, -2), unit("N.m", 1, 2, -2), unit("m/s2", 0, 1, -2), dimensionless],
         types: vec![RealType {
             name: "Strain".into(),
             quantity: Some("Strain".into()),
@@ -124,21 +81,10 @@ pub fn tibia() -> ModelDescription {
             display_unit: Some("ustrain".into()),
         }],
         log_categories: vec![
-            LogCategory {
-                name: "logStatusError".into(),
-                description: "Errors".into(),
-            },
-            LogCategory {
-                name: "logAll".into(),
-                description: String::new(),
-            },
+            LogCategory { name: "logStatusError".into(), description: "Errors".into() },
+            LogCategory { name: "logAll".into(), description: String::new() },
         ],
-        default_experiment: Some(DefaultExperiment {
-            start_time: 0.0,
-            stop_time: 1.0,
-            tolerance: Some(1e-6),
-            step_size: 1e-3,
-        }),
+        default_experiment: Some(DefaultExperiment { start_time: 0.0, stop_time: 1.0, tolerance: Some(1e-6), step_size: 1e-3 }),
         variables,
     }
 }
@@ -148,44 +94,18 @@ pub fn tibia() -> ModelDescription {
 /// infinite bounds, dependencies on time and on nothing).
 pub fn variations() -> ModelDescription {
     let mut md = tibia();
-    let local =
-        |name: &str, vr, variability| ScalarVariable::new(name, vr, Causality::Local, variability);
-    md.variables.push(ScalarVariable::new(
-        "time",
-        900,
-        Causality::Independent,
-        Variability::Continuous,
-    ));
+    let local = |name: &str, vr, variability| ScalarVariable::new(name, vr, Causality::Local, variability);
+    md.variables.push(ScalarVariable::new("time", 900, Causality::Independent, Variability::Continuous));
     md.variables.push(ScalarVariable {
         initial: Some(Initial::Approx),
         start: Some(1.0),
-        ..ScalarVariable::new(
-            "f1",
-            901,
-            Causality::CalculatedParameter,
-            Variability::Tunable,
-        )
+        ..ScalarVariable::new("f1", 901, Causality::CalculatedParameter, Variability::Tunable)
     });
-    md.variables.push(ScalarVariable::new(
-        "f2",
-        902,
-        Causality::CalculatedParameter,
-        Variability::Fixed,
-    ));
-    md.variables.push(ScalarVariable {
-        start: Some(9.81),
-        ..local("g", 903, Variability::Constant)
-    });
-    md.variables.push(ScalarVariable {
-        start: Some(0.0),
-        ..ScalarVariable::new("gear", 904, Causality::Input, Variability::Discrete)
-    });
-    md.variables.push(ScalarVariable {
-        start: Some(1.0),
-        ..ScalarVariable::new("c", 905, Causality::Output, Variability::Constant)
-    });
-    md.variables
-        .push(local("aux", 906, Variability::Continuous));
+    md.variables.push(ScalarVariable::new("f2", 902, Causality::CalculatedParameter, Variability::Fixed));
+    md.variables.push(ScalarVariable { start: Some(9.81), ..local("g", 903, Variability::Constant) });
+    md.variables.push(ScalarVariable { start: Some(0.0), ..ScalarVariable::new("gear", 904, Causality::Input, Variability::Discrete) });
+    md.variables.push(ScalarVariable { start: Some(1.0), ..ScalarVariable::new("c", 905, Causality::Output, Variability::Constant) });
+    md.variables.push(local("aux", 906, Variability::Continuous));
     md.variables.push(ScalarVariable {
         min: Some(f64::NEG_INFINITY),
         max: Some(f64::INFINITY),
