@@ -149,12 +149,28 @@ pub struct CalibrationResult {
     pub max_abs_deviation_pct: f64,
     pub iterations: usize,
     pub objective: f64,
+    /// ln p(data | model) by the Laplace approximation at the posterior mode (exact for a
+    /// linear-Gaussian model): what ranks competing model extensions.
+    pub log_evidence: f64,
     /// Model modes not used in the fit, up to 4.5 kHz.
     pub predicted: Vec<Predicted>,
     /// Posterior correlation matrix of the calibrated parameters (order of `parameters` with sd).
     pub correlation: Vec<Vec<f64>>,
     #[serde(skip)]
     pub values: MaterialValues,
+}
+
+/// Laplace approximation of the log evidence of a Gauss–Newton fit with Gaussian prior:
+/// `ln p(Y) ≈ −S/2 − ½ ln|V_Y| − ½ ln|V_b| − ½ ln|P| − (n/2) ln 2π`, S the objective at the
+/// posterior mode, P the posterior precision (in any parametrisation: |V_b||P| is invariant).
+/// Exact when the model is linear in the parameters.
+pub fn laplace_log_evidence(objective: f64, data_sd: &[f64], prior_sd: &[f64], precision: &DMatrix<f64>) -> Option<f64> {
+    let chol = precision.clone().cholesky()?;
+    let log_det_p: f64 = 2.0 * chol.l().diagonal().iter().map(|d| d.ln()).sum::<f64>();
+    let log_det_vy: f64 = data_sd.iter().map(|s| 2.0 * s.ln()).sum();
+    let log_det_vb: f64 = prior_sd.iter().map(|s| 2.0 * s.ln()).sum();
+    let n = data_sd.len() as f64;
+    Some(-0.5 * objective - 0.5 * log_det_vy - 0.5 * log_det_vb - 0.5 * log_det_p - 0.5 * n * (2.0 * std::f64::consts::PI).ln())
 }
 
 /// Highest frequency reported among the predictions.
@@ -269,6 +285,8 @@ pub fn calibrate(
         }
     }
     let (_, p) = information(&ev)?;
+    let data_sd: Vec<f64> = data.frequencies.iter().map(|m| m.sd_hz).collect();
+    let log_evidence = laplace_log_evidence(ev.objective, &data_sd, &u_sd, &p).ok_or(CalibrationError::Singular)?;
     let cov = p.try_inverse().ok_or(CalibrationError::Singular)?;
     let values = values_of(&u);
     let bv = values.to_vec();
@@ -317,8 +335,48 @@ pub fn calibrate(
         max_abs_deviation_pct: max_abs,
         iterations,
         objective: ev.objective,
+        log_evidence,
         predicted,
         correlation,
         values,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn laplace_evidence_is_exact_for_a_linear_gaussian_model() {
+        // y = X b + e, e ~ N(0, diag(sy²)), b ~ N(b*, diag(sb²)): the evidence is the Gaussian
+        // N(y; X b*, V_y + X V_b Xᵀ) in closed form; the Laplace formula at the exact posterior
+        // mode must reproduce it to round-off (1e-10).
+        let (n, p) = (7, 3);
+        let mut seed = 11u64;
+        let mut rnd = || {
+            seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            (seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+        };
+        let x = DMatrix::from_fn(n, p, |_, _| rnd() * 4.0);
+        let sy: Vec<f64> = (0..n).map(|_| 0.5 + rnd().abs()).collect();
+        let sb: Vec<f64> = (0..p).map(|_| 1.0 + rnd().abs()).collect();
+        let bstar = DVector::from_fn(p, |_, _| rnd());
+        let y = DVector::from_fn(n, |_, _| rnd() * 3.0);
+        let vy_inv = DMatrix::from_diagonal(&DVector::from_iterator(n, sy.iter().map(|s| 1.0 / (s * s))));
+        let vb_inv = DMatrix::from_diagonal(&DVector::from_iterator(p, sb.iter().map(|s| 1.0 / (s * s))));
+        let prec = x.transpose() * &vy_inv * &x + &vb_inv;
+        let mode = prec.clone().cholesky().unwrap().solve(&(x.transpose() * &vy_inv * &y + &vb_inv * &bstar));
+        let r = &y - &x * &mode;
+        let d = &bstar - &mode;
+        let s_min = (r.transpose() * &vy_inv * &r)[0] + (d.transpose() * &vb_inv * &d)[0];
+        let laplace = laplace_log_evidence(s_min, &sy, &sb, &prec).unwrap();
+        let cov = DMatrix::from_diagonal(&DVector::from_iterator(n, sy.iter().map(|s| s * s)))
+            + &x * DMatrix::from_diagonal(&DVector::from_iterator(p, sb.iter().map(|s| s * s))) * x.transpose();
+        let e = &y - &x * &bstar;
+        let chol = cov.clone().cholesky().unwrap();
+        let quad = (e.transpose() * chol.solve(&e))[0];
+        let log_det: f64 = 2.0 * chol.l().diagonal().iter().map(|v| v.ln()).sum::<f64>();
+        let exact = -0.5 * quad - 0.5 * log_det - 0.5 * n as f64 * (2.0 * std::f64::consts::PI).ln();
+        assert!((laplace - exact).abs() < 1e-10 * exact.abs(), "{laplace} vs {exact}");
+    }
 }
