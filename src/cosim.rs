@@ -31,6 +31,8 @@ pub struct Variable {
     pub max: Option<f64>,
     /// For outputs: whether they depend directly (feedthrough) on the inputs.
     pub feedthrough: bool,
+    /// For parameters: may change during the run (else only before initialization ends).
+    pub tunable: bool,
 }
 
 /// The six rosette quantities, in output order.
@@ -62,6 +64,7 @@ pub fn variables(rm: &ReducedModel) -> Vec<Variable> {
             min: None,
             max: None,
             feedthrough: false,
+            tunable: false,
         });
     }
     v.push(Variable {
@@ -73,6 +76,18 @@ pub fn variables(rm: &ReducedModel) -> Vec<Variable> {
         min: Some(0.0),
         max: Some(0.99),
         feedthrough: false,
+        tunable: true,
+    });
+    v.push(Variable {
+        name: "start_in_equilibrium".into(),
+        description: "1: when initialization ends, the elastic state is set to the static (inertia-relief) deflection under the inputs, so a run that starts under load does not ring; 0: start at rest".into(),
+        role: Role::Parameter,
+        unit: "1",
+        start: Some(0.0),
+        min: Some(0.0),
+        max: Some(1.0),
+        feedthrough: false,
+        tunable: false,
     });
     for g in &rm.gauges {
         for q in GAUGE_QUANTITIES {
@@ -85,6 +100,7 @@ pub fn variables(rm: &ReducedModel) -> Vec<Variable> {
                 min: None,
                 max: None,
                 feedthrough: false,
+                tunable: false,
             });
         }
     }
@@ -99,6 +115,7 @@ pub fn variables(rm: &ReducedModel) -> Vec<Variable> {
                 min: None,
                 max: None,
                 feedthrough: true,
+                tunable: false,
             });
         }
     }
@@ -114,6 +131,7 @@ pub fn variables(rm: &ReducedModel) -> Vec<Variable> {
                     min: None,
                     max: None,
                     feedthrough: false,
+                    tunable: false,
                 });
             }
         }
@@ -136,6 +154,8 @@ pub enum SlaveError {
     DerivativeOrder(i32),
     #[error("variable `{0}` is not an input")]
     NotAnInput(String),
+    #[error("parameter `{0}` is fixed: it can only be set before initialization ends")]
+    Fixed(String),
     #[error(transparent)]
     Step(#[from] StepError),
     #[error("snapshot: {0}")]
@@ -151,6 +171,9 @@ pub struct Slave {
     inputs: Vec<f64>,
     slopes: Vec<f64>,
     damping: f64,
+    /// `start_in_equilibrium` and whether fixed parameters are frozen (after initialization).
+    equilibrium: bool,
+    initialized: bool,
     time: f64,
     out: Outputs,
     /// Outputs are recomputed on the first read after an input, parameter or state changes.
@@ -190,6 +213,8 @@ impl Slave {
             inputs: vec![0.0; n_inputs],
             slopes: vec![0.0; n_inputs],
             damping,
+            equilibrium: false,
+            initialized: false,
             time: 0.0,
             out: Outputs::default(),
             stale: true,
@@ -209,9 +234,19 @@ impl Slave {
         self.time = t;
     }
 
-    /// Index of the first output variable.
+    /// Index of the first output variable (after the inputs and the two parameters).
     fn first_output(&self) -> usize {
-        self.n_inputs + 1
+        self.n_inputs + 2
+    }
+
+    /// Ends initialization: fixed parameters freeze, and with `start_in_equilibrium` the
+    /// elastic state becomes the static deflection under the current inputs.
+    pub fn initialize(&mut self) {
+        if self.equilibrium {
+            self.sim.equilibrate(&self.inputs);
+        }
+        self.initialized = true;
+        self.refresh();
     }
 
     fn refresh(&mut self) {
@@ -232,10 +267,15 @@ impl Slave {
                 return Err(SlaveError::OutOfRange(var.name.clone(), value, lo, hi));
             }
         }
+        if var.role == Role::Parameter && !var.tunable && self.initialized {
+            return Err(SlaveError::Fixed(var.name.clone()));
+        }
         if vr < self.n_inputs {
             self.inputs[vr] = value;
-        } else {
+        } else if vr == self.n_inputs {
             self.set_damping(value)?;
+        } else {
+            self.equilibrium = value > 0.5;
         }
         self.refresh();
         Ok(())
@@ -267,6 +307,9 @@ impl Slave {
         }
         if vr == self.n_inputs {
             return Ok(self.damping);
+        }
+        if vr == self.n_inputs + 1 {
+            return Ok(if self.equilibrium { 1.0 } else { 0.0 });
         }
         let o = *self.outputs_map.get(vr - self.first_output()).ok_or(SlaveError::UnknownVariable(vr))?;
         Ok(match o {
@@ -393,6 +436,8 @@ impl Slave {
         self.inputs.iter_mut().for_each(|u| *u = 0.0);
         self.slopes.iter_mut().for_each(|u| *u = 0.0);
         self.time = 0.0;
+        self.equilibrium = false;
+        self.initialized = false;
         self.refresh();
         Ok(())
     }

@@ -120,6 +120,10 @@ enum Command {
         /// sets inputs without derivatives).
         #[arg(long, value_enum, default_value_t = HoldArg::First)]
         hold: HoldArg,
+        /// Start from the static (inertia-relief) deflection under the first row's loads
+        /// instead of at rest, so the run does not ring at the start.
+        #[arg(long)]
+        start_in_equilibrium: bool,
         /// Output table (CSV, strains in microstrain, accelerations in m/s²).
         #[arg(short = 'o', long)]
         output: Option<PathBuf>,
@@ -297,7 +301,7 @@ struct Run {
 
 /// Steps the reduced model through a load table, with first-order hold (exact for the table's
 /// piecewise-linear interpolation) or zero-order hold. Numbers are written in full precision.
-fn simulate(rm: ReducedModel, table: &LoadTable, step: f64, hold: HoldArg) -> Result<Run> {
+fn simulate(rm: ReducedModel, table: &LoadTable, step: f64, hold: HoldArg, equilibrium: bool) -> Result<Run> {
     let gauge_names: Vec<String> = rm.gauges.iter().map(|g| g.name.clone()).collect();
     let sensor_names: Vec<String> = rm.sensors.iter().map(|s| s.name.clone()).collect();
     let port_names: Vec<String> = rm.ports.iter().map(|p| p.name.clone()).collect();
@@ -328,6 +332,10 @@ fn simulate(rm: ReducedModel, table: &LoadTable, step: f64, hold: HoldArg) -> Re
     let (mut u0, mut u1) = (vec![0.0; ni], vec![0.0; ni]);
     let mut out = Outputs::default();
     let mut ext = vec![[f64::INFINITY, f64::NEG_INFINITY]; gauge_names.len() * q.len()];
+    if equilibrium {
+        table.at(t0, &mut u0);
+        sim.equilibrate(&u0);
+    }
     for k in 0..=n {
         let t = t0 + k as f64 * step;
         table.at(t, &mut u0);
@@ -560,7 +568,7 @@ fn run(cli: Cli) -> Result<()> {
                 }
             }
         }
-        Command::Simulate { model: args, reduction, reduced, loads, frame, step, hold, output } => {
+        Command::Simulate { model: args, reduction, reduced, loads, frame, step, hold, start_in_equilibrium, output } => {
             let rm = match &reduced {
                 Some(p) => ReducedModel::from_json(&std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?)
                     .with_context(|| format!("reduced model {}", p.display()))?,
@@ -574,7 +582,7 @@ fn run(cli: Cli) -> Result<()> {
             if !(step.is_finite() && step > 0.0) {
                 anyhow::bail!("--step must be a positive number of seconds, found {step}");
             }
-            let run = simulate(rm, &table, step, hold)?;
+            let run = simulate(rm, &table, step, hold, start_in_equilibrium)?;
             if let Some(path) = &output {
                 write_atomic(path, run.csv.as_bytes())?;
                 eprintln!("wrote {} ({} rows)", path.display(), run.rows);

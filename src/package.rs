@@ -79,7 +79,9 @@ pub fn model_description(rm: &ReducedModel, unix_seconds: u64) -> ModelDescripti
         .map(|(i, v)| {
             let (causality, variability, initial, start) = match v.role {
                 Role::Input => (Causality::Input, Variability::Continuous, None, v.start),
-                Role::Parameter => (Causality::Parameter, Variability::Tunable, Some(Initial::Exact), v.start),
+                Role::Parameter => {
+                    (Causality::Parameter, if v.tunable { Variability::Tunable } else { Variability::Fixed }, Some(Initial::Exact), v.start)
+                }
                 Role::Output => (Causality::Output, Variability::Continuous, Some(Initial::Calculated), None),
             };
             ScalarVariable {

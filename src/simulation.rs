@@ -56,6 +56,18 @@ impl Simulation {
         self.state = s;
     }
 
+    /// Sets the elastic state to the static deflection under inputs `u` (`p = g/ω²`, `ṗ = 0`):
+    /// the inertia-relief equilibrium of the floating body, so that a run starting under load
+    /// does not ring.
+    pub fn equilibrate(&mut self, u: &[f64]) {
+        let m = &self.model;
+        for (e, mode) in m.modes[RIGID_MODES..].iter().enumerate() {
+            let g: f64 = m.input_matrix[RIGID_MODES + e].iter().zip(u).map(|(a, b)| a * b).sum();
+            self.state.p[e] = g / (mode.omega * mode.omega);
+            self.state.v[e] = 0.0;
+        }
+    }
+
     /// Back to rest.
     pub fn reset(&mut self) {
         self.state = ModalState::zeros(self.model.n_modes() - RIGID_MODES);

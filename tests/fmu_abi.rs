@@ -343,3 +343,30 @@ fn failed_packaging_leaves_no_file() {
     assert_eq!(v["model_identifier"], "tibiafmu");
     assert!(v["guid"].as_str().unwrap().starts_with('{'));
 }
+
+#[test]
+fn start_in_equilibrium_through_the_abi() {
+    // A fixed parameter: set before initialization ends, refused after; with it the run
+    // starts at the static deflection under the initial loads and does not ring.
+    let fmu = open();
+    let (flag, fy, ax) =
+        (fmu.vr("start_in_equilibrium").unwrap(), fmu.vr("knee.force.y").unwrap(), fmu.vr("anteromedial_midshaft.axial").unwrap());
+    let v = fmu.md.variable("start_in_equilibrium").unwrap();
+    assert_eq!(v.variability, model_description::Variability::Fixed);
+    let i = fmu.instantiate("eq", false).unwrap();
+    i.set_real(&[flag], &[1.0]).unwrap();
+    i.enter_initialization_mode().unwrap();
+    i.set_real(&[fy], &[-1500.0]).unwrap();
+    i.exit_initialization_mode().unwrap();
+    let mut s0 = [0.0];
+    i.get_real(&[ax], &mut s0).unwrap();
+    assert!(s0[0] < -10.0, "already strained at t0: {}", s0[0]);
+    for k in 0..50 {
+        i.do_step(k as f64 * 1e-3, 1e-3).unwrap();
+    }
+    let mut s1 = [0.0];
+    i.get_real(&[ax], &mut s1).unwrap();
+    assert!((s1[0] - s0[0]).abs() <= 1e-9 * s0[0].abs(), "{} vs {}", s1[0], s0[0]);
+    let e = i.set_real(&[flag], &[0.0]).unwrap_err().to_string();
+    assert!(e.contains("fixed"), "{e}");
+}

@@ -210,3 +210,33 @@ fn unbalanced_loads_accelerate_the_frame_and_deform_boundedly() {
     // and the accelerometers read the rigid acceleration once the vibration has decayed
     assert!(out.sensors.iter().all(|a| a.iter().all(|v| v.is_finite())));
 }
+
+#[test]
+fn starting_in_equilibrium_does_not_ring() {
+    // Under constant loads, the static inertia-relief deflection is a fixed point of the exact
+    // stepper: strains stay constant to 1e-9 over 200 steps, and equal the values a run from
+    // rest settles to.
+    let (_, _, rm) = setup();
+    let u = knee_load(150.0, -1200.0);
+    let mut eq = Simulation::new(rm.clone()).unwrap();
+    eq.equilibrate(&u);
+    let mut out = Outputs::default();
+    eq.outputs(&u, &mut out);
+    let first: Vec<f64> = out.gauges.iter().map(|g| g.axial).collect();
+    for _ in 0..200 {
+        eq.step(1e-3, Hold::Zero, &u, None).unwrap();
+    }
+    eq.outputs(&u, &mut out);
+    for (a, b) in out.gauges.iter().zip(&first) {
+        assert!((a.axial - b).abs() <= 1e-9 * b.abs(), "{} vs {b}", a.axial);
+    }
+    let mut rest = Simulation::new(rm).unwrap();
+    for _ in 0..1500 {
+        rest.step(1e-3, Hold::Zero, &u, None).unwrap();
+    }
+    let mut settled = Outputs::default();
+    rest.outputs(&u, &mut settled);
+    for (a, b) in settled.gauges.iter().zip(&first) {
+        assert!((a.axial - b).abs() <= 1e-6 * b.abs(), "settled {} vs equilibrium {b}", a.axial);
+    }
+}

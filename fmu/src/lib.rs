@@ -226,6 +226,7 @@ pub unsafe extern "C" fn fmi2EnterInitializationMode(c: fmi2Component) -> fmi2St
 #[no_mangle]
 pub unsafe extern "C" fn fmi2ExitInitializationMode(c: fmi2Component) -> fmi2Status {
     with_instance(c, "fmi2ExitInitializationMode", allowed::EXIT_INITIALIZATION_MODE, |inst| {
+        inst.slave.initialize();
         inst.state = STEP_COMPLETE;
         inst.event(&format!("fmi2ExitInitializationMode: stepping from t = {}", inst.slave.time()));
         fmi2OK
