@@ -62,7 +62,7 @@ impl FrequencyData {
     pub fn from_json(text: &str) -> Result<FrequencyData, CalibrationError> {
         let de = &mut serde_json::Deserializer::from_str(text);
         let d: FrequencyData =
-            serde_path_to_error::deserialize(de).map_err(|e| CalibrationError::Data(format!("{}: {}", e.path(), e.inner())))?;
+            serde_path_to_error::deserialize(de).map_err(|e| CalibrationError::Data(crate::subject::describe_json_error(&e)))?;
         d.validate()?;
         Ok(d)
     }

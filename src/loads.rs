@@ -33,8 +33,9 @@ pub struct LoadTable {
 
 #[derive(Debug, thiserror::Error)]
 pub enum LoadError {
-    #[error("{path}: {source}")]
-    Io { path: String, source: std::io::Error },
+    /// The caller names the file; `path` is kept for programs that match on the error.
+    #[error("{error}")]
+    Io { path: String, error: std::io::Error },
     #[error("line {line}: {reason}")]
     Line { line: usize, reason: String },
     #[error("header: {0}")]
@@ -48,7 +49,7 @@ const OPENSIM_COLUMNS: [&str; 12] = [
 
 impl LoadTable {
     pub fn from_file(path: &std::path::Path, frame: LoadFrame, inputs: &[String]) -> Result<LoadTable, LoadError> {
-        let text = std::fs::read_to_string(path).map_err(|source| LoadError::Io { path: path.display().to_string(), source })?;
+        let text = std::fs::read_to_string(path).map_err(|error| LoadError::Io { path: path.display().to_string(), error })?;
         Self::parse(&text, frame, inputs)
     }
 

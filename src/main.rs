@@ -691,6 +691,9 @@ fn run(cli: Cli) -> Result<()> {
             if which != "tibia" && which != "leg" {
                 anyhow::bail!("--model must be `tibia` or `leg`, found `{which}`");
             }
+            if !(1..=8).contains(&run) {
+                anyhow::bail!("seed 001 has runs 1-8, not {run}");
+            }
             if !tibiafmu::frf::tibia_only(run) {
                 anyhow::bail!("run {run} needs the viscoelastic leg (flesh, fibula, interosseous ligament, elastic supports), which is not built yet; runs 1-3 (tibia alone, pinned) are available");
             }

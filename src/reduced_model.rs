@@ -254,7 +254,7 @@ impl ReducedModel {
     pub fn from_json(text: &str) -> Result<ReducedModel, ReducedModelError> {
         let de = &mut serde_json::Deserializer::from_str(text);
         let rm: ReducedModel =
-            serde_path_to_error::deserialize(de).map_err(|e| ReducedModelError::Parse(format!("{}: {}", e.path(), e.inner())))?;
+            serde_path_to_error::deserialize(de).map_err(|e| ReducedModelError::Parse(crate::subject::describe_json_error(&e)))?;
         rm.validate()?;
         Ok(rm)
     }

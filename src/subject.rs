@@ -160,8 +160,9 @@ pub struct Accelerometer {
 /// A subject file that cannot be used, with the field at fault.
 #[derive(Debug, thiserror::Error)]
 pub enum SubjectError {
-    #[error("{path}: {source}")]
-    Io { path: String, source: std::io::Error },
+    /// The caller names the file; `path` is kept for programs that match on the error.
+    #[error("{error}")]
+    Io { path: String, error: std::io::Error },
     #[error("{0}")]
     Parse(String),
     #[error("{field}: {reason}")]
@@ -175,7 +176,7 @@ fn field_err(field: impl Into<String>, reason: impl Into<String>) -> SubjectErro
 impl Subject {
     /// Reads a JSON subject file and validates it.
     pub fn from_file(path: &Path) -> Result<Subject, SubjectError> {
-        let text = std::fs::read_to_string(path).map_err(|source| SubjectError::Io { path: path.display().to_string(), source })?;
+        let text = std::fs::read_to_string(path).map_err(|error| SubjectError::Io { path: path.display().to_string(), error })?;
         Subject::from_json(&text)
     }
 
@@ -183,7 +184,7 @@ impl Subject {
     pub fn from_json(text: &str) -> Result<Subject, SubjectError> {
         let de = &mut serde_json::Deserializer::from_str(text);
         let subject: Subject =
-            serde_path_to_error::deserialize(de).map_err(|e| SubjectError::Parse(format!("{}: {}", e.path(), e.inner())))?;
+            serde_path_to_error::deserialize(de).map_err(|e| SubjectError::Parse(crate::subject::describe_json_error(&e)))?;
         subject.validate()?;
         Ok(subject)
     }
@@ -380,6 +381,16 @@ fn validate_precomputed(p: &PrecomputedSection, f: &str) -> Result<(), SubjectEr
         poly.validate().map_err(|e| field_err(format!("{f}.periosteal"), e.to_string()))?;
     }
     Ok(())
+}
+
+/// A JSON parse error with the path of the field at fault (`stations[3].y: ...`).
+pub fn describe_json_error(e: &serde_path_to_error::Error<serde_json::Error>) -> String {
+    let path = e.path().to_string();
+    if path == "." {
+        e.inner().to_string()
+    } else {
+        format!("{path}: {}", e.inner())
+    }
 }
 
 /// Distance from a point to the nearest edge of a polygon.
