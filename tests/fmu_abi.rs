@@ -370,3 +370,28 @@ fn start_in_equilibrium_through_the_abi() {
     let e = i.set_real(&[flag], &[0.0]).unwrap_err().to_string();
     assert!(e.contains("fixed"), "{e}");
 }
+
+#[test]
+fn the_library_exports_exactly_the_34_fmi_functions() {
+    // A master resolves all 34 functions of an FMI 2.0 CS FMU at load time; nothing else
+    // should leak into the dynamic symbol table (nm comes with gcc's binutils).
+    let out =
+        std::process::Command::new("nm").args(["-D", "--defined-only"]).arg(support::fmu_library()).output().expect("nm (binutils) runs");
+    let text = String::from_utf8_lossy(&out.stdout);
+    let mut names: Vec<&str> = text.lines().filter(|l| l.contains(" T ")).filter_map(|l| l.split_whitespace().last()).collect();
+    names.sort();
+    assert_eq!(names.len(), 34, "{names:?}");
+    assert!(names.iter().all(|n| n.starts_with("fmi2")), "{names:?}");
+    for f in [
+        "fmi2Instantiate",
+        "fmi2DoStep",
+        "fmi2GetFMUstate",
+        "fmi2DeSerializeFMUstate",
+        "fmi2GetDirectionalDerivative",
+        "fmi2SetRealInputDerivatives",
+        "fmi2GetStringStatus",
+        "fmi2CancelStep",
+    ] {
+        assert!(names.contains(&f), "{f} missing");
+    }
+}

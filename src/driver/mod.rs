@@ -49,15 +49,16 @@ extern "C" {
     );
 }
 
+/// What the C shim finds behind `componentEnvironment`: the sink and its context (the
+/// instance's message list). Passing the sink by address keeps it out of any symbol table.
+#[repr(C)]
+struct LogEnv {
+    sink: extern "C" fn(*mut c_void, *const c_char, fmi2Status, *const c_char, *const c_char),
+    ctx: *mut c_void,
+}
+
 /// Receives formatted log messages; `env` is the instance's message list.
-#[no_mangle]
-extern "C" fn tibiafmu_log_sink(
-    env: *mut c_void,
-    instance: *const c_char,
-    status: fmi2Status,
-    category: *const c_char,
-    text: *const c_char,
-) {
+extern "C" fn log_sink(env: *mut c_void, instance: *const c_char, status: fmi2Status, category: *const c_char, text: *const c_char) {
     let s = |p: *const c_char| if p.is_null() { String::new() } else { unsafe { CStr::from_ptr(p) }.to_string_lossy().into_owned() };
     if env.is_null() {
         return;
@@ -204,13 +205,14 @@ impl LoadedFmu {
     /// Instantiates with an explicit GUID and resource URI (tests pass wrong ones on purpose).
     pub fn instantiate_with(&self, name: &str, guid: &str, resource_uri: &str, logging: bool) -> Result<Instance<'_>, DriverError> {
         let log: Box<Mutex<Vec<String>>> = Box::default();
+        let env = Box::new(LogEnv { sink: log_sink, ctx: &*log as *const Mutex<Vec<String>> as *mut c_void });
         let logger: unsafe extern "C" fn(fmi2ComponentEnvironment, fmi2String, fmi2Status, fmi2String, fmi2String, ...) = tibiafmu_logger;
         let callbacks = Box::new(fmi2CallbackFunctions {
             logger: Some(logger),
             allocateMemory: Some(calloc_cb),
             freeMemory: Some(free_cb),
             stepFinished: None,
-            componentEnvironment: &*log as *const Mutex<Vec<String>> as *mut c_void,
+            componentEnvironment: &*env as *const LogEnv as *mut c_void,
         });
         let (n, g, u) = (cstring(name), cstring(guid), cstring(resource_uri));
         // SAFETY: all strings and the callback table outlive the instance (owned by it).
@@ -221,7 +223,7 @@ impl LoadedFmu {
             let log = log.lock().map(|l| l.clone()).unwrap_or_default();
             return Err(DriverError::Instantiate { log });
         }
-        Ok(Instance { fmu: self, c, _callbacks: callbacks, log })
+        Ok(Instance { fmu: self, c, _callbacks: callbacks, _env: env, log })
     }
 }
 
@@ -242,6 +244,7 @@ pub struct Instance<'a> {
     fmu: &'a LoadedFmu,
     c: fmi2Component,
     _callbacks: Box<fmi2CallbackFunctions>,
+    _env: Box<LogEnv>,
     log: Box<Mutex<Vec<String>>>,
 }
 
