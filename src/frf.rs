@@ -215,3 +215,76 @@ impl PinnedTibia {
         Ok(TimeDomain { lti: crate::lti_stepper::Lti::new(a, bb).map_err(FrfError::Law)?, c, d })
     }
 }
+
+/// An accelerometer strapped to the drive point (seed 001: the measured response depends on
+/// the strap pressure): a mass on a contact spring and dashpot along the measuring direction.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct SensorMount {
+    /// Sensor mass [kg].
+    pub mass: f64,
+    /// Contact stiffness [N/m] and damping [N s/m] between sensor and surface.
+    pub stiffness: f64,
+    pub damping: f64,
+}
+
+impl SensorMount {
+    pub fn validate(&self) -> Result<(), String> {
+        let v = [self.mass, self.stiffness, self.damping];
+        if v.iter().any(|x| !x.is_finite()) || self.mass <= 0.0 || self.stiffness <= 0.0 || self.damping < 0.0 {
+            return Err(format!("sensor mount needs mass > 0, stiffness > 0, damping >= 0, found {v:?}"));
+        }
+        Ok(())
+    }
+
+    /// What the strapped sensor reads, from the bare drive-point accelerance `a` (force and
+    /// sensor at the same point): with `H = a/(−ω²)`, contact `k̃ = k + jωc` and transmissibility
+    /// `T = k̃/(k̃ − ω²m)`, the sensor's reaction on the bone gives
+    /// `a_meas = −ω² T H / (1 − H k̃ (T − 1))`.
+    pub fn apply(&self, f_hz: &[f64], a: &[Complex<f64>]) -> Vec<Complex<f64>> {
+        f_hz.iter()
+            .zip(a)
+            .map(|(&f, &a)| {
+                let w = 2.0 * std::f64::consts::PI * f;
+                let h = a / (-(w * w));
+                let k = Complex::new(self.stiffness, w * self.damping);
+                let t = k / (k - w * w * self.mass);
+                -(w * w) * t * h / (Complex::new(1.0, 0.0) - h * k * (t - 1.0))
+            })
+            .collect()
+    }
+}
+
+impl Frf {
+    /// This response as read through a strapped sensor.
+    pub fn through_mount(&self, mount: &SensorMount) -> Frf {
+        finish(&self.f_hz, mount.apply(&self.f_hz, &self.complex))
+    }
+}
+
+impl PinnedTibia {
+    /// Unreduced solve with the sensor as an extra degree of freedom (a mass on a spring and
+    /// dashpot along the drive direction): the independent check of [`SensorMount::apply`].
+    pub fn full_with_mount(&self, p: &DrivePoint, ndof: usize, f_hz: &[f64], mount: &SensorMount) -> Result<Frf, FrfError> {
+        let b = self.load(p, ndof);
+        let n = self.k.nrows();
+        let mut out = Vec::with_capacity(f_hz.len());
+        for &f in f_hz {
+            let w = 2.0 * std::f64::consts::PI * f;
+            let e = self.e(w);
+            let kc = Complex::new(mount.stiffness, w * mount.damping);
+            let mut d = DMatrix::from_element(n + 1, n + 1, Complex::new(0.0, 0.0));
+            for i in 0..n {
+                for j in 0..n {
+                    d[(i, j)] = e * self.k[(i, j)] - Complex::new(w * w * self.m[(i, j)], 0.0) + kc * b[i] * b[j];
+                }
+                d[(i, n)] = -kc * b[i];
+                d[(n, i)] = -kc * b[i];
+            }
+            d[(n, n)] = kc - w * w * mount.mass;
+            let rhs = DVector::from_fn(n + 1, |i, _| Complex::new(if i < n { b[i] } else { 0.0 }, 0.0));
+            let u = d.lu().solve(&rhs).ok_or(FrfError::Singular)?;
+            out.push(-(w * w) * u[n]);
+        }
+        Ok(finish(f_hz, out))
+    }
+}

@@ -184,6 +184,9 @@ enum Command {
         /// `modal` (pinned modes to 5 kHz + static residual) or `full` (complex solve).
         #[arg(long, default_value = "modal")]
         method: String,
+        /// Read through a strapped accelerometer: `MASS,STIFFNESS,DAMPING` (kg, N/m, N s/m).
+        #[arg(long, value_delimiter = ',')]
+        sensor_mount: Option<Vec<f64>>,
     },
     /// Write the embedded default subject, or check a subject file.
     Subject {
@@ -687,7 +690,7 @@ fn run(cli: Cli) -> Result<()> {
                 println!("  max shear strain                            {:>8.1}   948 / 829-1183", peaks["shear_max"].as_f64().unwrap());
             }
         }
-        Command::Frf { model: args, which, run, points, method } => {
+        Command::Frf { model: args, which, run, points, method, sensor_mount } => {
             if which != "tibia" && which != "leg" {
                 anyhow::bail!("--model must be `tibia` or `leg`, found `{which}`");
             }
@@ -709,6 +712,15 @@ fn run(cli: Cli) -> Result<()> {
                 "modal" => pinned.modal(&point, model.ndof(), &f, 5000.0)?,
                 "full" => pinned.full(&point, model.ndof(), &f)?,
                 other => anyhow::bail!("--method must be `modal` or `full`, found `{other}`"),
+            };
+            let frf = match sensor_mount.as_deref() {
+                Some(&[mass, stiffness, damping]) => {
+                    let mount = tibiafmu::frf::SensorMount { mass, stiffness, damping };
+                    mount.validate().map_err(|e| anyhow::anyhow!("--sensor-mount: {e}"))?;
+                    frf.through_mount(&mount)
+                }
+                Some(v) => anyhow::bail!("--sensor-mount needs MASS,STIFFNESS,DAMPING, got {} values", v.len()),
+                None => frf,
             };
             if args.json {
                 print_json(

@@ -129,3 +129,33 @@ fn time_domain_internal_variables_reproduce_the_frf() {
         assert!((amp[best] / pk.amplitude - 1.0).abs() <= 0.03, "peak {} Hz: amplitude {} vs FRF {}", pk.f_hz, amp[best], pk.amplitude);
     }
 }
+
+#[test]
+fn strapped_sensor_model() {
+    // Seed 001: the measured response depends on how the accelerometer is strapped on. The
+    // closed-form mount (sensor mass on a contact spring/dashpot, reaction on the bone) equals
+    // the unreduced solve with the sensor as an extra DOF (1e-8); a stiff light mount reads
+    // the bone (within 0.5 % of the peak response); a soft strap adds the mount's own
+    // resonance near √(k/m).
+    use tibiafmu::frf::SensorMount;
+    let (t, p, n) = setup(3);
+    let f = sweep(1000.0, 40);
+    let soft = SensorMount { mass: 0.01, stiffness: 0.01 * (2.0 * std::f64::consts::PI * 700.0f64).powi(2), damping: 2.0 };
+    soft.validate().unwrap();
+    let bare = t.full(&p, n, &f).unwrap();
+    let formula = bare.through_mount(&soft);
+    let coupled = t.full_with_mount(&p, n, &f, &soft).unwrap();
+    for (i, (a, b)) in formula.complex.iter().zip(&coupled.complex).enumerate() {
+        assert!((a - b).norm() <= 1e-8 * b.norm(), "{} Hz: {a} vs {b}", f[i]);
+    }
+    // 1 mg: the reading changes by about m·|A| (0.1 g would already change the peak by 0.8 %)
+    let stiff = SensorMount { mass: 1e-6, stiffness: 1e10, damping: 0.0 };
+    let top = bare.accelerance.iter().cloned().fold(0.0, f64::max);
+    for (a, b) in bare.through_mount(&stiff).complex.iter().zip(&bare.complex) {
+        assert!((a - b).norm() <= 5e-3 * top, "{a} vs {b}");
+    }
+    let fine = sweep(1000.0, 1000);
+    let strapped = t.modal(&p, n, &fine, 5000.0).unwrap().through_mount(&soft);
+    assert!(strapped.peaks.iter().any(|pk| (pk.f_hz - 700.0).abs() < 150.0), "{:?}", strapped.peaks);
+    assert!(SensorMount { mass: 0.0, stiffness: 1.0, damping: 0.0 }.validate().is_err());
+}
