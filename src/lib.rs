@@ -18,6 +18,7 @@ pub mod interface;
 pub mod loads;
 pub mod lti_stepper;
 pub mod material;
+pub mod mesh_io;
 pub mod modal_stepper;
 pub mod modes;
 pub mod package;
