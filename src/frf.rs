@@ -63,13 +63,25 @@ pub fn peaks(f: &[f64], a: &[f64]) -> Vec<Peak> {
     (1..a.len().saturating_sub(1)).filter(|&i| a[i] > a[i - 1] && a[i] > a[i + 1]).map(|i| Peak { f_hz: f[i], amplitude: a[i] }).collect()
 }
 
-/// The pinned tibia: translations of the end nodes held, rotations free except the spin
-/// about the long axis at the ankle (two pins on the axis leave that rigid rotation free;
-/// the seed's beams have no torsion).
+/// End conditions at knee and ankle.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Supports {
+    /// Translations of both end nodes held, rotations free (the seed's runs 1-5, 7).
+    Pinned,
+    /// Springs on the translations [N/m] and bending rotations [N m/rad] of both end nodes
+    /// (elastic supports allow rigid-body motion, seed runs 6 and 8).
+    Elastic { translational: f64, rotational: f64 },
+}
+
+/// The tibia on its supports. In both cases the spin about the long axis is held at the
+/// ankle (two supports on the axis leave that rigid rotation free; the seed's beams have no
+/// torsion).
 pub struct PinnedTibia {
     free: Vec<usize>,
     m: DMatrix<f64>,
     k: DMatrix<f64>,
+    /// Support springs (not viscoelastic: they do not scale with the bone's law).
+    springs: Option<DMatrix<f64>>,
     law: ThreeParameterSolid,
     relaxed: f64,
 }
@@ -80,24 +92,54 @@ pub enum FrfError {
     Law(String),
     #[error(transparent)]
     Eigen(#[from] EigenError),
-    #[error("the pinned stiffness is singular")]
+    #[error("the supported stiffness is singular")]
     Singular,
+    #[error("{0}")]
+    Method(String),
 }
 
 impl PinnedTibia {
     /// Pins the first and last node; the bone stiffness is the model's at E1 = the law's
     /// relaxed modulus (cancellous scaled alike), the mass the model's at `values`.
     pub fn new(model: &BeamModel, values: &MaterialValues, law: ThreeParameterSolid) -> Result<PinnedTibia, FrfError> {
+        Self::supported(model, values, law, Supports::Pinned)
+    }
+
+    /// The tibia on the given supports.
+    pub fn supported(
+        model: &BeamModel,
+        values: &MaterialValues,
+        law: ThreeParameterSolid,
+        supports: Supports,
+    ) -> Result<PinnedTibia, FrfError> {
         law.validate().map_err(FrfError::Law)?;
         let relaxed = law.standard_linear_solid().relaxed;
         let scale = relaxed / values.e[0];
         let stiff = MaterialValues { e: [values.e[0] * scale, values.e[1] * scale], rho: values.rho };
         let n = model.ndof();
         let last = n - 6;
-        let free: Vec<usize> = (0..n).filter(|&d| !(d < 3 || d == 4 || (d >= last && d < last + 3))).collect();
+        let held = |d: usize| d == 4 || (supports == Supports::Pinned && (d < 3 || (d >= last && d < last + 3)));
+        let free: Vec<usize> = (0..n).filter(|&d| !held(d)).collect();
         let (kf, mf) = (model.stiffness(&stiff), model.mass(values));
         let pick = |a: &DMatrix<f64>| DMatrix::from_fn(free.len(), free.len(), |i, j| a[(free[i], free[j])]);
-        Ok(PinnedTibia { k: pick(&kf), m: pick(&mf), free, law, relaxed })
+        let springs = match supports {
+            Supports::Pinned => None,
+            Supports::Elastic { translational, rotational } => {
+                if !(translational.is_finite() && translational >= 0.0 && rotational.is_finite() && rotational >= 0.0) {
+                    return Err(FrfError::Law(format!("support stiffnesses must be finite and >= 0, found {translational}, {rotational}")));
+                }
+                let mut ks = DMatrix::zeros(n, n);
+                for node in [0, last] {
+                    for k in 0..3 {
+                        ks[(node + k, node + k)] = translational;
+                    }
+                    ks[(node + 3, node + 3)] = rotational;
+                    ks[(node + 5, node + 5)] = rotational;
+                }
+                Some(pick(&ks))
+            }
+        };
+        Ok(PinnedTibia { k: pick(&kf), m: pick(&mf), springs, free, law, relaxed })
     }
 
     fn load(&self, p: &DrivePoint, ndof: usize) -> DVector<f64> {
@@ -116,7 +158,10 @@ impl PinnedTibia {
         for &f in f_hz {
             let w = 2.0 * std::f64::consts::PI * f;
             let e = self.e(w);
-            let d = DMatrix::from_fn(self.k.nrows(), self.k.ncols(), |i, j| e * self.k[(i, j)] - Complex::new(w * w * self.m[(i, j)], 0.0));
+            let ks = |i: usize, j: usize| self.springs.as_ref().map_or(0.0, |s| s[(i, j)]);
+            let d = DMatrix::from_fn(self.k.nrows(), self.k.ncols(), |i, j| {
+                e * self.k[(i, j)] + ks(i, j) - Complex::new(w * w * self.m[(i, j)], 0.0)
+            });
             let u = d.lu().solve(&b).ok_or(FrfError::Singular)?;
             out.push(-(w * w) * b.dot(&u));
         }
@@ -125,6 +170,13 @@ impl PinnedTibia {
 
     /// Modal: pinned modes below `cutoff_hz` plus the static residual of the rest.
     pub fn modal(&self, p: &DrivePoint, ndof: usize, f_hz: &[f64], cutoff_hz: f64) -> Result<Frf, FrfError> {
+        if self.springs.is_some() {
+            // the springs do not relax with the bone: e(jω)K + K_s is not diagonal in any
+            // real modal basis, so only the unreduced solve is exact
+            return Err(FrfError::Method(
+                "the modal solution is exact for pinned supports only; use the full solve with elastic supports".into(),
+            ));
+        }
         let b = self.load(p, ndof);
         let eig = generalized_symmetric(&self.k, &self.m)?;
         let keep = eig.values.iter().take_while(|&&l| l.sqrt() / (2.0 * std::f64::consts::PI) <= cutoff_hz).count();
@@ -189,6 +241,9 @@ pub struct TimeDomain {
 
 impl PinnedTibia {
     pub fn time_domain(&self, p: &DrivePoint, ndof: usize, cutoff_hz: f64) -> Result<TimeDomain, FrfError> {
+        if self.springs.is_some() {
+            return Err(FrfError::Method("the modal time domain is built for pinned supports only".into()));
+        }
         let b = self.load(p, ndof);
         let eig = generalized_symmetric(&self.k, &self.m)?;
         let keep = eig.values.iter().take_while(|&&l| l.sqrt() / (2.0 * std::f64::consts::PI) <= cutoff_hz).count();
@@ -275,7 +330,8 @@ impl PinnedTibia {
             let mut d = DMatrix::from_element(n + 1, n + 1, Complex::new(0.0, 0.0));
             for i in 0..n {
                 for j in 0..n {
-                    d[(i, j)] = e * self.k[(i, j)] - Complex::new(w * w * self.m[(i, j)], 0.0) + kc * b[i] * b[j];
+                    let ks = self.springs.as_ref().map_or(0.0, |s| s[(i, j)]);
+                    d[(i, j)] = e * self.k[(i, j)] + ks - Complex::new(w * w * self.m[(i, j)], 0.0) + kc * b[i] * b[j];
                 }
                 d[(i, n)] = -kc * b[i];
                 d[(n, i)] = -kc * b[i];

@@ -181,9 +181,13 @@ enum Command {
         /// Frequencies over (0, 1000] Hz.
         #[arg(long, default_value_t = 50)]
         points: usize,
-        /// `modal` (pinned modes to 5 kHz + static residual) or `full` (complex solve).
-        #[arg(long, default_value = "modal")]
+        /// `modal` (pinned modes to 5 kHz + static residual, exact for pinned ends), `full`
+        /// (complex solve) or `auto` (modal when pinned, full when elastic).
+        #[arg(long, default_value = "auto")]
         method: String,
+        /// End supports: `pinned`, or elastic springs `TRANSLATIONAL,ROTATIONAL` (N/m, N m/rad).
+        #[arg(long, default_value = "pinned")]
+        supports: String,
         /// Read through a strapped accelerometer: `MASS,STIFFNESS,DAMPING` (kg, N/m, N s/m).
         #[arg(long, value_delimiter = ',')]
         sensor_mount: Option<Vec<f64>>,
@@ -690,7 +694,7 @@ fn run(cli: Cli) -> Result<()> {
                 println!("  max shear strain                            {:>8.1}   948 / 829-1183", peaks["shear_max"].as_f64().unwrap());
             }
         }
-        Command::Frf { model: args, which, run, points, method, sensor_mount } => {
+        Command::Frf { model: args, which, run, points, method, supports, sensor_mount } => {
             if which != "tibia" && which != "leg" {
                 anyhow::bail!("--model must be `tibia` or `leg`, found `{which}`");
             }
@@ -705,13 +709,35 @@ fn run(cli: Cli) -> Result<()> {
             }
             let (subject, model) = build(&args, None)?;
             let law = tibiafmu::frf::seed_bone_law(run).map_err(anyhow::Error::msg)?;
-            let pinned = tibiafmu::frf::PinnedTibia::new(&model, &subject.materials.values(), law)?;
+            let sup = if supports == "pinned" {
+                tibiafmu::frf::Supports::Pinned
+            } else {
+                let v: Vec<f64> = supports
+                    .split(',')
+                    .map(|x| x.trim().parse::<f64>())
+                    .collect::<Result<_, _>>()
+                    .map_err(|_| anyhow::anyhow!("--supports must be `pinned` or TRANSLATIONAL,ROTATIONAL, found `{supports}`"))?;
+                let [translational, rotational] = v[..] else {
+                    anyhow::bail!("--supports needs two stiffnesses TRANSLATIONAL,ROTATIONAL, found `{supports}`")
+                };
+                tibiafmu::frf::Supports::Elastic { translational, rotational }
+            };
+            let tibia = tibiafmu::frf::PinnedTibia::supported(&model, &subject.materials.values(), law, sup)?;
             let point = drive_point(&subject, &model)?;
             let f = tibiafmu::frf::sweep(1000.0, points);
+            let method = if method == "auto" {
+                if sup == tibiafmu::frf::Supports::Pinned {
+                    "modal".to_string()
+                } else {
+                    "full".to_string()
+                }
+            } else {
+                method
+            };
             let frf = match method.as_str() {
-                "modal" => pinned.modal(&point, model.ndof(), &f, 5000.0)?,
-                "full" => pinned.full(&point, model.ndof(), &f)?,
-                other => anyhow::bail!("--method must be `modal` or `full`, found `{other}`"),
+                "modal" => tibia.modal(&point, model.ndof(), &f, 5000.0)?,
+                "full" => tibia.full(&point, model.ndof(), &f)?,
+                other => anyhow::bail!("--method must be `auto`, `modal` or `full`, found `{other}`"),
             };
             let frf = match sensor_mount.as_deref() {
                 Some(&[mass, stiffness, damping]) => {
@@ -727,7 +753,7 @@ fn run(cli: Cli) -> Result<()> {
                     &json!({"run": run, "f_hz": frf.f_hz, "accelerance": frf.accelerance, "peaks": frf.peaks, "unit": "m/s2 per N"}),
                 );
             } else {
-                println!("seed 001 run {run}: drive-point accelerance at anteromedial_midshaft, pinned tibia");
+                println!("seed 001 run {run}: drive-point accelerance at anteromedial_midshaft, tibia on {supports} supports");
                 for p in &frf.peaks {
                     println!("  peak {:>7.1} Hz  {:>10.3} m/s2/N", p.f_hz, p.amplitude);
                 }

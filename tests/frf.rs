@@ -159,3 +159,40 @@ fn strapped_sensor_model() {
     assert!(strapped.peaks.iter().any(|pk| (pk.f_hz - 700.0).abs() < 150.0), "{:?}", strapped.peaks);
     assert!(SensorMount { mass: 0.0, stiffness: 1.0, damping: 0.0 }.validate().is_err());
 }
+
+#[test]
+fn elastic_supports_span_free_and_pinned() {
+    // Independent limits: very stiff translational springs (bending rotations free) give the
+    // pinned peaks, vanishing springs give the free-free tibia's bending frequencies from the
+    // modal analysis (FML-1, FAP-1), both within 1 %; in between, elastic ends lower the
+    // natural frequencies below the pinned ones (seed run 6's finding for the leg).
+    use tibiafmu::frf::Supports;
+    use tibiafmu::modes::free_free;
+    let s = default_subject::subject();
+    let m = BeamModel::build(&s, ModelOptions::default()).unwrap();
+    let v = s.materials.values();
+    let (_, p, n) = setup(2);
+    let law = seed_bone_law(2).unwrap();
+    let f: Vec<f64> = (1..=300).map(|i| 150.0 + 1.5 * i as f64).collect(); // 151.5..600 Hz, 1.5 Hz < 1 % of the peaks
+    let peaks = |sup: Supports| PinnedTibia::supported(&m, &v, law, sup).unwrap().full(&p, n, &f).unwrap().peaks;
+    let pinned = PinnedTibia::new(&m, &v, law).unwrap().full(&p, n, &f).unwrap().peaks;
+    let stiff = peaks(Supports::Elastic { translational: 1e13, rotational: 0.0 });
+    for (a, b) in stiff.iter().zip(&pinned).take(2) {
+        assert!((a.f_hz / b.f_hz - 1.0).abs() < 0.01, "stiff springs {} vs pinned {}", a.f_hz, b.f_hz);
+    }
+    let soft = peaks(Supports::Elastic { translational: 1.0, rotational: 0.0 });
+    // free-free frequencies of the same bone at the run's modulus
+    let e_r = law.standard_linear_solid().relaxed;
+    let vv = tibiafmu::material::MaterialValues { e: [e_r, v.e[1] * e_r / v.e[0]], rho: v.rho };
+    let ff = free_free(&m, &vv).unwrap();
+    for (k, label) in ["FML-1", "FAP-1"].iter().enumerate() {
+        let want = ff.by_label(label).unwrap().f_hz;
+        assert!((soft[k].f_hz / want - 1.0).abs() < 0.01, "{label}: soft springs {} vs free-free {want}", soft[k].f_hz);
+    }
+    let mid = peaks(Supports::Elastic { translational: 2e6, rotational: 0.0 });
+    assert!(mid[0].f_hz < pinned[0].f_hz && mid[1].f_hz < pinned[1].f_hz, "{mid:?} vs {pinned:?}");
+    // the modal shortcut refuses springs (not exact), the full solve takes them
+    let el = PinnedTibia::supported(&m, &v, law, Supports::Elastic { translational: 1e6, rotational: 10.0 }).unwrap();
+    assert!(el.modal(&p, n, &f, 5000.0).is_err());
+    assert!(PinnedTibia::supported(&m, &v, law, Supports::Elastic { translational: -1.0, rotational: 0.0 }).is_err());
+}
