@@ -402,7 +402,7 @@ impl Slave {
                 let row = &rm.sensors[sn].rows[k];
                 let mut d = 0.0;
                 let mut acc = vec![0.0; st.p.len()];
-                self.sim_accelerations(&mut acc);
+                self.sim.elastic_accelerations(&self.inputs, &mut acc);
                 for (i, r) in row.iter().enumerate() {
                     let bu: f64 = rm.input_matrix[i].iter().zip(&self.slopes).map(|(a, b)| a * b).sum();
                     d += r * if i < RIGID_MODES {
@@ -417,16 +417,6 @@ impl Slave {
             }
             Output::Interface(i) => dot(&rm.interface[i], &st.v),
         })
-    }
-
-    fn sim_accelerations(&self, out: &mut [f64]) {
-        let rm = self.sim.model();
-        let st = self.sim.state();
-        for (e, o) in out.iter_mut().enumerate() {
-            let m = &rm.modes[RIGID_MODES + e];
-            let g: f64 = rm.input_matrix[RIGID_MODES + e].iter().zip(&self.inputs).map(|(a, b)| a * b).sum();
-            *o = g - 2.0 * m.damping_ratio * m.omega * st.v[e] - m.omega * m.omega * st.p[e];
-        }
     }
 
     /// Back to the start values at rest.

@@ -68,6 +68,11 @@ impl Simulation {
         }
     }
 
+    /// Modal accelerations `p̈ = Bu − 2ζωṗ − ω²p` of the elastic modes for inputs `u`.
+    pub fn elastic_accelerations(&self, u: &[f64], out: &mut [f64]) {
+        self.stepper.system().accelerations(&self.state, u, out);
+    }
+
     /// Back to rest.
     pub fn reset(&mut self) {
         self.state = ModalState::zeros(self.model.n_modes() - RIGID_MODES);
