@@ -96,6 +96,28 @@ pub struct ModelOptions {
     /// Elements per station interval (1 = the seed's discretisation).
     pub elements_per_segment: usize,
     pub section: SectionOptions,
+    /// Continuous strengths of modelled physics (all 1 for the seed's model): what the gap
+    /// diagnosis tunes when it asks whether the model has too much or too little of one.
+    pub scales: PhysicsScales,
+}
+
+/// Multipliers on physics the beam already models. Each is 1 in the seed's model and 0 where
+/// the corresponding [`Physics`] switch would remove the effect.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PhysicsScales {
+    /// Factor on the shear compliance `1/kGA` (0: Euler–Bernoulli).
+    pub shear_compliance: f64,
+    /// Factor on the flexural rotary inertia `ρI`.
+    pub rotary_inertia: f64,
+    /// Factor on each section's principal angle about the length-weighted mean angle
+    /// (0: untwisted, variant c).
+    pub twist: f64,
+}
+
+impl Default for PhysicsScales {
+    fn default() -> Self {
+        PhysicsScales { shear_compliance: 1.0, rotary_inertia: 1.0, twist: 1.0 }
+    }
 }
 
 impl Default for ModelOptions {
@@ -105,6 +127,7 @@ impl Default for ModelOptions {
             uniformity: Uniformity::default(),
             elements_per_segment: 1,
             section: SectionOptions::default(),
+            scales: PhysicsScales::default(),
         }
     }
 }
@@ -264,7 +287,10 @@ impl BeamModel {
             Uniformity::AsMeasured => {}
         }
         let ph = options.physics;
-        let twist_free_angle = (!ph.twist).then(|| {
+        let sc = options.scales;
+        let twist = if ph.twist { sc.twist } else { 0.0 };
+        // Length- and area-weighted mean principal angle: the axis the twist is scaled about.
+        let mean_angle = {
             let (mut w, mut a) = (0.0, 0.0);
             for (i, s) in seg.iter().enumerate() {
                 let c = s[0].as_ref().unwrap();
@@ -273,7 +299,8 @@ impl BeamModel {
                 a += c.area * l * c.principal().angle;
             }
             a / w
-        });
+        };
+        let scaled_angle = |angle: f64| mean_angle + twist * (angle - mean_angle);
 
         let mut node_y = vec![y0];
         for i in 0..nseg {
@@ -286,16 +313,17 @@ impl BeamModel {
         let mut k_unit = [DMatrix::zeros(ndof, ndof), DMatrix::zeros(ndof, ndof)];
         let mut m_unit = [DMatrix::zeros(ndof, ndof), DMatrix::zeros(ndof, ndof), DMatrix::zeros(ndof, ndof)];
         let mut elements = Vec::with_capacity(nseg * sub);
-        let no_shear = !ph.shear_deformation;
-        let no_rotary = !ph.rotary_inertia;
+        let shear = if ph.shear_deformation { sc.shear_compliance } else { 0.0 };
+        let no_shear = shear == 0.0;
+        let rotary = if ph.rotary_inertia { sc.rotary_inertia } else { 0.0 };
         let skip_cancellous_k = !ph.cancellous_stiffness;
         let skip_marrow_m = !ph.marrow_mass;
 
         for (i, s) in seg.iter().enumerate() {
             let compact = s[0].as_ref().unwrap();
-            let frame = twist_free_angle.unwrap_or_else(|| compact.principal().angle);
+            let frame = scaled_angle(compact.principal().angle);
             let (c33, c22) = moments_in_frame(compact, frame);
-            let kga_c = compact.shear_coefficient * g_over_e[0] * compact.area;
+            let kga_c = compact.shear_coefficient * g_over_e[0] * compact.area / shear.max(f64::MIN_POSITIVE);
             let shape_c = if no_shear { [0.0, 0.0] } else { [6.0 * c33 / kga_c, 6.0 * c22 / kga_c] };
             for e in 0..sub {
                 let n0 = i * sub + e;
@@ -308,9 +336,9 @@ impl BeamModel {
                         continue;
                     }
                     let p = sec.principal();
-                    let angle = twist_free_angle.unwrap_or(p.angle);
+                    let angle = scaled_angle(p.angle);
                     let (i33, i22) = moments_in_frame(sec, angle);
-                    let kga = sec.shear_coefficient * g_over_e[q] * sec.area;
+                    let kga = sec.shear_coefficient * g_over_e[q] * sec.area / shear.max(f64::MIN_POSITIVE);
                     let r = Rigidities {
                         ea: sec.area,
                         gk: g_over_e[q] * sec.torsion_constant,
@@ -330,7 +358,7 @@ impl BeamModel {
                         continue;
                     }
                     let (i33, i22) = moments_in_frame(sec, frame);
-                    let inert = Inertias { rho_a: sec.area, rho_i: if no_rotary { [0.0, 0.0] } else { [i33, i22] }, rho_ip: i33 + i22 };
+                    let inert = Inertias { rho_a: sec.area, rho_i: [rotary * i33, rotary * i22], rho_ip: i33 + i22 };
                     let mg = t.transpose() * local_mass(l, &inert, shape_c) * t;
                     add(&mut m_unit[r], &dofs, &mg);
                 }
