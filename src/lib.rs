@@ -8,6 +8,7 @@ pub mod calibration;
 pub mod cosim;
 pub mod craig_bampton;
 pub mod default_subject;
+pub mod diagnosis;
 pub mod driver;
 pub mod eigen;
 pub mod element;

@@ -192,6 +192,40 @@ enum Command {
         #[arg(long, value_delimiter = ',')]
         sensor_mount: Option<Vec<f64>>,
     },
+    /// Sim-to-real gap diagnosis: where the model disagrees with measurements, which effect of
+    /// the library explains it (ranked by Bayesian evidence), how far the gap shrinks on
+    /// held-out data.
+    Diagnose {
+        #[command(flatten)]
+        model: ModelArgs,
+        /// `tibia` (natural frequencies of the beam model).
+        #[arg(long = "model", default_value = "tibia")]
+        which: String,
+        /// Measurement file (see README, "Gap diagnosis"), or `thomsen1990` for seed 000's table 1.
+        #[arg(long)]
+        data: PathBuf,
+        /// Comma-separated effect names (default: the whole library).
+        #[arg(long, value_delimiter = ',')]
+        effects: Option<Vec<String>>,
+        /// Also write a Markdown report with SVG plots into this directory.
+        #[arg(long)]
+        report: Option<PathBuf>,
+    },
+    /// Proof on withheld effects: synthetic data from a richer truth (each effect switched on
+    /// in turn, finer mesh, noise), diagnosed with the effect withheld, scored.
+    DiagnoseBench {
+        #[command(flatten)]
+        model: ModelArgs,
+        /// Replicates per truth and noise level.
+        #[arg(long, default_value_t = 10)]
+        replicates: usize,
+        /// Noise levels as multiples of the seed's sd.
+        #[arg(long, value_delimiter = ',', default_value = "1,2")]
+        noise: Vec<f64>,
+        /// Seed of the random draws (runs are reproducible).
+        #[arg(long, default_value_t = 2026)]
+        seed: u64,
+    },
     /// Write the embedded default subject, or check a subject file.
     Subject {
         /// Print the embedded default subject as JSON (a starting point for your own).
@@ -282,6 +316,15 @@ fn load_data(path: &PathBuf) -> Result<FrequencyData> {
     }
     let text = std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
     FrequencyData::from_json(&text).with_context(|| format!("measurement file {}", path.display()))
+}
+
+fn load_measurements(path: &PathBuf) -> Result<tibiafmu::diagnosis::measurements::Measurements> {
+    let text = if path.as_os_str() == "thomsen1990" {
+        THOMSEN1990.to_string()
+    } else {
+        std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?
+    };
+    Ok(tibiafmu::diagnosis::measurements::Measurements::from_json(&text)?)
 }
 
 fn run_calibration(subject: &Subject, model: &BeamModel, data: &PathBuf) -> Result<CalibrationResult> {
@@ -759,6 +802,32 @@ fn run(cli: Cli) -> Result<()> {
                 }
             }
         }
+        Command::Diagnose { model: args, which, data, effects, report } => {
+            use tibiafmu::diagnosis::{self, tibia_model::TibiaModel};
+            if which != "tibia" {
+                anyhow::bail!("--model {which}: only `tibia` (natural frequencies) is diagnosable in this version");
+            }
+            let (subject, model) = build(&args, None)?;
+            let measurements = load_measurements(&data)?;
+            let effects = diagnosis::select_effects(effects.as_deref())?;
+            let tibia = TibiaModel::new(&subject, model.sections.clone(), args.elements_per_segment);
+            let problem = diagnosis::Problem { model: &tibia, subject: &subject, base: Default::default() };
+            let started = std::time::Instant::now();
+            let d = diagnosis::diagnose(&problem, &measurements, &effects, &Default::default())?;
+            let seconds = started.elapsed().as_secs_f64();
+            if let Some(dir) = &report {
+                diagnosis::report::write(dir, &subject.id, &d).map_err(|e| anyhow::anyhow!("writing the report into {}: {e}", dir.display()))?;
+            }
+            if args.json {
+                let mut v = serde_json::to_value(&d)?;
+                v["wall_time_s"] = json!(seconds);
+                print_json(&v);
+            } else {
+                print!("{}", diagnosis::report::summary(&d));
+                println!("({} candidates in {seconds:.1} s)", d.which.ranking.len());
+            }
+        }
+        Command::DiagnoseBench { .. } => anyhow::bail!("not yet"),
         Command::Subject { default, check } => {
             if default {
                 println!("{}", default_subject::subject().to_json());

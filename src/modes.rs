@@ -57,7 +57,7 @@ pub struct EnergyFractions {
 }
 
 impl EnergyFractions {
-    fn dominant(&self) -> Family {
+    pub fn dominant(&self) -> Family {
         let v = [(Family::FML, self.fml), (Family::FAP, self.fap), (Family::T, self.t), (Family::L, self.l)];
         v.iter().max_by(|a, b| a.1.total_cmp(&b.1)).unwrap().0
     }

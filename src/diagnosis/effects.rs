@@ -1,0 +1,209 @@
+//! The effect library: each candidate explanation of a sim-to-real gap is a physical extension
+//! of the tibia model with one or two parameters, a prior and bounds, declared once in
+//! [`LIBRARY`]. Adding an effect is adding one entry (and, if it needs new physics, a knob in
+//! [`Knobs`]).
+//!
+//! A parameter's `off` value is the base model's own value (0 for an absent extension, 1 for a
+//! multiplier on physics the seed model already has, the subject's G/E for the shear modulus),
+//! so "none" is every effect at `off`. Priors are physiological: they say how large a real
+//! specimen's departure from the base model plausibly is.
+
+use serde::Serialize;
+
+/// Every continuous knob of the diagnosable tibia model, at the base model's values by default.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct Knobs {
+    /// Factor on the shear compliance 1/kGA (seed model 1).
+    pub shear_compliance: f64,
+    /// Factor on the flexural rotary inertia (seed model 1).
+    pub rotary_inertia: f64,
+    /// Factor on the principal-axis twist (seed model 1).
+    pub twist: f64,
+    /// G/E of compact bone; `None`: the subject's value.
+    pub compact_g_over_e: Option<f64>,
+    /// Factor on the marrow mass (seed model 1).
+    pub marrow_mass: f64,
+    /// Mass added at the metaphyses [kg], shared by their cancellous volume (signed: a
+    /// negative value removes modelled end mass).
+    pub end_mass: f64,
+    /// Soft tissue left on the bone, as a uniform translational mass per length [kg/m].
+    pub flesh_mass: f64,
+    /// Modal damping ratio added by soft tissue.
+    pub flesh_damping: f64,
+    /// Loss factor η of bone with constant-Q dispersion `E(f) = E (f/1 kHz)^(2η/π)`.
+    pub bone_loss_factor: f64,
+    /// Translational support stiffness at the knee and ankle ends [N/m].
+    pub knee_support: f64,
+    pub ankle_support: f64,
+    /// Interosseous ligament stiffness per length coupling a fibula beam [N/m²]; `None`: no fibula.
+    pub ligament: Option<f64>,
+    /// Accelerometer of mass [kg] on a contact spring of stiffness 10^x N/m at the subject's
+    /// first accelerometer; `None`: no sensor mass.
+    pub sensor: Option<(f64, f64)>,
+}
+
+impl Default for Knobs {
+    fn default() -> Self {
+        Knobs {
+            shear_compliance: 1.0,
+            rotary_inertia: 1.0,
+            twist: 1.0,
+            compact_g_over_e: None,
+            marrow_mass: 1.0,
+            end_mass: 0.0,
+            flesh_mass: 0.0,
+            flesh_damping: 0.0,
+            bone_loss_factor: 0.0,
+            knee_support: 0.0,
+            ankle_support: 0.0,
+            ligament: None,
+            sensor: None,
+        }
+    }
+}
+
+/// One parameter of an effect.
+#[derive(Clone, Copy, Debug, Serialize)]
+pub struct EffectParameter {
+    pub name: &'static str,
+    pub unit: &'static str,
+    /// The base model's value: the effect absent.
+    pub off: f64,
+    pub prior_mean: f64,
+    pub prior_sd: f64,
+    pub lo: f64,
+    pub hi: f64,
+    /// Physiological magnitude for the withheld-effect benchmark: the truth departs from `off`
+    /// by `[min, max]` (sign random when `signed`).
+    pub truth: [f64; 2],
+    pub signed: bool,
+}
+
+/// A candidate effect.
+#[derive(Clone, Copy, Debug, Serialize)]
+pub struct Effect {
+    pub name: &'static str,
+    pub description: &'static str,
+    pub parameters: &'static [EffectParameter],
+    #[serde(skip)]
+    pub apply: fn(&mut Knobs, &[f64]),
+}
+
+const fn p(name: &'static str, unit: &'static str, off: f64, sd: f64, lo: f64, hi: f64, truth: [f64; 2], signed: bool) -> EffectParameter {
+    EffectParameter { name, unit, off, prior_mean: off, prior_sd: sd, lo, hi, truth, signed }
+}
+
+/// The library. Magnitudes: Cowper's shear coefficient and the beam's rotary inertia are
+/// uncertain by tens of percent on a real section; end masses of 10–40 g are the condyles'
+/// cancellous mass uncertainty; 0.1–0.2 kg/m of soft tissue is 10–20 % of the bone's mass per
+/// length; η = 0.03–0.06 matches seed 000's damping ratios 1.7–2.5 %; 2–4·10⁵ N/m supports
+/// move the first bending modes by a few percent; 2–8 g accelerometers are common lab sensors.
+pub const LIBRARY: &[Effect] = &[
+    Effect {
+        name: "shear_deformation",
+        description: "shear flexibility in bending other than Cowper's Timoshenko value",
+        parameters: &[p("shear_compliance_factor", "-", 1.0, 0.4, 0.0, 4.0, [0.35, 0.6], true)],
+        apply: |k, t| k.shear_compliance = t[0],
+    },
+    Effect {
+        name: "rotary_inertia",
+        description: "rotary inertia of the sections in flexure other than rho*I",
+        parameters: &[p("rotary_inertia_factor", "-", 1.0, 0.4, 0.0, 4.0, [0.35, 0.6], true)],
+        apply: |k, t| k.rotary_inertia = t[0],
+    },
+    Effect {
+        name: "marrow_mass",
+        description: "marrow mass other than modelled (e.g. drained or fatty marrow)",
+        parameters: &[p("marrow_mass_factor", "-", 1.0, 0.3, 0.0, 3.0, [0.3, 0.5], true)],
+        apply: |k, t| k.marrow_mass = t[0],
+    },
+    Effect {
+        name: "cancellous_end_masses",
+        description: "mass at the metaphyses (condyles, malleolus) other than modelled",
+        parameters: &[p("end_mass", "kg", 0.0, 0.025, -0.03, 0.2, [0.015, 0.04], true)],
+        apply: |k, t| k.end_mass = t[0],
+    },
+    Effect {
+        name: "flesh_added_mass",
+        description: "soft tissue moving with the bone, uniform along it",
+        parameters: &[p("flesh_mass_per_length", "kg/m", 0.0, 0.12, 0.0, 2.0, [0.1, 0.2], false)],
+        apply: |k, t| k.flesh_mass = t[0],
+    },
+    Effect {
+        name: "flesh_damping",
+        description: "modal damping added by soft tissue",
+        parameters: &[p("flesh_damping_ratio", "-", 0.0, 0.06, 0.0, 0.4, [0.05, 0.12], false)],
+        apply: |k, t| k.flesh_damping = t[0],
+    },
+    Effect {
+        name: "bone_viscoelastic_damping",
+        description: "bone loss factor with constant-Q stiffness dispersion",
+        parameters: &[p("bone_loss_factor", "-", 0.0, 0.04, 0.0, 0.3, [0.03, 0.06], false)],
+        apply: |k, t| k.bone_loss_factor = t[0],
+    },
+    Effect {
+        name: "knee_support_stiffness",
+        description: "translational stiffness holding the knee end",
+        parameters: &[p("knee_support_stiffness", "N/m", 0.0, 3e5, 0.0, 1e7, [2e5, 4e5], false)],
+        apply: |k, t| k.knee_support = t[0],
+    },
+    Effect {
+        name: "ankle_support_stiffness",
+        description: "translational stiffness holding the ankle end",
+        parameters: &[p("ankle_support_stiffness", "N/m", 0.0, 3e5, 0.0, 1e7, [2e5, 4e5], false)],
+        apply: |k, t| k.ankle_support = t[0],
+    },
+    Effect {
+        name: "interosseous_ligament",
+        description: "fibula coupled to the shaft by the interosseous ligament",
+        parameters: &[p("ligament_stiffness_per_length", "N/m^2", 0.0, 4e6, 0.0, 1e8, [3e6, 6e6], false)],
+        apply: |k, t| k.ligament = Some(t[0]),
+    },
+    Effect {
+        name: "sensor_mounting",
+        description: "accelerometer mass on a compliant contact at the measuring point",
+        parameters: &[
+            EffectParameter {
+                name: "sensor_mass",
+                unit: "kg",
+                off: 0.0,
+                prior_mean: 0.0,
+                prior_sd: 0.005,
+                // a sensor DOF needs inertia: 0.1 g stands for "no sensor mass"
+                lo: 1e-4,
+                hi: 0.05,
+                truth: [0.002, 0.008],
+                signed: false,
+            },
+            EffectParameter {
+                name: "log10_contact_stiffness",
+                unit: "log10(N/m)",
+                off: 7.5,
+                prior_mean: 7.5,
+                prior_sd: 0.5,
+                lo: 5.0,
+                hi: 10.0,
+                truth: [0.0, 0.5],
+                signed: true,
+            },
+        ],
+        apply: |k, t| k.sensor = Some((t[0], t[1])),
+    },
+    Effect {
+        name: "axis_twist",
+        description: "twist of the principal planes along the bone other than measured",
+        parameters: &[p("twist_factor", "-", 1.0, 0.6, 0.0, 5.0, [0.6, 1.0], true)],
+        apply: |k, t| k.twist = t[0],
+    },
+    Effect {
+        name: "anisotropic_shear_modulus",
+        description: "compact bone shear modulus G/E other than the subject's",
+        parameters: &[p("compact_g_over_e", "-", f64::NAN, 0.06, 0.05, 0.6, [0.07, 0.12], true)],
+        apply: |k, t| k.compact_g_over_e = Some(t[0]),
+    },
+];
+
+/// The library entry named `name`.
+pub fn find(name: &str) -> Option<&'static Effect> {
+    LIBRARY.iter().find(|e| e.name == name)
+}

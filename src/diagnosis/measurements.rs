@@ -1,0 +1,164 @@
+//! The measurement file of a gap diagnosis (JSON). Any of three kinds of observation, each
+//! optionally flagged `"holdout": true` to keep it out of every fit:
+//!
+//! ```json
+//! {
+//!   "frequencies": [{"type": "FML-1", "f_hz": 431, "sd_hz": 1}, {"f_hz": 2575, "sd_hz": 68, "holdout": true}],
+//!   "frfs": [{"excitation": "anteromedial_midshaft", "sensor": "anteromedial_midshaft",
+//!             "f_hz": [100, 110], "accelerance": [[0.1, 0.02], [0.12, 0.03]], "coherence": [0.99, 0.98],
+//!             "sd_rel": 0.05}],
+//!   "strains": [{"gauge": "anteromedial_midshaft", "t_s": [0, 0.001], "microstrain": [0, 12.5],
+//!                "sd_microstrain": 5, "loads": "gait2392_walk_tibia_r_joint_loads.csv", "frame": "opensim-tibia"}]
+//! }
+//! ```
+//!
+//! Seed 000's transcription (`measured_frequencies_table1`) reads as it is. A frequency without
+//! a `type` label is paired with the base model's nearest unpaired mode.
+
+use serde::Deserialize;
+
+use crate::calibration::parse_label;
+use crate::subject::describe_json_error;
+
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FrequencyObservation {
+    #[serde(rename = "type", default)]
+    pub label: Option<String>,
+    /// Seed 000 numbers its modes; accepted and ignored.
+    #[serde(default)]
+    pub mode: Option<u32>,
+    pub f_hz: f64,
+    pub sd_hz: f64,
+    #[serde(default)]
+    pub holdout: Option<bool>,
+}
+
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FrfObservation {
+    pub excitation: String,
+    pub sensor: String,
+    pub f_hz: Vec<f64>,
+    /// Complex accelerance `[re, im]` [m/s²/N] per frequency, or give `magnitude`.
+    #[serde(default)]
+    pub accelerance: Option<Vec<[f64; 2]>>,
+    #[serde(default)]
+    pub magnitude: Option<Vec<f64>>,
+    #[serde(default)]
+    pub coherence: Option<Vec<f64>>,
+    /// Relative sd of the magnitude at coherence 1.
+    #[serde(default = "default_sd_rel")]
+    pub sd_rel: f64,
+    #[serde(default)]
+    pub holdout: Option<bool>,
+}
+
+fn default_sd_rel() -> f64 {
+    0.05
+}
+
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct StrainObservation {
+    pub gauge: String,
+    pub t_s: Vec<f64>,
+    pub microstrain: Vec<f64>,
+    pub sd_microstrain: f64,
+    /// Load file (CSV, as `tibiafmu simulate`) that produced the strains.
+    pub loads: String,
+    #[serde(default)]
+    pub frame: Option<String>,
+    #[serde(default)]
+    pub holdout: Option<bool>,
+}
+
+/// A measurement file.
+#[derive(Clone, Debug, Default, Deserialize)]
+pub struct Measurements {
+    #[serde(default, alias = "measured_frequencies_table1")]
+    pub frequencies: Vec<FrequencyObservation>,
+    #[serde(default)]
+    pub frfs: Vec<FrfObservation>,
+    #[serde(default)]
+    pub strains: Vec<StrainObservation>,
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum MeasurementError {
+    #[error("measurement file: {0}")]
+    Json(String),
+    #[error("measurement file: {field}: {reason}")]
+    Field { field: String, reason: String },
+}
+
+fn field(f: String, reason: impl Into<String>) -> MeasurementError {
+    MeasurementError::Field { field: f, reason: reason.into() }
+}
+
+impl Measurements {
+    pub fn from_json(text: &str) -> Result<Measurements, MeasurementError> {
+        let de = &mut serde_json::Deserializer::from_str(text);
+        let m: Measurements = serde_path_to_error::deserialize(de).map_err(|e| MeasurementError::Json(describe_json_error(&e)))?;
+        m.validate()?;
+        Ok(m)
+    }
+
+    fn validate(&self) -> Result<(), MeasurementError> {
+        if self.frequencies.is_empty() && self.frfs.is_empty() && self.strains.is_empty() {
+            return Err(MeasurementError::Json("no observations (frequencies, frfs or strains)".into()));
+        }
+        let pos = |v: f64| v.is_finite() && v > 0.0;
+        for (i, f) in self.frequencies.iter().enumerate() {
+            let at = |k: &str| format!("frequencies[{i}].{k}");
+            if let Some(l) = &f.label {
+                if parse_label(l).is_none() {
+                    return Err(field(at("type"), format!("\"{l}\" is not a mode label like FML-1, FAP-2, T-1, L-1")));
+                }
+                if self.frequencies[..i].iter().any(|o| o.label.as_deref() == Some(l)) {
+                    return Err(field(at("type"), format!("mode {l} is listed twice")));
+                }
+            }
+            if !pos(f.f_hz) {
+                return Err(field(at("f_hz"), format!("must be a positive frequency, found {}", f.f_hz)));
+            }
+            if !pos(f.sd_hz) {
+                return Err(field(at("sd_hz"), format!("must be a positive standard deviation, found {}", f.sd_hz)));
+            }
+        }
+        for (i, r) in self.frfs.iter().enumerate() {
+            let at = |k: &str| format!("frfs[{i}].{k}");
+            let n = r.f_hz.len();
+            if n == 0 || r.f_hz.iter().any(|&f| !(f.is_finite() && f >= 0.0)) || r.f_hz.windows(2).any(|w| w[1] <= w[0]) {
+                return Err(field(at("f_hz"), "must be non-negative, finite and strictly increasing"));
+            }
+            match (&r.accelerance, &r.magnitude) {
+                (Some(a), None) if a.len() == n && a.iter().flatten().all(|v| v.is_finite()) => {}
+                (None, Some(m)) if m.len() == n && m.iter().all(|v| v.is_finite() && *v >= 0.0) => {}
+                (Some(_), Some(_)) => return Err(field(at("accelerance"), "give accelerance or magnitude, not both")),
+                _ => return Err(field(at("accelerance"), format!("needs {n} finite values (complex accelerance or magnitude)"))),
+            }
+            if let Some(c) = &r.coherence {
+                if c.len() != n || c.iter().any(|v| !(0.0..=1.0).contains(v)) {
+                    return Err(field(at("coherence"), format!("needs {n} values in [0, 1]")));
+                }
+            }
+            if !pos(r.sd_rel) {
+                return Err(field(at("sd_rel"), "must be positive"));
+            }
+        }
+        for (i, s) in self.strains.iter().enumerate() {
+            let at = |k: &str| format!("strains[{i}].{k}");
+            if s.t_s.len() != s.microstrain.len() || s.t_s.is_empty() {
+                return Err(field(at("microstrain"), "needs one value per time in t_s"));
+            }
+            if s.microstrain.iter().chain(&s.t_s).any(|v| !v.is_finite()) {
+                return Err(field(at("microstrain"), "values must be finite"));
+            }
+            if !pos(s.sd_microstrain) {
+                return Err(field(at("sd_microstrain"), "must be positive"));
+            }
+        }
+        Ok(())
+    }
+}

@@ -1,0 +1,683 @@
+//! Sim-to-real gap diagnosis (DESIGN.md part 4): where the model disagrees with measurements,
+//! which unmodelled effect explains it, and how far the gap shrinks once it is added — judged
+//! on held-out observations the fits never saw.
+//!
+//! Every candidate (the base model, "none", and the base model plus one effect of
+//! [`effects::LIBRARY`]) is fitted with the same estimator as the calibration (Gauss–Newton
+//! with priors, [`estimator::fit`]) over the subject's calibrated material parameters plus the
+//! effect's own, and ranked by its Laplace log evidence.
+
+//pub mod bench;
+pub mod effects;
+pub mod estimator;
+pub mod measurements;
+pub mod report;
+pub mod tibia_model;
+
+use nalgebra::{DMatrix, DVector};
+use rayon::prelude::*;
+use serde::Serialize;
+
+use crate::calibration::parse_label;
+use crate::modes::Family;
+use crate::subject::Subject;
+use effects::{Effect, Knobs};
+use estimator::{chi2_survival, fit, predictive_check, Fit, Forward, Parameter};
+use measurements::Measurements;
+use tibia_model::{observed_frequency, region_sensitivities, TibiaModel, TibiaModelError, REGIONS};
+
+/// Posterior-predictive p-value below which a candidate fails the held-out check.
+pub const PPC_ALPHA: f64 = 0.01;
+/// Cumulative posterior probability of the ambiguity set.
+pub const AMBIGUITY_MASS: f64 = 0.95;
+/// Fraction of the (unflagged) frequencies held out automatically: the highest ones.
+pub const AUTO_HOLDOUT_FRACTION: f64 = 0.25;
+
+#[derive(Debug, thiserror::Error)]
+pub enum DiagnosisError {
+    #[error(transparent)]
+    Measurement(#[from] measurements::MeasurementError),
+    #[error(transparent)]
+    Model(#[from] TibiaModelError),
+    #[error("unknown effect \"{0}\" (known: {1})")]
+    UnknownEffect(String, String),
+    #[error("{0}")]
+    Unsupported(String),
+    #[error("{0}")]
+    Data(String),
+}
+
+/// One frequency observation, paired with a model mode label.
+#[derive(Clone, Debug, Serialize)]
+pub struct Observation {
+    pub label: String,
+    pub f_hz: f64,
+    pub sd_hz: f64,
+    pub holdout: bool,
+}
+
+impl Observation {
+    fn family(&self) -> Family {
+        parse_label(&self.label).map(|(f, _)| f).unwrap_or(Family::FML)
+    }
+}
+
+/// Frequency bands of the where-report [Hz].
+pub const BANDS: [(f64, f64); 4] = [(0.0, 1000.0), (1000.0, 2000.0), (2000.0, 3000.0), (3000.0, f64::INFINITY)];
+
+/// What is being diagnosed: the subject's tibia model and its calibration priors.
+pub struct Problem<'a> {
+    pub model: &'a TibiaModel,
+    pub subject: &'a Subject,
+    /// The base model's knobs (the seed model by default).
+    pub base: Knobs,
+}
+
+/// A candidate's forward model: materials with a prior sd, then the effect's parameters.
+/// It predicts every observation; `rows` selects what the fit sees. The last evaluation is
+/// cached, so the Jacobian after an accepted line-search step costs no extra eigen solve.
+struct CandidateForward<'a> {
+    problem: &'a Problem<'a>,
+    effect: Option<&'static Effect>,
+    labels: Vec<String>,
+    rows: Vec<usize>,
+    f_max_hz: f64,
+    n_materials: usize,
+    free_materials: Vec<usize>,
+    params: Vec<Parameter>,
+    cache: std::cell::RefCell<Option<(Vec<f64>, std::rc::Rc<Evaluation>)>>,
+}
+
+struct Evaluation {
+    f: DVector<f64>,
+    /// The mode paired with each label.
+    modes: Vec<tibia_model::LabelledMode>,
+}
+
+impl CandidateForward<'_> {
+    fn split(&self, theta: &[f64]) -> ([f64; 5], Knobs) {
+        let pri = self.problem.subject.materials.priors();
+        let mut b = pri.map(|p| p.mean);
+        for (k, &j) in self.free_materials.iter().enumerate() {
+            b[j] = theta[k];
+        }
+        let mut kn = self.problem.base;
+        if let Some(e) = self.effect {
+            (e.apply)(&mut kn, &theta[self.n_materials..]);
+        }
+        (b, kn)
+    }
+
+    fn evaluate(&self, theta: &[f64]) -> Result<std::rc::Rc<Evaluation>, TibiaModelError> {
+        if let Some((t, ev)) = self.cache.borrow().as_ref() {
+            if t.as_slice() == theta {
+                return Ok(ev.clone());
+            }
+        }
+        let (b, kn) = self.split(theta);
+        let sys = self.problem.model.assemble(b, &kn)?;
+        let all = sys.modes(self.f_max_hz)?;
+        let modes = self
+            .labels
+            .iter()
+            .map(|l| all.iter().find(|m| &m.label == l).cloned().ok_or_else(|| TibiaModelError::MissingMode(l.clone())))
+            .collect::<Result<Vec<_>, _>>()?;
+        let f = DVector::from_iterator(modes.len(), modes.iter().map(|m| observed_frequency(m.f_hz, kn.bone_loss_factor, kn.flesh_damping).0));
+        let ev = std::rc::Rc::new(Evaluation { f, modes });
+        *self.cache.borrow_mut() = Some((theta.to_vec(), ev.clone()));
+        Ok(ev)
+    }
+
+    /// Jacobian of every observation.
+    fn full_jacobian(&self, theta: &[f64]) -> Result<DMatrix<f64>, TibiaModelError> {
+        let ev = self.evaluate(theta)?;
+        let (_, kn0) = self.split(theta);
+        let n = ev.modes[0].shape.len();
+        let phi = DMatrix::from_fn(n, ev.modes.len(), |r, c| ev.modes[c].shape[r]);
+        let mut j = DMatrix::zeros(self.labels.len(), theta.len());
+        for (c, p) in self.params.iter().enumerate() {
+            // Central difference of the assembly (one-sided at a bound), step 1e-3 prior sd:
+            // exact for the knobs that enter K and M linearly.
+            let h = 1e-3 * p.sd;
+            let (up, dn) = ((theta[c] + h).min(p.hi), (theta[c] - h).max(p.lo));
+            let mut tu = theta.to_vec();
+            let mut td = theta.to_vec();
+            tu[c] = up;
+            td[c] = dn;
+            let (bu, ku) = self.split(&tu);
+            let (bd, kd) = self.split(&td);
+            let su = self.problem.model.assemble(bu, &ku)?;
+            let sd = self.problem.model.assemble(bd, &kd)?;
+            let width = up - dn;
+            let dk_phi = (&su.k * &phi - &sd.k * &phi) / width;
+            let dm_phi = (&su.m * &phi - &sd.m * &phi) / width;
+            for (i, m) in ev.modes.iter().enumerate() {
+                let dl = phi.column(i).dot(&dk_phi.column(i)) - m.omega2 * phi.column(i).dot(&dm_phi.column(i));
+                let df = dl / (8.0 * std::f64::consts::PI.powi(2) * m.f_hz);
+                let (_, d0) = observed_frequency(m.f_hz, kn0.bone_loss_factor, kn0.flesh_damping);
+                let post = (observed_frequency(m.f_hz, ku.bone_loss_factor, ku.flesh_damping).0
+                    - observed_frequency(m.f_hz, kd.bone_loss_factor, kd.flesh_damping).0)
+                    / width;
+                j[(i, c)] = d0[0] * df + post;
+            }
+        }
+        Ok(j)
+    }
+}
+
+impl Forward for CandidateForward<'_> {
+    type Error = TibiaModelError;
+    fn predict(&self, theta: &[f64]) -> Result<DVector<f64>, TibiaModelError> {
+        let ev = self.evaluate(theta)?;
+        Ok(DVector::from_iterator(self.rows.len(), self.rows.iter().map(|&r| ev.f[r])))
+    }
+
+    fn jacobian(&self, theta: &[f64]) -> Result<DMatrix<f64>, TibiaModelError> {
+        let j = self.full_jacobian(theta)?;
+        Ok(DMatrix::from_fn(self.rows.len(), j.ncols(), |a, c| j[(self.rows[a], c)]))
+    }
+}
+
+/// One candidate's result.
+#[derive(Clone, Debug, Serialize)]
+pub struct CandidateResult {
+    pub effect: String,
+    pub log_evidence: f64,
+    pub probability: f64,
+    pub parameters: Vec<FittedParameter>,
+    /// χ² per fitted observation.
+    pub chi2_per_obs_fitted: f64,
+    pub chi2_per_obs_heldout: Option<f64>,
+    /// P(χ² ≥ fitted misfit) with one degree of freedom per fitted observation.
+    pub fitted_p_value: f64,
+    /// Posterior-predictive p-value of the held-out observations.
+    pub heldout_p_value: Option<f64>,
+    /// Both p-values at least [`PPC_ALPHA`]: the candidate explains the data within noise.
+    pub passes_check: bool,
+    pub iterations: usize,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub failure: Option<String>,
+    #[serde(skip)]
+    predicted: Vec<f64>,
+}
+
+#[derive(Clone, Debug, Serialize)]
+pub struct FittedParameter {
+    pub name: String,
+    pub unit: &'static str,
+    pub prior_mean: f64,
+    pub prior_sd: f64,
+    pub value: f64,
+    pub sd: f64,
+}
+
+#[derive(Clone, Debug, Serialize)]
+pub struct ResidualEntry {
+    #[serde(rename = "type")]
+    pub label: String,
+    pub measured_hz: f64,
+    pub model_hz: f64,
+    pub sd_hz: f64,
+    /// (measured − model)/sd.
+    pub z: f64,
+    pub holdout: bool,
+}
+
+#[derive(Clone, Debug, Serialize)]
+pub struct Group {
+    pub group: String,
+    pub n: usize,
+    pub chi2: f64,
+    /// P(χ² ≥ observed) under the base model: small means a significant disagreement.
+    pub p_value: f64,
+    pub mean_z: f64,
+}
+
+#[derive(Clone, Debug, Serialize)]
+pub struct RegionEntry {
+    pub region: &'static str,
+    pub from_fraction: f64,
+    pub to_fraction: f64,
+    /// Best-fitting bone stiffness change of this region alone [%], and the χ² it removes
+    /// from the fitted observations (after refitting the global material parameters).
+    pub stiffness_change_pct: f64,
+    pub stiffness_chi2_explained: f64,
+    pub mass_change_pct: f64,
+    pub mass_chi2_explained: f64,
+}
+
+#[derive(Clone, Debug, Serialize)]
+pub struct Where {
+    pub residuals: Vec<ResidualEntry>,
+    pub groups: Vec<Group>,
+    pub regions: Vec<RegionEntry>,
+}
+
+#[derive(Clone, Debug, Serialize)]
+pub struct PriorWidthCheck {
+    pub effect: String,
+    pub factor: f64,
+    pub log_evidence: f64,
+    pub top_effect: String,
+}
+
+#[derive(Clone, Debug, Serialize)]
+pub struct Which {
+    pub ranking: Vec<CandidateResult>,
+    pub ambiguity_set: Vec<String>,
+    pub ambiguity_probability: f64,
+    /// An effect name, `"none"` or `"unexplained"`.
+    pub verdict: String,
+    pub prior_width_sensitivity: Vec<PriorWidthCheck>,
+}
+
+#[derive(Clone, Debug, Serialize)]
+pub struct Gap {
+    pub n: usize,
+    pub chi2_per_obs_before: f64,
+    pub chi2_per_obs_after: f64,
+    pub rms_relative_error_pct_before: f64,
+    pub rms_relative_error_pct_after: f64,
+    /// 1 − χ²_after/χ²_before.
+    pub fraction_closed: f64,
+}
+
+#[derive(Clone, Debug, Serialize)]
+pub struct HowFar {
+    /// The effect added (the verdict, or the best-ranked effect when the verdict is none or
+    /// unexplained).
+    pub effect: String,
+    pub fitted: Gap,
+    pub heldout: Option<Gap>,
+}
+
+#[derive(Clone, Debug, Serialize)]
+pub struct Holdout {
+    /// "flags" (from the file) or "auto" (the highest frequencies).
+    pub chosen_by: &'static str,
+    pub observations: Vec<String>,
+}
+
+#[derive(Clone, Debug, Serialize)]
+pub struct Diagnosis {
+    pub data: &'static str,
+    pub model: &'static str,
+    pub holdout: Holdout,
+    #[serde(rename = "where")]
+    pub where_: Where,
+    pub which: Which,
+    pub how_far: HowFar,
+}
+
+/// Options of a diagnosis run.
+#[derive(Clone, Debug)]
+pub struct DiagnoseOptions {
+    pub max_iterations: usize,
+    /// Refit the best effects with their prior sd halved and doubled.
+    pub prior_width_check: bool,
+}
+
+impl Default for DiagnoseOptions {
+    fn default() -> Self {
+        DiagnoseOptions { max_iterations: 30, prior_width_check: true }
+    }
+}
+
+/// Resolves effect names (`None`: the whole library).
+pub fn select_effects(names: Option<&[String]>) -> Result<Vec<&'static Effect>, DiagnosisError> {
+    match names {
+        None => Ok(effects::LIBRARY.iter().collect()),
+        Some(list) => list
+            .iter()
+            .map(|n| {
+                effects::find(n).ok_or_else(|| {
+                    DiagnosisError::UnknownEffect(n.clone(), effects::LIBRARY.iter().map(|e| e.name).collect::<Vec<_>>().join(", "))
+                })
+            })
+            .collect(),
+    }
+}
+
+/// Pairs the measured frequencies with model labels and splits off the held-out ones.
+pub fn observations(problem: &Problem, data: &Measurements) -> Result<(Vec<Observation>, Holdout), DiagnosisError> {
+    if !data.frfs.is_empty() || !data.strains.is_empty() {
+        return Err(DiagnosisError::Unsupported(
+            "this version diagnoses natural frequencies only; FRF and strain observations are read and validated but not yet modelled".into(),
+        ));
+    }
+    let mut obs: Vec<Observation> = Vec::new();
+    let unlabelled = data.frequencies.iter().any(|f| f.label.is_none());
+    let base_modes = if unlabelled {
+        let b = problem.subject.materials.priors().map(|p| p.mean);
+        let f_max = 1.6 * data.frequencies.iter().map(|f| f.f_hz).fold(0.0, f64::max) + 500.0;
+        problem.model.assemble(b, &problem.base)?.modes(f_max)?
+    } else {
+        Vec::new()
+    };
+    for f in &data.frequencies {
+        let label = match &f.label {
+            Some(l) => l.clone(),
+            None => base_modes
+                .iter()
+                .filter(|m| !obs.iter().any(|o| o.label == m.label) && !data.frequencies.iter().any(|g| g.label.as_deref() == Some(&m.label)))
+                .min_by(|a, b| (a.f_hz - f.f_hz).abs().total_cmp(&(b.f_hz - f.f_hz).abs()))
+                .map(|m| m.label.clone())
+                .ok_or_else(|| DiagnosisError::Data(format!("no model mode left to pair with {} Hz", f.f_hz)))?,
+        };
+        obs.push(Observation { label, f_hz: f.f_hz, sd_hz: f.sd_hz, holdout: f.holdout.unwrap_or(false) });
+    }
+    let flagged = data.frequencies.iter().any(|f| f.holdout.is_some());
+    let chosen_by = if flagged {
+        "flags"
+    } else {
+        let n_hold = ((obs.len() as f64 * AUTO_HOLDOUT_FRACTION).round() as usize).max(1);
+        if obs.len() < n_hold + 3 {
+            return Err(DiagnosisError::Data(format!("{} frequencies are too few to hold any out (need at least 4)", obs.len())));
+        }
+        let mut order: Vec<usize> = (0..obs.len()).collect();
+        order.sort_by(|&a, &b| obs[b].f_hz.total_cmp(&obs[a].f_hz));
+        for &i in &order[..n_hold] {
+            obs[i].holdout = true;
+        }
+        "auto"
+    };
+    if obs.iter().filter(|o| !o.holdout).count() < 2 {
+        return Err(DiagnosisError::Data("fewer than 2 observations left to fit".into()));
+    }
+    let holdout = Holdout { chosen_by, observations: obs.iter().filter(|o| o.holdout).map(|o| o.label.clone()).collect() };
+    Ok((obs, holdout))
+}
+
+fn candidate<'a>(problem: &'a Problem<'a>, effect: Option<&'static Effect>, obs: &[Observation], rows: Vec<usize>, width: f64) -> CandidateForward<'a> {
+    let pri = problem.subject.materials.priors();
+    let free: Vec<usize> = (0..5).filter(|&j| pri[j].sd.is_some()).collect();
+    let names = ["E1", "E2", "rho1", "rho2", "rho3"];
+    let units = ["Pa", "Pa", "kg/m^3", "kg/m^3", "kg/m^3"];
+    let mut params: Vec<Parameter> = free
+        .iter()
+        .map(|&j| Parameter {
+            name: names[j].into(),
+            unit: units[j],
+            mean: pri[j].mean,
+            sd: pri[j].sd.unwrap(),
+            lo: 1e-3 * pri[j].mean,
+            hi: 1e3 * pri[j].mean,
+        })
+        .collect();
+    if let Some(e) = effect {
+        for ep in e.parameters {
+            let mean = if ep.prior_mean.is_nan() { problem.subject.materials.compact.g_over_e } else { ep.prior_mean };
+            params.push(Parameter { name: ep.name.into(), unit: ep.unit, mean, sd: ep.prior_sd * width, lo: ep.lo, hi: ep.hi });
+        }
+    }
+    let f_max_hz = 1.6 * obs.iter().map(|o| o.f_hz).fold(0.0, f64::max) + 500.0;
+    CandidateForward {
+        problem,
+        effect,
+        labels: obs.iter().map(|o| o.label.clone()).collect(),
+        rows,
+        f_max_hz,
+        n_materials: free.len(),
+        free_materials: free,
+        params,
+        cache: Default::default(),
+    }
+}
+
+struct Fitted {
+    result: CandidateResult,
+    fit: Option<Fit>,
+}
+
+fn fit_candidate(problem: &Problem, effect: Option<&'static Effect>, obs: &[Observation], width: f64, opts: &DiagnoseOptions) -> Fitted {
+    let rows: Vec<usize> = (0..obs.len()).filter(|&i| !obs[i].holdout).collect();
+    let hi: Vec<usize> = (0..obs.len()).filter(|&i| obs[i].holdout).collect();
+    let name = effect.map_or("none", |e| e.name).to_string();
+    let cf = candidate(problem, effect, obs, rows.clone(), width);
+    let y = DVector::from_iterator(rows.len(), rows.iter().map(|&i| obs[i].f_hz));
+    let sd: Vec<f64> = rows.iter().map(|&i| obs[i].sd_hz).collect();
+    let failed = |reason: String| Fitted {
+        result: CandidateResult {
+            effect: name.clone(),
+            log_evidence: f64::NEG_INFINITY,
+            probability: 0.0,
+            parameters: Vec::new(),
+            chi2_per_obs_fitted: f64::NAN,
+            chi2_per_obs_heldout: None,
+            fitted_p_value: 0.0,
+            heldout_p_value: None,
+            passes_check: false,
+            iterations: 0,
+            failure: Some(reason),
+            predicted: Vec::new(),
+        },
+        fit: None,
+    };
+    let f = match fit(&cf, &cf.params, &y, &sd, opts.max_iterations) {
+        Ok(f) => f,
+        Err(e) => return failed(e.to_string()),
+    };
+    // Predictions and predictive check for every observation at the posterior mode.
+    let (pred, jac) = match (cf.evaluate(&f.theta), cf.full_jacobian(&f.theta)) {
+        (Ok(p), Ok(j)) => (p.f.clone(), j),
+        (Err(e), _) | (_, Err(e)) => return failed(e.to_string()),
+    };
+    let (chi2_h, p_h) = if hi.is_empty() {
+        (None, None)
+    } else {
+        let r = DVector::from_iterator(hi.len(), hi.iter().map(|&i| obs[i].f_hz - pred[i]));
+        let jh = DMatrix::from_fn(hi.len(), jac.ncols(), |a, c| jac[(hi[a], c)]);
+        let sdh: Vec<f64> = hi.iter().map(|&i| obs[i].sd_hz).collect();
+        let chi2_plain: f64 = hi.iter().map(|&i| ((obs[i].f_hz - pred[i]) / obs[i].sd_hz).powi(2)).sum();
+        let (_, p) = predictive_check(&r, &sdh, &jh, &f.covariance);
+        (Some(chi2_plain / hi.len() as f64), Some(p))
+    };
+    // A candidate explains the data when neither the fitted misfit nor the held-out
+    // prediction is improbable under the stated noise.
+    let p_fit = chi2_survival(f.chi2, rows.len());
+    let passes = p_fit >= PPC_ALPHA && p_h.is_none_or(|p| p >= PPC_ALPHA);
+    let parameters = cf
+        .params
+        .iter()
+        .enumerate()
+        .map(|(k, p)| FittedParameter {
+            name: p.name.clone(),
+            unit: p.unit,
+            prior_mean: p.mean,
+            prior_sd: p.sd,
+            value: f.theta[k],
+            sd: f.covariance[(k, k)].sqrt(),
+        })
+        .collect();
+    Fitted {
+        result: CandidateResult {
+            effect: name,
+            log_evidence: f.log_evidence,
+            probability: 0.0,
+            parameters,
+            chi2_per_obs_fitted: f.chi2 / rows.len() as f64,
+            chi2_per_obs_heldout: chi2_h,
+            fitted_p_value: p_fit,
+            heldout_p_value: p_h,
+            passes_check: passes,
+            iterations: f.iterations,
+            failure: None,
+            predicted: pred.iter().copied().collect(),
+        },
+        fit: Some(f),
+    }
+}
+
+fn gap(obs: &[&Observation], before: &[f64], after: &[f64]) -> Gap {
+    let n = obs.len();
+    let chi = |p: &[f64]| obs.iter().zip(p).map(|(o, p)| ((o.f_hz - p) / o.sd_hz).powi(2)).sum::<f64>() / n as f64;
+    let rms = |p: &[f64]| 100.0 * (obs.iter().zip(p).map(|(o, p)| ((p - o.f_hz) / o.f_hz).powi(2)).sum::<f64>() / n as f64).sqrt();
+    let (cb, ca) = (chi(before), chi(after));
+    Gap {
+        n,
+        chi2_per_obs_before: cb,
+        chi2_per_obs_after: ca,
+        rms_relative_error_pct_before: rms(before),
+        rms_relative_error_pct_after: rms(after),
+        fraction_closed: if cb > 0.0 { 1.0 - ca / cb } else { 0.0 },
+    }
+}
+
+/// Runs the diagnosis.
+pub fn diagnose(problem: &Problem, data: &Measurements, effects: &[&'static Effect], opts: &DiagnoseOptions) -> Result<Diagnosis, DiagnosisError> {
+    let (obs, holdout) = observations(problem, data)?;
+    let mut candidates: Vec<Option<&'static Effect>> = vec![None];
+    candidates.extend(effects.iter().map(|&e| Some(e)));
+    let mut fits: Vec<Fitted> = candidates.par_iter().map(|&e| fit_candidate(problem, e, &obs, 1.0, opts)).collect();
+    let base = match fits[0].fit.clone() {
+        Some(f) => f,
+        None => return Err(DiagnosisError::Data(format!("the base model could not be fitted: {}", fits[0].result.failure.clone().unwrap_or_default()))),
+    };
+    // Posterior model probabilities under equal prior odds.
+    let lmax = fits.iter().map(|f| f.result.log_evidence).fold(f64::NEG_INFINITY, f64::max);
+    let z: f64 = fits.iter().map(|f| (f.result.log_evidence - lmax).exp()).sum();
+    for f in &mut fits {
+        f.result.probability = (f.result.log_evidence - lmax).exp() / z;
+    }
+    let base_pred = fits[0].result.predicted.clone();
+    let mut ranking: Vec<CandidateResult> = fits.iter().map(|f| f.result.clone()).collect();
+    ranking.sort_by(|a, b| b.log_evidence.total_cmp(&a.log_evidence));
+    let mut ambiguity_set = Vec::new();
+    let mut mass = 0.0;
+    for r in &ranking {
+        if mass >= AMBIGUITY_MASS {
+            break;
+        }
+        ambiguity_set.push(r.effect.clone());
+        mass += r.probability;
+    }
+    let verdict = match ranking.iter().find(|r| r.passes_check) {
+        None => "unexplained".to_string(),
+        Some(r) => r.effect.clone(),
+    };
+    // Prior-width sensitivity: the best effects refitted with their effect priors ½× and 2× as wide.
+    let mut prior_width_sensitivity = Vec::new();
+    if opts.prior_width_check {
+        let tops: Vec<&'static Effect> =
+            ranking.iter().filter(|r| r.effect != "none" && r.failure.is_none()).take(3).filter_map(|r| effects::find(&r.effect)).collect();
+        for factor in [0.5, 2.0] {
+            let refits: Vec<(String, f64)> = tops
+                .par_iter()
+                .map(|&e| {
+                    let f = fit_candidate(problem, Some(e), &obs, factor, opts);
+                    (e.name.to_string(), f.result.log_evidence)
+                })
+                .collect();
+            let mut all: Vec<(String, f64)> = ranking.iter().map(|r| (r.effect.clone(), r.log_evidence)).collect();
+            for (n, l) in &refits {
+                if let Some(x) = all.iter_mut().find(|x| &x.0 == n) {
+                    x.1 = *l;
+                }
+            }
+            let top = all.iter().max_by(|a, b| a.1.total_cmp(&b.1)).map(|x| x.0.clone()).unwrap_or_default();
+            for (n, l) in refits {
+                prior_width_sensitivity.push(PriorWidthCheck { effect: n, factor, log_evidence: l, top_effect: top.clone() });
+            }
+        }
+    }
+    // How far: the named effect, or the best-ranked one.
+    let chosen = if verdict != "none" && verdict != "unexplained" {
+        verdict.clone()
+    } else {
+        ranking.iter().find(|r| r.effect != "none" && r.failure.is_none()).map(|r| r.effect.clone()).unwrap_or_else(|| "none".into())
+    };
+    let after = &fits.iter().find(|f| f.result.effect == chosen).unwrap().result.predicted;
+    let split = |h: bool| -> (Vec<&Observation>, Vec<f64>, Vec<f64>) {
+        let idx: Vec<usize> = (0..obs.len()).filter(|&i| obs[i].holdout == h).collect();
+        (idx.iter().map(|&i| &obs[i]).collect(), idx.iter().map(|&i| base_pred[i]).collect(), idx.iter().map(|&i| after[i]).collect())
+    };
+    let (fo, fb, fa) = split(false);
+    let (ho, hb, ha) = split(true);
+    let how_far = HowFar { effect: chosen, fitted: gap(&fo, &fb, &fa), heldout: (!ho.is_empty()).then(|| gap(&ho, &hb, &ha)) };
+    let where_ = where_report(problem, &obs, &base_pred, &base)?;
+    Ok(Diagnosis {
+        data: "frequencies",
+        model: "tibia",
+        holdout,
+        where_,
+        which: Which { ranking, ambiguity_set, ambiguity_probability: mass.min(1.0), verdict, prior_width_sensitivity },
+        how_far,
+    })
+}
+
+fn where_report(problem: &Problem, obs: &[Observation], pred: &[f64], base: &Fit) -> Result<Where, DiagnosisError> {
+    let residuals: Vec<ResidualEntry> = obs
+        .iter()
+        .zip(pred)
+        .map(|(o, &p)| ResidualEntry { label: o.label.clone(), measured_hz: o.f_hz, model_hz: p, sd_hz: o.sd_hz, z: (o.f_hz - p) / o.sd_hz, holdout: o.holdout })
+        .collect();
+    let mut groups = Vec::new();
+    let mut push = |name: String, members: Vec<&ResidualEntry>| {
+        if members.is_empty() {
+            return;
+        }
+        let chi2: f64 = members.iter().map(|r| r.z * r.z).sum();
+        let n = members.len();
+        groups.push(Group { group: name, n, chi2, p_value: chi2_survival(chi2, n), mean_z: members.iter().map(|r| r.z).sum::<f64>() / n as f64 });
+    };
+    for fam in [Family::FML, Family::FAP, Family::T, Family::L] {
+        push(format!("family {}", fam.name()), residuals.iter().zip(obs).filter(|(_, o)| o.family() == fam).map(|(r, _)| r).collect());
+    }
+    for (lo, hi) in BANDS {
+        let name = if hi.is_finite() { format!("band {lo:.0}-{hi:.0} Hz") } else { format!("band above {lo:.0} Hz") };
+        push(name, residuals.iter().filter(|r| r.measured_hz >= lo && r.measured_hz < hi).collect());
+    }
+    push("fitted".into(), residuals.iter().filter(|r| !r.holdout).collect());
+    push("held out".into(), residuals.iter().filter(|r| r.holdout).collect());
+
+    // Region map on the fitted observations: the change of one region's bone stiffness (or
+    // mass) that best explains the base model's residual, with the global material parameters
+    // refitted under their priors (linearised at the posterior mode), and the χ² it removes.
+    let rows: Vec<usize> = (0..obs.len()).filter(|&i| !obs[i].holdout).collect();
+    let fitted: Vec<Observation> = rows.iter().map(|&i| obs[i].clone()).collect();
+    let cf = candidate(problem, None, &fitted, (0..fitted.len()).collect(), 1.0);
+    let (b, kn) = cf.split(&base.theta);
+    let sys = problem.model.assemble(b, &kn)?;
+    let ev = cf.evaluate(&base.theta)?;
+    let paired: Vec<&tibia_model::LabelledMode> = ev.modes.iter().collect();
+    let (sk, sm) = region_sensitivities(&sys, &paired);
+    let jac = cf.full_jacobian(&base.theta)?;
+    let n = fitted.len();
+    // Whitened Jacobian in prior-sd units: the materials' prior is then the identity.
+    let jz = DMatrix::from_fn(n, jac.ncols(), |i, c| jac[(i, c)] * cf.params[c].sd / fitted[i].sd_hz);
+    let r = DVector::from_iterator(n, rows.iter().map(|&i| (obs[i].f_hz - pred[i]) / obs[i].sd_hz));
+    let mut h = jz.transpose() * &jz;
+    for k in 0..h.nrows() {
+        h[(k, k)] += 1.0;
+    }
+    let h_inv = h.try_inverse().unwrap_or_else(|| DMatrix::zeros(jz.ncols(), jz.ncols()));
+    let fit1 = |s: DVector<f64>| -> (f64, f64) {
+        // Decrease of the objective when a free amplitude on s joins the prior-regularised
+        // global parameters: (sᵀr)² / (sᵀs − sᵀJ (JᵀJ + I)⁻¹ Jᵀ s); amplitude likewise.
+        let js = jz.transpose() * &s;
+        let schur = s.norm_squared() - js.dot(&(&h_inv * &js));
+        if schur <= 1e-12 * s.norm_squared().max(1e-300) {
+            return (0.0, 0.0);
+        }
+        let sr = s.dot(&r);
+        (100.0 * sr / schur, sr * sr / schur)
+    };
+    let regions = REGIONS
+        .iter()
+        .enumerate()
+        .map(|(k, &(name, a, b))| {
+            let (ks, kx) = fit1(DVector::from_iterator(n, (0..n).map(|i| sk[i][k] / fitted[i].sd_hz)));
+            let (ms, mx) = fit1(DVector::from_iterator(n, (0..n).map(|i| sm[i][k] / fitted[i].sd_hz)));
+            RegionEntry {
+                region: name,
+                from_fraction: a,
+                to_fraction: b,
+                stiffness_change_pct: ks,
+                stiffness_chi2_explained: kx,
+                mass_change_pct: ms,
+                mass_chi2_explained: mx,
+            }
+        })
+        .collect();
+    Ok(Where { residuals, groups, regions })
+}

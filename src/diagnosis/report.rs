@@ -1,0 +1,136 @@
+//! Human-readable output of a diagnosis: a text summary and a Markdown report with SVG plots
+//! (residuals by group, evidence bars, region map, before/after).
+
+use std::fmt::Write;
+use std::path::Path;
+
+use super::Diagnosis;
+use crate::plot::bars_svg;
+
+/// A short text summary (what the CLI prints without `--json`).
+pub fn summary(d: &Diagnosis) -> String {
+    let mut s = String::new();
+    let _ = writeln!(s, "held out ({}): {}", d.holdout.chosen_by, d.holdout.observations.join(", "));
+    let _ = writeln!(s, "\nwhere: residuals of the calibrated base model (z = (measured - model)/sd)");
+    for r in &d.where_.residuals {
+        let _ = writeln!(
+            s,
+            "  {:<7} {:>8.1} Hz  model {:>8.1}  z {:>+7.2}{}",
+            r.label,
+            r.measured_hz,
+            r.model_hz,
+            r.z,
+            if r.holdout { "  (held out)" } else { "" }
+        );
+    }
+    for g in &d.where_.groups {
+        let _ = writeln!(s, "  {:<24} n {:>2}  chi2 {:>8.2}  p {:.2e}", g.group, g.n, g.chi2, g.p_value);
+    }
+    let _ = writeln!(s, "  region map (single-region change that best explains the fitted residual):");
+    for r in &d.where_.regions {
+        let _ = writeln!(
+            s,
+            "  {:<20} stiffness {:>+7.1} % (explains chi2 {:>6.2})  mass {:>+7.1} % (explains {:>6.2})",
+            r.region, r.stiffness_change_pct, r.stiffness_chi2_explained, r.mass_change_pct, r.mass_chi2_explained
+        );
+    }
+    let _ = writeln!(s, "\nwhich: ranking by log evidence");
+    for r in &d.which.ranking {
+        let pars: Vec<String> =
+            r.parameters.iter().skip_while(|p| ["E1", "E2", "rho1", "rho2", "rho3"].contains(&p.name.as_str())).map(|p| format!("{} = {:.4} ± {:.4}", p.name, p.value, p.sd)).collect();
+        let _ = writeln!(
+            s,
+            "  {:<28} ln Z {:>9.2}  P {:.3}  chi2/n fit {:>7.2} held {:>7}  {}{}",
+            r.effect,
+            r.log_evidence,
+            r.probability,
+            r.chi2_per_obs_fitted,
+            r.chi2_per_obs_heldout.map_or("-".into(), |c| format!("{c:.2}")),
+            pars.join(", "),
+            r.failure.as_ref().map_or(String::new(), |f| format!(" FAILED: {f}"))
+        );
+    }
+    let _ = writeln!(s, "  ambiguity set (P = {:.3}): {}", d.which.ambiguity_probability, d.which.ambiguity_set.join(", "));
+    let _ = writeln!(s, "  verdict: {}", d.which.verdict);
+    let h = &d.how_far;
+    let _ = writeln!(s, "\nhow far ({} added):", h.effect);
+    let _ = writeln!(
+        s,
+        "  fitted:   chi2/n {:.2} -> {:.2}, RMS {:.2} % -> {:.2} %, closed {:.0} %",
+        h.fitted.chi2_per_obs_before,
+        h.fitted.chi2_per_obs_after,
+        h.fitted.rms_relative_error_pct_before,
+        h.fitted.rms_relative_error_pct_after,
+        100.0 * h.fitted.fraction_closed
+    );
+    if let Some(g) = &h.heldout {
+        let _ = writeln!(
+            s,
+            "  held out: chi2/n {:.2} -> {:.2}, RMS {:.2} % -> {:.2} %, closed {:.0} %",
+            g.chi2_per_obs_before,
+            g.chi2_per_obs_after,
+            g.rms_relative_error_pct_before,
+            g.rms_relative_error_pct_after,
+            100.0 * g.fraction_closed
+        );
+    }
+    s
+}
+
+/// Writes `report.md` and its SVG plots into `dir` (created if needed).
+pub fn write(dir: &Path, subject: &str, d: &Diagnosis) -> Result<(), String> {
+    std::fs::create_dir_all(dir).map_err(|e| e.to_string())?;
+    let res = &d.where_.residuals;
+    bars_svg(
+        &dir.join("residuals.svg"),
+        "Base model residuals (held-out marked *)",
+        "z = (measured - model) / sd",
+        &res.iter().map(|r| format!("{}{}", r.label, if r.holdout { "*" } else { "" })).collect::<Vec<_>>(),
+        &[("z".into(), res.iter().map(|r| r.z).collect())],
+    )?;
+    let rk = &d.which.ranking;
+    let best = rk.first().map_or(0.0, |r| r.log_evidence);
+    bars_svg(
+        &dir.join("evidence.svg"),
+        "Log evidence relative to the best candidate",
+        "ln Z - ln Z_best",
+        &rk.iter().map(|r| r.effect.clone()).collect::<Vec<_>>(),
+        &[("ln Z - ln Z_best".into(), rk.iter().map(|r| (r.log_evidence - best).max(-50.0)).collect())],
+    )?;
+    let reg = &d.where_.regions;
+    bars_svg(
+        &dir.join("regions.svg"),
+        "Chi2 explained by a change in one region (distal to proximal)",
+        "chi2 explained",
+        &reg.iter().map(|r| r.region.to_string()).collect::<Vec<_>>(),
+        &[
+            ("stiffness".into(), reg.iter().map(|r| r.stiffness_chi2_explained).collect()),
+            ("mass".into(), reg.iter().map(|r| r.mass_chi2_explained).collect()),
+        ],
+    )?;
+    let h = &d.how_far;
+    let mut cats = vec!["fitted".to_string()];
+    let mut before = vec![h.fitted.chi2_per_obs_before];
+    let mut after = vec![h.fitted.chi2_per_obs_after];
+    if let Some(g) = &h.heldout {
+        cats.push("held out".into());
+        before.push(g.chi2_per_obs_before);
+        after.push(g.chi2_per_obs_after);
+    }
+    bars_svg(
+        &dir.join("before_after.svg"),
+        &format!("Gap before and after adding {}", h.effect),
+        "chi2 per observation",
+        &cats,
+        &[("base model".into(), before), (format!("+ {}", h.effect), after)],
+    )?;
+    let md = format!(
+        "# Gap diagnosis: {subject}\n\nData: {} ({} model). Verdict: **{}**.\n\n```\n{}```\n\n\
+         ![residuals](residuals.svg)\n\n![evidence](evidence.svg)\n\n![regions](regions.svg)\n\n![before/after](before_after.svg)\n",
+        d.data,
+        d.model,
+        d.which.verdict,
+        summary(d)
+    );
+    std::fs::write(dir.join("report.md"), md).map_err(|e| e.to_string())
+}

@@ -1,0 +1,340 @@
+//! The tibia beam with every effect of the library as a knob, and its natural frequencies by
+//! mode label with their parameter sensitivities.
+//!
+//! DOF layout: the tibia's `6N`, then (when the interosseous-ligament effect is in play) a
+//! fibula beam's `6N_f`, then (with a sensor) the sensor's 3 translations. Modes are paired with
+//! measurements by label; a mode whose strain energy is mostly outside the tibia (a support,
+//! fibula or sensor mode) gets no label.
+//!
+//! Sensitivities use `∂ω²/∂θ = φᵀ(∂K/∂θ − ω² ∂M/∂θ)φ` with mass-normalised φ (seed 000's
+//! appendix generalised), the matrix derivatives by central differences of the assembly —
+//! exact for the many knobs that enter linearly, and one eigen solve per Jacobian.
+
+use nalgebra::{DMatrix, DVector, Matrix3};
+
+use crate::beam_model::{BeamModel, ModelError, ModelOptions, PhysicsScales};
+use crate::eigen::{generalized_symmetric, EigenError};
+use crate::material::{MaterialId, MaterialValues};
+use crate::modes::{energy_fractions, Family};
+use crate::section::{cowper_shear_coefficient, StationSection};
+use crate::subject::{MaterialSection, Subject};
+
+use super::effects::Knobs;
+
+/// Reference frequency of the constant-Q dispersion: E is quoted at 1 kHz.
+pub const DISPERSION_REFERENCE_HZ: f64 = 1000.0;
+
+/// Regions along the bone for the where-map, distal to proximal, as fractions of the length.
+pub const REGIONS: [(&str, f64, f64); 5] = [
+    ("distal metaphysis", 0.0, 0.2),
+    ("distal shaft", 0.2, 0.4),
+    ("mid shaft", 0.4, 0.6),
+    ("proximal shaft", 0.6, 0.8),
+    ("proximal metaphysis", 0.8, 1.0),
+];
+
+/// A default fibula: a uniform cortical tube of 14 mm outer and 6 mm inner diameter over the
+/// tibia's length (adult fibulae are 10–17 mm across at mid-shaft).
+pub const FIBULA_DIAMETERS_M: [f64; 2] = [0.014, 0.006];
+/// Nodes of the fibula beam (it only needs its first few bending modes).
+const FIBULA_NODES: usize = 15;
+
+#[derive(Debug, thiserror::Error)]
+pub enum TibiaModelError {
+    #[error(transparent)]
+    Model(#[from] ModelError),
+    #[error(transparent)]
+    Eigen(#[from] EigenError),
+    #[error("the model has no mode {0} below its highest frequencies")]
+    MissingMode(String),
+    #[error("{0}")]
+    Invalid(String),
+}
+
+/// One elastic mode of the tibia with its label.
+#[derive(Clone, Debug)]
+pub struct LabelledMode {
+    pub label: String,
+    pub family: Family,
+    pub omega2: f64,
+    pub f_hz: f64,
+    pub shape: DVector<f64>,
+}
+
+/// The diagnosable tibia of one subject: sections analysed once, matrices rebuilt per knob set.
+pub struct TibiaModel {
+    pub sections: Vec<StationSection>,
+    pub g_over_e: [f64; 2],
+    pub poisson: f64,
+    pub elements_per_segment: usize,
+    /// Sensor point: station node and offset `[x, 0, z]` from the beam axis.
+    sensor: Option<(usize, [f64; 3])>,
+    fibula: BeamModel,
+    /// The tibia at the base knobs, reused by every assembly that does not change them.
+    base_tibia: std::sync::Arc<BeamModel>,
+}
+
+/// Assembled matrices of one knob set.
+pub struct System {
+    pub k: DMatrix<f64>,
+    pub m: DMatrix<f64>,
+    pub tibia: std::sync::Arc<BeamModel>,
+    pub values: MaterialValues,
+    /// Bone stiffness of the tibia alone (for labelling).
+    k_bone: DMatrix<f64>,
+}
+
+impl TibiaModel {
+    pub fn new(subject: &Subject, sections: Vec<StationSection>, elements_per_segment: usize) -> TibiaModel {
+        let g_over_e = [subject.materials.compact.g_over_e, subject.materials.cancellous.g_over_e];
+        let poisson = subject.materials.compact.poisson;
+        let sensor = subject.accelerometers.first().map(|a| (a.station, [a.point[0], 0.0, a.point[1]]));
+        let (y0, y1) = (sections[0].y, sections[sections.len() - 1].y);
+        let [d_out, d_in] = FIBULA_DIAMETERS_M;
+        let (ro, ri) = (0.5 * d_out, 0.5 * d_in);
+        let pi = std::f64::consts::PI;
+        let area = pi * (ro * ro - ri * ri);
+        let i = 0.25 * pi * (ro.powi(4) - ri.powi(4));
+        let tube = MaterialSection {
+            area,
+            centroid: [0.0, 0.0],
+            ixx: i,
+            izz: i,
+            ixz: 0.0,
+            torsion_constant: 2.0 * i,
+            shear_coefficient: cowper_shear_coefficient(area, 2.0 * i, poisson),
+        };
+        let fib_sections: Vec<StationSection> = (0..FIBULA_NODES)
+            .map(|k| StationSection { y: y0 + (y1 - y0) * k as f64 / (FIBULA_NODES - 1) as f64, materials: [Some(tube), None, None] })
+            .collect();
+        let fibula = BeamModel::from_sections(fib_sections, g_over_e, ModelOptions::default()).expect("a uniform tube is a valid beam");
+        let options = ModelOptions { elements_per_segment, ..Default::default() };
+        let base_tibia = std::sync::Arc::new(BeamModel::from_sections(sections.clone(), g_over_e, options).expect("the subject's sections build"));
+        TibiaModel { sections, g_over_e, poisson, elements_per_segment, sensor, fibula, base_tibia }
+    }
+
+    /// The tibia beam for the knobs that change its element matrices.
+    fn tibia(&self, kn: &Knobs) -> Result<std::sync::Arc<BeamModel>, TibiaModelError> {
+        let d = Knobs::default();
+        if (kn.shear_compliance, kn.rotary_inertia, kn.twist, kn.compact_g_over_e) == (d.shear_compliance, d.rotary_inertia, d.twist, d.compact_g_over_e) {
+            return Ok(self.base_tibia.clone());
+        }
+        let mut g = self.g_over_e;
+        if let Some(ge) = kn.compact_g_over_e {
+            g[0] = ge;
+        }
+        let options = ModelOptions {
+            elements_per_segment: self.elements_per_segment,
+            scales: PhysicsScales { shear_compliance: kn.shear_compliance, rotary_inertia: kn.rotary_inertia, twist: kn.twist },
+            ..Default::default()
+        };
+        Ok(std::sync::Arc::new(BeamModel::from_sections(self.sections.clone(), g, options)?))
+    }
+
+    /// Builds K and M for material values `b` and knobs.
+    pub fn assemble(&self, b: [f64; 5], kn: &Knobs) -> Result<System, TibiaModelError> {
+        let tibia = self.tibia(kn)?;
+        let values = MaterialValues::from_vec(b);
+        let nt = tibia.ndof();
+        let nf = if kn.ligament.is_some() { self.fibula.ndof() } else { 0 };
+        let ns = if kn.sensor.is_some() { 3 } else { 0 };
+        let n = nt + nf + ns;
+        let k_bone = tibia.stiffness(&values);
+        let mut k = DMatrix::zeros(n, n);
+        let mut m = DMatrix::zeros(n, n);
+        k.view_mut((0, 0), (nt, nt)).copy_from(&k_bone);
+        let mt = &tibia.m_unit[0] * b[2] + &tibia.m_unit[1] * b[3] + &tibia.m_unit[2] * (b[4] * kn.marrow_mass);
+        m.view_mut((0, 0), (nt, nt)).copy_from(&mt);
+        let nodes = tibia.node_y.len();
+        // End masses shared by the cancellous volume of the distal and proximal fifths.
+        if kn.end_mass != 0.0 {
+            let (vd, vp) = self.end_cancellous_volumes();
+            let share = if vd + vp > 0.0 { [vd / (vd + vp), vp / (vd + vp)] } else { [0.5, 0.5] };
+            for (node, s) in [(0, share[0]), (nodes - 1, share[1])] {
+                for d in 0..3 {
+                    m[(6 * node + d, 6 * node + d)] += kn.end_mass * s;
+                }
+            }
+        }
+        if kn.flesh_mass != 0.0 {
+            for (i, w) in tributary_lengths(&tibia.node_y).into_iter().enumerate() {
+                for d in 0..3 {
+                    m[(6 * i + d, 6 * i + d)] += kn.flesh_mass * w;
+                }
+            }
+        }
+        for (node, s) in [(0, kn.ankle_support), (nodes - 1, kn.knee_support)] {
+            for d in 0..3 {
+                k[(6 * node + d, 6 * node + d)] += s;
+            }
+        }
+        if let Some(kl) = kn.ligament {
+            let kf = &self.fibula.k_unit[0] * b[0];
+            let mf = &self.fibula.m_unit[0] * b[2];
+            k.view_mut((nt, nt), (nf, nf)).copy_from(&kf);
+            m.view_mut((nt, nt), (nf, nf)).copy_from(&mf);
+            // Transverse (x, z) springs between each fibula node and the tibia node nearest it.
+            let tw = tributary_lengths(&self.fibula.node_y);
+            for (j, &yf) in self.fibula.node_y.iter().enumerate() {
+                let it = (0..nodes).min_by(|&a, &c| (tibia.node_y[a] - yf).abs().total_cmp(&(tibia.node_y[c] - yf).abs())).unwrap();
+                let s = kl * tw[j];
+                for d in [0, 2] {
+                    let (a, c) = (6 * it + d, nt + 6 * j + d);
+                    k[(a, a)] += s;
+                    k[(c, c)] += s;
+                    k[(a, c)] -= s;
+                    k[(c, a)] -= s;
+                }
+            }
+        }
+        if let (Some((ms, log_k)), Some((station, r))) = (kn.sensor, self.sensor) {
+            if !(ms > 0.0) {
+                return Err(TibiaModelError::Invalid(format!("sensor mass must be positive, found {ms}")));
+            }
+            let node = tibia.station_node(station);
+            let kc = 10f64.powf(log_k);
+            // Bone point displacement u_p = u + θ × r = G u_node, G = [I | −[r]×].
+            let rx = Matrix3::new(0.0, -r[2], r[1], r[2], 0.0, -r[0], -r[1], r[0], 0.0);
+            let mut gm = DMatrix::zeros(3, 6);
+            gm.view_mut((0, 0), (3, 3)).copy_from(&Matrix3::identity());
+            gm.view_mut((0, 3), (3, 3)).copy_from(&(-rx));
+            let s0 = nt + nf;
+            let dn = 6 * node;
+            let gtg = gm.transpose() * &gm * kc;
+            for a in 0..6 {
+                for c in 0..6 {
+                    k[(dn + a, dn + c)] += gtg[(a, c)];
+                }
+                for c in 0..3 {
+                    k[(dn + a, s0 + c)] -= kc * gm[(c, a)];
+                    k[(s0 + c, dn + a)] -= kc * gm[(c, a)];
+                }
+            }
+            for c in 0..3 {
+                k[(s0 + c, s0 + c)] += kc;
+                m[(s0 + c, s0 + c)] += ms;
+            }
+        }
+        Ok(System { k, m, tibia, values, k_bone })
+    }
+
+    /// Cancellous volume [m³] of the distal and proximal fifths.
+    fn end_cancellous_volumes(&self) -> (f64, f64) {
+        let s = &self.sections;
+        let (y0, y1) = (s[0].y, s[s.len() - 1].y);
+        let mut v = (0.0, 0.0);
+        for w in s.windows(2) {
+            let a = 0.5 * (w[0].get(MaterialId::Cancellous).map_or(0.0, |c| c.area) + w[1].get(MaterialId::Cancellous).map_or(0.0, |c| c.area));
+            let dv = a * (w[1].y - w[0].y);
+            let mid = (0.5 * (w[0].y + w[1].y) - y0) / (y1 - y0);
+            if mid < 0.2 {
+                v.0 += dv;
+            } else if mid > 0.8 {
+                v.1 += dv;
+            }
+        }
+        v
+    }
+}
+
+fn tributary_lengths(y: &[f64]) -> Vec<f64> {
+    let n = y.len();
+    (0..n).map(|i| 0.5 * (y[(i + 1).min(n - 1)] - y[i.saturating_sub(1)])).collect()
+}
+
+impl System {
+    /// Solves the eigenproblem and labels the tibia's elastic modes (FML-1, T-1, ...) up to
+    /// `f_max_hz` (labelling is by order within a family, so every lower mode is labelled).
+    pub fn modes(&self, f_max_hz: f64) -> Result<Vec<LabelledMode>, TibiaModelError> {
+        let eig = generalized_symmetric(&self.k, &self.m)?;
+        let nt = self.tibia.ndof();
+        let lmax = eig.values.last().copied().unwrap_or(1.0).abs().max(1.0);
+        let mut counts = std::collections::HashMap::new();
+        let mut out = Vec::new();
+        for (i, &l) in eig.values.iter().enumerate() {
+            if l < 1e-9 * lmax {
+                continue;
+            }
+            if l.sqrt() / (2.0 * std::f64::consts::PI) > f_max_hz {
+                break;
+            }
+            let phi = eig.vectors.column(i);
+            let pt = phi.rows(0, nt).into_owned();
+            let bone = pt.dot(&(&self.k_bone * &pt));
+            if bone < 0.5 * l {
+                continue;
+            }
+            let fr = energy_fractions(&self.tibia, &self.values, pt.as_slice());
+            let family = fr.dominant();
+            let order = counts.entry(family).and_modify(|c| *c += 1).or_insert(1usize);
+            out.push(LabelledMode {
+                label: format!("{}-{}", family.name(), order),
+                family,
+                omega2: l,
+                f_hz: l.sqrt() / (2.0 * std::f64::consts::PI),
+                shape: phi.into_owned(),
+            });
+        }
+        Ok(out)
+    }
+}
+
+/// Observed frequency of an undamped mode: constant-Q dispersion of bone (`E` quoted at
+/// 1 kHz), then the damped frequency `f √(1 − ζ²)` with `ζ = ζ_flesh + η/2`.
+/// Returns the frequency and its derivatives with respect to f, η and ζ_flesh.
+pub fn observed_frequency(f: f64, eta: f64, zeta_flesh: f64) -> (f64, [f64; 3]) {
+    let a = eta / std::f64::consts::PI;
+    let lr = DISPERSION_REFERENCE_HZ.ln();
+    // Each mode sees E at its own frequency: f' = f (f'/f_ref)^a, solved for f'.
+    let ln_fp = (f.ln() - a * lr) / (1.0 - a);
+    let fp = ln_fp.exp();
+    let dfp_df = fp / (f * (1.0 - a));
+    let dfp_deta = fp * (ln_fp - lr) / (1.0 - a) / std::f64::consts::PI;
+    let zeta = zeta_flesh + 0.5 * eta;
+    let c = (1.0 - zeta * zeta).max(1e-12).sqrt();
+    let dc_dzeta = -zeta / c;
+    (fp * c, [dfp_df * c, dfp_deta * c + fp * dc_dzeta * 0.5, fp * dc_dzeta])
+}
+
+/// Region-wise sensitivities of mode frequencies: `∂f/∂ln k_r` (bone stiffness of region r
+/// scaled) and `∂f/∂ln m_r` (all tibia mass in region r scaled), `[mode][region]`.
+pub fn region_sensitivities(sys: &System, modes: &[&LabelledMode]) -> (Vec<Vec<f64>>, Vec<Vec<f64>>) {
+    let nt = sys.tibia.ndof();
+    let y = &sys.tibia.node_y;
+    let (y0, y1) = (y[0], y[y.len() - 1]);
+    let region_of = |yy: f64| REGIONS.iter().position(|&(_, a, b)| (yy - y0) / (y1 - y0) <= b + 1e-12 && (yy - y0) / (y1 - y0) >= a - 1e-12).unwrap_or(0);
+    let mut ks = Vec::new();
+    let mut ms = Vec::new();
+    for m in modes {
+        let pt = m.shape.rows(0, nt).into_owned();
+        let df = |dl: f64| dl / (8.0 * std::f64::consts::PI.powi(2) * m.f_hz);
+        // stiffness: element strain energies by region
+        let mut kr = vec![0.0; REGIONS.len()];
+        for el in &sys.tibia.elements {
+            let r = region_of(0.5 * (y[el.nodes[0]] + y[el.nodes[1]]));
+            let u: nalgebra::SVector<f64, 12> = nalgebra::SVector::from_fn(|i, _| pt[6 * el.nodes[0] + i]);
+            for part in &el.parts {
+                let e = sys.values.e[part.material as usize];
+                let rot = crate::beam_model::local_axes(part.angle);
+                let mut ul = u;
+                for b in 0..4 {
+                    let v = rot * u.fixed_rows::<3>(3 * b);
+                    ul.fixed_rows_mut::<3>(3 * b).copy_from(&v);
+                }
+                kr[r] += e * (ul.transpose() * part.stiffness.total() * ul)[(0, 0)];
+            }
+        }
+        // mass: φᵀ D_r M φ with D_r selecting the region's nodes (the shares sum to φᵀMφ)
+        let mphi = sys.m.view((0, 0), (nt, nt)) * &pt;
+        let mut mr = vec![0.0; REGIONS.len()];
+        for (node, &yy) in y.iter().enumerate() {
+            let r = region_of(yy);
+            for d in 0..6 {
+                mr[r] += pt[6 * node + d] * mphi[6 * node + d];
+            }
+        }
+        ks.push(kr.iter().map(|&v| df(v)).collect());
+        ms.push(mr.iter().map(|&v| df(-m.omega2 * v)).collect());
+    }
+    (ks, ms)
+}
