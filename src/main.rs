@@ -225,6 +225,9 @@ enum Command {
         /// Seed of the random draws (runs are reproducible).
         #[arg(long, default_value_t = 2026)]
         seed: u64,
+        /// Comma-separated effects to use as truths and candidates (default: the whole library).
+        #[arg(long, value_delimiter = ',')]
+        effects: Option<Vec<String>>,
     },
     /// Write the embedded default subject, or check a subject file.
     Subject {
@@ -816,7 +819,8 @@ fn run(cli: Cli) -> Result<()> {
             let d = diagnosis::diagnose(&problem, &measurements, &effects, &Default::default())?;
             let seconds = started.elapsed().as_secs_f64();
             if let Some(dir) = &report {
-                diagnosis::report::write(dir, &subject.id, &d).map_err(|e| anyhow::anyhow!("writing the report into {}: {e}", dir.display()))?;
+                diagnosis::report::write(dir, &subject.id, &d)
+                    .map_err(|e| anyhow::anyhow!("writing the report into {}: {e}", dir.display()))?;
             }
             if args.json {
                 let mut v = serde_json::to_value(&d)?;
@@ -827,7 +831,23 @@ fn run(cli: Cli) -> Result<()> {
                 println!("({} candidates in {seconds:.1} s)", d.which.ranking.len());
             }
         }
-        Command::DiagnoseBench { .. } => anyhow::bail!("not yet"),
+        Command::DiagnoseBench { model: args, replicates, noise, seed, effects } => {
+            use tibiafmu::diagnosis::bench;
+            let (subject, model) = build(&args, None)?;
+            let started = std::time::Instant::now();
+            let effects = tibiafmu::diagnosis::select_effects(effects.as_deref())?;
+            let settings = bench::BenchSettings { replicates, noise_levels: noise, seed, effects, ..bench::BenchSettings::default() };
+            let reports = bench::run(&subject, &model.sections, &settings)?;
+            let seconds = started.elapsed().as_secs_f64();
+            if args.json {
+                print_json(&json!({"reports": reports, "wall_time_s": seconds}));
+            } else {
+                for r in &reports {
+                    print!("{}", bench::summary(r));
+                }
+                println!("({seconds:.1} s)");
+            }
+        }
         Command::Subject { default, check } => {
             if default {
                 println!("{}", default_subject::subject().to_json());

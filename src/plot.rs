@@ -32,7 +32,13 @@ pub fn strains_svg(path: &std::path::Path, title: &str, t: &[f64], series: &[(St
 }
 
 /// Grouped bar chart: one group per category, one bar per series, into an SVG file.
-pub fn bars_svg(path: &std::path::Path, title: &str, y_desc: &str, categories: &[String], series: &[(String, Vec<f64>)]) -> Result<(), String> {
+pub fn bars_svg(
+    path: &std::path::Path,
+    title: &str,
+    y_desc: &str,
+    categories: &[String],
+    series: &[(String, Vec<f64>)],
+) -> Result<(), String> {
     let root = SVGBackend::new(path, (960, 540)).into_drawing_area();
     root.fill(&WHITE).map_err(|e| e.to_string())?;
     let vals = series.iter().flat_map(|(_, v)| v.iter().copied()).filter(|v| v.is_finite());
@@ -69,9 +75,12 @@ pub fn bars_svg(path: &std::path::Path, title: &str, y_desc: &str, categories: &
         let c = colours[k % colours.len()];
         let x0 = -0.4 + k as f64 * width;
         chart
-            .draw_series(v.iter().enumerate().filter(|(_, y)| y.is_finite()).map(|(i, &y)| {
-                Rectangle::new([(i as f64 + x0, 0.0), (i as f64 + x0 + width, y)], c.mix(0.7).filled())
-            }))
+            .draw_series(
+                v.iter()
+                    .enumerate()
+                    .filter(|(_, y)| y.is_finite())
+                    .map(|(i, &y)| Rectangle::new([(i as f64 + x0, 0.0), (i as f64 + x0 + width, y)], c.mix(0.7).filled())),
+            )
             .map_err(|e| e.to_string())?
             .label(name.as_str())
             .legend(move |(x, y)| Rectangle::new([(x, y - 5), (x + 15, y + 5)], c.mix(0.7).filled()));

@@ -23,8 +23,7 @@ pub struct Knobs {
     pub compact_g_over_e: Option<f64>,
     /// Factor on the marrow mass (seed model 1).
     pub marrow_mass: f64,
-    /// Mass added at the metaphyses [kg], shared by their cancellous volume (signed: a
-    /// negative value removes modelled end mass).
+    /// Mass added at the metaphyses [kg], shared by their cancellous volume.
     pub end_mass: f64,
     /// Soft tissue left on the bone, as a uniform translational mass per length [kg/m].
     pub flesh_mass: f64,
@@ -97,7 +96,8 @@ const fn p(name: &'static str, unit: &'static str, off: f64, sd: f64, lo: f64, h
 /// uncertain by tens of percent on a real section; end masses of 10–40 g are the condyles'
 /// cancellous mass uncertainty; 0.1–0.2 kg/m of soft tissue is 10–20 % of the bone's mass per
 /// length; η = 0.03–0.06 matches seed 000's damping ratios 1.7–2.5 %; 2–4·10⁵ N/m supports
-/// move the first bending modes by a few percent; 2–8 g accelerometers are common lab sensors.
+/// move the first bending modes by a few percent; 2–8 g accelerometers are common lab sensors;
+/// 2–5·10⁵ N/m² of ligament coupling shifts the first bending modes by 1–7 %.
 pub const LIBRARY: &[Effect] = &[
     Effect {
         name: "shear_deformation",
@@ -120,7 +120,9 @@ pub const LIBRARY: &[Effect] = &[
     Effect {
         name: "cancellous_end_masses",
         description: "mass at the metaphyses (condyles, malleolus) other than modelled",
-        parameters: &[p("end_mass", "kg", 0.0, 0.025, -0.03, 0.2, [0.015, 0.04], true)],
+        // Added only: removing lumped mass from the end nodes could leave them massless
+        // (and less cancellous mass overall is what the calibrated rho2 already absorbs).
+        parameters: &[p("end_mass", "kg", 0.0, 0.025, 0.0, 0.2, [0.015, 0.04], false)],
         apply: |k, t| k.end_mass = t[0],
     },
     Effect {
@@ -156,7 +158,10 @@ pub const LIBRARY: &[Effect] = &[
     Effect {
         name: "interosseous_ligament",
         description: "fibula coupled to the shaft by the interosseous ligament",
-        parameters: &[p("ligament_stiffness_per_length", "N/m^2", 0.0, 4e6, 0.0, 1e8, [3e6, 6e6], false)],
+        // Above ~7·10⁵ N/m² the default fibula's first bending modes veer into the tibia's
+        // (seed 001 run 5's extra peak): frequency labels lose their meaning there, so the
+        // frequency diagnosis bounds the coupling below it (FRF data are needed beyond).
+        parameters: &[p("ligament_stiffness_per_length", "N/m^2", 0.0, 3e5, 0.0, 7e5, [2e5, 5e5], false)],
         apply: |k, t| k.ligament = Some(t[0]),
     },
     Effect {

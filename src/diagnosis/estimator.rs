@@ -62,7 +62,8 @@ pub fn fit<F: Forward>(
 ) -> Result<Fit, FitError<F::Error>> {
     let np = params.len();
     let w = DVector::from_iterator(sd.len(), sd.iter().map(|s| 1.0 / (s * s)));
-    let theta_of = |z: &DVector<f64>| -> Vec<f64> { params.iter().zip(z.iter()).map(|(p, z)| (p.mean + p.sd * z).clamp(p.lo, p.hi)).collect() };
+    let theta_of =
+        |z: &DVector<f64>| -> Vec<f64> { params.iter().zip(z.iter()).map(|(p, z)| (p.mean + p.sd * z).clamp(p.lo, p.hi)).collect() };
     let z_of = |t: &[f64]| DVector::from_iterator(np, params.iter().zip(t).map(|(p, t)| (t - p.mean) / p.sd));
     let chi2_of = |f: &DVector<f64>| (y - f).iter().zip(w.iter()).map(|(r, w)| r * r * w).sum::<f64>();
     let mut z = z_of(&theta_of(&DVector::zeros(np)));
@@ -108,10 +109,13 @@ pub fn fit<F: Forward>(
         let accepted = loop {
             let trial_theta = theta_of(&(&z + &step * alpha));
             let trial_z = z_of(&trial_theta);
-            let tf = forward.predict(&trial_theta).map_err(FitError::Model)?;
-            let t_obj = chi2_of(&tf) + trial_z.norm_squared();
-            if t_obj <= objective {
-                break Some((trial_theta, trial_z, tf, t_obj));
+            // A trial the model cannot evaluate (e.g. a mode pairing lost far from the
+            // data) is rejected like one that increases S.
+            if let Ok(tf) = forward.predict(&trial_theta) {
+                let t_obj = chi2_of(&tf) + trial_z.norm_squared();
+                if t_obj <= objective {
+                    break Some((trial_theta, trial_z, tf, t_obj));
+                }
             }
             alpha *= 0.5;
             if alpha < 1.0 / 256.0 {
@@ -122,8 +126,9 @@ pub fn fit<F: Forward>(
         let change = (&tz - &z).amax();
         let decrease = objective - t_obj;
         (theta, z, f, objective) = (t, tz, tf, t_obj);
-        // Converged when no parameter moves by more than 1e-4 prior sd, or S stops falling.
-        if change < 1e-4 || decrease < 1e-9 * objective.max(1.0) {
+        // Converged when no parameter moves by more than 1e-3 prior sd (far below any
+        // posterior sd that matters), or S stops falling.
+        if change < 1e-3 || decrease < 1e-9 * objective.max(1.0) {
             break;
         }
     }

@@ -7,7 +7,7 @@
 //! with priors, [`estimator::fit`]) over the subject's calibrated material parameters plus the
 //! effect's own, and ranked by its Laplace log evidence.
 
-//pub mod bench;
+pub mod bench;
 pub mod effects;
 pub mod estimator;
 pub mod measurements;
@@ -28,6 +28,9 @@ use tibia_model::{observed_frequency, region_sensitivities, TibiaModel, TibiaMod
 
 /// Posterior-predictive p-value below which a candidate fails the held-out check.
 pub const PPC_ALPHA: f64 = 0.01;
+/// ln 20: the Bayes factor over the base model needed to name an effect when the base model
+/// itself explains the data within noise.
+pub const STRONG_LOG_BAYES_FACTOR: f64 = 2.995_732_273_553_991;
 /// Cumulative posterior probability of the ambiguity set.
 pub const AMBIGUITY_MASS: f64 = 0.95;
 /// Fraction of the (unflagged) frequencies held out automatically: the highest ones.
@@ -122,7 +125,8 @@ impl CandidateForward<'_> {
             .iter()
             .map(|l| all.iter().find(|m| &m.label == l).cloned().ok_or_else(|| TibiaModelError::MissingMode(l.clone())))
             .collect::<Result<Vec<_>, _>>()?;
-        let f = DVector::from_iterator(modes.len(), modes.iter().map(|m| observed_frequency(m.f_hz, kn.bone_loss_factor, kn.flesh_damping).0));
+        let f =
+            DVector::from_iterator(modes.len(), modes.iter().map(|m| observed_frequency(m.f_hz, kn.bone_loss_factor, kn.flesh_damping).0));
         let ev = std::rc::Rc::new(Evaluation { f, modes });
         *self.cache.borrow_mut() = Some((theta.to_vec(), ev.clone()));
         Ok(ev)
@@ -133,9 +137,17 @@ impl CandidateForward<'_> {
         let ev = self.evaluate(theta)?;
         let (_, kn0) = self.split(theta);
         let n = ev.modes[0].shape.len();
-        let phi = DMatrix::from_fn(n, ev.modes.len(), |r, c| ev.modes[c].shape[r]);
         let mut j = DMatrix::zeros(self.labels.len(), theta.len());
-        for (c, p) in self.params.iter().enumerate() {
+        let (b0, _) = self.split(theta);
+        let sys0 = self.problem.model.assemble(b0, &kn0)?;
+        for (c, &mat) in self.free_materials.iter().enumerate() {
+            for (i, m) in ev.modes.iter().enumerate() {
+                let (qk, qm) = sys0.material_quadratic(self.problem.model, &kn0, mat, &m.shape);
+                let df = (qk - m.omega2 * qm) / (8.0 * std::f64::consts::PI.powi(2) * m.f_hz);
+                j[(i, c)] = observed_frequency(m.f_hz, kn0.bone_loss_factor, kn0.flesh_damping).1[0] * df;
+            }
+        }
+        for (c, p) in self.params.iter().enumerate().skip(self.n_materials) {
             // Central difference of the assembly (one-sided at a bound), step 1e-3 prior sd:
             // exact for the knobs that enter K and M linearly.
             let h = 1e-3 * p.sd;
@@ -149,10 +161,25 @@ impl CandidateForward<'_> {
             let su = self.problem.model.assemble(bu, &ku)?;
             let sd = self.problem.model.assemble(bd, &kd)?;
             let width = up - dn;
-            let dk_phi = (&su.k * &phi - &sd.k * &phi) / width;
-            let dm_phi = (&su.m * &phi - &sd.m * &phi) / width;
+            // φᵀ ΔK φ over the entries the knob changes (few for most knobs).
+            let (dk, dm) = (&su.k - &sd.k, &su.m - &sd.m);
+            let entries = |d: &DMatrix<f64>| -> Vec<(usize, usize, f64)> {
+                let mut v = Vec::new();
+                for c in 0..n {
+                    for r in 0..n {
+                        let x = d[(r, c)];
+                        if x != 0.0 {
+                            v.push((r, c, x / width));
+                        }
+                    }
+                }
+                v
+            };
+            let (ek, em) = (entries(&dk), entries(&dm));
             for (i, m) in ev.modes.iter().enumerate() {
-                let dl = phi.column(i).dot(&dk_phi.column(i)) - m.omega2 * phi.column(i).dot(&dm_phi.column(i));
+                let phi = &m.shape;
+                let quad = |e: &[(usize, usize, f64)]| e.iter().map(|&(r, c, x)| phi[r] * x * phi[c]).sum::<f64>();
+                let dl = quad(&ek) - m.omega2 * quad(&em);
                 let df = dl / (8.0 * std::f64::consts::PI.powi(2) * m.f_hz);
                 let (_, d0) = observed_frequency(m.f_hz, kn0.bone_loss_factor, kn0.flesh_damping);
                 let post = (observed_frequency(m.f_hz, ku.bone_loss_factor, ku.flesh_damping).0
@@ -342,7 +369,8 @@ pub fn select_effects(names: Option<&[String]>) -> Result<Vec<&'static Effect>, 
 pub fn observations(problem: &Problem, data: &Measurements) -> Result<(Vec<Observation>, Holdout), DiagnosisError> {
     if !data.frfs.is_empty() || !data.strains.is_empty() {
         return Err(DiagnosisError::Unsupported(
-            "this version diagnoses natural frequencies only; FRF and strain observations are read and validated but not yet modelled".into(),
+            "this version diagnoses natural frequencies only; FRF and strain observations are read and validated but not yet modelled"
+                .into(),
         ));
     }
     let mut obs: Vec<Observation> = Vec::new();
@@ -359,7 +387,9 @@ pub fn observations(problem: &Problem, data: &Measurements) -> Result<(Vec<Obser
             Some(l) => l.clone(),
             None => base_modes
                 .iter()
-                .filter(|m| !obs.iter().any(|o| o.label == m.label) && !data.frequencies.iter().any(|g| g.label.as_deref() == Some(&m.label)))
+                .filter(|m| {
+                    !obs.iter().any(|o| o.label == m.label) && !data.frequencies.iter().any(|g| g.label.as_deref() == Some(&m.label))
+                })
                 .min_by(|a, b| (a.f_hz - f.f_hz).abs().total_cmp(&(b.f_hz - f.f_hz).abs()))
                 .map(|m| m.label.clone())
                 .ok_or_else(|| DiagnosisError::Data(format!("no model mode left to pair with {} Hz", f.f_hz)))?,
@@ -388,7 +418,13 @@ pub fn observations(problem: &Problem, data: &Measurements) -> Result<(Vec<Obser
     Ok((obs, holdout))
 }
 
-fn candidate<'a>(problem: &'a Problem<'a>, effect: Option<&'static Effect>, obs: &[Observation], rows: Vec<usize>, width: f64) -> CandidateForward<'a> {
+fn candidate<'a>(
+    problem: &'a Problem<'a>,
+    effect: Option<&'static Effect>,
+    obs: &[Observation],
+    rows: Vec<usize>,
+    width: f64,
+) -> CandidateForward<'a> {
     let pri = problem.subject.materials.priors();
     let free: Vec<usize> = (0..5).filter(|&j| pri[j].sd.is_some()).collect();
     let names = ["E1", "E2", "rho1", "rho2", "rho3"];
@@ -524,14 +560,24 @@ fn gap(obs: &[&Observation], before: &[f64], after: &[f64]) -> Gap {
 }
 
 /// Runs the diagnosis.
-pub fn diagnose(problem: &Problem, data: &Measurements, effects: &[&'static Effect], opts: &DiagnoseOptions) -> Result<Diagnosis, DiagnosisError> {
+pub fn diagnose(
+    problem: &Problem,
+    data: &Measurements,
+    effects: &[&'static Effect],
+    opts: &DiagnoseOptions,
+) -> Result<Diagnosis, DiagnosisError> {
     let (obs, holdout) = observations(problem, data)?;
     let mut candidates: Vec<Option<&'static Effect>> = vec![None];
     candidates.extend(effects.iter().map(|&e| Some(e)));
     let mut fits: Vec<Fitted> = candidates.par_iter().map(|&e| fit_candidate(problem, e, &obs, 1.0, opts)).collect();
     let base = match fits[0].fit.clone() {
         Some(f) => f,
-        None => return Err(DiagnosisError::Data(format!("the base model could not be fitted: {}", fits[0].result.failure.clone().unwrap_or_default()))),
+        None => {
+            return Err(DiagnosisError::Data(format!(
+                "the base model could not be fitted: {}",
+                fits[0].result.failure.clone().unwrap_or_default()
+            )))
+        }
     };
     // Posterior model probabilities under equal prior odds.
     let lmax = fits.iter().map(|f| f.result.log_evidence).fold(f64::NEG_INFINITY, f64::max);
@@ -551,9 +597,17 @@ pub fn diagnose(problem: &Problem, data: &Measurements, effects: &[&'static Effe
         ambiguity_set.push(r.effect.clone());
         mass += r.probability;
     }
-    let verdict = match ranking.iter().find(|r| r.passes_check) {
-        None => "unexplained".to_string(),
-        Some(r) => r.effect.clone(),
+    // Name an effect only on strong evidence over the base model (Kass & Raftery: a Bayes
+    // factor above 20) or when the base model fails the check and the effect passes it.
+    let none = ranking.iter().find(|r| r.effect == "none").expect("the base model is always a candidate");
+    let top = &ranking[0];
+    let verdict = if none.passes_check && (top.effect == "none" || top.log_evidence - none.log_evidence < STRONG_LOG_BAYES_FACTOR) {
+        "none".to_string()
+    } else {
+        match ranking.iter().find(|r| r.passes_check) {
+            None => "unexplained".to_string(),
+            Some(r) => r.effect.clone(),
+        }
     };
     // Prior-width sensitivity: the best effects refitted with their effect priors ½× and 2× as wide.
     let mut prior_width_sensitivity = Vec::new();
@@ -609,7 +663,14 @@ fn where_report(problem: &Problem, obs: &[Observation], pred: &[f64], base: &Fit
     let residuals: Vec<ResidualEntry> = obs
         .iter()
         .zip(pred)
-        .map(|(o, &p)| ResidualEntry { label: o.label.clone(), measured_hz: o.f_hz, model_hz: p, sd_hz: o.sd_hz, z: (o.f_hz - p) / o.sd_hz, holdout: o.holdout })
+        .map(|(o, &p)| ResidualEntry {
+            label: o.label.clone(),
+            measured_hz: o.f_hz,
+            model_hz: p,
+            sd_hz: o.sd_hz,
+            z: (o.f_hz - p) / o.sd_hz,
+            holdout: o.holdout,
+        })
         .collect();
     let mut groups = Vec::new();
     let mut push = |name: String, members: Vec<&ResidualEntry>| {
@@ -618,7 +679,13 @@ fn where_report(problem: &Problem, obs: &[Observation], pred: &[f64], base: &Fit
         }
         let chi2: f64 = members.iter().map(|r| r.z * r.z).sum();
         let n = members.len();
-        groups.push(Group { group: name, n, chi2, p_value: chi2_survival(chi2, n), mean_z: members.iter().map(|r| r.z).sum::<f64>() / n as f64 });
+        groups.push(Group {
+            group: name,
+            n,
+            chi2,
+            p_value: chi2_survival(chi2, n),
+            mean_z: members.iter().map(|r| r.z).sum::<f64>() / n as f64,
+        });
     };
     for fam in [Family::FML, Family::FAP, Family::T, Family::L] {
         push(format!("family {}", fam.name()), residuals.iter().zip(obs).filter(|(_, o)| o.family() == fam).map(|(r, _)| r).collect());
@@ -680,4 +747,76 @@ fn where_report(problem: &Problem, obs: &[Observation], pred: &[f64], base: &Fit
         })
         .collect();
     Ok(Where { residuals, groups, regions })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::beam_model::BeamModel;
+
+    #[test]
+    fn jacobian_matches_finite_differences_of_the_eigen_frequencies() {
+        // Every effect's column (and the materials') against central differences of the full
+        // prediction (an eigen solve per point) with a step of 1 % prior sd: truncation error
+        // O(h²) ~ 1e-4 relative, so 2e-3 of the column's largest entry is a real check.
+        let s = crate::default_subject::subject();
+        let bm = BeamModel::build(&s, Default::default()).unwrap();
+        let model = TibiaModel::new(&s, bm.sections, 1);
+        let problem = Problem { model: &model, subject: &s, base: Knobs::default() };
+        let obs: Vec<Observation> = ["FML-1", "FAP-1", "T-1", "FML-2", "FAP-2", "FML-3", "FAP-3", "L-1"]
+            .iter()
+            .map(|l| Observation { label: l.to_string(), f_hz: 3000.0, sd_hz: 1.0, holdout: false })
+            .collect();
+        for e in effects::LIBRARY {
+            let cf = candidate(&problem, Some(e), &obs, (0..obs.len()).collect(), 1.0);
+            // a point off the bounds, with every effect parameter switched on
+            let theta: Vec<f64> = cf
+                .params
+                .iter()
+                .enumerate()
+                .map(|(k, p)| {
+                    let t = if k < cf.n_materials { p.mean } else { p.mean + 0.7 * p.sd };
+                    t.clamp(p.lo + 0.05 * p.sd, p.hi)
+                })
+                .collect();
+            let j = cf.full_jacobian(&theta).unwrap();
+            for c in 0..theta.len() {
+                let h = 1e-2 * cf.params[c].sd;
+                let mut tu = theta.clone();
+                let mut td = theta.clone();
+                tu[c] += h;
+                td[c] -= h;
+                let fu = cf.evaluate(&tu).unwrap().f.clone();
+                let fd = cf.evaluate(&td).unwrap().f.clone();
+                let col_max = (0..obs.len()).map(|i| j[(i, c)].abs()).fold(0.0, f64::max);
+                for i in 0..obs.len() {
+                    let numeric = (fu[i] - fd[i]) / (2.0 * h);
+                    assert!(
+                        (numeric - j[(i, c)]).abs() <= 2e-3 * col_max + 1e-9,
+                        "{} / {}: {} analytic {} vs numeric {numeric}",
+                        e.name,
+                        cf.params[c].name,
+                        obs[i].label,
+                        j[(i, c)]
+                    );
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn observed_frequency_derivatives_match_finite_differences() {
+        // Dispersion and damping are closed forms; their derivatives are checked at 1e-6.
+        let (f, eta, zeta) = (1500.0, 0.05, 0.04);
+        let (_, d) = observed_frequency(f, eta, zeta);
+        let num = |g: &dyn Fn(f64) -> f64, x: f64, h: f64| (g(x + h) - g(x - h)) / (2.0 * h);
+        let df = num(&|x| observed_frequency(x, eta, zeta).0, f, 1e-3);
+        let de = num(&|x| observed_frequency(f, x, zeta).0, eta, 1e-6);
+        let dz = num(&|x| observed_frequency(f, eta, x).0, zeta, 1e-6);
+        for (a, n) in [(d[0], df), (d[1], de), (d[2], dz)] {
+            assert!((a - n).abs() < 1e-6 * n.abs().max(1.0), "{a} vs {n}");
+        }
+        // at 1 kHz the dispersion leaves the frequency alone (E is quoted there)
+        assert!((observed_frequency(1000.0, 0.05, 0.0).0 - 1000.0 * (1.0f64 - 0.025 * 0.025).sqrt()).abs() < 1e-9);
+    }
 }

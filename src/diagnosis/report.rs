@@ -36,8 +36,12 @@ pub fn summary(d: &Diagnosis) -> String {
     }
     let _ = writeln!(s, "\nwhich: ranking by log evidence");
     for r in &d.which.ranking {
-        let pars: Vec<String> =
-            r.parameters.iter().skip_while(|p| ["E1", "E2", "rho1", "rho2", "rho3"].contains(&p.name.as_str())).map(|p| format!("{} = {:.4} ± {:.4}", p.name, p.value, p.sd)).collect();
+        let pars: Vec<String> = r
+            .parameters
+            .iter()
+            .skip_while(|p| ["E1", "E2", "rho1", "rho2", "rho3"].contains(&p.name.as_str()))
+            .map(|p| format!("{} = {:.4} ± {:.4}", p.name, p.value, p.sd))
+            .collect();
         let _ = writeln!(
             s,
             "  {:<28} ln Z {:>9.2}  P {:.3}  chi2/n fit {:>7.2} held {:>7}  {}{}",

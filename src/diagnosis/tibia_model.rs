@@ -109,14 +109,17 @@ impl TibiaModel {
             .collect();
         let fibula = BeamModel::from_sections(fib_sections, g_over_e, ModelOptions::default()).expect("a uniform tube is a valid beam");
         let options = ModelOptions { elements_per_segment, ..Default::default() };
-        let base_tibia = std::sync::Arc::new(BeamModel::from_sections(sections.clone(), g_over_e, options).expect("the subject's sections build"));
+        let base_tibia =
+            std::sync::Arc::new(BeamModel::from_sections(sections.clone(), g_over_e, options).expect("the subject's sections build"));
         TibiaModel { sections, g_over_e, poisson, elements_per_segment, sensor, fibula, base_tibia }
     }
 
     /// The tibia beam for the knobs that change its element matrices.
     fn tibia(&self, kn: &Knobs) -> Result<std::sync::Arc<BeamModel>, TibiaModelError> {
         let d = Knobs::default();
-        if (kn.shear_compliance, kn.rotary_inertia, kn.twist, kn.compact_g_over_e) == (d.shear_compliance, d.rotary_inertia, d.twist, d.compact_g_over_e) {
+        if (kn.shear_compliance, kn.rotary_inertia, kn.twist, kn.compact_g_over_e)
+            == (d.shear_compliance, d.rotary_inertia, d.twist, d.compact_g_over_e)
+        {
             return Ok(self.base_tibia.clone());
         }
         let mut g = self.g_over_e;
@@ -224,7 +227,8 @@ impl TibiaModel {
         let (y0, y1) = (s[0].y, s[s.len() - 1].y);
         let mut v = (0.0, 0.0);
         for w in s.windows(2) {
-            let a = 0.5 * (w[0].get(MaterialId::Cancellous).map_or(0.0, |c| c.area) + w[1].get(MaterialId::Cancellous).map_or(0.0, |c| c.area));
+            let a =
+                0.5 * (w[0].get(MaterialId::Cancellous).map_or(0.0, |c| c.area) + w[1].get(MaterialId::Cancellous).map_or(0.0, |c| c.area));
             let dv = a * (w[1].y - w[0].y);
             let mid = (0.5 * (w[0].y + w[1].y) - y0) / (y1 - y0);
             if mid < 0.2 {
@@ -243,6 +247,24 @@ fn tributary_lengths(y: &[f64]) -> Vec<f64> {
 }
 
 impl System {
+    /// `(φᵀ ∂K/∂b_j φ, φᵀ ∂M/∂b_j φ)` for material parameter j (E1, E2, ρ1, ρ2, ρ3): the
+    /// matrices are linear in them (seed 000 eq. A7), the fibula being compact bone.
+    pub fn material_quadratic(&self, model: &TibiaModel, kn: &Knobs, j: usize, phi: &DVector<f64>) -> (f64, f64) {
+        let nt = self.tibia.ndof();
+        let pt = phi.rows(0, nt);
+        let q = |a: &DMatrix<f64>| pt.dot(&(a * pt));
+        let nf = if kn.ligament.is_some() { model.fibula.ndof() } else { 0 };
+        let pf = phi.rows(nt, nf);
+        let qf = |a: &DMatrix<f64>| if nf > 0 { pf.dot(&(a * pf)) } else { 0.0 };
+        match j {
+            0 => (q(&self.tibia.k_unit[0]) + qf(&model.fibula.k_unit[0]), 0.0),
+            1 => (q(&self.tibia.k_unit[1]), 0.0),
+            2 => (0.0, q(&self.tibia.m_unit[0]) + qf(&model.fibula.m_unit[0])),
+            3 => (0.0, q(&self.tibia.m_unit[1])),
+            _ => (0.0, kn.marrow_mass * q(&self.tibia.m_unit[2])),
+        }
+    }
+
     /// Solves the eigenproblem and labels the tibia's elastic modes (FML-1, T-1, ...) up to
     /// `f_max_hz` (labelling is by order within a family, so every lower mode is labelled).
     pub fn modes(&self, f_max_hz: f64) -> Result<Vec<LabelledMode>, TibiaModelError> {
@@ -302,7 +324,9 @@ pub fn region_sensitivities(sys: &System, modes: &[&LabelledMode]) -> (Vec<Vec<f
     let nt = sys.tibia.ndof();
     let y = &sys.tibia.node_y;
     let (y0, y1) = (y[0], y[y.len() - 1]);
-    let region_of = |yy: f64| REGIONS.iter().position(|&(_, a, b)| (yy - y0) / (y1 - y0) <= b + 1e-12 && (yy - y0) / (y1 - y0) >= a - 1e-12).unwrap_or(0);
+    let region_of = |yy: f64| {
+        REGIONS.iter().position(|&(_, a, b)| (yy - y0) / (y1 - y0) <= b + 1e-12 && (yy - y0) / (y1 - y0) >= a - 1e-12).unwrap_or(0)
+    };
     let mut ks = Vec::new();
     let mut ms = Vec::new();
     for m in modes {

@@ -1,0 +1,340 @@
+//! Proof on withheld effects (`tibiafmu diagnose-bench`): for each effect of the library and
+//! for "none", synthetic measurements come from a richer truth than the model under test —
+//! the effect switched on at a physiological magnitude drawn at random, material values drawn
+//! from their priors, a finer discretisation (two elements per station interval) — plus
+//! Gaussian noise at a multiple of the seed's sd. The base model gets the data with the effect
+//! withheld and the diagnosis is scored. Never the inverse crime: the truth is never the model
+//! being fitted.
+//!
+//! Observables: seed 000's seven measured modes with their sd (fitted), and the four modes the
+//! seed saw as uncertain peaks (T-2, L-1, FML-4, FAP-4) at 1 % sd, held out.
+
+use std::collections::BTreeMap;
+
+use nalgebra::{DMatrix, DVector};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use rand_distr::{Distribution, Normal};
+use rayon::prelude::*;
+use serde::Serialize;
+
+use super::effects::{Effect, Knobs, LIBRARY};
+use super::measurements::{FrequencyObservation, Measurements};
+use super::tibia_model::{observed_frequency, TibiaModel};
+use super::{candidate, diagnose, DiagnoseOptions, DiagnosisError, Observation, Problem};
+use crate::section::StationSection;
+use crate::subject::Subject;
+
+/// Fitted observables and their 1× sd [Hz] (seed 000 table 1).
+pub const FITTED: [(&str, f64); 7] =
+    [("FML-1", 1.0), ("FAP-1", 2.0), ("T-1", 4.0), ("FML-2", 3.0), ("FAP-2", 10.0), ("FML-3", 23.0), ("FAP-3", 68.0)];
+/// Held-out observables (sd 1 % of the frequency at 1×).
+pub const HELD_OUT: [&str; 4] = ["T-2", "L-1", "FML-4", "FAP-4"];
+const HELD_OUT_SD_FRACTION: f64 = 0.01;
+
+#[derive(Clone, Debug)]
+pub struct BenchSettings {
+    pub replicates: usize,
+    pub noise_levels: Vec<f64>,
+    pub seed: u64,
+    /// Elements per station interval of the truth model (the model under test uses 1).
+    pub truth_elements_per_segment: usize,
+    /// Effects in play (default: the whole library).
+    pub effects: Vec<&'static Effect>,
+}
+
+impl Default for BenchSettings {
+    fn default() -> Self {
+        BenchSettings {
+            replicates: 10,
+            noise_levels: vec![1.0, 2.0],
+            seed: 2026,
+            truth_elements_per_segment: 2,
+            effects: LIBRARY.iter().collect(),
+        }
+    }
+}
+
+/// One replicate's outcome.
+#[derive(Clone, Debug, Serialize)]
+pub struct Trial {
+    pub truth: String,
+    pub replicate: usize,
+    pub truth_parameters: Vec<f64>,
+    pub top1: String,
+    pub verdict: String,
+    pub ambiguity_set: Vec<String>,
+    /// 1 − χ²_held-out(base + true effect) / χ²_held-out(base).
+    pub heldout_shrink: Option<f64>,
+}
+
+/// The score at one noise level.
+#[derive(Clone, Debug, Serialize)]
+pub struct BenchReport {
+    pub data: &'static str,
+    pub noise: f64,
+    pub replicates: usize,
+    /// Top-1 accuracy over replicates whose truth is an effect the data can separate.
+    pub top1_accuracy_separable: f64,
+    /// Fraction of all replicates (every truth, "none" included) whose truth is in the ambiguity set.
+    pub ambiguity_coverage: f64,
+    /// Fraction of "none" truths for which the verdict names an effect.
+    pub false_positive_none: f64,
+    /// Median held-out gap shrinkage when the true (separable) effect is added.
+    pub median_heldout_shrink: f64,
+    pub separable: Vec<String>,
+    /// `[a, b, why]`; `b` is "none" for an effect too small to see.
+    pub confounded_pairs: Vec<[String; 3]>,
+    pub confusion: BTreeMap<String, BTreeMap<String, usize>>,
+    /// Replicates that could not be scored, with the reason (e.g. the truth lost a mode
+    /// label to a fibula mode).
+    pub skipped: Vec<String>,
+    pub trials: Vec<Trial>,
+}
+
+fn observables(truth_f: &[f64], noise: f64) -> Vec<(String, f64, bool)> {
+    let mut v: Vec<(String, f64, bool)> = FITTED.iter().map(|&(l, sd)| (l.to_string(), sd * noise, false)).collect();
+    v.extend(HELD_OUT.iter().enumerate().map(|(i, &l)| (l.to_string(), HELD_OUT_SD_FRACTION * truth_f[FITTED.len() + i] * noise, true)));
+    v
+}
+
+fn labels() -> Vec<String> {
+    FITTED.iter().map(|x| x.0.to_string()).chain(HELD_OUT.iter().map(|x| x.to_string())).collect()
+}
+
+/// Draws a truth for `effect` (None: no effect): material values from their priors and the
+/// effect's parameters at a physiological departure from the base.
+fn draw_truth(subject: &Subject, effect: Option<&Effect>, rng: &mut ChaCha8Rng) -> ([f64; 5], Knobs, Vec<f64>) {
+    let pri = subject.materials.priors();
+    let b = pri.map(|p| match p.sd {
+        Some(sd) => {
+            let v: f64 = Normal::new(p.mean, sd).unwrap().sample(rng);
+            v.max(0.3 * p.mean)
+        }
+        None => p.mean,
+    });
+    let mut kn = Knobs::default();
+    let mut theta = Vec::new();
+    if let Some(e) = effect {
+        for p in e.parameters {
+            let off = if p.off.is_nan() { subject.materials.compact.g_over_e } else { p.off };
+            let mag = rng.gen_range(p.truth[0]..=p.truth[1]);
+            let sign = if p.signed && rng.gen_bool(0.5) { -1.0 } else { 1.0 };
+            let t = off + sign * mag;
+            theta.push(t.clamp(p.lo, p.hi));
+        }
+        (e.apply)(&mut kn, &theta);
+    }
+    (b, kn, theta)
+}
+
+fn truth_frequencies(model: &TibiaModel, b: [f64; 5], kn: &Knobs) -> Option<Vec<f64>> {
+    let sys = model.assemble(b, kn).ok()?;
+    let modes = sys.modes(6000.0).ok()?;
+    labels()
+        .iter()
+        .map(|l| modes.iter().find(|m| &m.label == l).map(|m| observed_frequency(m.f_hz, kn.bone_loss_factor, kn.flesh_damping).0))
+        .collect()
+}
+
+/// Which effects the fitted data can separate, decided before any run from the linearised
+/// problem at the prior means: each candidate c is a linear-Gaussian model of the whitened
+/// fitted frequencies, `y = J_b z + s_c u + ε` (materials z ~ N(0, I), the effect's amplitude
+/// u ~ N(0, σ_c²), noise ε ~ N(0, I)), whose evidence is exact. For data made by effect a at its
+/// typical magnitude (plus material scatter and noise), the expected log Bayes factor of a over
+/// b is computed in closed form; a pair is confounded when it falls below ln 3 ("not worth
+/// more than a bare mention", Kass & Raftery 1995). b = "none" means a is too small to see.
+fn confounding(problem: &Problem, effects: &[&'static Effect], noise: f64) -> Result<(Vec<String>, Vec<[String; 3]>), DiagnosisError> {
+    let obs: Vec<Observation> =
+        FITTED.iter().map(|&(l, sd)| Observation { label: l.into(), f_hz: 3000.0, sd_hz: sd * noise, holdout: false }).collect();
+    let rows: Vec<usize> = (0..obs.len()).collect();
+    let base = candidate(problem, None, &obs, rows.clone(), 1.0);
+    let theta0: Vec<f64> = base.params.iter().map(|p| p.mean).collect();
+    let jb = base.full_jacobian(&theta0)?;
+    let n = obs.len();
+    let jbz = DMatrix::from_fn(n, jb.ncols(), |i, c| jb[(i, c)] * base.params[c].sd / obs[i].sd_hz);
+    let c_none = DMatrix::identity(n, n) + &jbz * jbz.transpose();
+    // (name, whitened signature per unit amplitude, prior sd, typical magnitude)
+    let mut sig: Vec<(String, DVector<f64>, f64, f64)> = vec![("none".into(), DVector::zeros(n), 0.0, 0.0)];
+    for &e in effects {
+        let cf = candidate(problem, Some(e), &obs, rows.clone(), 1.0);
+        let theta: Vec<f64> = cf.params.iter().map(|p| p.mean.clamp(p.lo, p.hi)).collect();
+        let j = cf.full_jacobian(&theta)?;
+        let k = theta.len() - e.parameters.len();
+        let p = &e.parameters[0];
+        let s = DVector::from_iterator(n, (0..n).map(|i| j[(i, k)] / obs[i].sd_hz));
+        sig.push((e.name.to_string(), s, p.prior_sd, 0.5 * (p.truth[0] + p.truth[1])));
+    }
+    let cov = |c: usize| -> DMatrix<f64> {
+        let (_, s, sd, _) = &sig[c];
+        &c_none + s * s.transpose() * (sd * sd)
+    };
+    let expected_log_evidence = |c: usize, truth: usize| -> f64 {
+        let cc = cov(c).cholesky().expect("covariances are positive definite");
+        let y = &sig[truth].1 * sig[truth].3;
+        let quad = y.dot(&cc.solve(&y));
+        let tr = cc.solve(&c_none).trace();
+        let log_det: f64 = 2.0 * cc.l().diagonal().iter().map(|d| d.ln()).sum::<f64>();
+        -0.5 * (quad + tr + log_det)
+    };
+    let threshold = 3f64.ln();
+    let mut pairs = Vec::new();
+    for a in 1..sig.len() {
+        let own = expected_log_evidence(a, a);
+        for b in 0..sig.len() {
+            if b == a {
+                continue;
+            }
+            let bf = own - expected_log_evidence(b, a);
+            if bf < threshold {
+                let (na, nb) = (sig[a].0.clone(), sig[b].0.clone());
+                if b > 0 && pairs.iter().any(|p: &[String; 3]| p[0] == nb && p[1] == na) {
+                    continue;
+                }
+                let why = if b == 0 {
+                    format!(
+                        "at its typical magnitude, data made by it favour it over the base model by an expected Bayes factor of only {:.2}",
+                        bf.exp()
+                    )
+                } else {
+                    format!(
+                        "data made by {na} at its typical magnitude favour it over {nb} by an expected Bayes factor of only {:.2}",
+                        bf.exp()
+                    )
+                };
+                pairs.push([na, nb, why]);
+            }
+        }
+    }
+    let separable = sig[1..].iter().map(|x| x.0.clone()).filter(|n| !pairs.iter().any(|p| &p[0] == n || &p[1] == n)).collect();
+    Ok((separable, pairs))
+}
+
+/// Runs the benchmark: one report per noise level.
+pub fn run(subject: &Subject, sections: &[StationSection], settings: &BenchSettings) -> Result<Vec<BenchReport>, DiagnosisError> {
+    let model = TibiaModel::new(subject, sections.to_vec(), 1);
+    let truth_model = TibiaModel::new(subject, sections.to_vec(), settings.truth_elements_per_segment);
+    let problem = Problem { model: &model, subject, base: Knobs::default() };
+    let opts = DiagnoseOptions { prior_width_check: false, ..Default::default() };
+    let truths: Vec<Option<&'static Effect>> = std::iter::once(None).chain(settings.effects.iter().map(|&e| Some(e))).collect();
+    let mut reports = Vec::new();
+    for (ni, &noise) in settings.noise_levels.iter().enumerate() {
+        let (separable, mut confounded_pairs) = confounding(&problem, &settings.effects, noise)?;
+        let jobs: Vec<(usize, usize)> = (0..truths.len()).flat_map(|t| (0..settings.replicates).map(move |r| (t, r))).collect();
+        let outcomes: Vec<Result<Trial, String>> = jobs
+            .par_iter()
+            .map(|&(ti, rep)| -> Result<Result<Trial, String>, DiagnosisError> {
+                let truth = truths[ti];
+                let stream = settings.seed ^ ((ni as u64) << 48) ^ ((ti as u64) << 32) ^ rep as u64;
+                let mut rng = ChaCha8Rng::seed_from_u64(stream);
+                let (b, kn, theta) = draw_truth(subject, truth, &mut rng);
+                let Some(f) = truth_frequencies(&truth_model, b, &kn) else {
+                    return Ok(Err(format!(
+                        "truth {} replicate {rep}: the truth model lost a mode label",
+                        truth.map_or("none", |e| e.name)
+                    )));
+                };
+                let obs = observables(&f, noise);
+                let frequencies = obs
+                    .iter()
+                    .zip(&f)
+                    .map(|((l, sd, hold), &fv)| FrequencyObservation {
+                        label: Some(l.clone()),
+                        mode: None,
+                        f_hz: fv + Normal::new(0.0, *sd).unwrap().sample(&mut rng),
+                        sd_hz: *sd,
+                        holdout: Some(*hold),
+                    })
+                    .collect();
+                let data = Measurements { frequencies, ..Default::default() };
+                let effects: Vec<&'static Effect> = settings.effects.clone();
+                let d = match diagnose(&problem, &data, &effects, &opts) {
+                    Ok(d) => d,
+                    Err(e) => return Ok(Err(format!("truth {} replicate {rep}: {e}", truth.map_or("none", |e| e.name)))),
+                };
+                let name = truth.map_or("none", |e| e.name).to_string();
+                let chi_h = |n: &str| d.which.ranking.iter().find(|r| r.effect == n).and_then(|r| r.chi2_per_obs_heldout);
+                let heldout_shrink = match (truth, chi_h("none")) {
+                    (Some(e), Some(c0)) if c0 > 0.0 => chi_h(e.name).map(|c| 1.0 - c / c0),
+                    _ => None,
+                };
+                Ok(Ok(Trial {
+                    truth: name,
+                    replicate: rep,
+                    truth_parameters: theta,
+                    top1: d.which.ranking[0].effect.clone(),
+                    verdict: d.which.verdict.clone(),
+                    ambiguity_set: d.which.ambiguity_set.clone(),
+                    heldout_shrink,
+                }))
+            })
+            .collect::<Result<_, _>>()?;
+        let skipped: Vec<String> = outcomes.iter().filter_map(|o| o.as_ref().err().cloned()).collect();
+        let trials: Vec<Trial> = outcomes.into_iter().filter_map(Result::ok).collect();
+        let mut confusion: BTreeMap<String, BTreeMap<String, usize>> = BTreeMap::new();
+        for t in &trials {
+            *confusion.entry(t.truth.clone()).or_default().entry(t.top1.clone()).or_default() += 1;
+        }
+        // Pairs the runs themselves confuse in at least a third of a truth's replicates.
+        for (truth, named) in &confusion {
+            let total: usize = named.values().sum();
+            for (n, &c) in named {
+                if n != truth
+                    && 3 * c >= total
+                    && total > 0
+                    && !confounded_pairs.iter().any(|p| (&p[0] == truth && &p[1] == n) || (&p[1] == truth && &p[0] == n))
+                {
+                    confounded_pairs.push([truth.clone(), n.clone(), format!("named instead in {c} of {total} replicates")]);
+                }
+            }
+        }
+        let sep: Vec<&Trial> = trials.iter().filter(|t| separable.contains(&t.truth)).collect();
+        let frac = |num: usize, den: usize| if den == 0 { f64::NAN } else { num as f64 / den as f64 };
+        let top1 = frac(sep.iter().filter(|t| t.top1 == t.truth).count(), sep.len());
+        let coverage = frac(trials.iter().filter(|t| t.ambiguity_set.contains(&t.truth)).count(), trials.len());
+        let nones: Vec<&Trial> = trials.iter().filter(|t| t.truth == "none").collect();
+        let fp = frac(nones.iter().filter(|t| t.verdict != "none" && t.verdict != "unexplained").count(), nones.len());
+        let mut shrink: Vec<f64> = sep.iter().filter_map(|t| t.heldout_shrink).collect();
+        shrink.sort_by(f64::total_cmp);
+        let median = if shrink.is_empty() { f64::NAN } else { shrink[shrink.len() / 2] };
+        reports.push(BenchReport {
+            data: "frequencies",
+            noise,
+            replicates: settings.replicates,
+            top1_accuracy_separable: top1,
+            ambiguity_coverage: coverage,
+            false_positive_none: fp,
+            median_heldout_shrink: median,
+            separable: separable.clone(),
+            confounded_pairs,
+            confusion,
+            skipped,
+            trials,
+        });
+    }
+    Ok(reports)
+}
+
+/// A text summary of one report.
+pub fn summary(r: &BenchReport) -> String {
+    use std::fmt::Write;
+    let mut s = String::new();
+    let _ = writeln!(s, "data {} at {}x noise, {} replicates per truth ({} skipped)", r.data, r.noise, r.replicates, r.skipped.len());
+    for k in &r.skipped {
+        let _ = writeln!(s, "  skipped: {k}");
+    }
+    let _ = writeln!(s, "  top-1 accuracy (separable effects)  {:.1} %", 100.0 * r.top1_accuracy_separable);
+    let _ = writeln!(s, "  truth in ambiguity set              {:.1} %", 100.0 * r.ambiguity_coverage);
+    let _ = writeln!(s, "  false positives on none             {:.1} %", 100.0 * r.false_positive_none);
+    let _ = writeln!(s, "  median held-out gap shrinkage       {:.1} %", 100.0 * r.median_heldout_shrink);
+    let _ = writeln!(s, "  separable: {}", r.separable.join(", "));
+    for p in &r.confounded_pairs {
+        let _ = writeln!(s, "  confounded: {} ~ {}: {}", p[0], p[1], p[2]);
+    }
+    let _ = writeln!(s, "  confusion (truth: named x count):");
+    for (t, named) in &r.confusion {
+        let row: Vec<String> = named.iter().map(|(n, c)| format!("{n} x{c}")).collect();
+        let _ = writeln!(s, "    {t}: {}", row.join(", "));
+    }
+    s
+}

@@ -1,0 +1,190 @@
+//! Gap diagnosis end to end on synthetic data from a richer truth (two elements per station
+//! interval against the model's one), where the right answer is known.
+
+use tibiafmu::beam_model::{BeamModel, ModelOptions};
+use tibiafmu::default_subject;
+use tibiafmu::diagnosis::bench::{self, BenchSettings, FITTED, HELD_OUT};
+use tibiafmu::diagnosis::effects::Knobs;
+use tibiafmu::diagnosis::measurements::{FrequencyObservation, Measurements};
+use tibiafmu::diagnosis::tibia_model::{observed_frequency, TibiaModel};
+use tibiafmu::diagnosis::{diagnose, select_effects, DiagnoseOptions, Problem};
+use tibiafmu::subject::Subject;
+
+fn setup() -> (Subject, Vec<tibiafmu::section::StationSection>) {
+    let s = default_subject::subject();
+    let m = BeamModel::build(&s, ModelOptions::default()).unwrap();
+    (s, m.sections)
+}
+
+/// Noise-free frequencies of the finer truth model with `knobs`, at the prior-mean materials
+/// scaled by `e_scale` (so the base model has something to recalibrate).
+fn synthetic(subject: &Subject, sections: &[tibiafmu::section::StationSection], knobs: Knobs, e_scale: f64) -> Measurements {
+    let truth = TibiaModel::new(subject, sections.to_vec(), 2);
+    let mut b = subject.materials.priors().map(|p| p.mean);
+    b[0] *= e_scale;
+    let modes = truth.assemble(b, &knobs).unwrap().modes(6000.0).unwrap();
+    let f = |l: &str| {
+        let m = modes.iter().find(|m| m.label == l).unwrap_or_else(|| panic!("truth has no {l}"));
+        observed_frequency(m.f_hz, knobs.bone_loss_factor, knobs.flesh_damping).0
+    };
+    let mut frequencies: Vec<FrequencyObservation> = FITTED
+        .iter()
+        .map(|&(l, sd)| FrequencyObservation { label: Some(l.into()), mode: None, f_hz: f(l), sd_hz: sd, holdout: Some(false) })
+        .collect();
+    frequencies.extend(HELD_OUT.iter().map(|&l| FrequencyObservation {
+        label: Some(l.into()),
+        mode: None,
+        f_hz: f(l),
+        sd_hz: 0.01 * f(l),
+        holdout: Some(true),
+    }));
+    Measurements { frequencies, ..Default::default() }
+}
+
+fn names(v: &[&str]) -> Vec<String> {
+    v.iter().map(|s| s.to_string()).collect()
+}
+
+const FAST: DiagnoseOptions = DiagnoseOptions { max_iterations: 30, prior_width_check: false };
+
+#[test]
+fn a_withheld_support_spring_is_named_and_closes_the_held_out_gap() {
+    // Truth: knee held by 3·10⁵ N/m, E1 4 % off its prior. The library subset includes the
+    // right effect and three that cannot mimic it. The support must top the ranking, be named,
+    // and close ≥ 70 % of the held-out χ² (the issue's bar for the bench median).
+    let (s, sections) = setup();
+    let data = synthetic(&s, &sections, Knobs { knee_support: 3e5, ..Default::default() }, 1.04);
+    let model = TibiaModel::new(&s, sections, 1);
+    let problem = Problem { model: &model, subject: &s, base: Knobs::default() };
+    let effects = select_effects(Some(&names(&[
+        "shear_deformation",
+        "knee_support_stiffness",
+        "cancellous_end_masses",
+        "bone_viscoelastic_damping",
+    ])))
+    .unwrap();
+    let d = diagnose(&problem, &data, &effects, &FAST).unwrap();
+    assert_eq!(d.which.ranking[0].effect, "knee_support_stiffness", "{:#?}", d.which.ranking);
+    assert_eq!(d.which.verdict, "knee_support_stiffness");
+    let k = d.which.ranking[0].parameters.last().unwrap();
+    // Posterior within 3 sd of the truth (discretisation differs, so not exact).
+    assert!((k.value - 3e5).abs() < 3.0 * k.sd + 0.05 * 3e5, "{k:?}");
+    let h = d.how_far.heldout.as_ref().unwrap();
+    assert!(h.fraction_closed > 0.7, "{h:?}");
+    assert_eq!(d.holdout.chosen_by, "flags");
+    // probabilities are a distribution
+    let total: f64 = d.which.ranking.iter().map(|r| r.probability).sum();
+    assert!((total - 1.0).abs() < 1e-12);
+}
+
+#[test]
+fn data_the_base_model_explains_give_none() {
+    // Truth: the base physics on the finer mesh, E1 3 % off. No effect may be named.
+    let (s, sections) = setup();
+    let data = synthetic(&s, &sections, Knobs::default(), 0.97);
+    let model = TibiaModel::new(&s, sections, 1);
+    let problem = Problem { model: &model, subject: &s, base: Knobs::default() };
+    let effects = select_effects(Some(&names(&["knee_support_stiffness", "cancellous_end_masses", "shear_deformation"]))).unwrap();
+    let d = diagnose(&problem, &data, &effects, &FAST).unwrap();
+    assert_eq!(d.which.verdict, "none", "{:#?}", d.which.ranking);
+    assert!(d.which.ambiguity_set.contains(&"none".to_string()));
+}
+
+#[test]
+fn an_effect_outside_the_library_is_unexplained() {
+    // Truth: a strong knee support, but the library offered lacks any support: nothing may
+    // pass the check, and the verdict must say so rather than name a wrong effect.
+    let (s, sections) = setup();
+    let data = synthetic(&s, &sections, Knobs { knee_support: 4e5, ..Default::default() }, 1.0);
+    let model = TibiaModel::new(&s, sections, 1);
+    let problem = Problem { model: &model, subject: &s, base: Knobs::default() };
+    let effects = select_effects(Some(&names(&["marrow_mass", "flesh_damping"]))).unwrap();
+    let d = diagnose(&problem, &data, &effects, &FAST).unwrap();
+    assert_eq!(d.which.verdict, "unexplained", "{:#?}", d.which.ranking);
+}
+
+#[test]
+fn automatic_holdout_takes_the_highest_modes() {
+    let (s, sections) = setup();
+    let mut data = synthetic(&s, &sections, Knobs::default(), 1.0);
+    for f in &mut data.frequencies {
+        f.holdout = None;
+    }
+    let model = TibiaModel::new(&s, sections, 1);
+    let problem = Problem { model: &model, subject: &s, base: Knobs::default() };
+    let (obs, h) = tibiafmu::diagnosis::observations(&problem, &data).unwrap();
+    assert_eq!(h.chosen_by, "auto");
+    // 11 observations → round(11/4) = 3 held out: the three highest frequencies.
+    let mut f: Vec<(f64, bool)> = obs.iter().map(|o| (o.f_hz, o.holdout)).collect();
+    f.sort_by(|a, b| b.0.total_cmp(&a.0));
+    assert!(f[..3].iter().all(|x| x.1) && f[3..].iter().all(|x| !x.1), "{f:?}");
+}
+
+#[test]
+fn unlabelled_frequencies_pair_with_the_nearest_mode() {
+    let (s, sections) = setup();
+    let mut data = synthetic(&s, &sections, Knobs::default(), 1.0);
+    for f in &mut data.frequencies {
+        f.label = None;
+    }
+    let model = TibiaModel::new(&s, sections, 1);
+    let problem = Problem { model: &model, subject: &s, base: Knobs::default() };
+    let (obs, _) = tibiafmu::diagnosis::observations(&problem, &data).unwrap();
+    let expected: Vec<&str> = FITTED.iter().map(|x| x.0).chain(HELD_OUT).collect();
+    let got: Vec<&str> = obs.iter().map(|o| o.label.as_str()).collect();
+    assert_eq!(got, expected);
+}
+
+#[test]
+fn measurement_file_errors_name_the_field() {
+    use tibiafmu::diagnosis::measurements::Measurements as M;
+    let cases = [
+        (r#"{"frequencies": [{"type": "FML-1", "f_hz": 431, "sd_hz": 0}]}"#, "frequencies[0].sd_hz"),
+        (r#"{"frequencies": [{"type": "XX-1", "f_hz": 431, "sd_hz": 1}]}"#, "frequencies[0].type"),
+        (
+            r#"{"frequencies": [{"type": "FML-1", "f_hz": 431, "sd_hz": 1}, {"type": "FML-1", "f_hz": 432, "sd_hz": 1}]}"#,
+            "frequencies[1].type",
+        ),
+        (r#"{"frequencies": [{"type": "FML-1", "f_hz": "x", "sd_hz": 1}]}"#, "frequencies[0].f_hz"),
+        (r#"{"frfs": [{"excitation": "a", "sensor": "b", "f_hz": [1, 2], "magnitude": [1]}]}"#, "frfs[0].accelerance"),
+        (r#"{"frfs": [{"excitation": "a", "sensor": "b", "f_hz": [2, 1], "magnitude": [1, 1]}]}"#, "frfs[0].f_hz"),
+        (
+            r#"{"strains": [{"gauge": "g", "t_s": [0, 1], "microstrain": [1], "sd_microstrain": 1, "loads": "x.csv"}]}"#,
+            "strains[0].microstrain",
+        ),
+        (r#"{}"#, "no observations"),
+    ];
+    for (text, needle) in cases {
+        let e = M::from_json(text).unwrap_err().to_string();
+        assert!(e.contains(needle), "{text}: {e}");
+    }
+    // seed 000's transcription reads as it is
+    let seed = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../shared/data/thomsen1990_excised_tibia.json"))
+        .or_else(|_| std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/examples/data/thomsen1990_measured.json")))
+        .unwrap();
+    assert_eq!(M::from_json(&seed).unwrap().frequencies.len(), 7);
+}
+
+#[test]
+fn small_bench_identifies_separable_effects_and_reports_confounding() {
+    // Three effects, three replicates each at 1× noise. Support stiffness and end masses are
+    // strong and distinct signatures at 1× noise; marrow mass is absorbed by the calibrated
+    // marrow density and must come out confounded with "none".
+    let (s, sections) = setup();
+    let settings = BenchSettings {
+        replicates: 3,
+        noise_levels: vec![1.0],
+        effects: select_effects(Some(&names(&["knee_support_stiffness", "cancellous_end_masses", "marrow_mass"]))).unwrap(),
+        ..Default::default()
+    };
+    let r = &bench::run(&s, &sections, &settings).unwrap()[0];
+    assert!(r.skipped.is_empty(), "{:?}", r.skipped);
+    assert!(r.separable.contains(&"knee_support_stiffness".to_string()), "{:?}", r.confounded_pairs);
+    assert!(r.confounded_pairs.iter().any(|p| p[0] == "marrow_mass" && p[1] == "none"), "{:?}", r.confounded_pairs);
+    assert!(r.top1_accuracy_separable >= 0.9, "{}", bench::summary(r));
+    assert!(r.ambiguity_coverage >= 0.9, "{}", bench::summary(r));
+    assert!(r.false_positive_none <= 0.34, "{}", bench::summary(r));
+    assert!(r.median_heldout_shrink >= 0.7, "{}", bench::summary(r));
+    let total: usize = r.confusion.values().flat_map(|m| m.values()).sum();
+    assert_eq!(total, 4 * 3);
+}
