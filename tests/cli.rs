@@ -110,3 +110,39 @@ fn frf_json_and_the_runs_not_built_yet() {
     assert_eq!(code, 1);
     assert!(out.is_empty() && err.contains("run 5 needs the viscoelastic leg"), "{err}");
 }
+
+#[test]
+fn diagnose_json_and_report() {
+    let dir = tempfile::tempdir().unwrap();
+    let report = dir.path().join("report");
+    let v = json(&[
+        "diagnose",
+        "--data",
+        "thomsen1990",
+        "--effects",
+        "knee_support_stiffness,shear_deformation",
+        "--report",
+        report.to_str().unwrap(),
+        "--json",
+    ]);
+    for key in ["where", "which", "how_far", "holdout"] {
+        assert!(!v[key].is_null(), "missing {key}");
+    }
+    let ranking = v["which"]["ranking"].as_array().unwrap();
+    assert_eq!(ranking.len(), 3, "none + two effects");
+    for r in ranking {
+        for key in ["effect", "log_evidence", "probability", "parameters"] {
+            assert!(!r[key].is_null(), "ranking entry lacks {key}");
+        }
+    }
+    assert!(v["which"]["verdict"].is_string() && v["which"]["ambiguity_set"].is_array());
+    assert!(v["how_far"]["fitted"]["chi2_per_obs_before"].is_f64() && v["how_far"]["heldout"]["fraction_closed"].is_f64());
+    assert_eq!(v["where"]["regions"].as_array().unwrap().len(), 5);
+    for f in ["report.md", "residuals.svg", "evidence.svg", "regions.svg", "before_after.svg"] {
+        assert!(report.join(f).metadata().map(|m| m.len() > 100).unwrap_or(false), "{f} missing");
+    }
+    // unknown effects are refused by name
+    let (code, _, err) = tibiafmu(&["diagnose", "--data", "thomsen1990", "--effects", "gravity"]);
+    assert_eq!(code, 1);
+    assert!(err.contains("unknown effect \"gravity\""), "{err}");
+}

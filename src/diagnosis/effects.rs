@@ -27,7 +27,7 @@ pub struct Knobs {
     pub end_mass: f64,
     /// Soft tissue left on the bone, as a uniform translational mass per length [kg/m].
     pub flesh_mass: f64,
-    /// Modal damping ratio added by soft tissue.
+    /// Viscous damping by soft tissue, as its modal damping ratio at 1 kHz (∝ 1/f).
     pub flesh_damping: f64,
     /// Loss factor η of bone with constant-Q dispersion `E(f) = E (f/1 kHz)^(2η/π)`.
     pub bone_loss_factor: f64,
@@ -133,8 +133,8 @@ pub const LIBRARY: &[Effect] = &[
     },
     Effect {
         name: "flesh_damping",
-        description: "modal damping added by soft tissue",
-        parameters: &[p("flesh_damping_ratio", "-", 0.0, 0.06, 0.0, 0.4, [0.05, 0.12], false)],
+        description: "viscous damping by soft tissue (modal damping ratio falling as 1/f)",
+        parameters: &[p("flesh_damping_ratio_at_1khz", "-", 0.0, 0.06, 0.0, 0.4, [0.05, 0.12], false)],
         apply: |k, t| k.flesh_damping = t[0],
     },
     Effect {

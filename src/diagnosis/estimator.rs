@@ -52,12 +52,14 @@ pub enum FitError<E> {
     Singular,
 }
 
-/// Maximises the posterior of `θ` given data `y ± sd` and the parameters' priors.
+/// Maximises the posterior of `θ` given data `y ± sd` and the parameters' priors, starting
+/// from `start` (default: the prior means; a nearby start only saves iterations).
 pub fn fit<F: Forward>(
     forward: &F,
     params: &[Parameter],
     y: &DVector<f64>,
     sd: &[f64],
+    start: Option<&[f64]>,
     max_iterations: usize,
 ) -> Result<Fit, FitError<F::Error>> {
     let np = params.len();
@@ -66,7 +68,7 @@ pub fn fit<F: Forward>(
         |z: &DVector<f64>| -> Vec<f64> { params.iter().zip(z.iter()).map(|(p, z)| (p.mean + p.sd * z).clamp(p.lo, p.hi)).collect() };
     let z_of = |t: &[f64]| DVector::from_iterator(np, params.iter().zip(t).map(|(p, t)| (t - p.mean) / p.sd));
     let chi2_of = |f: &DVector<f64>| (y - f).iter().zip(w.iter()).map(|(r, w)| r * r * w).sum::<f64>();
-    let mut z = z_of(&theta_of(&DVector::zeros(np)));
+    let mut z = z_of(&theta_of(&start.map_or_else(|| DVector::zeros(np), |t| z_of(t))));
     let mut theta = theta_of(&z);
     let mut f = forward.predict(&theta).map_err(FitError::Model)?;
     let mut objective = chi2_of(&f) + z.norm_squared();
@@ -198,7 +200,7 @@ mod tests {
             .collect();
         let y = DVector::from_row_slice(&[1.0, 2.0, -0.5, 0.8]);
         let sd = [0.3, 0.5, 0.4, 0.2];
-        let fit = fit(&Linear { x: x.clone() }, &params, &y, &sd, 20).unwrap();
+        let fit = fit(&Linear { x: x.clone() }, &params, &y, &sd, None, 20).unwrap();
         let vy = DMatrix::from_diagonal(&DVector::from_iterator(4, sd.iter().map(|s| s * s)));
         let vb = DMatrix::from_diagonal(&DVector::from_iterator(2, params.iter().map(|p| p.sd * p.sd)));
         let mu = DVector::from_iterator(2, params.iter().map(|p| p.mean));

@@ -24,6 +24,8 @@ use crate::subject::Subject;
 use effects::{Effect, Knobs};
 use estimator::{chi2_survival, fit, predictive_check, Fit, Forward, Parameter};
 use measurements::Measurements;
+#[cfg(test)]
+use tibia_model::modal_damping;
 use tibia_model::{observed_frequency, region_sensitivities, TibiaModel, TibiaModelError, REGIONS};
 
 /// Posterior-predictive p-value below which a candidate fails the held-out check.
@@ -465,7 +467,16 @@ struct Fitted {
     fit: Option<Fit>,
 }
 
-fn fit_candidate(problem: &Problem, effect: Option<&'static Effect>, obs: &[Observation], width: f64, opts: &DiagnoseOptions) -> Fitted {
+/// Fits one candidate; `warm` is the base model's posterior mode for the materials, where the
+/// effect's own parameters start at their prior means.
+fn fit_candidate(
+    problem: &Problem,
+    effect: Option<&'static Effect>,
+    obs: &[Observation],
+    width: f64,
+    warm: Option<&[f64]>,
+    opts: &DiagnoseOptions,
+) -> Fitted {
     let rows: Vec<usize> = (0..obs.len()).filter(|&i| !obs[i].holdout).collect();
     let hi: Vec<usize> = (0..obs.len()).filter(|&i| obs[i].holdout).collect();
     let name = effect.map_or("none", |e| e.name).to_string();
@@ -489,7 +500,9 @@ fn fit_candidate(problem: &Problem, effect: Option<&'static Effect>, obs: &[Obse
         },
         fit: None,
     };
-    let f = match fit(&cf, &cf.params, &y, &sd, opts.max_iterations) {
+    let start: Option<Vec<f64>> =
+        warm.map(|w| cf.params.iter().enumerate().map(|(k, p)| if k < w.len() { w[k] } else { p.mean.clamp(p.lo, p.hi) }).collect());
+    let f = match fit(&cf, &cf.params, &y, &sd, start.as_deref(), opts.max_iterations) {
         Ok(f) => f,
         Err(e) => return failed(e.to_string()),
     };
@@ -569,16 +582,19 @@ pub fn diagnose(
     let (obs, holdout) = observations(problem, data)?;
     let mut candidates: Vec<Option<&'static Effect>> = vec![None];
     candidates.extend(effects.iter().map(|&e| Some(e)));
-    let mut fits: Vec<Fitted> = candidates.par_iter().map(|&e| fit_candidate(problem, e, &obs, 1.0, opts)).collect();
-    let base = match fits[0].fit.clone() {
+    // The base model first: its posterior mode warm-starts every effect's fit.
+    let none = fit_candidate(problem, None, &obs, 1.0, None, opts);
+    let base = match none.fit.clone() {
         Some(f) => f,
         None => {
             return Err(DiagnosisError::Data(format!(
                 "the base model could not be fitted: {}",
-                fits[0].result.failure.clone().unwrap_or_default()
+                none.result.failure.clone().unwrap_or_default()
             )))
         }
     };
+    let mut fits: Vec<Fitted> = vec![none];
+    fits.extend(candidates[1..].par_iter().map(|&e| fit_candidate(problem, e, &obs, 1.0, Some(&base.theta), opts)).collect::<Vec<_>>());
     // Posterior model probabilities under equal prior odds.
     let lmax = fits.iter().map(|f| f.result.log_evidence).fold(f64::NEG_INFINITY, f64::max);
     let z: f64 = fits.iter().map(|f| (f.result.log_evidence - lmax).exp()).sum();
@@ -618,7 +634,7 @@ pub fn diagnose(
             let refits: Vec<(String, f64)> = tops
                 .par_iter()
                 .map(|&e| {
-                    let f = fit_candidate(problem, Some(e), &obs, factor, opts);
+                    let f = fit_candidate(problem, Some(e), &obs, factor, Some(&base.theta), opts);
                     (e.name.to_string(), f.result.log_evidence)
                 })
                 .collect();
@@ -818,5 +834,7 @@ mod tests {
         }
         // at 1 kHz the dispersion leaves the frequency alone (E is quoted there)
         assert!((observed_frequency(1000.0, 0.05, 0.0).0 - 1000.0 * (1.0f64 - 0.025 * 0.025).sqrt()).abs() < 1e-9);
+        // viscous flesh: ζ halves when the frequency doubles
+        assert!((modal_damping(2000.0, 0.0, 0.1) - 0.05).abs() < 1e-15);
     }
 }

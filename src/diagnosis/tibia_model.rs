@@ -301,8 +301,14 @@ impl System {
     }
 }
 
+/// Modal damping ratio of a mode at (dispersed) frequency `fp`: hysteretic bone `η/2` plus
+/// viscous soft tissue, whose ratio falls as `1/f` (`zeta_flesh` is its value at 1 kHz).
+pub fn modal_damping(fp: f64, eta: f64, zeta_flesh: f64) -> f64 {
+    0.5 * eta + zeta_flesh * DISPERSION_REFERENCE_HZ / fp
+}
+
 /// Observed frequency of an undamped mode: constant-Q dispersion of bone (`E` quoted at
-/// 1 kHz), then the damped frequency `f √(1 − ζ²)` with `ζ = ζ_flesh + η/2`.
+/// 1 kHz), then the damped frequency `f √(1 − ζ²)` with ζ from [`modal_damping`].
 /// Returns the frequency and its derivatives with respect to f, η and ζ_flesh.
 pub fn observed_frequency(f: f64, eta: f64, zeta_flesh: f64) -> (f64, [f64; 3]) {
     let a = eta / std::f64::consts::PI;
@@ -312,10 +318,13 @@ pub fn observed_frequency(f: f64, eta: f64, zeta_flesh: f64) -> (f64, [f64; 3]) 
     let fp = ln_fp.exp();
     let dfp_df = fp / (f * (1.0 - a));
     let dfp_deta = fp * (ln_fp - lr) / (1.0 - a) / std::f64::consts::PI;
-    let zeta = zeta_flesh + 0.5 * eta;
+    let zeta = modal_damping(fp, eta, zeta_flesh);
     let c = (1.0 - zeta * zeta).max(1e-12).sqrt();
     let dc_dzeta = -zeta / c;
-    (fp * c, [dfp_df * c, dfp_deta * c + fp * dc_dzeta * 0.5, fp * dc_dzeta])
+    let dzeta_dfp = -zeta_flesh * DISPERSION_REFERENCE_HZ / (fp * fp);
+    // d(fp c)/dfp through both fp and ζ(fp)
+    let through_fp = c + fp * dc_dzeta * dzeta_dfp;
+    (fp * c, [dfp_df * through_fp, dfp_deta * through_fp + fp * dc_dzeta * 0.5, dc_dzeta * DISPERSION_REFERENCE_HZ])
 }
 
 /// Region-wise sensitivities of mode frequencies: `∂f/∂ln k_r` (bone stiffness of region r
