@@ -198,7 +198,7 @@ enum Command {
     Diagnose {
         #[command(flatten)]
         model: ModelArgs,
-        /// `tibia` (natural frequencies of the beam model).
+        /// `tibia`: the beam model (natural frequencies, and FRFs through their peaks).
         #[arg(long = "model", default_value = "tibia")]
         which: String,
         /// Measurement file (see README, "Gap diagnosis"), or `thomsen1990` for seed 000's table 1.
@@ -228,6 +228,9 @@ enum Command {
         /// Comma-separated effects to use as truths and candidates (default: the whole library).
         #[arg(long, value_delimiter = ',')]
         effects: Option<Vec<String>>,
+        /// Kinds of synthetic data: natural frequencies, FRFs, or both.
+        #[arg(long, value_enum, value_delimiter = ',', default_value = "frequencies,frf")]
+        data: Vec<tibiafmu::diagnosis::bench::DataKind>,
     },
     /// Write the embedded default subject, or check a subject file.
     Subject {
@@ -808,7 +811,9 @@ fn run(cli: Cli) -> Result<()> {
         Command::Diagnose { model: args, which, data, effects, report } => {
             use tibiafmu::diagnosis::{self, tibia_model::TibiaModel};
             if which != "tibia" {
-                anyhow::bail!("--model {which}: only `tibia` (natural frequencies) is diagnosable in this version");
+                anyhow::bail!(
+                    "--model {which}: only `tibia` is diagnosable in this version (the leg model is not in the effect library yet)"
+                );
             }
             let (subject, model) = build(&args, None)?;
             let measurements = load_measurements(&data)?;
@@ -831,12 +836,12 @@ fn run(cli: Cli) -> Result<()> {
                 println!("({} candidates in {seconds:.1} s)", d.which.ranking.len());
             }
         }
-        Command::DiagnoseBench { model: args, replicates, noise, seed, effects } => {
+        Command::DiagnoseBench { model: args, replicates, noise, seed, effects, data } => {
             use tibiafmu::diagnosis::bench;
             let (subject, model) = build(&args, None)?;
             let started = std::time::Instant::now();
             let effects = tibiafmu::diagnosis::select_effects(effects.as_deref())?;
-            let settings = bench::BenchSettings { replicates, noise_levels: noise, seed, effects, ..bench::BenchSettings::default() };
+            let settings = bench::BenchSettings { replicates, noise_levels: noise, seed, effects, data, ..bench::BenchSettings::default() };
             let reports = bench::run(&subject, &model.sections, &settings)?;
             let seconds = started.elapsed().as_secs_f64();
             if args.json {

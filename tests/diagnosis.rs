@@ -6,7 +6,7 @@ use tibiafmu::default_subject;
 use tibiafmu::diagnosis::bench::{self, BenchSettings, FITTED, HELD_OUT};
 use tibiafmu::diagnosis::effects::Knobs;
 use tibiafmu::diagnosis::measurements::{FrequencyObservation, Measurements};
-use tibiafmu::diagnosis::tibia_model::{observed_frequency, TibiaModel};
+use tibiafmu::diagnosis::tibia_model::{observe, Quantity, TibiaModel};
 use tibiafmu::diagnosis::{diagnose, select_effects, DiagnoseOptions, Problem};
 use tibiafmu::subject::Subject;
 
@@ -25,7 +25,7 @@ fn synthetic(subject: &Subject, sections: &[tibiafmu::section::StationSection], 
     let modes = truth.assemble(b, &knobs).unwrap().modes(6000.0).unwrap();
     let f = |l: &str| {
         let m = modes.iter().find(|m| m.label == l).unwrap_or_else(|| panic!("truth has no {l}"));
-        observed_frequency(m.f_hz, knobs.bone_loss_factor, knobs.flesh_damping).0
+        observe(Quantity::Frequency, m.f_hz, &knobs)
     };
     let mut frequencies: Vec<FrequencyObservation> = FITTED
         .iter()
@@ -115,7 +115,7 @@ fn automatic_holdout_takes_the_highest_modes() {
     let (obs, h) = tibiafmu::diagnosis::observations(&problem, &data).unwrap();
     assert_eq!(h.chosen_by, "auto");
     // 11 observations → round(11/4) = 3 held out: the three highest frequencies.
-    let mut f: Vec<(f64, bool)> = obs.iter().map(|o| (o.f_hz, o.holdout)).collect();
+    let mut f: Vec<(f64, bool)> = obs.iter().map(|o| (o.value, o.holdout)).collect();
     f.sort_by(|a, b| b.0.total_cmp(&a.0));
     assert!(f[..3].iter().all(|x| x.1) && f[3..].iter().all(|x| !x.1), "{f:?}");
 }
@@ -175,6 +175,7 @@ fn small_bench_identifies_separable_effects_and_reports_confounding() {
         replicates: 3,
         noise_levels: vec![1.0],
         effects: select_effects(Some(&names(&["knee_support_stiffness", "cancellous_end_masses", "marrow_mass"]))).unwrap(),
+        data: vec![bench::DataKind::Frequencies],
         ..Default::default()
     };
     let r = &bench::run(&s, &sections, &settings).unwrap()[0];
@@ -187,4 +188,32 @@ fn small_bench_identifies_separable_effects_and_reports_confounding() {
     assert!(r.median_heldout_shrink >= 0.7, "{}", bench::summary(r));
     let total: usize = r.confusion.values().flat_map(|m| m.values()).sum();
     assert_eq!(total, 4 * 3);
+}
+
+#[test]
+fn frf_damping_trend_separates_flesh_from_bone_damping() {
+    // Frequency data cannot see damping at all; FRFs can. Truth: viscous flesh damping of
+    // 1.2 % at 1 kHz (ζ ∝ 1/f) on a 1.9 % base, measured as seed 000's hammer FRFs with 2 %
+    // noise. The diagnosis, given only the FRFs, must extract the peaks, name flesh damping
+    // over hysteretic bone damping (constant ζ plus dispersion) and the base model.
+    use rand::SeedableRng;
+    let (s, sections) = setup();
+    let truth = TibiaModel::new(&s, sections.clone(), 2);
+    let model = TibiaModel::new(&s, sections, 1);
+    let problem = Problem { model: &model, subject: &s, base: Knobs::default() };
+    let effects = select_effects(Some(&names(&["flesh_damping", "bone_viscoelastic_damping", "knee_support_stiffness"]))).unwrap();
+    let b = s.materials.priors().map(|p| p.mean);
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
+    let run = |kn: Knobs, rng: &mut rand_chacha::ChaCha8Rng| {
+        let data = bench::measure(&s, &truth, b, &kn, bench::DataKind::Frf, 1.0, rng).unwrap();
+        diagnose(&problem, &data, &effects, &FAST).unwrap()
+    };
+    let d = run(Knobs { base_damping: 0.019, flesh_damping: 0.012, ..Default::default() }, &mut rng);
+    assert_eq!(d.data, "frf");
+    assert!(d.where_.residuals.iter().any(|r| r.quantity == tibiafmu::diagnosis::Quantity::Damping), "no damping extracted");
+    assert_eq!(d.which.verdict, "flesh_damping", "{}", tibiafmu::diagnosis::report::summary(&d));
+    let z = d.which.ranking[0].parameters.last().unwrap();
+    assert!((z.value - 0.012).abs() < 3.0 * z.sd + 0.002, "{z:?}");
+    let d = run(Knobs { base_damping: 0.019, ..Default::default() }, &mut rng);
+    assert_eq!(d.which.verdict, "none", "{}", tibiafmu::diagnosis::report::summary(&d));
 }

@@ -6,8 +6,14 @@
 //! withheld and the diagnosis is scored. Never the inverse crime: the truth is never the model
 //! being fitted.
 //!
-//! Observables: seed 000's seven measured modes with their sd (fitted), and the four modes the
-//! seed saw as uncertain peaks (T-2, L-1, FML-4, FAP-4) at 1 % sd, held out.
+//! Two kinds of data:
+//! - `frequencies`: seed 000's seven measured modes with their sd (fitted), and the four modes
+//!   the seed saw as uncertain peaks (T-2, L-1, FML-4, FAP-4) at 1 % sd, held out;
+//! - `frf`: the free-free tibia's accelerance driven obliquely at the anteromedial mid-shaft
+//!   gauge and read at two accelerometers (as seed 000's hammer tests), 1 Hz resolution with
+//!   2 % log-magnitude noise at 1×, 100–2800 Hz fitted and 2800–4500 Hz held out; the truth's
+//!   modal damping is drawn in seed 000's 1.7–2.5 %. The diagnosis sees only the FRFs and
+//!   extracts their peaks' frequencies and damping ratios itself.
 
 use std::collections::BTreeMap;
 
@@ -19,9 +25,10 @@ use rayon::prelude::*;
 use serde::Serialize;
 
 use super::effects::{Effect, Knobs, LIBRARY};
-use super::measurements::{FrequencyObservation, Measurements};
-use super::tibia_model::{observed_frequency, TibiaModel};
-use super::{candidate, diagnose, DiagnoseOptions, DiagnosisError, Observation, Problem};
+use super::frf_modal::{accelerance, point_weights};
+use super::measurements::{FrequencyObservation, FrfObservation, Measurements};
+use super::tibia_model::{observe, Quantity, TibiaModel};
+use super::{candidate, diagnose, observations, DiagnoseOptions, DiagnosisError, Observation, Problem};
 use crate::section::StationSection;
 use crate::subject::Subject;
 
@@ -31,6 +38,19 @@ pub const FITTED: [(&str, f64); 7] =
 /// Held-out observables (sd 1 % of the frequency at 1×).
 pub const HELD_OUT: [&str; 4] = ["T-2", "L-1", "FML-4", "FAP-4"];
 const HELD_OUT_SD_FRACTION: f64 = 0.01;
+/// FRF bands [Hz]: fitted, held out; resolution; log-magnitude noise at 1×.
+const FRF_FITTED_HZ: (f64, f64) = (100.0, 2800.0);
+const FRF_HELD_OUT_HZ: (f64, f64) = (2800.0, 4500.0);
+const FRF_STEP_HZ: f64 = 1.0;
+const FRF_SD_REL: f64 = 0.02;
+
+/// What the synthetic measurements are.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, clap::ValueEnum)]
+#[serde(rename_all = "lowercase")]
+pub enum DataKind {
+    Frequencies,
+    Frf,
+}
 
 #[derive(Clone, Debug)]
 pub struct BenchSettings {
@@ -41,6 +61,7 @@ pub struct BenchSettings {
     pub truth_elements_per_segment: usize,
     /// Effects in play (default: the whole library).
     pub effects: Vec<&'static Effect>,
+    pub data: Vec<DataKind>,
 }
 
 impl Default for BenchSettings {
@@ -51,6 +72,7 @@ impl Default for BenchSettings {
             seed: 2026,
             truth_elements_per_segment: 2,
             effects: LIBRARY.iter().collect(),
+            data: vec![DataKind::Frequencies, DataKind::Frf],
         }
     }
 }
@@ -71,7 +93,7 @@ pub struct Trial {
 /// The score at one noise level.
 #[derive(Clone, Debug, Serialize)]
 pub struct BenchReport {
-    pub data: &'static str,
+    pub data: DataKind,
     pub noise: f64,
     pub replicates: usize,
     /// Top-1 accuracy over replicates whose truth is an effect the data can separate.
@@ -92,19 +114,14 @@ pub struct BenchReport {
     pub trials: Vec<Trial>,
 }
 
-fn observables(truth_f: &[f64], noise: f64) -> Vec<(String, f64, bool)> {
-    let mut v: Vec<(String, f64, bool)> = FITTED.iter().map(|&(l, sd)| (l.to_string(), sd * noise, false)).collect();
-    v.extend(HELD_OUT.iter().enumerate().map(|(i, &l)| (l.to_string(), HELD_OUT_SD_FRACTION * truth_f[FITTED.len() + i] * noise, true)));
-    v
-}
-
 fn labels() -> Vec<String> {
     FITTED.iter().map(|x| x.0.to_string()).chain(HELD_OUT.iter().map(|x| x.to_string())).collect()
 }
 
-/// Draws a truth for `effect` (None: no effect): material values from their priors and the
-/// effect's parameters at a physiological departure from the base.
-fn draw_truth(subject: &Subject, effect: Option<&Effect>, rng: &mut ChaCha8Rng) -> ([f64; 5], Knobs, Vec<f64>) {
+/// Draws a truth for `effect` (None: no effect): material values from their priors, the
+/// effect's parameters at a physiological departure from the base, and (for FRFs) a modal
+/// damping in seed 000's measured range.
+pub fn draw_truth(subject: &Subject, effect: Option<&Effect>, kind: DataKind, rng: &mut ChaCha8Rng) -> ([f64; 5], Knobs, Vec<f64>) {
     let pri = subject.materials.priors();
     let b = pri.map(|p| match p.sd {
         Some(sd) => {
@@ -114,27 +131,106 @@ fn draw_truth(subject: &Subject, effect: Option<&Effect>, rng: &mut ChaCha8Rng) 
         None => p.mean,
     });
     let mut kn = Knobs::default();
+    if kind == DataKind::Frf {
+        kn.base_damping = rng.gen_range(0.017..=0.025);
+    }
     let mut theta = Vec::new();
     if let Some(e) = effect {
         for p in e.parameters {
             let off = if p.off.is_nan() { subject.materials.compact.g_over_e } else { p.off };
             let mag = rng.gen_range(p.truth[0]..=p.truth[1]);
             let sign = if p.signed && rng.gen_bool(0.5) { -1.0 } else { 1.0 };
-            let t = off + sign * mag;
-            theta.push(t.clamp(p.lo, p.hi));
+            theta.push((off + sign * mag).clamp(p.lo, p.hi));
         }
         (e.apply)(&mut kn, &theta);
     }
     (b, kn, theta)
 }
 
-fn truth_frequencies(model: &TibiaModel, b: [f64; 5], kn: &Knobs) -> Option<Vec<f64>> {
+/// Synthetic measurements of one truth.
+pub fn measure(
+    subject: &Subject,
+    model: &TibiaModel,
+    b: [f64; 5],
+    kn: &Knobs,
+    kind: DataKind,
+    noise: f64,
+    rng: &mut ChaCha8Rng,
+) -> Option<Measurements> {
     let sys = model.assemble(b, kn).ok()?;
-    let modes = sys.modes(6000.0).ok()?;
-    labels()
-        .iter()
-        .map(|l| modes.iter().find(|m| &m.label == l).map(|m| observed_frequency(m.f_hz, kn.bone_loss_factor, kn.flesh_damping).0))
-        .collect()
+    match kind {
+        DataKind::Frequencies => {
+            let modes = sys.modes(6000.0).ok()?;
+            let f: Vec<f64> = labels()
+                .iter()
+                .map(|l| modes.iter().find(|m| &m.label == l).map(|m| observe(Quantity::Frequency, m.f_hz, kn)))
+                .collect::<Option<_>>()?;
+            let sds = FITTED.iter().map(|x| x.1).chain(f[FITTED.len()..].iter().map(|f| HELD_OUT_SD_FRACTION * f));
+            let frequencies = labels()
+                .into_iter()
+                .zip(&f)
+                .zip(sds)
+                .enumerate()
+                .map(|(i, ((l, &fv), sd))| FrequencyObservation {
+                    label: Some(l),
+                    mode: None,
+                    f_hz: fv + Normal::new(0.0, sd * noise).unwrap().sample(rng),
+                    sd_hz: sd * noise,
+                    holdout: Some(i >= FITTED.len()),
+                })
+                .collect();
+            Some(Measurements { frequencies, ..Default::default() })
+        }
+        DataKind::Frf => {
+            let n = sys.k.nrows();
+            let node = |station: usize| sys.tibia.station_node(station);
+            let unit = |v: [f64; 3]| {
+                let l = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
+                [v[0] / l, v[1] / l, v[2] / l]
+            };
+            let g = subject.gauge("anteromedial_midshaft")?;
+            let drive = point_weights(n, node(g.station), [g.point[0], 0.0, g.point[1]], unit([0.7, 0.3, 0.65]));
+            let dirs = [unit([0.5, 0.4, -0.77]), unit([-0.6, 0.35, 0.72])];
+            let mut frfs = Vec::new();
+            for (k, a) in subject.accelerometers.iter().take(2).enumerate() {
+                // an accelerometer with its own mass reads its own motion (the sensor DOFs)
+                let sensor = if k == 0 && kn.sensor.is_some() {
+                    let mut w = DVector::zeros(n);
+                    for d in 0..3 {
+                        w[n - 3 + d] = dirs[k][d];
+                    }
+                    w
+                } else {
+                    point_weights(n, node(a.station), [a.point[0], 0.0, a.point[1]], dirs[k])
+                };
+                for (band, hold) in [(FRF_FITTED_HZ, false), (FRF_HELD_OUT_HZ, true)] {
+                    let f: Vec<f64> = (0..).map(|i| band.0 + i as f64 * FRF_STEP_HZ).take_while(|&f| f <= band.1).collect();
+                    let sd = FRF_SD_REL * noise;
+                    let acc = accelerance(&sys.k, &sys.m, kn, &drive, &sensor, &f)
+                        .into_iter()
+                        .map(|c| {
+                            let (lr, ph): (f64, f64) =
+                                (Normal::new(0.0, sd).unwrap().sample(rng), Normal::new(0.0, sd).unwrap().sample(rng));
+                            let (s, cph) = ph.sin_cos();
+                            let e = lr.exp();
+                            [e * (c[0] * cph - c[1] * s), e * (c[0] * s + c[1] * cph)]
+                        })
+                        .collect();
+                    frfs.push(FrfObservation {
+                        excitation: g.name.clone(),
+                        sensor: a.name.clone(),
+                        f_hz: f,
+                        accelerance: Some(acc),
+                        magnitude: None,
+                        coherence: None,
+                        sd_rel: sd,
+                        holdout: Some(hold),
+                    });
+                }
+            }
+            Some(Measurements { frfs, ..Default::default() })
+        }
+    }
 }
 
 /// Which effects the fitted data can separate, decided before any run from the linearised
@@ -144,15 +240,18 @@ fn truth_frequencies(model: &TibiaModel, b: [f64; 5], kn: &Knobs) -> Option<Vec<
 /// typical magnitude (plus material scatter and noise), the expected log Bayes factor of a over
 /// b is computed in closed form; a pair is confounded when it falls below ln 3 ("not worth
 /// more than a bare mention", Kass & Raftery 1995). b = "none" means a is too small to see.
-fn confounding(problem: &Problem, effects: &[&'static Effect], noise: f64) -> Result<(Vec<String>, Vec<[String; 3]>), DiagnosisError> {
-    let obs: Vec<Observation> =
-        FITTED.iter().map(|&(l, sd)| Observation { label: l.into(), f_hz: 3000.0, sd_hz: sd * noise, holdout: false }).collect();
+fn confounding(
+    problem: &Problem,
+    template: &[Observation],
+    effects: &[&'static Effect],
+) -> Result<(Vec<String>, Vec<[String; 3]>), DiagnosisError> {
+    let obs: Vec<Observation> = template.iter().filter(|o| !o.holdout).cloned().collect();
     let rows: Vec<usize> = (0..obs.len()).collect();
     let base = candidate(problem, None, &obs, rows.clone(), 1.0);
     let theta0: Vec<f64> = base.params.iter().map(|p| p.mean).collect();
     let jb = base.full_jacobian(&theta0)?;
     let n = obs.len();
-    let jbz = DMatrix::from_fn(n, jb.ncols(), |i, c| jb[(i, c)] * base.params[c].sd / obs[i].sd_hz);
+    let jbz = DMatrix::from_fn(n, jb.ncols(), |i, c| jb[(i, c)] * base.params[c].sd / obs[i].sd);
     let c_none = DMatrix::identity(n, n) + &jbz * jbz.transpose();
     // (name, whitened signature per unit amplitude, prior sd, typical magnitude)
     let mut sig: Vec<(String, DVector<f64>, f64, f64)> = vec![("none".into(), DVector::zeros(n), 0.0, 0.0)];
@@ -160,9 +259,9 @@ fn confounding(problem: &Problem, effects: &[&'static Effect], noise: f64) -> Re
         let cf = candidate(problem, Some(e), &obs, rows.clone(), 1.0);
         let theta: Vec<f64> = cf.params.iter().map(|p| p.mean.clamp(p.lo, p.hi)).collect();
         let j = cf.full_jacobian(&theta)?;
-        let k = theta.len() - e.parameters.len();
+        let k = theta.len() - e.parameters.len(); // the effect's first parameter
         let p = &e.parameters[0];
-        let s = DVector::from_iterator(n, (0..n).map(|i| j[(i, k)] / obs[i].sd_hz));
+        let s = DVector::from_iterator(n, (0..n).map(|i| j[(i, k)] / obs[i].sd));
         sig.push((e.name.to_string(), s, p.prior_sd, 0.5 * (p.truth[0] + p.truth[1])));
     }
     let cov = |c: usize| -> DMatrix<f64> {
@@ -218,57 +317,61 @@ pub fn run(subject: &Subject, sections: &[StationSection], settings: &BenchSetti
     let opts = DiagnoseOptions { prior_width_check: false, ..Default::default() };
     let truths: Vec<Option<&'static Effect>> = std::iter::once(None).chain(settings.effects.iter().map(|&e| Some(e))).collect();
     let mut reports = Vec::new();
-    for (ni, &noise) in settings.noise_levels.iter().enumerate() {
-        let (separable, mut confounded_pairs) = confounding(&problem, &settings.effects, noise)?;
-        let jobs: Vec<(usize, usize)> = (0..truths.len()).flat_map(|t| (0..settings.replicates).map(move |r| (t, r))).collect();
-        let outcomes: Vec<Result<Trial, String>> = jobs
-            .par_iter()
-            .map(|&(ti, rep)| -> Result<Result<Trial, String>, DiagnosisError> {
+    for (di, &kind) in settings.data.iter().enumerate() {
+        for (ni, &noise) in settings.noise_levels.iter().enumerate() {
+            let rng_for = |ti: usize, rep: usize| {
+                ChaCha8Rng::seed_from_u64(settings.seed ^ ((di as u64) << 56) ^ ((ni as u64) << 48) ^ ((ti as u64) << 32) ^ rep as u64)
+            };
+            // The observation set (labels, sd) of a no-effect truth decides what is separable.
+            let mut rng = rng_for(0, 0);
+            let (b, kn, _) = draw_truth(subject, None, kind, &mut rng);
+            let template = measure(subject, &truth_model, b, &kn, kind, noise, &mut rng)
+                .ok_or_else(|| DiagnosisError::Data("the no-effect truth lost a mode label".into()))?;
+            let (template, _) = observations(&problem, &template)?;
+            let (separable, confounded_pairs) = confounding(&problem, &template, &settings.effects)?;
+            let report = score(kind, noise, settings, &truths, separable, confounded_pairs, |ti, rep| {
                 let truth = truths[ti];
-                let stream = settings.seed ^ ((ni as u64) << 48) ^ ((ti as u64) << 32) ^ rep as u64;
-                let mut rng = ChaCha8Rng::seed_from_u64(stream);
-                let (b, kn, theta) = draw_truth(subject, truth, &mut rng);
-                let Some(f) = truth_frequencies(&truth_model, b, &kn) else {
-                    return Ok(Err(format!(
-                        "truth {} replicate {rep}: the truth model lost a mode label",
-                        truth.map_or("none", |e| e.name)
-                    )));
+                let name = truth.map_or("none", |e| e.name);
+                let mut rng = rng_for(ti, rep);
+                let (b, kn, theta) = draw_truth(subject, truth, kind, &mut rng);
+                let Some(data) = measure(subject, &truth_model, b, &kn, kind, noise, &mut rng) else {
+                    return Err(format!("truth {name} replicate {rep}: the truth model lost a mode label"));
                 };
-                let obs = observables(&f, noise);
-                let frequencies = obs
-                    .iter()
-                    .zip(&f)
-                    .map(|((l, sd, hold), &fv)| FrequencyObservation {
-                        label: Some(l.clone()),
-                        mode: None,
-                        f_hz: fv + Normal::new(0.0, *sd).unwrap().sample(&mut rng),
-                        sd_hz: *sd,
-                        holdout: Some(*hold),
-                    })
-                    .collect();
-                let data = Measurements { frequencies, ..Default::default() };
-                let effects: Vec<&'static Effect> = settings.effects.clone();
-                let d = match diagnose(&problem, &data, &effects, &opts) {
-                    Ok(d) => d,
-                    Err(e) => return Ok(Err(format!("truth {} replicate {rep}: {e}", truth.map_or("none", |e| e.name)))),
-                };
-                let name = truth.map_or("none", |e| e.name).to_string();
+                let d = diagnose(&problem, &data, &settings.effects, &opts).map_err(|e| format!("truth {name} replicate {rep}: {e}"))?;
                 let chi_h = |n: &str| d.which.ranking.iter().find(|r| r.effect == n).and_then(|r| r.chi2_per_obs_heldout);
                 let heldout_shrink = match (truth, chi_h("none")) {
                     (Some(e), Some(c0)) if c0 > 0.0 => chi_h(e.name).map(|c| 1.0 - c / c0),
                     _ => None,
                 };
-                Ok(Ok(Trial {
-                    truth: name,
+                Ok(Trial {
+                    truth: name.to_string(),
                     replicate: rep,
                     truth_parameters: theta,
                     top1: d.which.ranking[0].effect.clone(),
                     verdict: d.which.verdict.clone(),
                     ambiguity_set: d.which.ambiguity_set.clone(),
                     heldout_shrink,
-                }))
-            })
-            .collect::<Result<_, _>>()?;
+                })
+            });
+            reports.push(report);
+        }
+    }
+    Ok(reports)
+}
+
+/// Runs every (truth, replicate) trial and scores them.
+fn score(
+    data: DataKind,
+    noise: f64,
+    settings: &BenchSettings,
+    truths: &[Option<&'static Effect>],
+    separable: Vec<String>,
+    mut confounded_pairs: Vec<[String; 3]>,
+    trial: impl Fn(usize, usize) -> Result<Trial, String> + Sync,
+) -> BenchReport {
+    {
+        let jobs: Vec<(usize, usize)> = (0..truths.len()).flat_map(|t| (0..settings.replicates).map(move |r| (t, r))).collect();
+        let outcomes: Vec<Result<Trial, String>> = jobs.par_iter().map(|&(ti, rep)| trial(ti, rep)).collect();
         let skipped: Vec<String> = outcomes.iter().filter_map(|o| o.as_ref().err().cloned()).collect();
         let trials: Vec<Trial> = outcomes.into_iter().filter_map(Result::ok).collect();
         let mut confusion: BTreeMap<String, BTreeMap<String, usize>> = BTreeMap::new();
@@ -297,8 +400,8 @@ pub fn run(subject: &Subject, sections: &[StationSection], settings: &BenchSetti
         let mut shrink: Vec<f64> = sep.iter().filter_map(|t| t.heldout_shrink).collect();
         shrink.sort_by(f64::total_cmp);
         let median = if shrink.is_empty() { f64::NAN } else { shrink[shrink.len() / 2] };
-        reports.push(BenchReport {
-            data: "frequencies",
+        BenchReport {
+            data,
             noise,
             replicates: settings.replicates,
             top1_accuracy_separable: top1,
@@ -310,16 +413,15 @@ pub fn run(subject: &Subject, sections: &[StationSection], settings: &BenchSetti
             confusion,
             skipped,
             trials,
-        });
+        }
     }
-    Ok(reports)
 }
 
 /// A text summary of one report.
 pub fn summary(r: &BenchReport) -> String {
     use std::fmt::Write;
     let mut s = String::new();
-    let _ = writeln!(s, "data {} at {}x noise, {} replicates per truth ({} skipped)", r.data, r.noise, r.replicates, r.skipped.len());
+    let _ = writeln!(s, "data {:?} at {}x noise, {} replicates per truth ({} skipped)", r.data, r.noise, r.replicates, r.skipped.len());
     for k in &r.skipped {
         let _ = writeln!(s, "  skipped: {k}");
     }

@@ -27,6 +27,8 @@ pub struct Knobs {
     pub end_mass: f64,
     /// Soft tissue left on the bone, as a uniform translational mass per length [kg/m].
     pub flesh_mass: f64,
+    /// Modal damping ratio of the base model (a base parameter when damping is observed).
+    pub base_damping: f64,
     /// Viscous damping by soft tissue, as its modal damping ratio at 1 kHz (∝ 1/f).
     pub flesh_damping: f64,
     /// Loss factor η of bone with constant-Q dispersion `E(f) = E (f/1 kHz)^(2η/π)`.
@@ -51,6 +53,7 @@ impl Default for Knobs {
             marrow_mass: 1.0,
             end_mass: 0.0,
             flesh_mass: 0.0,
+            base_damping: 0.0,
             flesh_damping: 0.0,
             bone_loss_factor: 0.0,
             knee_support: 0.0,
@@ -95,7 +98,8 @@ const fn p(name: &'static str, unit: &'static str, off: f64, sd: f64, lo: f64, h
 /// The library. Magnitudes: Cowper's shear coefficient and the beam's rotary inertia are
 /// uncertain by tens of percent on a real section; end masses of 10–40 g are the condyles'
 /// cancellous mass uncertainty; 0.1–0.2 kg/m of soft tissue is 10–20 % of the bone's mass per
-/// length; η = 0.03–0.06 matches seed 000's damping ratios 1.7–2.5 %; 2–4·10⁵ N/m supports
+/// length; viscous soft tissue adding 0.8–1.6 % damping at 1 kHz (2–4 % at the first bending
+/// modes) is what residual periosteum and muscle add to an excised bone; η = 0.03–0.06 matches seed 000's damping ratios 1.7–2.5 %; 2–4·10⁵ N/m supports
 /// move the first bending modes by a few percent; 2–8 g accelerometers are common lab sensors;
 /// 2–5·10⁵ N/m² of ligament coupling shifts the first bending modes by 1–7 %.
 pub const LIBRARY: &[Effect] = &[
@@ -134,7 +138,7 @@ pub const LIBRARY: &[Effect] = &[
     Effect {
         name: "flesh_damping",
         description: "viscous damping by soft tissue (modal damping ratio falling as 1/f)",
-        parameters: &[p("flesh_damping_ratio_at_1khz", "-", 0.0, 0.06, 0.0, 0.4, [0.05, 0.12], false)],
+        parameters: &[p("flesh_damping_ratio_at_1khz", "-", 0.0, 0.015, 0.0, 0.2, [0.008, 0.016], false)],
         apply: |k, t| k.flesh_damping = t[0],
     },
     Effect {

@@ -10,6 +10,7 @@
 pub mod bench;
 pub mod effects;
 pub mod estimator;
+pub mod frf_modal;
 pub mod measurements;
 pub mod report;
 pub mod tibia_model;
@@ -24,15 +25,16 @@ use crate::subject::Subject;
 use effects::{Effect, Knobs};
 use estimator::{chi2_survival, fit, predictive_check, Fit, Forward, Parameter};
 use measurements::Measurements;
-#[cfg(test)]
-use tibia_model::modal_damping;
-use tibia_model::{observed_frequency, region_sensitivities, TibiaModel, TibiaModelError, REGIONS};
+pub use tibia_model::Quantity;
+use tibia_model::{observe, observe_df, region_sensitivities, TibiaModel, TibiaModelError, REGIONS};
 
 /// Posterior-predictive p-value below which a candidate fails the held-out check.
 pub const PPC_ALPHA: f64 = 0.01;
 /// ln 20: the Bayes factor over the base model needed to name an effect when the base model
 /// itself explains the data within noise.
 pub const STRONG_LOG_BAYES_FACTOR: f64 = 2.995_732_273_553_991;
+/// Largest |ln(f_peak / (scale·f_model))| at which an FRF peak is paired with a model mode (6 %).
+pub const PAIRING_TOLERANCE: f64 = 0.06;
 /// Cumulative posterior probability of the ambiguity set.
 pub const AMBIGUITY_MASS: f64 = 0.95;
 /// Fraction of the (unflagged) frequencies held out automatically: the highest ones.
@@ -52,16 +54,29 @@ pub enum DiagnosisError {
     Data(String),
 }
 
-/// One frequency observation, paired with a model mode label.
+/// One observation of a modal quantity, paired with a model mode label.
 #[derive(Clone, Debug, Serialize)]
 pub struct Observation {
     pub label: String,
-    pub f_hz: f64,
-    pub sd_hz: f64,
+    pub quantity: Quantity,
+    pub value: f64,
+    pub sd: f64,
+    /// The observed mode's frequency [Hz] (orders, bands and holds out observations).
+    pub mode_hz: f64,
     pub holdout: bool,
+    /// The base model's discretisation error, included in `sd` ([`add_discretisation_error`]).
+    pub model_sd: f64,
 }
 
 impl Observation {
+    /// `FML-1` for a frequency, `FML-1 damping` for a damping ratio.
+    pub fn name(&self) -> String {
+        match self.quantity {
+            Quantity::Frequency => self.label.clone(),
+            Quantity::Damping => format!("{} damping", self.label),
+        }
+    }
+
     fn family(&self) -> Family {
         parse_label(&self.label).map(|(f, _)| f).unwrap_or(Family::FML)
     }
@@ -84,10 +99,12 @@ pub struct Problem<'a> {
 struct CandidateForward<'a> {
     problem: &'a Problem<'a>,
     effect: Option<&'static Effect>,
-    labels: Vec<String>,
+    targets: Vec<(String, Quantity)>,
     rows: Vec<usize>,
     f_max_hz: f64,
     n_materials: usize,
+    /// Whether the base model's modal damping ratio is a parameter (after the materials).
+    damping: bool,
     free_materials: Vec<usize>,
     params: Vec<Parameter>,
     cache: std::cell::RefCell<Option<(Vec<f64>, std::rc::Rc<Evaluation>)>>,
@@ -107,8 +124,13 @@ impl CandidateForward<'_> {
             b[j] = theta[k];
         }
         let mut kn = self.problem.base;
+        let mut k = self.n_materials;
+        if self.damping {
+            kn.base_damping = theta[k];
+            k += 1;
+        }
         if let Some(e) = self.effect {
-            (e.apply)(&mut kn, &theta[self.n_materials..]);
+            (e.apply)(&mut kn, &theta[k..]);
         }
         (b, kn)
     }
@@ -123,12 +145,11 @@ impl CandidateForward<'_> {
         let sys = self.problem.model.assemble(b, &kn)?;
         let all = sys.modes(self.f_max_hz)?;
         let modes = self
-            .labels
+            .targets
             .iter()
-            .map(|l| all.iter().find(|m| &m.label == l).cloned().ok_or_else(|| TibiaModelError::MissingMode(l.clone())))
+            .map(|(l, _)| all.iter().find(|m| &m.label == l).cloned().ok_or_else(|| TibiaModelError::MissingMode(l.clone())))
             .collect::<Result<Vec<_>, _>>()?;
-        let f =
-            DVector::from_iterator(modes.len(), modes.iter().map(|m| observed_frequency(m.f_hz, kn.bone_loss_factor, kn.flesh_damping).0));
+        let f = DVector::from_iterator(modes.len(), modes.iter().zip(&self.targets).map(|(m, (_, q))| observe(*q, m.f_hz, &kn)));
         let ev = std::rc::Rc::new(Evaluation { f, modes });
         *self.cache.borrow_mut() = Some((theta.to_vec(), ev.clone()));
         Ok(ev)
@@ -139,14 +160,14 @@ impl CandidateForward<'_> {
         let ev = self.evaluate(theta)?;
         let (_, kn0) = self.split(theta);
         let n = ev.modes[0].shape.len();
-        let mut j = DMatrix::zeros(self.labels.len(), theta.len());
+        let mut j = DMatrix::zeros(self.targets.len(), theta.len());
         let (b0, _) = self.split(theta);
         let sys0 = self.problem.model.assemble(b0, &kn0)?;
         for (c, &mat) in self.free_materials.iter().enumerate() {
             for (i, m) in ev.modes.iter().enumerate() {
                 let (qk, qm) = sys0.material_quadratic(self.problem.model, &kn0, mat, &m.shape);
                 let df = (qk - m.omega2 * qm) / (8.0 * std::f64::consts::PI.powi(2) * m.f_hz);
-                j[(i, c)] = observed_frequency(m.f_hz, kn0.bone_loss_factor, kn0.flesh_damping).1[0] * df;
+                j[(i, c)] = observe_df(self.targets[i].1, m.f_hz, &kn0) * df;
             }
         }
         for (c, p) in self.params.iter().enumerate().skip(self.n_materials) {
@@ -183,11 +204,9 @@ impl CandidateForward<'_> {
                 let quad = |e: &[(usize, usize, f64)]| e.iter().map(|&(r, c, x)| phi[r] * x * phi[c]).sum::<f64>();
                 let dl = quad(&ek) - m.omega2 * quad(&em);
                 let df = dl / (8.0 * std::f64::consts::PI.powi(2) * m.f_hz);
-                let (_, d0) = observed_frequency(m.f_hz, kn0.bone_loss_factor, kn0.flesh_damping);
-                let post = (observed_frequency(m.f_hz, ku.bone_loss_factor, ku.flesh_damping).0
-                    - observed_frequency(m.f_hz, kd.bone_loss_factor, kd.flesh_damping).0)
-                    / width;
-                j[(i, c)] = d0[0] * df + post;
+                let q = self.targets[i].1;
+                let post = (observe(q, m.f_hz, &ku) - observe(q, m.f_hz, &kd)) / width;
+                j[(i, c)] = observe_df(q, m.f_hz, &kn0) * df + post;
             }
         }
         Ok(j)
@@ -244,9 +263,12 @@ pub struct FittedParameter {
 pub struct ResidualEntry {
     #[serde(rename = "type")]
     pub label: String,
-    pub measured_hz: f64,
-    pub model_hz: f64,
-    pub sd_hz: f64,
+    pub quantity: Quantity,
+    /// Hz for a frequency, - for a damping ratio.
+    pub measured: f64,
+    pub model: f64,
+    pub sd: f64,
+    pub mode_hz: f64,
     /// (measured − model)/sd.
     pub z: f64,
     pub holdout: bool,
@@ -325,6 +347,9 @@ pub struct Holdout {
     /// "flags" (from the file) or "auto" (the highest frequencies).
     pub chosen_by: &'static str,
     pub observations: Vec<String>,
+    /// FRF peaks with no base-model mode within [`PAIRING_TOLERANCE`]: resonances the model
+    /// lacks (supports, fibula, sensor), left out of the fits.
+    pub unpaired_peaks_hz: Vec<f64>,
 }
 
 #[derive(Clone, Debug, Serialize)]
@@ -367,56 +392,168 @@ pub fn select_effects(names: Option<&[String]>) -> Result<Vec<&'static Effect>, 
     }
 }
 
-/// Pairs the measured frequencies with model labels and splits off the held-out ones.
+/// Pairs the measurements with model mode labels and splits off the held-out ones. FRFs are
+/// reduced to their peaks' frequencies and damping ratios ([`frf_modal::extract`]); a peak
+/// or unlabelled frequency is paired with the base model's nearest mode once a global
+/// frequency scale (what recalibrating E and ρ would do) is divided out.
 pub fn observations(problem: &Problem, data: &Measurements) -> Result<(Vec<Observation>, Holdout), DiagnosisError> {
-    if !data.frfs.is_empty() || !data.strains.is_empty() {
+    if !data.strains.is_empty() {
         return Err(DiagnosisError::Unsupported(
-            "this version diagnoses natural frequencies only; FRF and strain observations are read and validated but not yet modelled"
-                .into(),
+            "strain time series are read and validated but not yet modelled by the diagnosis (frequencies and FRFs are)".into(),
         ));
     }
     let mut obs: Vec<Observation> = Vec::new();
-    let unlabelled = data.frequencies.iter().any(|f| f.label.is_none());
-    let base_modes = if unlabelled {
+    let needs_pairing = !data.frfs.is_empty() || data.frequencies.iter().any(|f| f.label.is_none());
+    let top_hz = data.frequencies.iter().map(|f| f.f_hz).chain(data.frfs.iter().flat_map(|r| r.f_hz.last().copied())).fold(0.0, f64::max);
+    let base_modes = if needs_pairing {
         let b = problem.subject.materials.priors().map(|p| p.mean);
-        let f_max = 1.6 * data.frequencies.iter().map(|f| f.f_hz).fold(0.0, f64::max) + 500.0;
-        problem.model.assemble(b, &problem.base)?.modes(f_max)?
+        problem.model.assemble(b, &problem.base)?.modes(1.6 * top_hz + 500.0)?
     } else {
         Vec::new()
+    };
+    let taken =
+        |obs: &[Observation], l: &str| obs.iter().any(|o| o.label == l) || data.frequencies.iter().any(|g| g.label.as_deref() == Some(l));
+    let nearest = |f: f64, scale: f64, obs: &[Observation]| {
+        base_modes
+            .iter()
+            .filter(|m| !taken(obs, &m.label))
+            .min_by(|a, b| (a.f_hz * scale - f).abs().total_cmp(&(b.f_hz * scale - f).abs()))
+            .map(|m| m.label.clone())
     };
     for f in &data.frequencies {
         let label = match &f.label {
             Some(l) => l.clone(),
-            None => base_modes
-                .iter()
-                .filter(|m| {
-                    !obs.iter().any(|o| o.label == m.label) && !data.frequencies.iter().any(|g| g.label.as_deref() == Some(&m.label))
-                })
-                .min_by(|a, b| (a.f_hz - f.f_hz).abs().total_cmp(&(b.f_hz - f.f_hz).abs()))
-                .map(|m| m.label.clone())
-                .ok_or_else(|| DiagnosisError::Data(format!("no model mode left to pair with {} Hz", f.f_hz)))?,
+            None => {
+                nearest(f.f_hz, 1.0, &obs).ok_or_else(|| DiagnosisError::Data(format!("no model mode left to pair with {} Hz", f.f_hz)))?
+            }
         };
-        obs.push(Observation { label, f_hz: f.f_hz, sd_hz: f.sd_hz, holdout: f.holdout.unwrap_or(false) });
+        obs.push(Observation {
+            label,
+            quantity: Quantity::Frequency,
+            value: f.f_hz,
+            sd: f.sd_hz,
+            mode_hz: f.f_hz,
+            holdout: f.holdout.unwrap_or(false),
+            model_sd: 0.0,
+        });
     }
-    let flagged = data.frequencies.iter().any(|f| f.holdout.is_some());
+    // FRF peaks, each FRF's holdout flag carried along.
+    let mut peaks: Vec<(frf_modal::Peak, bool)> = Vec::new();
+    let mut unpaired_peaks = Vec::new();
+    for r in &data.frfs {
+        let mag: Vec<f64> = match (&r.accelerance, &r.magnitude) {
+            (Some(a), _) => a.iter().map(|c| c[0].hypot(c[1])).collect(),
+            (None, Some(m)) => m.clone(),
+            (None, None) => unreachable!("validated"),
+        };
+        // Random error of ln|A| grows as coherence falls: sd_rel/γ² (a documented heuristic).
+        let sd_ln: Vec<f64> = (0..mag.len()).map(|i| r.sd_rel / r.coherence.as_ref().map_or(1.0, |c| c[i].max(0.1).powi(2))).collect();
+        let mut found = frf_modal::extract(&r.f_hz, &mag, &sd_ln);
+        if let Some(a) = &r.accelerance {
+            found = frf_modal::refine(&r.f_hz, a, r.sd_rel, &found);
+        }
+        peaks.extend(found.into_iter().map(|p| (p, r.holdout.unwrap_or(false))));
+    }
+    if !peaks.is_empty() {
+        // Global scale: median ratio of the strongest peaks to their nearest modes, twice.
+        let mut scale = 1.0;
+        for _ in 0..2 {
+            let mut ratios: Vec<f64> = peaks
+                .iter()
+                .filter_map(|(p, _)| {
+                    base_modes
+                        .iter()
+                        .map(|m| p.f_hz / (m.f_hz * scale))
+                        .min_by(|a, b| a.ln().abs().total_cmp(&b.ln().abs()))
+                        .map(|r| r * scale)
+                })
+                .collect();
+            ratios.sort_by(f64::total_cmp);
+            if let Some(&r) = ratios.get(ratios.len() / 2) {
+                scale = r;
+            }
+        }
+        // Merge the same mode seen in several FRFs by inverse-variance weighting.
+        let mut by_label: Vec<(String, Vec<(frf_modal::Peak, bool)>)> = Vec::new();
+        let mut unpaired = Vec::new();
+        let mut order: Vec<&(frf_modal::Peak, bool)> = peaks.iter().collect();
+        order.sort_by(|a, b| b.0.magnitude.total_cmp(&a.0.magnitude));
+        for (p, h) in order {
+            let nearest = base_modes.iter().min_by(|a, b| (a.f_hz * scale - p.f_hz).abs().total_cmp(&(b.f_hz * scale - p.f_hz).abs()));
+            // A peak far from every model mode (a support or fibula resonance the base model
+            // lacks) is reported, not paired.
+            let Some(l) = nearest.filter(|m| (p.f_hz / (m.f_hz * scale)).ln().abs() <= PAIRING_TOLERANCE).map(|m| m.label.clone()) else {
+                unpaired.push(p.f_hz);
+                continue;
+            };
+
+            if data.frequencies.iter().any(|g| g.label.as_deref() == Some(l.as_str())) {
+                continue;
+            }
+            match by_label.iter_mut().find(|x| x.0 == l) {
+                // another FRF's view of the same mode: merge if within 3 sd, else drop the weaker
+                Some(x) if (x.1[0].0.f_hz - p.f_hz).abs() <= 3.0 * (x.1[0].0.sd_hz.hypot(p.sd_hz)) => x.1.push((p.clone(), *h)),
+                Some(_) => {}
+                None => by_label.push((l, vec![(p.clone(), *h)])),
+            }
+        }
+        unpaired.sort_by(f64::total_cmp);
+        unpaired_peaks = unpaired;
+        for (label, views) in by_label {
+            let mean = |vals: Vec<(f64, f64)>| -> (f64, f64) {
+                let w: f64 = vals.iter().map(|(_, s)| 1.0 / (s * s)).sum();
+                (vals.iter().map(|(v, s)| v / (s * s)).sum::<f64>() / w, w.powf(-0.5))
+            };
+            let holdout = views.iter().all(|v| v.1);
+            let (f, sf) = mean(views.iter().map(|v| (v.0.f_hz, v.0.sd_hz)).collect());
+            obs.push(Observation {
+                label: label.clone(),
+                quantity: Quantity::Frequency,
+                value: f,
+                sd: sf,
+                mode_hz: f,
+                holdout,
+                model_sd: 0.0,
+            });
+            let z: Vec<(f64, f64)> = views.iter().filter_map(|v| v.0.damping).collect();
+            if !z.is_empty() {
+                let (z, sz) = mean(z);
+                obs.push(Observation { label, quantity: Quantity::Damping, value: z, sd: sz, mode_hz: f, holdout, model_sd: 0.0 });
+            }
+        }
+    }
+    if obs.is_empty() {
+        return Err(DiagnosisError::Data("no observation to diagnose (no frequencies, and no peak found in the FRFs)".into()));
+    }
+    let flagged = data.frequencies.iter().any(|f| f.holdout.is_some()) || data.frfs.iter().any(|r| r.holdout.is_some());
     let chosen_by = if flagged {
         "flags"
     } else {
-        let n_hold = ((obs.len() as f64 * AUTO_HOLDOUT_FRACTION).round() as usize).max(1);
-        if obs.len() < n_hold + 3 {
-            return Err(DiagnosisError::Data(format!("{} frequencies are too few to hold any out (need at least 4)", obs.len())));
+        // the highest quarter of the observed modes, all their quantities
+        let mut modes: Vec<(String, f64)> = Vec::new();
+        for o in &obs {
+            if !modes.iter().any(|m| m.0 == o.label) {
+                modes.push((o.label.clone(), o.mode_hz));
+            }
         }
-        let mut order: Vec<usize> = (0..obs.len()).collect();
-        order.sort_by(|&a, &b| obs[b].f_hz.total_cmp(&obs[a].f_hz));
-        for &i in &order[..n_hold] {
-            obs[i].holdout = true;
+        let n_hold = ((modes.len() as f64 * AUTO_HOLDOUT_FRACTION).round() as usize).max(1);
+        if modes.len() < n_hold + 3 {
+            return Err(DiagnosisError::Data(format!("{} observed modes are too few to hold any out (need at least 4)", modes.len())));
+        }
+        modes.sort_by(|a, b| b.1.total_cmp(&a.1));
+        for o in &mut obs {
+            o.holdout = modes[..n_hold].iter().any(|m| m.0 == o.label);
         }
         "auto"
     };
     if obs.iter().filter(|o| !o.holdout).count() < 2 {
         return Err(DiagnosisError::Data("fewer than 2 observations left to fit".into()));
     }
-    let holdout = Holdout { chosen_by, observations: obs.iter().filter(|o| o.holdout).map(|o| o.label.clone()).collect() };
+    let holdout = Holdout {
+        chosen_by,
+        observations: obs.iter().filter(|o| o.holdout).map(|o| o.name()).collect(),
+        unpaired_peaks_hz: unpaired_peaks,
+    };
     Ok((obs, holdout))
 }
 
@@ -442,20 +579,26 @@ fn candidate<'a>(
             hi: 1e3 * pri[j].mean,
         })
         .collect();
+    let damping = obs.iter().any(|o| o.quantity == Quantity::Damping);
+    if damping {
+        // Seed 000 measured 1.7–2.5 % on the excised tibia.
+        params.push(Parameter { name: "base_damping_ratio".into(), unit: "-", mean: 0.02, sd: 0.01, lo: 0.0, hi: 0.3 });
+    }
     if let Some(e) = effect {
         for ep in e.parameters {
             let mean = if ep.prior_mean.is_nan() { problem.subject.materials.compact.g_over_e } else { ep.prior_mean };
             params.push(Parameter { name: ep.name.into(), unit: ep.unit, mean, sd: ep.prior_sd * width, lo: ep.lo, hi: ep.hi });
         }
     }
-    let f_max_hz = 1.6 * obs.iter().map(|o| o.f_hz).fold(0.0, f64::max) + 500.0;
+    let f_max_hz = 1.6 * obs.iter().map(|o| o.mode_hz).fold(0.0, f64::max) + 500.0;
     CandidateForward {
         problem,
         effect,
-        labels: obs.iter().map(|o| o.label.clone()).collect(),
+        targets: obs.iter().map(|o| (o.label.clone(), o.quantity)).collect(),
         rows,
         f_max_hz,
         n_materials: free.len(),
+        damping,
         free_materials: free,
         params,
         cache: Default::default(),
@@ -481,8 +624,8 @@ fn fit_candidate(
     let hi: Vec<usize> = (0..obs.len()).filter(|&i| obs[i].holdout).collect();
     let name = effect.map_or("none", |e| e.name).to_string();
     let cf = candidate(problem, effect, obs, rows.clone(), width);
-    let y = DVector::from_iterator(rows.len(), rows.iter().map(|&i| obs[i].f_hz));
-    let sd: Vec<f64> = rows.iter().map(|&i| obs[i].sd_hz).collect();
+    let y = DVector::from_iterator(rows.len(), rows.iter().map(|&i| obs[i].value));
+    let sd: Vec<f64> = rows.iter().map(|&i| obs[i].sd).collect();
     let failed = |reason: String| Fitted {
         result: CandidateResult {
             effect: name.clone(),
@@ -514,10 +657,10 @@ fn fit_candidate(
     let (chi2_h, p_h) = if hi.is_empty() {
         (None, None)
     } else {
-        let r = DVector::from_iterator(hi.len(), hi.iter().map(|&i| obs[i].f_hz - pred[i]));
+        let r = DVector::from_iterator(hi.len(), hi.iter().map(|&i| obs[i].value - pred[i]));
         let jh = DMatrix::from_fn(hi.len(), jac.ncols(), |a, c| jac[(hi[a], c)]);
-        let sdh: Vec<f64> = hi.iter().map(|&i| obs[i].sd_hz).collect();
-        let chi2_plain: f64 = hi.iter().map(|&i| ((obs[i].f_hz - pred[i]) / obs[i].sd_hz).powi(2)).sum();
+        let sdh: Vec<f64> = hi.iter().map(|&i| obs[i].sd).collect();
+        let chi2_plain: f64 = hi.iter().map(|&i| ((obs[i].value - pred[i]) / obs[i].sd).powi(2)).sum();
         let (_, p) = predictive_check(&r, &sdh, &jh, &f.covariance);
         (Some(chi2_plain / hi.len() as f64), Some(p))
     };
@@ -559,8 +702,13 @@ fn fit_candidate(
 
 fn gap(obs: &[&Observation], before: &[f64], after: &[f64]) -> Gap {
     let n = obs.len();
-    let chi = |p: &[f64]| obs.iter().zip(p).map(|(o, p)| ((o.f_hz - p) / o.sd_hz).powi(2)).sum::<f64>() / n as f64;
-    let rms = |p: &[f64]| 100.0 * (obs.iter().zip(p).map(|(o, p)| ((p - o.f_hz) / o.f_hz).powi(2)).sum::<f64>() / n as f64).sqrt();
+    let chi = |p: &[f64]| obs.iter().zip(p).map(|(o, p)| ((o.value - p) / o.sd).powi(2)).sum::<f64>() / n as f64;
+    // relative error over the frequencies only (a damping ratio's relative error is another scale)
+    let rms = |p: &[f64]| {
+        let e: Vec<f64> =
+            obs.iter().zip(p).filter(|(o, _)| o.quantity == Quantity::Frequency).map(|(o, p)| ((p - o.value) / o.value).powi(2)).collect();
+        100.0 * (e.iter().sum::<f64>() / e.len().max(1) as f64).sqrt()
+    };
     let (cb, ca) = (chi(before), chi(after));
     Gap {
         n,
@@ -572,6 +720,26 @@ fn gap(obs: &[&Observation], before: &[f64], after: &[f64]) -> Gap {
     }
 }
 
+/// Adds the base model's own discretisation error to each frequency's sd, in quadrature:
+/// 4/3 of the change when the mesh is halved (Richardson, the element converging as h²).
+/// FRF peaks are located to a few 1e-4; a model whose mesh error is larger would otherwise
+/// be judged wrong for its mesh, not its physics.
+fn add_discretisation_error(problem: &Problem, obs: &mut [Observation]) -> Result<(), DiagnosisError> {
+    let b = problem.subject.materials.priors().map(|p| p.mean);
+    let f_max = 1.6 * obs.iter().map(|o| o.mode_hz).fold(0.0, f64::max) + 500.0;
+    let coarse = problem.model.assemble(b, &problem.base)?.modes(f_max)?;
+    let finer = TibiaModel::new(problem.subject, problem.model.sections.clone(), 2 * problem.model.elements_per_segment);
+    let fine = finer.assemble(b, &problem.base)?.modes(f_max)?;
+    for o in obs.iter_mut().filter(|o| o.quantity == Quantity::Frequency) {
+        if let (Some(c), Some(f)) = (coarse.iter().find(|m| m.label == o.label), fine.iter().find(|m| m.label == o.label)) {
+            let e = 4.0 / 3.0 * (c.f_hz - f.f_hz).abs() * o.value / c.f_hz;
+            o.model_sd = e;
+            o.sd = o.sd.hypot(e);
+        }
+    }
+    Ok(())
+}
+
 /// Runs the diagnosis.
 pub fn diagnose(
     problem: &Problem,
@@ -579,7 +747,8 @@ pub fn diagnose(
     effects: &[&'static Effect],
     opts: &DiagnoseOptions,
 ) -> Result<Diagnosis, DiagnosisError> {
-    let (obs, holdout) = observations(problem, data)?;
+    let (mut obs, holdout) = observations(problem, data)?;
+    add_discretisation_error(problem, &mut obs)?;
     let mut candidates: Vec<Option<&'static Effect>> = vec![None];
     candidates.extend(effects.iter().map(|&e| Some(e)));
     // The base model first: its posterior mode warm-starts every effect's fit.
@@ -665,8 +834,13 @@ pub fn diagnose(
     let (ho, hb, ha) = split(true);
     let how_far = HowFar { effect: chosen, fitted: gap(&fo, &fb, &fa), heldout: (!ho.is_empty()).then(|| gap(&ho, &hb, &ha)) };
     let where_ = where_report(problem, &obs, &base_pred, &base)?;
+    let data_kind = match (obs.iter().any(|o| o.quantity == Quantity::Damping) || !data.frfs.is_empty(), !data.frequencies.is_empty()) {
+        (true, true) => "frequencies+frf",
+        (true, false) => "frf",
+        _ => "frequencies",
+    };
     Ok(Diagnosis {
-        data: "frequencies",
+        data: data_kind,
         model: "tibia",
         holdout,
         where_,
@@ -681,10 +855,12 @@ fn where_report(problem: &Problem, obs: &[Observation], pred: &[f64], base: &Fit
         .zip(pred)
         .map(|(o, &p)| ResidualEntry {
             label: o.label.clone(),
-            measured_hz: o.f_hz,
-            model_hz: p,
-            sd_hz: o.sd_hz,
-            z: (o.f_hz - p) / o.sd_hz,
+            quantity: o.quantity,
+            measured: o.value,
+            model: p,
+            sd: o.sd,
+            mode_hz: o.mode_hz,
+            z: (o.value - p) / o.sd,
             holdout: o.holdout,
         })
         .collect();
@@ -708,7 +884,11 @@ fn where_report(problem: &Problem, obs: &[Observation], pred: &[f64], base: &Fit
     }
     for (lo, hi) in BANDS {
         let name = if hi.is_finite() { format!("band {lo:.0}-{hi:.0} Hz") } else { format!("band above {lo:.0} Hz") };
-        push(name, residuals.iter().filter(|r| r.measured_hz >= lo && r.measured_hz < hi).collect());
+        push(name, residuals.iter().filter(|r| r.mode_hz >= lo && r.mode_hz < hi).collect());
+    }
+    if obs.iter().any(|o| o.quantity == Quantity::Damping) {
+        push("frequencies".into(), residuals.iter().filter(|r| r.quantity == Quantity::Frequency).collect());
+        push("damping ratios".into(), residuals.iter().filter(|r| r.quantity == Quantity::Damping).collect());
     }
     push("fitted".into(), residuals.iter().filter(|r| !r.holdout).collect());
     push("held out".into(), residuals.iter().filter(|r| r.holdout).collect());
@@ -727,8 +907,8 @@ fn where_report(problem: &Problem, obs: &[Observation], pred: &[f64], base: &Fit
     let jac = cf.full_jacobian(&base.theta)?;
     let n = fitted.len();
     // Whitened Jacobian in prior-sd units: the materials' prior is then the identity.
-    let jz = DMatrix::from_fn(n, jac.ncols(), |i, c| jac[(i, c)] * cf.params[c].sd / fitted[i].sd_hz);
-    let r = DVector::from_iterator(n, rows.iter().map(|&i| (obs[i].f_hz - pred[i]) / obs[i].sd_hz));
+    let jz = DMatrix::from_fn(n, jac.ncols(), |i, c| jac[(i, c)] * cf.params[c].sd / fitted[i].sd);
+    let r = DVector::from_iterator(n, rows.iter().map(|&i| (obs[i].value - pred[i]) / obs[i].sd));
     let mut h = jz.transpose() * &jz;
     for k in 0..h.nrows() {
         h[(k, k)] += 1.0;
@@ -749,8 +929,14 @@ fn where_report(problem: &Problem, obs: &[Observation], pred: &[f64], base: &Fit
         .iter()
         .enumerate()
         .map(|(k, &(name, a, b))| {
-            let (ks, kx) = fit1(DVector::from_iterator(n, (0..n).map(|i| sk[i][k] / fitted[i].sd_hz)));
-            let (ms, mx) = fit1(DVector::from_iterator(n, (0..n).map(|i| sm[i][k] / fitted[i].sd_hz)));
+            let (ks, kx) = fit1(DVector::from_iterator(
+                n,
+                (0..n).map(|i| sk[i][k] * observe_df(fitted[i].quantity, paired[i].f_hz, &kn) / fitted[i].sd),
+            ));
+            let (ms, mx) = fit1(DVector::from_iterator(
+                n,
+                (0..n).map(|i| sm[i][k] * observe_df(fitted[i].quantity, paired[i].f_hz, &kn) / fitted[i].sd),
+            ));
             RegionEntry {
                 region: name,
                 from_fraction: a,
@@ -781,7 +967,15 @@ mod tests {
         let problem = Problem { model: &model, subject: &s, base: Knobs::default() };
         let obs: Vec<Observation> = ["FML-1", "FAP-1", "T-1", "FML-2", "FAP-2", "FML-3", "FAP-3", "L-1"]
             .iter()
-            .map(|l| Observation { label: l.to_string(), f_hz: 3000.0, sd_hz: 1.0, holdout: false })
+            .map(|l| Observation {
+                label: l.to_string(),
+                quantity: Quantity::Frequency,
+                value: 3000.0,
+                sd: 1.0,
+                mode_hz: 3000.0,
+                holdout: false,
+                model_sd: 0.0,
+            })
             .collect();
         for e in effects::LIBRARY {
             let cf = candidate(&problem, Some(e), &obs, (0..obs.len()).collect(), 1.0);
@@ -821,20 +1015,20 @@ mod tests {
     }
 
     #[test]
-    fn observed_frequency_derivatives_match_finite_differences() {
-        // Dispersion and damping are closed forms; their derivatives are checked at 1e-6.
-        let (f, eta, zeta) = (1500.0, 0.05, 0.04);
-        let (_, d) = observed_frequency(f, eta, zeta);
-        let num = |g: &dyn Fn(f64) -> f64, x: f64, h: f64| (g(x + h) - g(x - h)) / (2.0 * h);
-        let df = num(&|x| observed_frequency(x, eta, zeta).0, f, 1e-3);
-        let de = num(&|x| observed_frequency(f, x, zeta).0, eta, 1e-6);
-        let dz = num(&|x| observed_frequency(f, eta, x).0, zeta, 1e-6);
-        for (a, n) in [(d[0], df), (d[1], de), (d[2], dz)] {
-            assert!((a - n).abs() < 1e-6 * n.abs().max(1.0), "{a} vs {n}");
-        }
-        // at 1 kHz the dispersion leaves the frequency alone (E is quoted there)
-        assert!((observed_frequency(1000.0, 0.05, 0.0).0 - 1000.0 * (1.0f64 - 0.025 * 0.025).sqrt()).abs() < 1e-9);
-        // viscous flesh: ζ halves when the frequency doubles
-        assert!((modal_damping(2000.0, 0.0, 0.1) - 0.05).abs() < 1e-15);
+    fn dispersion_and_damping_closed_forms() {
+        use tibia_model::{damping_ratio, dispersed};
+        // E is quoted at 1 kHz: a 1 kHz mode keeps its frequency; others satisfy the
+        // constant-Q fixed point f' = f (f'/1 kHz)^(η/π) to round-off.
+        assert!((dispersed(1000.0, 0.05) - 1000.0).abs() < 1e-9);
+        let (f, eta) = (2500.0, 0.06);
+        let fp = dispersed(f, eta);
+        assert!((fp - f * (fp / 1000.0).powf(eta / std::f64::consts::PI)).abs() < 1e-9 * f);
+        // viscous flesh: ζ halves when the frequency doubles; bone adds η/2
+        let kn = Knobs { flesh_damping: 0.1, bone_loss_factor: 0.04, base_damping: 0.01, ..Default::default() };
+        assert!((damping_ratio(2000.0, &kn) - (0.01 + 0.02 + 0.05)).abs() < 1e-15);
+        // the damped frequency and the ratio observed together
+        let z = damping_ratio(dispersed(f, kn.bone_loss_factor), &kn);
+        assert!((observe(Quantity::Damping, f, &kn) - z).abs() < 1e-15);
+        assert!((observe(Quantity::Frequency, f, &kn) - dispersed(f, kn.bone_loss_factor) * (1.0 - z * z).sqrt()).abs() < 1e-9);
     }
 }

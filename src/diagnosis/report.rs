@@ -4,24 +4,24 @@
 use std::fmt::Write;
 use std::path::Path;
 
-use super::Diagnosis;
+use super::{Diagnosis, Quantity};
 use crate::plot::bars_svg;
 
 /// A short text summary (what the CLI prints without `--json`).
 pub fn summary(d: &Diagnosis) -> String {
     let mut s = String::new();
     let _ = writeln!(s, "held out ({}): {}", d.holdout.chosen_by, d.holdout.observations.join(", "));
+    if !d.holdout.unpaired_peaks_hz.is_empty() {
+        let f: Vec<String> = d.holdout.unpaired_peaks_hz.iter().map(|f| format!("{f:.1}")).collect();
+        let _ = writeln!(s, "FRF peaks the base model has no mode for (not fitted): {} Hz", f.join(", "));
+    }
     let _ = writeln!(s, "\nwhere: residuals of the calibrated base model (z = (measured - model)/sd)");
     for r in &d.where_.residuals {
-        let _ = writeln!(
-            s,
-            "  {:<7} {:>8.1} Hz  model {:>8.1}  z {:>+7.2}{}",
-            r.label,
-            r.measured_hz,
-            r.model_hz,
-            r.z,
-            if r.holdout { "  (held out)" } else { "" }
-        );
+        let (name, m, p) = match r.quantity {
+            Quantity::Frequency => (r.label.clone(), format!("{:>8.1} Hz", r.measured), format!("{:>8.1}", r.model)),
+            Quantity::Damping => (format!("{} zeta", r.label), format!("{:>11.4}", r.measured), format!("{:>8.4}", r.model)),
+        };
+        let _ = writeln!(s, "  {:<13} {m}  model {p}  z {:>+7.2}{}", name, r.z, if r.holdout { "  (held out)" } else { "" });
     }
     for g in &d.where_.groups {
         let _ = writeln!(s, "  {:<24} n {:>2}  chi2 {:>8.2}  p {:.2e}", g.group, g.n, g.chi2, g.p_value);
@@ -89,7 +89,11 @@ pub fn write(dir: &Path, subject: &str, d: &Diagnosis) -> Result<(), String> {
         &dir.join("residuals.svg"),
         "Base model residuals (held-out marked *)",
         "z = (measured - model) / sd",
-        &res.iter().map(|r| format!("{}{}", r.label, if r.holdout { "*" } else { "" })).collect::<Vec<_>>(),
+        &res.iter()
+            .map(|r| {
+                format!("{}{}{}", r.label, if r.quantity == Quantity::Damping { " zeta" } else { "" }, if r.holdout { "*" } else { "" })
+            })
+            .collect::<Vec<_>>(),
         &[("z".into(), res.iter().map(|r| r.z).collect())],
     )?;
     let rk = &d.which.ranking;

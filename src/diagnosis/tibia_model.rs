@@ -301,30 +301,46 @@ impl System {
     }
 }
 
-/// Modal damping ratio of a mode at (dispersed) frequency `fp`: hysteretic bone `η/2` plus
-/// viscous soft tissue, whose ratio falls as `1/f` (`zeta_flesh` is its value at 1 kHz).
-pub fn modal_damping(fp: f64, eta: f64, zeta_flesh: f64) -> f64 {
-    0.5 * eta + zeta_flesh * DISPERSION_REFERENCE_HZ / fp
+/// Which modal quantity an observation measures.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Quantity {
+    /// Damped natural frequency [Hz].
+    Frequency,
+    /// Modal damping ratio [-].
+    Damping,
 }
 
-/// Observed frequency of an undamped mode: constant-Q dispersion of bone (`E` quoted at
-/// 1 kHz), then the damped frequency `f √(1 − ζ²)` with ζ from [`modal_damping`].
-/// Returns the frequency and its derivatives with respect to f, η and ζ_flesh.
-pub fn observed_frequency(f: f64, eta: f64, zeta_flesh: f64) -> (f64, [f64; 3]) {
+/// Constant-Q dispersion of bone: each mode sees E at its own frequency,
+/// `f' = f (f'/f_ref)^(η/π)`, solved for f' (E is quoted at 1 kHz).
+pub fn dispersed(f: f64, eta: f64) -> f64 {
     let a = eta / std::f64::consts::PI;
     let lr = DISPERSION_REFERENCE_HZ.ln();
-    // Each mode sees E at its own frequency: f' = f (f'/f_ref)^a, solved for f'.
-    let ln_fp = (f.ln() - a * lr) / (1.0 - a);
-    let fp = ln_fp.exp();
-    let dfp_df = fp / (f * (1.0 - a));
-    let dfp_deta = fp * (ln_fp - lr) / (1.0 - a) / std::f64::consts::PI;
-    let zeta = modal_damping(fp, eta, zeta_flesh);
-    let c = (1.0 - zeta * zeta).max(1e-12).sqrt();
-    let dc_dzeta = -zeta / c;
-    let dzeta_dfp = -zeta_flesh * DISPERSION_REFERENCE_HZ / (fp * fp);
-    // d(fp c)/dfp through both fp and ζ(fp)
-    let through_fp = c + fp * dc_dzeta * dzeta_dfp;
-    (fp * c, [dfp_df * through_fp, dfp_deta * through_fp + fp * dc_dzeta * 0.5, dc_dzeta * DISPERSION_REFERENCE_HZ])
+    ((f.ln() - a * lr) / (1.0 - a)).exp()
+}
+
+/// Modal damping ratio at dispersed frequency `fp`: the base model's modal damping, hysteretic
+/// bone `η/2`, and viscous soft tissue whose ratio falls as `1/f` (given at 1 kHz).
+pub fn damping_ratio(fp: f64, kn: &Knobs) -> f64 {
+    kn.base_damping + 0.5 * kn.bone_loss_factor + kn.flesh_damping * DISPERSION_REFERENCE_HZ / fp
+}
+
+/// What a mode of undamped frequency `f` shows: its damped natural frequency `f' √(1 − ζ²)`
+/// or its damping ratio ζ.
+pub fn observe(q: Quantity, f: f64, kn: &Knobs) -> f64 {
+    let fp = dispersed(f, kn.bone_loss_factor);
+    let z = damping_ratio(fp, kn);
+    match q {
+        Quantity::Frequency => fp * (1.0 - z * z).max(1e-12).sqrt(),
+        Quantity::Damping => z,
+    }
+}
+
+/// `∂ observe / ∂f` by a central difference (the function is smooth and cheap; 1e-6 relative
+/// step gives ~1e-10 accuracy).
+pub fn observe_df(q: Quantity, f: f64, kn: &Knobs) -> f64 {
+    let h = 1e-6 * f;
+    (observe(q, f + h, kn) - observe(q, f - h, kn)) / (2.0 * h)
 }
 
 /// Region-wise sensitivities of mode frequencies: `∂f/∂ln k_r` (bone stiffness of region r
