@@ -1,0 +1,43 @@
+//! Solid vs beam twin of the default subject: free-free frequencies per mesh level.
+//! `cargo run --release --example solid_twin -- [levels...]`
+use std::time::Instant;
+use tibiafmu::beam_model::BeamModel;
+use tibiafmu::modes::free_free;
+use tibiafmu::solid_mesh::LoftOptions;
+use tibiafmu::solid_model::SolidModel;
+use tibiafmu::solid_modes::{family_of, lowest_modes};
+
+fn main() {
+    let levels: Vec<usize> = std::env::args().skip(1).map(|a| a.parse().unwrap()).collect();
+    let levels = if levels.is_empty() { vec![0] } else { levels };
+    let s = tibiafmu::default_subject::subject();
+    let beam = BeamModel::build(&s, Default::default()).unwrap();
+    let bm = free_free(&beam, &s.materials.values()).unwrap();
+    let bf: Vec<String> = bm.modes.iter().take(8).map(|m| format!("{} {:.1}", m.label(), m.f_hz)).collect();
+    println!("beam: {bf:?}");
+    println!("beam mass {:.4}", beam.total_mass(&s.materials.values()));
+    for l in levels {
+        let t0 = Instant::now();
+        let sm = SolidModel::from_subject(&s, &LoftOptions::level(l)).unwrap();
+        let t1 = t0.elapsed();
+        let modes = lowest_modes(&sm.k, &sm.m, 14, -1e4, 1e-10).unwrap();
+        let t2 = t0.elapsed();
+        let f: Vec<String> = (6..14)
+            .map(|i| {
+                let shape: Vec<f64> = modes.vectors.column(i).iter().copied().collect();
+                format!("{:?} {:.1}", family_of(&sm, &shape), modes.omega2[i].max(0.0).sqrt() / (2.0 * std::f64::consts::PI))
+            })
+            .collect();
+        println!(
+            "level {l}: {} nodes, {} dof, {} tets, mass {:.4}, build {:.2?}, eig {:.2?} ({} it)\n  rigid {:?}\n  {f:?}",
+            sm.mesh.nodes.len(),
+            sm.ndof(),
+            sm.mesh.tets.len(),
+            sm.total_mass(),
+            t1,
+            t2 - t1,
+            modes.iterations,
+            &modes.omega2[..6].iter().map(|x| format!("{x:.1e}")).collect::<Vec<_>>()
+        );
+    }
+}
