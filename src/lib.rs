@@ -33,6 +33,7 @@ pub mod solid_material;
 pub mod solid_mesh;
 pub mod solid_model;
 pub mod solid_modes;
+pub mod solid_recovery;
 pub mod spider;
 pub mod subject;
 pub mod tetrahedron;
