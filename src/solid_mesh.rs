@@ -381,9 +381,17 @@ pub fn loft(subject: &Subject, o: &LoftOptions) -> Result<LoftedMesh, LoftError>
         v
     };
     let (ankle, knee) = (end_face(0), end_face(planes.len() - 1));
-    let mut element_sets = vec![CORTICAL.to_string()];
-    if tet_set.contains(&1) {
-        element_sets.push(CANCELLOUS.to_string());
+    // element sets in order of first use (the `TetMesh` convention the readers follow)
+    let names = [CORTICAL, CANCELLOUS];
+    let mut order: Vec<usize> = Vec::new();
+    for &s in &tet_set {
+        if !order.contains(&s) {
+            order.push(s);
+        }
+    }
+    let element_sets: Vec<String> = order.iter().map(|&s| names[s].to_string()).collect();
+    for s in &mut tet_set {
+        *s = order.iter().position(|o| o == s).unwrap();
     }
     let mut mesh = TetMesh { nodes, tets, tet_set, element_sets, node_sets: vec![(KNEE.into(), knee), (ANKLE.into(), ankle)] };
     mesh.validate_and_orient().map_err(|e| field_err("mesh", e.to_string()))?;
