@@ -1,0 +1,471 @@
+//! Lowest modes of a large sparse pencil `K φ = ω² M φ` (solid tibia, fixed interface).
+//!
+//! Shift-invert block Lanczos in the M inner product: the operator `(K − σM)⁻¹ M` maps the
+//! lowest ω² to the largest, well separated eigenvalues `θ = 1/(ω² − σ)`, so a Krylov space a
+//! few times the number of wanted modes captures them. One sparse Cholesky of `K − σM` (σ = 0:
+//! K is positive definite with the interface held) is reused for every block solve. Every new
+//! block is M-orthogonalised against the whole basis twice (full reorthogonalisation: no
+//! ghost copies of converged modes), and the Rayleigh–Ritz matrix `Vᵀ M Op V` is formed from
+//! those same coefficients. When the basis reaches its size limit it is restarted thick: the
+//! best Ritz vectors are kept and the Krylov space grows again from the residual block.
+//!
+//! Blocks matter for bone: bending modes come in near-pairs (two planes) and a single-vector
+//! Krylov space finds one member of a near-degenerate pair long before the other.
+//!
+//! Nothing is returned unverified: residuals `‖Kφ − ω²Mφ‖`, `‖ΦᵀMΦ − I‖` and the mode count
+//! by Sturm sequence (the inertia of an LDLᵀ of `K − σ_c M` at a shift in a gap just above the
+//! last returned mode = the number of eigenvalues below σ_c) must all pass, else an error.
+
+use std::time::Instant;
+
+use faer::linalg::matmul::matmul;
+use faer::reborrow::{Reborrow, ReborrowMut};
+use faer::sparse::linalg::matmul::sparse_dense_matmul;
+use faer::sparse::{SparseColMat, SparseColMatRef};
+use faer::{Accum, Mat, MatMut, MatRef, Par};
+use nalgebra::{DMatrix, SymmetricEigen};
+
+use crate::sparse_factor::{Analysis, Cholesky, FactorError, PencilPattern};
+use crate::sparse_ordering::Ordering;
+
+/// Which modes to compute.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum ModeRequest {
+    /// The lowest `n` modes.
+    Count(usize),
+    /// Every mode with ω² below this value [rad²/s²].
+    BelowOmega2(f64),
+}
+
+/// Solver settings.
+#[derive(Clone, Debug)]
+pub struct EigenOptions {
+    /// Lanczos block size: at least the largest multiplicity expected (bone: pairs; 6 is safe).
+    pub block_size: usize,
+    /// Relative residual `‖Op y − θ y‖_M / θ` at which a Ritz pair counts as converged.
+    pub tolerance: f64,
+    /// Thick restarts allowed before giving up.
+    pub max_restarts: usize,
+    /// Fill-reducing ordering for the Cholesky.
+    pub ordering: Ordering,
+    /// Show a progress bar on stderr.
+    pub progress: bool,
+    /// Threads for faer (0 = rayon's default pool).
+    pub threads: usize,
+    /// Seed of the random starting block (results are reproducible).
+    pub seed: u64,
+}
+
+impl Default for EigenOptions {
+    fn default() -> Self {
+        EigenOptions {
+            block_size: 6,
+            tolerance: 1e-10,
+            max_restarts: 50,
+            ordering: Ordering::Amd,
+            progress: false,
+            threads: 0,
+            seed: 0x5eed,
+        }
+    }
+}
+
+impl EigenOptions {
+    pub(crate) fn par(&self) -> Par {
+        Par::rayon(self.threads)
+    }
+}
+
+/// Why the modes could not be computed or verified.
+#[derive(Debug, thiserror::Error)]
+pub enum SparseEigenError {
+    #[error(transparent)]
+    Factor(#[from] FactorError),
+    #[error("requested {0} modes of a {1}-unknown problem; use the dense solver for more than n/2")]
+    TooManyModes(usize, usize),
+    #[error("mode request: {0}")]
+    BadRequest(String),
+    #[error("option `{0}`: {1}")]
+    BadOption(&'static str, String),
+    #[error("Lanczos did not converge: {converged} of {wanted} modes after {restarts} restarts")]
+    NotConverged { converged: usize, wanted: usize, restarts: usize },
+    #[error("Sturm check failed: {below} eigenvalues lie below σ = {sigma:e}, the solver found {found}")]
+    SturmMismatch { sigma: f64, below: usize, found: usize },
+    #[error("modes are not M-orthonormal: max |ΦᵀMΦ − I| = {0:e}")]
+    NotOrthonormal(f64),
+    #[error("mode {mode} has relative residual {residual:e}")]
+    Residual { mode: usize, residual: f64 },
+}
+
+/// What a solve cost and how it was verified.
+#[derive(Clone, Debug, Default, serde::Serialize)]
+pub struct SolveReport {
+    pub n: usize,
+    pub nnz_matrix: usize,
+    /// Entries of the Cholesky factor.
+    pub nnz_factor: usize,
+    pub analysis_s: f64,
+    pub factor_s: f64,
+    pub lanczos_s: f64,
+    pub verify_s: f64,
+    /// Columns solved with the factor (block size × block steps).
+    pub solves: usize,
+    pub restarts: usize,
+    /// Shift of the Sturm check and the number of eigenvalues below it.
+    pub sturm_shift: f64,
+    pub sturm_count: usize,
+    pub max_orthonormality_error: f64,
+    pub max_relative_residual: f64,
+    /// Peak resident memory of the process so far (VmHWM) [bytes], if known.
+    pub peak_rss_bytes: Option<u64>,
+}
+
+/// Eigenpairs, ω² ascending, vectors M-orthonormal (n × modes).
+pub struct GeneralizedModes {
+    pub omega2: Vec<f64>,
+    pub vectors: Mat<f64>,
+    pub report: SolveReport,
+}
+
+impl GeneralizedModes {
+    pub fn len(&self) -> usize {
+        self.omega2.len()
+    }
+    pub fn is_empty(&self) -> bool {
+        self.omega2.is_empty()
+    }
+    /// Natural frequencies [Hz].
+    pub fn hz(&self) -> Vec<f64> {
+        self.omega2.iter().map(|w| w.max(0.0).sqrt() / (2.0 * std::f64::consts::PI)).collect()
+    }
+}
+
+/// Peak resident set size of this process (Linux VmHWM) [bytes].
+pub fn peak_rss_bytes() -> Option<u64> {
+    let s = std::fs::read_to_string("/proc/self/status").ok()?;
+    let line = s.lines().find(|l| l.starts_with("VmHWM:"))?;
+    let kb: u64 = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kb * 1024)
+}
+
+/// Lowest modes of `K φ = ω² M φ`; K symmetric positive definite, M symmetric positive
+/// semi-definite with positive diagonal, both with both triangles stored.
+pub fn lowest_modes(
+    k: &SparseColMat<usize, f64>,
+    m: &SparseColMat<usize, f64>,
+    request: ModeRequest,
+    opts: &EigenOptions,
+) -> Result<GeneralizedModes, SparseEigenError> {
+    let t0 = Instant::now();
+    let pattern = PencilPattern::new(k.as_ref(), m.as_ref())?;
+    let analysis = Analysis::new(&pattern, &opts.ordering, opts.par())?;
+    let analysis_s = t0.elapsed().as_secs_f64();
+    let t1 = Instant::now();
+    let chol = analysis.cholesky(pattern.stiffness().as_ref())?;
+    let factor_s = t1.elapsed().as_secs_f64();
+    let mut out = modes_with_factor(&pattern, &analysis, &chol, request, opts)?;
+    out.report.analysis_s = analysis_s;
+    out.report.factor_s = factor_s;
+    Ok(out)
+}
+
+/// The solve on a given analysis and Cholesky of K (shared with the Craig–Bampton reduction,
+/// which needs the same factor for its constraint modes).
+pub(crate) fn modes_with_factor(
+    pattern: &PencilPattern,
+    analysis: &Analysis,
+    chol: &Cholesky<'_>,
+    request: ModeRequest,
+    opts: &EigenOptions,
+) -> Result<GeneralizedModes, SparseEigenError> {
+    let n = pattern.n;
+    if opts.block_size == 0 || opts.block_size > 64 {
+        return Err(SparseEigenError::BadOption("block_size", format!("{} (must be 1..=64)", opts.block_size)));
+    }
+    if !(opts.tolerance > 0.0 && opts.tolerance < 1e-2) {
+        return Err(SparseEigenError::BadOption("tolerance", format!("{} (must be in (0, 1e-2))", opts.tolerance)));
+    }
+    let mut report = SolveReport { n, nnz_matrix: pattern.nnz(), nnz_factor: analysis.factor_nnz(), ..Default::default() };
+    let m = pattern.mass();
+    let k = pattern.stiffness();
+    // how many modes: given, or counted by the inertia at the cutoff
+    let (wanted, cutoff) = match request {
+        ModeRequest::Count(c) => (c, None),
+        ModeRequest::BelowOmega2(w) => {
+            if !(w.is_finite() && w > 0.0) {
+                return Err(SparseEigenError::BadRequest(format!("BelowOmega2({w}) must be finite and positive")));
+            }
+            let c = analysis.negative_pivots(pattern.shifted(w).as_ref(), w)?;
+            (c, Some((w, c)))
+        }
+    };
+    if wanted == 0 {
+        report.peak_rss_bytes = peak_rss_bytes();
+        return Ok(GeneralizedModes { omega2: vec![], vectors: Mat::zeros(n, 0), report });
+    }
+    if 2 * wanted > n {
+        return Err(SparseEigenError::TooManyModes(wanted, n));
+    }
+    let t2 = Instant::now();
+    let b = opts.block_size.min(n / 4).max(1);
+    // a few modes past the wanted ones: the Sturm shift goes into a gap among them
+    let guard = b.max(3);
+    let nev = (wanted + guard).min(n / 2);
+    let lanczos = BlockLanczos::run(chol, m.as_ref(), n, nev, b, opts, &mut report)?;
+    report.lanczos_s = t2.elapsed().as_secs_f64();
+
+    // verification
+    let t3 = Instant::now();
+    let (theta, y) = lanczos;
+    // θ descending ↔ ω² ascending
+    let omega2: Vec<f64> = theta.iter().map(|t| 1.0 / t).collect();
+    let (n_return, sigma_c, expect_below) = match cutoff {
+        Some((w, c)) => (c, w, c),
+        None => {
+            // widest relative gap between ω²_{j} and ω²_{j+1}, j ≥ wanted − 1
+            let j = (wanted - 1..omega2.len() - 1)
+                .max_by(|&a, &b| (omega2[a + 1] / omega2[a]).total_cmp(&(omega2[b + 1] / omega2[b])))
+                .unwrap_or(wanted - 1);
+            (wanted, 0.5 * (omega2[j] + omega2[j + 1]), j + 1)
+        }
+    };
+    let found_below = omega2.iter().filter(|&&w| w < sigma_c).count();
+    let below = if cutoff.is_some() { expect_below } else { analysis.negative_pivots(pattern.shifted(sigma_c).as_ref(), sigma_c)? };
+    report.sturm_shift = sigma_c;
+    report.sturm_count = below;
+    if below != found_below || found_below != expect_below {
+        return Err(SparseEigenError::SturmMismatch { sigma: sigma_c, below, found: found_below });
+    }
+    let omega2 = omega2[..n_return].to_vec();
+    let vectors = y.get(.., ..n_return).to_owned();
+    let par = opts.par();
+    let mut mv = Mat::zeros(n, n_return);
+    sparse_dense_matmul(mv.as_mut(), Accum::Replace, m.as_ref(), vectors.as_ref(), 1.0, par);
+    let mut kv = Mat::zeros(n, n_return);
+    sparse_dense_matmul(kv.as_mut(), Accum::Replace, k.as_ref(), vectors.as_ref(), 1.0, par);
+    let gram = vectors.transpose() * &mv;
+    let mut orth: f64 = 0.0;
+    for i in 0..n_return {
+        for j in 0..n_return {
+            orth = orth.max((gram[(i, j)] - if i == j { 1.0 } else { 0.0 }).abs());
+        }
+    }
+    report.max_orthonormality_error = orth;
+    if !(orth <= 1e-8) {
+        return Err(SparseEigenError::NotOrthonormal(orth));
+    }
+    let mut worst: f64 = 0.0;
+    for j in 0..n_return {
+        let (mut r2, mut k2) = (0.0, 0.0);
+        for i in 0..n {
+            let r = kv[(i, j)] - omega2[j] * mv[(i, j)];
+            r2 += r * r;
+            k2 += kv[(i, j)] * kv[(i, j)];
+        }
+        let rel = (r2 / k2).sqrt();
+        worst = worst.max(rel);
+        if !(rel <= 1e-6) {
+            return Err(SparseEigenError::Residual { mode: j, residual: rel });
+        }
+    }
+    report.max_relative_residual = worst;
+    report.verify_s = t3.elapsed().as_secs_f64();
+    report.peak_rss_bytes = peak_rss_bytes();
+    Ok(GeneralizedModes { omega2, vectors, report })
+}
+
+/// Thick-restart block Lanczos: basis V (M-orthonormal columns), projected T = Vᵀ M Op V.
+struct BlockLanczos;
+
+impl BlockLanczos {
+    /// Returns the `nev` largest θ (descending) and their M-orthonormal Ritz vectors.
+    fn run(
+        chol: &Cholesky<'_>,
+        m: SparseColMatRef<'_, usize, f64>,
+        n: usize,
+        nev: usize,
+        b: usize,
+        opts: &EigenOptions,
+        report: &mut SolveReport,
+    ) -> Result<(Vec<f64>, Mat<f64>), SparseEigenError> {
+        let par = opts.par();
+        // basis size: about twice the wanted count, in whole blocks, below n
+        let max_cols = (2 * nev + 2 * b).max(nev + 4 * b).div_ceil(b) * b;
+        let max_cols = max_cols.min((n - b) / b * b);
+        if max_cols < nev + 2 * b {
+            return Err(SparseEigenError::TooManyModes(nev, n));
+        }
+        let mut v = Mat::<f64>::zeros(n, max_cols + b);
+        let mut t = DMatrix::<f64>::zeros(max_cols, max_cols);
+        let mut rng = SplitMix(opts.seed);
+        let mut start = Mat::from_fn(n, b, |_, _| rng.next() - 0.5);
+        orthonormalise_block(m, v.get(.., ..0), start.as_mut(), &mut rng, par);
+        v.get_mut(.., 0..b).copy_from(&start);
+        // columns before `active` are complete: their Op images are in T
+        let mut active = 0usize;
+        let bar = progress_bar(opts.progress, opts.max_restarts as u64 + 1);
+        let mut restarts = 0;
+        loop {
+            let end = active + b;
+            // W = K⁻¹ M V_active
+            let mut w = Mat::zeros(n, b);
+            sparse_dense_matmul(w.as_mut(), Accum::Replace, m, v.get(.., active..end), 1.0, par);
+            chol.solve_in_place(w.as_mut());
+            report.solves += b;
+            // first Gram–Schmidt pass: its coefficients are T's column block
+            let coef = m_inner(m, v.get(.., ..end), w.as_ref(), par);
+            for j in 0..b {
+                for i in 0..end {
+                    t[(i, active + j)] = coef[(i, j)];
+                    t[(active + j, i)] = coef[(i, j)];
+                }
+            }
+            matmul(w.as_mut(), Accum::Add, v.get(.., ..end), coef.as_ref(), -1.0, par);
+            let w_saved = w.clone();
+            orthonormalise_block(m, v.get(.., ..end), w.as_mut(), &mut rng, par);
+            // coupling of the new block: Op V_active = V T + V_new R
+            let r = m_inner(m, w.as_ref(), w_saved.as_ref(), par);
+            v.get_mut(.., end..end + b).copy_from(&w);
+            active = end;
+            if end < nev + b {
+                continue;
+            }
+            // Rayleigh–Ritz on the complete columns
+            let tt = t.view((0, 0), (end, end)).into_owned();
+            let tt = (&tt + tt.transpose()) * 0.5;
+            let eig = SymmetricEigen::new(tt);
+            let mut order: Vec<usize> = (0..end).collect();
+            order.sort_by(|&a, &c| eig.eigenvalues[c].total_cmp(&eig.eigenvalues[a]));
+            // ‖Op y − θ y‖_M = ‖R s_last‖ for y = V s
+            let residual = |k: usize| -> f64 {
+                let col = eig.eigenvectors.column(order[k]);
+                let mut acc = 0.0;
+                for i in 0..b {
+                    let x: f64 = (0..b).map(|j| r[(i, j)] * col[end - b + j]).sum();
+                    acc += x * x;
+                }
+                acc.sqrt() / eig.eigenvalues[order[k]].abs()
+            };
+            let converged = (0..nev).take_while(|&k| residual(k) <= opts.tolerance).count();
+            if let Some(bar) = &bar {
+                bar.set_message(format!("{converged}/{nev} modes converged, basis {end}, {} solves", report.solves));
+            }
+            let done = converged >= nev;
+            if !done && end + b <= max_cols {
+                continue;
+            }
+            let keep = if done { nev } else { (nev + (max_cols - nev) / 2).min(max_cols - 2 * b).max(nev) };
+            let s = Mat::<f64>::from_fn(end, keep, |r, c| eig.eigenvectors[(r, order[c])]);
+            let theta: Vec<f64> = (0..keep).map(|c| eig.eigenvalues[order[c]]).collect();
+            let mut y = Mat::<f64>::zeros(n, keep);
+            matmul(y.as_mut(), Accum::Replace, v.get(.., ..end), s.as_ref(), 1.0, par);
+            if done {
+                report.restarts = restarts;
+                if let Some(bar) = bar {
+                    bar.finish_and_clear();
+                }
+                return Ok((theta, y));
+            }
+            if restarts >= opts.max_restarts {
+                if let Some(bar) = bar {
+                    bar.finish_and_clear();
+                }
+                return Err(SparseEigenError::NotConverged { converged, wanted: nev, restarts });
+            }
+            restarts += 1;
+            if let Some(bar) = &bar {
+                bar.inc(1);
+            }
+            // thick restart: V = [Y | V_new], T = diag(Θ) (its coupling to V_new is filled
+            // by symmetry when Op V_new is projected)
+            let next = v.get(.., end..end + b).to_owned();
+            v.get_mut(.., ..keep).copy_from(&y);
+            v.get_mut(.., keep..keep + b).copy_from(&next);
+            t.fill(0.0);
+            for c in 0..keep {
+                t[(c, c)] = theta[c];
+            }
+            active = keep;
+        }
+    }
+}
+
+/// `Aᵀ M B`.
+fn m_inner(m: SparseColMatRef<'_, usize, f64>, a: MatRef<'_, f64>, bm: MatRef<'_, f64>, par: Par) -> Mat<f64> {
+    let mut mb = Mat::zeros(bm.nrows(), bm.ncols());
+    sparse_dense_matmul(mb.as_mut(), Accum::Replace, m, bm, 1.0, par);
+    let mut c = Mat::zeros(a.ncols(), bm.ncols());
+    matmul(c.as_mut(), Accum::Replace, a.transpose(), mb.as_ref(), 1.0, par);
+    c
+}
+
+/// Makes the columns of `w` M-orthonormal to `basis` and to each other (Gram–Schmidt twice,
+/// column by column). A column that vanishes (the Krylov space became invariant in that
+/// direction) is replaced by a fresh random vector, which keeps the block size.
+fn orthonormalise_block(m: SparseColMatRef<'_, usize, f64>, basis: MatRef<'_, f64>, mut w: MatMut<'_, f64>, rng: &mut SplitMix, par: Par) {
+    let n = w.nrows();
+    let b = w.ncols();
+    for _pass in 0..2 {
+        if basis.ncols() > 0 {
+            let c = m_inner(m, basis, w.rb(), par);
+            matmul(w.rb_mut(), Accum::Add, basis, c.as_ref(), -1.0, par);
+        }
+    }
+    for j in 0..b {
+        let mut attempts = 0;
+        loop {
+            let norm0 = m_norm(m, w.rb().get(.., j..j + 1), par);
+            for _pass in 0..2 {
+                if basis.ncols() > 0 {
+                    let c = m_inner(m, basis, w.rb().get(.., j..j + 1), par);
+                    matmul(w.rb_mut().get_mut(.., j..j + 1), Accum::Add, basis, c.as_ref(), -1.0, par);
+                }
+                if j > 0 {
+                    let c = m_inner(m, w.rb().get(.., ..j), w.rb().get(.., j..j + 1), par);
+                    let (prev, mut cur) = w.rb_mut().split_at_col_mut(j);
+                    matmul(cur.rb_mut().get_mut(.., 0..1), Accum::Add, prev.rb(), c.as_ref(), -1.0, par);
+                }
+            }
+            let norm = m_norm(m, w.rb().get(.., j..j + 1), par);
+            if norm > 1e-8 * norm0 && norm > 0.0 {
+                for i in 0..n {
+                    w[(i, j)] /= norm;
+                }
+                break;
+            }
+            attempts += 1;
+            assert!(attempts < 10, "cannot extend the Krylov basis: M is rank deficient");
+            for i in 0..n {
+                w[(i, j)] = rng.next() - 0.5;
+            }
+        }
+    }
+}
+
+fn m_norm(m: SparseColMatRef<'_, usize, f64>, x: MatRef<'_, f64>, par: Par) -> f64 {
+    m_inner(m, x, x, par)[(0, 0)].max(0.0).sqrt()
+}
+
+fn progress_bar(show: bool, len: u64) -> Option<indicatif::ProgressBar> {
+    if !show {
+        return None;
+    }
+    let bar = indicatif::ProgressBar::new(len);
+    bar.set_style(indicatif::ProgressStyle::with_template("{spinner} Lanczos restarts {pos} [{elapsed_precise}] {msg}").unwrap());
+    bar.enable_steady_tick(std::time::Duration::from_millis(200));
+    Some(bar)
+}
+
+/// Small deterministic generator for starting vectors (reproducible runs).
+struct SplitMix(u64);
+
+impl SplitMix {
+    fn next(&mut self) -> f64 {
+        self.0 = self.0.wrapping_add(0x9E3779B97F4A7C15);
+        let mut z = self.0;
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58476D1CE4E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D049BB133111EB);
+        z ^= z >> 31;
+        (z >> 11) as f64 / (1u64 << 53) as f64
+    }
+}

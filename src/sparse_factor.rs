@@ -1,0 +1,234 @@
+//! Sparse symmetric factorisations for the solid model: one symbolic analysis (fill-reducing
+//! ordering, elimination tree, supernodes) of the common pattern of K and M, reused for every
+//! numeric factorisation of `K − σ M` — the Cholesky of K for shift-invert and the constraint
+//! modes, and the LDLᵀ at a trial shift whose negative pivots count the eigenvalues below it
+//! (Sylvester's law of inertia: the Sturm sequence check).
+
+use faer::dyn_stack::{MemBuffer, MemStack};
+use faer::linalg::cholesky::ldlt::factor::LdltRegularization;
+use faer::sparse::linalg::cholesky::{
+    factorize_symbolic_cholesky, simplicial, supernodal, CholeskySymbolicParams, LltRef, SymbolicCholesky, SymbolicCholeskyRaw,
+    SymmetricOrdering,
+};
+use faer::sparse::{SparseColMat, SparseColMatRef, SymbolicSparseColMat};
+use faer::{Conj, MatMut, Par, Side};
+
+use crate::sparse_ordering::Ordering;
+
+/// Why a factorisation failed.
+#[derive(Debug, thiserror::Error)]
+pub enum FactorError {
+    #[error("matrix `{0}` is {1}x{2}, expected square {3}x{3}")]
+    Shape(&'static str, usize, usize, usize),
+    #[error("matrix `{0}` has a non-finite entry at ({1}, {2})")]
+    NotFinite(&'static str, usize, usize),
+    #[error("the stiffness is not positive definite (Cholesky failed): the interface does not hold the body, or K is wrong")]
+    NotPositiveDefinite,
+    #[error("K − σM is exactly singular at σ = {0:e} (zero pivot): σ is an eigenvalue")]
+    SingularShift(f64),
+    #[error("the ordering has {0} entries for a matrix with {1} rows, or is not a permutation")]
+    BadOrdering(usize, usize),
+    #[error("sparse factorisation ran out of memory or overflowed its indices: {0}")]
+    Faer(String),
+}
+
+/// K and M on one sparsity pattern (the union of theirs), so `K − σM` is a value-wise sum
+/// and one symbolic analysis serves every shift.
+pub struct PencilPattern {
+    pub n: usize,
+    pub col_ptr: Vec<usize>,
+    pub row_idx: Vec<usize>,
+    pub k: Vec<f64>,
+    pub m: Vec<f64>,
+}
+
+impl PencilPattern {
+    /// Merges the patterns of `k` and `m` (both n×n, both triangles stored, finite).
+    pub fn new(k: SparseColMatRef<'_, usize, f64>, m: SparseColMatRef<'_, usize, f64>) -> Result<PencilPattern, FactorError> {
+        let n = k.nrows();
+        if k.ncols() != n {
+            return Err(FactorError::Shape("K", k.nrows(), k.ncols(), n));
+        }
+        if m.nrows() != n || m.ncols() != n {
+            return Err(FactorError::Shape("M", m.nrows(), m.ncols(), n));
+        }
+        // slot[i] = position of row i in the current column's output, usize::MAX if absent
+        let mut slot = vec![usize::MAX; n];
+        let mut col_ptr = Vec::with_capacity(n + 1);
+        let (mut row_idx, mut kv, mut mv) = (Vec::new(), Vec::new(), Vec::new());
+        col_ptr.push(0);
+        for j in 0..n {
+            let start = row_idx.len();
+            for (name, a, is_k) in [("K", k, true), ("M", m, false)] {
+                for (&i, &v) in a.row_idx_of_col_raw(j).iter().zip(a.val_of_col(j)) {
+                    if !v.is_finite() {
+                        return Err(FactorError::NotFinite(name, i, j));
+                    }
+                    if slot[i] == usize::MAX {
+                        slot[i] = row_idx.len();
+                        row_idx.push(i);
+                        kv.push(0.0);
+                        mv.push(0.0);
+                    }
+                    if is_k {
+                        kv[slot[i]] += v;
+                    } else {
+                        mv[slot[i]] += v;
+                    }
+                }
+            }
+            // sorted rows within each column: faer's symbolic analysis expects them
+            let mut order: Vec<usize> = (start..row_idx.len()).collect();
+            order.sort_unstable_by_key(|&p| row_idx[p]);
+            let (r, a, b): (Vec<usize>, Vec<f64>, Vec<f64>) =
+                order.iter().map(|&p| (row_idx[p], kv[p], mv[p])).fold((vec![], vec![], vec![]), |mut acc, (r, a, b)| {
+                    acc.0.push(r);
+                    acc.1.push(a);
+                    acc.2.push(b);
+                    acc
+                });
+            for &i in &r {
+                slot[i] = usize::MAX;
+            }
+            row_idx.truncate(start);
+            kv.truncate(start);
+            mv.truncate(start);
+            row_idx.extend(r);
+            kv.extend(a);
+            mv.extend(b);
+            col_ptr.push(row_idx.len());
+        }
+        Ok(PencilPattern { n, col_ptr, row_idx, k: kv, m: mv })
+    }
+
+    pub fn nnz(&self) -> usize {
+        self.row_idx.len()
+    }
+
+    fn symbolic(&self) -> SymbolicSparseColMat<usize> {
+        SymbolicSparseColMat::new_checked(self.n, self.n, self.col_ptr.clone(), None, self.row_idx.clone())
+    }
+
+    /// `K − σ M` on the common pattern.
+    pub fn shifted(&self, sigma: f64) -> SparseColMat<usize, f64> {
+        let vals = self.k.iter().zip(&self.m).map(|(k, m)| k - sigma * m).collect();
+        SparseColMat::new(self.symbolic(), vals)
+    }
+
+    pub fn stiffness(&self) -> SparseColMat<usize, f64> {
+        SparseColMat::new(self.symbolic(), self.k.clone())
+    }
+
+    pub fn mass(&self) -> SparseColMat<usize, f64> {
+        SparseColMat::new(self.symbolic(), self.m.clone())
+    }
+}
+
+/// The symbolic analysis, done once.
+pub struct Analysis {
+    pub symbolic: SymbolicCholesky<usize>,
+    pub par: Par,
+}
+
+impl Analysis {
+    pub fn new(pattern: &PencilPattern, ordering: &Ordering, par: Par) -> Result<Analysis, FactorError> {
+        let sym = pattern.symbolic();
+        let perm = match ordering {
+            Ordering::Amd => None,
+            Ordering::Custom(p) => {
+                Some(crate::sparse_ordering::permutation(p, pattern.n).ok_or(FactorError::BadOrdering(p.len(), pattern.n))?)
+            }
+            Ordering::Coordinates(_) => Some(ordering.permutation(pattern).ok_or(FactorError::BadOrdering(0, pattern.n))?),
+        };
+        let ord = match &perm {
+            None => SymmetricOrdering::Amd,
+            Some((fwd, inv)) => SymmetricOrdering::Custom(faer::perm::PermRef::new_checked(fwd, inv, pattern.n)),
+        };
+        let symbolic = factorize_symbolic_cholesky(sym.as_ref(), Side::Lower, ord, CholeskySymbolicParams::default())
+            .map_err(|e| FactorError::Faer(format!("{e:?}")))?;
+        Ok(Analysis { symbolic, par })
+    }
+
+    /// Entries of the factor L (the memory the numeric factorisation needs, in f64 words).
+    pub fn factor_nnz(&self) -> usize {
+        self.symbolic.len_val()
+    }
+
+    /// Cholesky `K − σM = L Lᵀ`; fails unless positive definite.
+    pub fn cholesky(&self, a: SparseColMatRef<'_, usize, f64>) -> Result<Cholesky<'_>, FactorError> {
+        let mut values = try_zeroed(self.symbolic.len_val())?;
+        let req = self.symbolic.factorize_numeric_llt_scratch::<f64>(self.par, Default::default());
+        let mut mem = MemBuffer::try_new(req).map_err(|_| FactorError::Faer("out of memory for the Cholesky workspace".into()))?;
+        self.symbolic
+            .factorize_numeric_llt(&mut values, a, Side::Lower, Default::default(), self.par, MemStack::new(&mut mem), Default::default())
+            .map_err(|_| FactorError::NotPositiveDefinite)?;
+        Ok(Cholesky { analysis: self, values })
+    }
+
+    /// Number of negative pivots of an LDLᵀ of `a` = number of eigenvalues of the pencil
+    /// below the shift (Sylvester's law of inertia; the Sturm sequence property).
+    pub fn negative_pivots(&self, a: SparseColMatRef<'_, usize, f64>, sigma: f64) -> Result<usize, FactorError> {
+        let mut values = try_zeroed(self.symbolic.len_val())?;
+        let req = self.symbolic.factorize_numeric_ldlt_scratch::<f64>(self.par, Default::default());
+        let mut mem = MemBuffer::try_new(req).map_err(|_| FactorError::Faer("out of memory for the LDLT workspace".into()))?;
+        self.symbolic
+            .factorize_numeric_ldlt(
+                &mut values,
+                a,
+                Side::Lower,
+                LdltRegularization::default(),
+                self.par,
+                MemStack::new(&mut mem),
+                Default::default(),
+            )
+            .map_err(|_| FactorError::SingularShift(sigma))?;
+        let mut negative = 0;
+        match self.symbolic.raw() {
+            SymbolicCholeskyRaw::Simplicial(s) => {
+                // each column of the simplicial factor starts with its diagonal entry D_jj
+                let l = simplicial::SimplicialLdltRef::new(s, &values);
+                let f = l.symbolic().factor();
+                for j in 0..s.nrows() {
+                    let p = f.col_ptr()[j];
+                    debug_assert_eq!(f.row_idx()[p], j);
+                    if l.values()[p] < 0.0 {
+                        negative += 1;
+                    }
+                }
+            }
+            SymbolicCholeskyRaw::Supernodal(s) => {
+                // D sits on the diagonal of each supernode's dense diagonal block
+                let l = supernodal::SupernodalLdltRef::new(s, &values);
+                for sn in 0..s.n_supernodes() {
+                    let v = l.supernode(sn).val();
+                    negative += (0..v.ncols()).filter(|&j| v[(j, j)] < 0.0).count();
+                }
+            }
+        }
+        Ok(negative)
+    }
+}
+
+fn try_zeroed(n: usize) -> Result<Vec<f64>, FactorError> {
+    let mut v = Vec::new();
+    v.try_reserve_exact(n).map_err(|_| FactorError::Faer(format!("cannot allocate {n} factor entries ({} GB)", n as f64 * 8e-9)))?;
+    v.resize(n, 0.0);
+    Ok(v)
+}
+
+/// A numeric Cholesky factor tied to its analysis.
+pub struct Cholesky<'a> {
+    analysis: &'a Analysis,
+    values: Vec<f64>,
+}
+
+impl Cholesky<'_> {
+    /// Solves `A X = B` in place for all columns of `rhs` at once (the supernodal solve works
+    /// on blocks of right-hand sides, far faster than one column at a time).
+    pub fn solve_in_place(&self, rhs: MatMut<'_, f64>) {
+        let sym = &self.analysis.symbolic;
+        let par = self.analysis.par;
+        let mut mem = MemBuffer::new(sym.solve_in_place_scratch::<f64>(rhs.ncols(), par));
+        LltRef::new(sym, &self.values).solve_in_place_with_conj(Conj::No, rhs, par, MemStack::new(&mut mem));
+    }
+}

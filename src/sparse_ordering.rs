@@ -1,0 +1,154 @@
+//! Fill-reducing orderings for the sparse Cholesky of a solid bone.
+//!
+//! faer's default is approximate minimum degree (AMD). For a long slender body a geometric
+//! nested dissection is natural: cut the mesh across its longest extent (for a tibia, across
+//! the shaft, where a cut costs one cross-section of DOFs), order both halves first and the
+//! separator last, and recurse — the halves become stubby and are then cut along their own
+//! longest extent. The separator is a graph separator (the DOFs on one side of the cutting
+//! plane that couple to the other side), so the ordering is valid for any mesh; coordinates
+//! only guide where to cut.
+
+use crate::sparse_factor::PencilPattern;
+
+/// How to order the unknowns before the Cholesky.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub enum Ordering {
+    /// faer's approximate minimum degree.
+    #[default]
+    Amd,
+    /// Geometric nested dissection from the position of each unknown (its node's coordinates;
+    /// one entry per matrix row, in row order).
+    Coordinates(Vec<[f64; 3]>),
+    /// A given elimination order: `order[k]` is the row eliminated k-th.
+    Custom(Vec<usize>),
+}
+
+/// Sets at or below this size are not dissected further.
+const LEAF: usize = 192;
+
+impl Ordering {
+    /// The restriction of this ordering to the rows `keep` (in that order), e.g. the interior
+    /// unknowns of a Craig–Bampton reduction. `None` if the ordering does not cover them.
+    pub fn restricted(&self, keep: &[usize], n_full: usize) -> Option<Ordering> {
+        match self {
+            Ordering::Amd => Some(Ordering::Amd),
+            Ordering::Coordinates(c) => {
+                if c.len() != n_full {
+                    return None;
+                }
+                Some(Ordering::Coordinates(keep.iter().map(|&i| c[i]).collect()))
+            }
+            Ordering::Custom(order) => {
+                if order.len() != n_full {
+                    return None;
+                }
+                let mut new_index = vec![usize::MAX; n_full];
+                for (k, &i) in keep.iter().enumerate() {
+                    new_index[i] = k;
+                }
+                Some(Ordering::Custom(order.iter().filter_map(|&i| new_index.get(i).copied().filter(|&k| k != usize::MAX)).collect()))
+            }
+        }
+    }
+
+    /// `(forward, inverse)` permutation arrays for faer, or `None` for AMD or a bad input.
+    pub fn permutation(&self, pattern: &PencilPattern) -> Option<(Vec<usize>, Vec<usize>)> {
+        match self {
+            Ordering::Amd => None,
+            Ordering::Custom(order) => permutation(order, pattern.n),
+            Ordering::Coordinates(c) => {
+                if c.len() != pattern.n || c.iter().flatten().any(|v| !v.is_finite()) {
+                    return None;
+                }
+                permutation(&nested_dissection(pattern, c), pattern.n)
+            }
+        }
+    }
+}
+
+/// Checks that `order` is a permutation of 0..n and returns `(order, inverse)`.
+pub fn permutation(order: &[usize], n: usize) -> Option<(Vec<usize>, Vec<usize>)> {
+    if order.len() != n {
+        return None;
+    }
+    let mut inv = vec![usize::MAX; n];
+    for (k, &i) in order.iter().enumerate() {
+        if i >= n || inv[i] != usize::MAX {
+            return None;
+        }
+        inv[i] = k;
+    }
+    Some((order.to_vec(), inv))
+}
+
+/// Geometric nested dissection of the pattern's graph: elimination order (row eliminated k-th).
+pub fn nested_dissection(pattern: &PencilPattern, coords: &[[f64; 3]]) -> Vec<usize> {
+    let n = pattern.n;
+    let mut out = Vec::with_capacity(n);
+    // side[i]: scratch label used while splitting one set
+    let mut side = vec![0u8; n];
+    let all: Vec<usize> = (0..n).collect();
+    dissect(pattern, coords, all, &mut side, &mut out);
+    out
+}
+
+fn dissect(p: &PencilPattern, coords: &[[f64; 3]], mut set: Vec<usize>, side: &mut [u8], out: &mut Vec<usize>) {
+    if set.len() <= LEAF {
+        out.extend(set);
+        return;
+    }
+    // cut across the longest extent of the set's bounding box, at the median
+    let mut lo = [f64::INFINITY; 3];
+    let mut hi = [f64::NEG_INFINITY; 3];
+    for &i in &set {
+        for d in 0..3 {
+            lo[d] = lo[d].min(coords[i][d]);
+            hi[d] = hi[d].max(coords[i][d]);
+        }
+    }
+    let axis = (0..3).max_by(|&a, &b| (hi[a] - lo[a]).total_cmp(&(hi[b] - lo[b]))).unwrap();
+    let mid = set.len() / 2;
+    set.select_nth_unstable_by(mid, |&a, &b| coords[a][axis].total_cmp(&coords[b][axis]).then(a.cmp(&b)));
+    // unknowns at one point (a node's x, y, z) must not straddle the cut: move the cut to
+    // the end of the run of equal coordinates
+    let cut_value = coords[set[mid]][axis];
+    let (mut left, mut right): (Vec<usize>, Vec<usize>) = set.iter().partition(|&&i| coords[i][axis] < cut_value);
+    if left.is_empty() {
+        // more than half the set sits on one plane: split it by index instead
+        right.sort_unstable();
+        left = right.split_off(right.len() / 2);
+        std::mem::swap(&mut left, &mut right);
+    }
+    drop(set);
+    for &i in &right {
+        side[i] = 2;
+    }
+    for &i in &left {
+        side[i] = 1;
+    }
+    // separator: left unknowns coupled to the right
+    let mut separator = Vec::new();
+    let mut interior = Vec::with_capacity(left.len());
+    for &i in &left {
+        let touches = p.row_idx[p.col_ptr[i]..p.col_ptr[i + 1]].iter().any(|&j| side[j] == 2);
+        if touches {
+            separator.push(i);
+        } else {
+            interior.push(i);
+        }
+    }
+    for &i in left.iter().chain(&right) {
+        side[i] = 0;
+    }
+    drop(left);
+    if interior.is_empty() && right.len() <= separator.len() {
+        // no progress possible (dense coupling): stop here
+        out.extend(interior);
+        out.extend(right);
+        out.extend(separator);
+        return;
+    }
+    dissect(p, coords, interior, side, out);
+    dissect(p, coords, right, side, out);
+    out.extend(separator);
+}
