@@ -134,6 +134,8 @@ enum Command {
         model: ModelArgs,
         #[command(flatten)]
         reduction: ReductionArgs,
+        #[command(flatten)]
+        solid: SolidArgs,
         /// The .fmu to write (atomically).
         #[arg(short = 'o', long)]
         output: PathBuf,
@@ -207,6 +209,55 @@ enum Command {
 enum HoldArg {
     Zero,
     First,
+}
+
+/// Which body to reduce: the beam, or the subject's lofted solid (tetrahedral) twin.
+#[derive(Args, Clone)]
+struct SolidArgs {
+    /// `tibia` (Timoshenko beam) or `solid` (lofted tetrahedral twin, sparse Craig–Bampton).
+    #[arg(long = "model", value_enum, default_value_t = BodyKind::Tibia)]
+    body: BodyKind,
+    /// Solid mesh density: 0 coarse, 1 medium, 2 fine (see README "Solid tibia").
+    #[arg(long, default_value_t = 1)]
+    mesh_level: usize,
+    /// How the knee and ankle ports hold the end faces of the solid.
+    #[arg(long, value_enum, default_value_t = CouplingArg::Rigid)]
+    coupling: CouplingArg,
+}
+
+#[derive(Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+enum BodyKind {
+    Tibia,
+    Solid,
+}
+
+#[derive(Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+enum CouplingArg {
+    /// RBE2-like: the face moves rigidly with the port.
+    Rigid,
+    /// RBE3-like: the port moves as the face's weighted average; no stiffening.
+    Averaging,
+}
+
+impl SolidArgs {
+    /// Switches the settings to the solid twin when asked.
+    fn apply(&self, s: &mut ReductionSettings) -> Result<()> {
+        if self.body == BodyKind::Solid {
+            if self.mesh_level > 2 {
+                anyhow::bail!("--mesh-level must be 0, 1 or 2, found {}", self.mesh_level);
+            }
+            let coupling = match self.coupling {
+                CouplingArg::Rigid => tibiafmu::spider::Coupling::Rigid,
+                CouplingArg::Averaging => tibiafmu::spider::Coupling::Averaging,
+            };
+            s.inertia_relief_vectors = false;
+            s.solid = Some(tibiafmu::solid_reduction::SolidSettings {
+                mesh: tibiafmu::solid_mesh::LoftOptions::level(self.mesh_level),
+                coupling,
+            });
+        }
+        Ok(())
+    }
 }
 
 #[derive(Args, Clone)]
@@ -610,9 +661,10 @@ fn run(cli: Cli) -> Result<()> {
                 }
             }
         }
-        Command::Package { model: args, reduction, output, library } => {
+        Command::Package { model: args, reduction, solid, output, library } => {
             let (subject, model) = build(&args, None)?;
-            let settings = reduction_settings(&args, &reduction, &subject, &model)?;
+            let mut settings = reduction_settings(&args, &reduction, &subject, &model)?;
+            solid.apply(&mut settings)?;
             let rm = ReducedModel::build(&subject, &settings).context("reducing the model")?;
             let library = match library {
                 Some(l) => l,

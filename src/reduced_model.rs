@@ -47,6 +47,10 @@ pub struct ReductionSettings {
     pub torsion: TorsionMethod,
     /// Material values used (E1, E2, rho1, rho2, rho3), e.g. the calibrated ones.
     pub materials: [f64; 5],
+    /// Reduce the subject's solid (tetrahedral) twin instead of the beam
+    /// ([`crate::solid_reduction`]); absent for the beam.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub solid: Option<crate::solid_reduction::SolidSettings>,
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
@@ -68,6 +72,7 @@ impl ReductionSettings {
             elements_per_segment: 1,
             torsion: TorsionMethod::PrandtlFe,
             materials: subject.materials.values().to_vec(),
+            solid: None,
         }
     }
 }
@@ -161,6 +166,9 @@ pub fn content_hash(subject: &Subject, settings: &ReductionSettings) -> String {
 impl ReducedModel {
     /// Builds the beam model of a subject and reduces it.
     pub fn build(subject: &Subject, settings: &ReductionSettings) -> Result<ReducedModel, ReducedModelError> {
+        if let Some(solid) = &settings.solid {
+            return crate::solid_reduction::build(subject, settings, solid);
+        }
         let zeta_ok = |z: f64| z.is_finite() && (0.0..1.0).contains(&z);
         if !zeta_ok(settings.damping_ratio) {
             return Err(invalid("damping_ratio", format!("must lie in [0, 1), found {}", settings.damping_ratio)));

@@ -32,21 +32,44 @@ fn fmpy_and_libcosim_run_the_fmu_like_the_in_process_simulation() {
         "pytest==8.3.4",
     ]));
     let fmu = support::default_fmu();
+    check_with_masters(&python, &fmu, None);
+    // The solid twin (coarse lofted mesh, sparse Craig–Bampton) in the same file format must
+    // pass the same checks; its in-process reference reads the FMU's own reduced model.
+    let dir = tempfile::tempdir().unwrap();
+    let solid = dir.path().join("solid.fmu");
+    run(Command::new(env!("CARGO_BIN_EXE_tibiafmu"))
+        .args(["package", "--subject", "default", "--model", "solid", "--mesh-level", "0", "-o"])
+        .arg(&solid));
+    let reduced = dir.path().join("solid_reduced.json");
+    let mut zip = zip::ZipArchive::new(std::fs::File::open(&solid).unwrap()).unwrap();
+    let mut entry = zip.by_name(&format!("resources/{}", tibiafmu::package::RESOURCE_FILE)).unwrap();
+    let mut text = String::new();
+    std::io::Read::read_to_string(&mut entry, &mut text).unwrap();
+    std::fs::write(&reduced, text).unwrap();
+    check_with_masters(&python, &solid, Some(&reduced));
+}
+
+/// fmpy validation and simulation, libcosim, against `tibiafmu simulate` in process.
+fn check_with_masters(python: &Path, fmu: &Path, reduced: Option<&Path>) {
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
     let loads = root.join("examples/data/gait2392_walk_tibia_r_joint_loads.csv");
     let dir = tempfile::tempdir().unwrap();
     let (foh, zoh) = (dir.path().join("ref_foh.csv"), dir.path().join("ref_zoh.csv"));
     for (hold, out) in [("first", &foh), ("zero", &zoh)] {
-        run(Command::new(env!("CARGO_BIN_EXE_tibiafmu"))
-            .args(["simulate", "--subject", "default", "--frame", "opensim-tibia", "--hold", hold, "--loads"])
+        let mut cmd = Command::new(env!("CARGO_BIN_EXE_tibiafmu"));
+        cmd.args(["simulate", "--subject", "default", "--frame", "opensim-tibia", "--hold", hold, "--loads"])
             .arg(&loads)
             .arg("-o")
-            .arg(out));
+            .arg(out);
+        if let Some(r) = reduced {
+            cmd.arg("--reduced").arg(r);
+        }
+        run(&mut cmd);
     }
-    let out = Command::new(&python)
+    let out = Command::new(python)
         .args(["-m", "pytest", "-q", "-p", "no:cacheprovider"])
         .arg(root.join("tests/python"))
-        .env("TIBIAFMU_FMU", &fmu)
+        .env("TIBIAFMU_FMU", fmu)
         .env("TIBIAFMU_LOADS", &loads)
         .env("TIBIAFMU_REF_FOH", &foh)
         .env("TIBIAFMU_REF_ZOH", &zoh)
@@ -54,5 +77,5 @@ fn fmpy_and_libcosim_run_the_fmu_like_the_in_process_simulation() {
         .unwrap();
     let text = format!("{}\n{}", String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr));
     println!("{text}");
-    assert!(out.status.success(), "pytest failed:\n{text}");
+    assert!(out.status.success(), "pytest failed on {}:\n{text}", fmu.display());
 }

@@ -1,0 +1,189 @@
+//! The solid tibia reduced into the same [`ReducedModel`] file the beam produces, so the
+//! FMU cannot tell them apart: knee and ankle ports tied to the end faces by spiders
+//! ([`crate::spider`]), sparse Craig–Bampton on `Tᵀ K T`, `Tᵀ M T` with the 12 port DOFs as
+//! boundary ([`crate::sparse_craig_bampton`]), orthonormalised (six rigid-body modes first),
+//! gauge rows from the element strain at the periosteal gauge point
+//! ([`crate::solid_recovery`]), accelerometers by the holding tet's shape functions.
+//!
+//! The beam's inertia-relief augmentation is not applied here (`inertia_relief_vectors` must be
+//! false): the modes are pure Craig–Bampton.
+
+use nalgebra::DMatrix;
+use serde::{Deserialize, Serialize};
+
+use crate::craig_bampton::{MassProperties, RIGID_MODES};
+use crate::interface::joint_ports;
+use crate::material::MaterialValues;
+use crate::reduced_model::{
+    content_hash, input_names, GaugeModal, ModeInfo, ModeSpec, PortInfo, ReducedModel, ReducedModelError, ReductionSettings, SensorModal,
+    FORMAT, VERSION,
+};
+use crate::solid_material::TransverselyIsotropic;
+use crate::solid_mesh::{loft, LoftOptions, CANCELLOUS, CORTICAL};
+use crate::solid_model::{SolidMaterial, SolidModel};
+use crate::solid_recovery::{gauge_rows, joint_spiders};
+use crate::sparse_craig_bampton::reduce;
+use crate::sparse_eigen::{EigenOptions, ModeRequest};
+use crate::sparse_ordering::Ordering;
+use crate::spider::{Coupling, Tied};
+use crate::subject::Subject;
+
+/// How the solid twin is meshed and tied (stored in the reduced model's settings).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SolidSettings {
+    pub mesh: LoftOptions,
+    pub coupling: Coupling,
+}
+
+fn invalid(field: &str, reason: impl Into<String>) -> ReducedModelError {
+    ReducedModelError::Invalid { field: field.into(), reason: reason.into() }
+}
+
+/// The subject's solid twin with the material values of the settings (E1, E2, ρ1, ρ2, ρ3).
+pub fn solid_model(subject: &Subject, mesh: &LoftOptions, values: &MaterialValues) -> Result<SolidModel, ReducedModelError> {
+    let lofted = loft(subject, mesh).map_err(|e| invalid("solid.mesh", e.to_string()))?;
+    let m = &subject.materials;
+    let cortical = SolidMaterial { elastic: TransverselyIsotropic::from_beam(&m.compact, values.e[0]), density: values.rho[0] };
+    let cancellous = SolidMaterial { elastic: TransverselyIsotropic::from_beam(&m.cancellous, values.e[1]), density: values.rho[1] };
+    SolidModel::from_lofted(lofted, &[(CORTICAL, cortical), (CANCELLOUS, cancellous)], values.rho[2])
+        .map_err(|e| invalid("solid", e.to_string()))
+}
+
+/// Reduces the solid twin of a subject.
+pub fn build(subject: &Subject, settings: &ReductionSettings, solid: &SolidSettings) -> Result<ReducedModel, ReducedModelError> {
+    if !(settings.damping_ratio.is_finite() && (0.0..1.0).contains(&settings.damping_ratio)) {
+        return Err(invalid("damping_ratio", format!("must lie in [0, 1), found {}", settings.damping_ratio)));
+    }
+    if settings.inertia_relief_vectors {
+        return Err(invalid("inertia_relief_vectors", "not available for the solid model; set it to false"));
+    }
+    let values = MaterialValues::from_vec(settings.materials);
+    let model = solid_model(subject, &solid.mesh, &values)?;
+    let spiders = joint_spiders(subject, &model, solid.coupling).map_err(|e| invalid("solid.coupling", e.to_string()))?;
+    let tied = Tied::new(&model.mesh.nodes, &spiders).map_err(|e| invalid("solid.coupling", e.to_string()))?;
+    let (kw, mw) = (tied.congruence(&model.k), tied.congruence(&model.m));
+    let nb = tied.n_boundary;
+    let request = match settings.modes {
+        ModeSpec::Count(n) => ModeRequest::Count(n),
+        ModeSpec::CutoffHz(f) => ModeRequest::BelowOmega2((2.0 * std::f64::consts::PI * crate::craig_bampton::CUTOFF_FACTOR * f).powi(2)),
+    };
+    // Nested ordering along the bone: one coordinate per row of Kw (ports at their centres).
+    let mut coords = vec![[0.0; 3]; tied.n_w];
+    for (k, p) in tied.ports.iter().enumerate() {
+        coords[6 * k..6 * k + 6].fill(p.position);
+    }
+    for (d, row) in tied.rows.iter().enumerate() {
+        if let [(c, v)] = row.as_slice() {
+            if *v == 1.0 && *c >= nb {
+                coords[*c] = model.mesh.nodes[d / 3];
+            }
+        }
+    }
+    let opts = EigenOptions { ordering: Ordering::Coordinates(coords), ..Default::default() };
+    let boundary: Vec<usize> = (0..nb).collect();
+    let cb = reduce(&kw, &mw, &boundary, request, &opts).map_err(|e| invalid("modes", e.to_string()))?;
+    let orth = cb.orthonormalise(RIGID_MODES).map_err(|e| invalid("modes", e.to_string()))?;
+    let phi_w = cb.orthonormal_shapes(&orth);
+    let n = orth.omega2.len();
+    // full-DOF shape row d: Σ T[d][c] Φw[c, :]
+    let full_row = |d: usize| -> Vec<f64> {
+        let mut r = vec![0.0; n];
+        for &(c, t) in &tied.rows[d] {
+            for (j, rj) in r.iter_mut().enumerate() {
+                *rj += t * phi_w[(c, j)];
+            }
+        }
+        r
+    };
+    let project = |row: &[(usize, f64)]| -> Vec<f64> {
+        let mut out = vec![0.0; n];
+        for &(d, v) in row {
+            for (o, x) in out.iter_mut().zip(full_row(d)) {
+                *o += v * x;
+            }
+        }
+        out
+    };
+    let mut gauges: Vec<GaugeModal> = gauge_rows(subject, &model)
+        .map_err(|e| invalid("gauges", e))?
+        .into_iter()
+        .map(|g| GaugeModal { axial: project(&g.axial), shear: project(&g.shear), name: g.name, kind: g.kind, poisson: g.poisson })
+        .collect();
+    for g in &mut gauges {
+        g.axial[..RIGID_MODES].fill(0.0);
+        g.shear[..RIGID_MODES].fill(0.0);
+    }
+    let mut sensors = Vec::new();
+    for a in &subject.accelerometers {
+        let x = [a.point[0], subject.stations[a.station].y, a.point[1]];
+        let e = *model.tets_at(x).first().ok_or_else(|| invalid("accelerometers", format!("`{}`: no element at its site", a.name)))?;
+        let t = model.mesh.tets[e];
+        let bary = crate::solid_element::barycentric(&t.map(|i| model.mesh.nodes[i]), x);
+        let rows: [Vec<f64>; 3] =
+            std::array::from_fn(|k| project(&t.iter().zip(bary).map(|(&node, w)| (3 * node + k, w)).collect::<Vec<_>>()));
+        sensors.push(SensorModal { name: a.name.clone(), rows });
+    }
+    let modes: Vec<ModeInfo> = (0..n)
+        .map(|i| {
+            let rigid = i < RIGID_MODES;
+            let omega = orth.omega2[i].max(0.0).sqrt();
+            ModeInfo {
+                index: i,
+                rigid,
+                f_hz: omega / (2.0 * std::f64::consts::PI),
+                omega,
+                damping_ratio: if rigid { 0.0 } else { settings.damping_ratio },
+            }
+        })
+        .collect();
+    let mut modes = modes;
+    for &(i, z) in &settings.damping_overrides {
+        let Some(m) = modes.get_mut(i) else {
+            return Err(invalid("damping_overrides", format!("mode {i} does not exist ({n} modes)")));
+        };
+        if m.rigid || !(z.is_finite() && (0.0..1.0).contains(&z)) {
+            return Err(invalid("damping_overrides", format!("mode {i}: ratio {z} (rigid-body modes take none; elastic in [0, 1))")));
+        }
+        m.damping_ratio = z;
+    }
+    // Mass properties of the full solid (the Craig–Bampton basis holds the rigid-body modes
+    // exactly, so the reduced model's are the same).
+    let r = model.rigid_body_modes();
+    let mr = DMatrix::from_columns(
+        &(0..6).map(|c| nalgebra::DVector::from_vec(crate::solid_model::spmv(&model.m, r.column(c).as_slice()))).collect::<Vec<_>>(),
+    );
+    let mass_properties = MassProperties::from_rigid_mass(&(r.transpose() * mr));
+    let ports = joint_ports(subject);
+    let port_info = spiders
+        .iter()
+        .map(|s| {
+            let node = s.nodes[0];
+            let p = model.mesh.nodes[node];
+            PortInfo {
+                name: s.port.name.clone(),
+                position: s.port.position,
+                node,
+                offset: [p[0] - s.port.position[0], p[1] - s.port.position[1], p[2] - s.port.position[2]],
+            }
+        })
+        .collect();
+    let rm = ReducedModel {
+        format: FORMAT.into(),
+        version: VERSION,
+        subject_id: subject.id.clone(),
+        content_hash: content_hash(subject, settings),
+        settings: settings.clone(),
+        ports: port_info,
+        inputs: input_names(&ports),
+        modes,
+        input_matrix: (0..n).map(|j| (0..nb).map(|i| phi_w[(i, j)]).collect()).collect(),
+        interface: (0..nb).map(|i| (0..n).map(|j| phi_w[(i, j)]).collect()).collect(),
+        gauges,
+        sensors,
+        mass_properties,
+        fixed_interface_hz: cb.fixed_interface.hz(),
+    };
+    rm.validate()?;
+    Ok(rm)
+}
