@@ -410,3 +410,76 @@ fn solid_twin_matches_the_beam_in_bending_and_midshaft_strains() {
         }
     }
 }
+
+#[test]
+fn solid_reduced_model_matches_the_full_solid() {
+    // The solid FMU's reduced model (coarse mesh, rigid spiders, cutoff 3 kHz → fixed-interface
+    // modes to 12 kHz): free-free elastic frequencies below 3 kHz within 0.5 % of the full solid
+    // with the same spiders (the beam reduction's criterion); ankle clamped + static knee load:
+    // every gauge strain equal to the full solve to 1e-6 (constraint modes are the exact static
+    // shapes); mass properties equal the full model's to 1e-10.
+    use tibiafmu::reduced_model::{ReducedModel, ReductionSettings};
+    use tibiafmu::solid_reduction::SolidSettings;
+    let s = tibiafmu::default_subject::subject();
+    let mut settings = ReductionSettings::for_subject(&s);
+    settings.inertia_relief_vectors = false;
+    settings.solid = Some(SolidSettings { mesh: LoftOptions::level(0), coupling: Coupling::Rigid });
+    let rm = ReducedModel::build(&s, &settings).unwrap();
+    let back = ReducedModel::from_json(&rm.to_json()).unwrap();
+    assert_eq!(back.n_modes(), rm.n_modes());
+    let sm = SolidModel::from_subject(&s, &LoftOptions::level(0)).unwrap();
+    let spiders = tibiafmu::solid_recovery::joint_spiders(&s, &sm, Coupling::Rigid).unwrap();
+    let tied = Tied::new(&sm.mesh.nodes, &spiders).unwrap();
+    let (kw, mw) = (tied.congruence(&sm.k), tied.congruence(&sm.m));
+    let full = lowest_modes(&kw, &mw, 16, -1e4, 1e-11).unwrap();
+    let full_hz: Vec<f64> = full.omega2[6..].iter().map(|w| w.sqrt() / (2.0 * std::f64::consts::PI)).collect();
+    let red_hz: Vec<f64> = rm.modes.iter().filter(|m| !m.rigid).map(|m| m.f_hz).collect();
+    let mut checked = 0;
+    for (f, r) in full_hz.iter().zip(&red_hz) {
+        if *f < 3000.0 {
+            assert!(((r - f) / f).abs() < 0.005, "reduced {r:.2} Hz vs full {f:.2} Hz");
+            checked += 1;
+        }
+    }
+    assert!(checked >= 6, "only {checked} modes below 3 kHz");
+    // static: reduced (KKT with the ankle port held) vs full
+    let knee = [300.0, -2000.0, 100.0, 20.0, 5.0, -15.0];
+    let n = rm.n_modes();
+    let mut kkt = DMatrix::zeros(n + 6, n + 6);
+    for i in 0..n {
+        kkt[(i, i)] = rm.modes[i].omega.powi(2);
+        for a in 0..6 {
+            kkt[(i, n + a)] = rm.interface[6 + a][i];
+            kkt[(n + a, i)] = rm.interface[6 + a][i];
+        }
+    }
+    let mut rhs = DVector::zeros(n + 6);
+    for i in 0..n {
+        rhs[i] = (0..6).map(|a| rm.input_matrix[i][a] * knee[a]).sum::<f64>();
+    }
+    let p = kkt.lu().solve(&rhs).unwrap();
+    let u = tibiafmu::solid_recovery::clamped_ankle_static(&s, &sm, Coupling::Rigid, knee).unwrap();
+    let rows = tibiafmu::solid_recovery::gauge_rows(&s, &sm).unwrap();
+    for (g, gr) in rm.gauges.iter().zip(&rows) {
+        let red: f64 = (0..n).map(|i| g.axial[i] * p[i]).sum();
+        let direct = gr.axial_of(&u);
+        assert!((red - direct).abs() <= 1e-6 * direct.abs().max(1e-6), "{}: reduced {red:e} vs full {direct:e}", g.name);
+        let red_s: f64 = (0..n).map(|i| g.shear[i] * p[i]).sum();
+        let direct_s = gr.shear_of(&u);
+        assert!((red_s - direct_s).abs() <= 1e-6 * direct_s.abs().max(1e-6), "{} shear", g.name);
+    }
+    // mass properties of the reduced model = full: the orthonormal rigid modes span rigid motion
+    let r = sm.rigid_body_modes();
+    let mr = DMatrix::from_columns(&(0..6).map(|c| DVector::from_vec(spmv(&sm.m, r.column(c).as_slice()))).collect::<Vec<_>>());
+    let full_props = tibiafmu::craig_bampton::MassProperties::from_rigid_mass(&(r.transpose() * mr));
+    assert!((rm.mass_properties.mass - full_props.mass).abs() < 1e-10 * full_props.mass);
+    // the rigid-body modes of the reduced model reproduce the mass: Σ over rigid modes of
+    // (Φ_rᵀ M R)² equals R's mass matrix; checked through the port rows: a rigid translation
+    // of both ports along y is spanned by the six rigid modes exactly.
+    let iface = DMatrix::from_fn(12, 6, |r, c| rm.interface[r][c]);
+    let mut target = DVector::zeros(12);
+    target[1] = 1.0;
+    target[7] = 1.0;
+    let coef = iface.clone().svd(true, true).solve(&target, 1e-12).unwrap();
+    assert!((iface * coef - target).norm() < 1e-9);
+}
