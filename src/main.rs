@@ -128,6 +128,18 @@ enum Command {
         #[arg(short = 'o', long)]
         output: Option<PathBuf>,
     },
+    /// Loft the subject's solid (tetrahedral) twin from its section contours and write it as
+    /// Gmsh MSH 2.2 (element sets cortical/cancellous, node sets knee/ankle).
+    SolidMesh {
+        #[command(flatten)]
+        model: ModelArgs,
+        /// Mesh density: 0 coarse, 1 medium, 2 fine.
+        #[arg(long, default_value_t = 1)]
+        mesh_level: usize,
+        /// The .msh file to write.
+        #[arg(short = 'o', long)]
+        output: PathBuf,
+    },
     /// Package the subject's reduced tibia as an FMI 2.0 Co-Simulation FMU.
     Package {
         #[command(flatten)]
@@ -223,6 +235,13 @@ struct SolidArgs {
     /// How the knee and ankle ports hold the end faces of the solid.
     #[arg(long, value_enum, default_value_t = CouplingArg::Rigid)]
     coupling: CouplingArg,
+    /// Use this tetrahedral mesh (.msh or .inp; element sets `cortical`/`cancellous`, node
+    /// sets `knee`/`ankle`) instead of lofting the subject's contours.
+    #[arg(long)]
+    mesh: Option<PathBuf>,
+    /// Metres per mesh-file unit (0.001 for millimetres).
+    #[arg(long, default_value_t = 1.0)]
+    mesh_scale: f64,
 }
 
 #[derive(Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
@@ -251,10 +270,19 @@ impl SolidArgs {
                 CouplingArg::Averaging => tibiafmu::spider::Coupling::Averaging,
             };
             s.inertia_relief_vectors = false;
+            let mesh_file = match &self.mesh {
+                Some(p) => {
+                    Some(tibiafmu::solid_reduction::MeshFile::new(&p.display().to_string(), self.mesh_scale).map_err(anyhow::Error::msg)?)
+                }
+                None => None,
+            };
             s.solid = Some(tibiafmu::solid_reduction::SolidSettings {
                 mesh: tibiafmu::solid_mesh::LoftOptions::level(self.mesh_level),
                 coupling,
+                mesh_file,
             });
+        } else if self.mesh.is_some() {
+            anyhow::bail!("--mesh needs --model solid");
         }
         Ok(())
     }
@@ -659,6 +687,26 @@ fn run(cli: Cli) -> Result<()> {
                         p["axial_max"].as_f64().unwrap()
                     );
                 }
+            }
+        }
+        Command::SolidMesh { model: args, mesh_level, output } => {
+            if mesh_level > 2 {
+                anyhow::bail!("--mesh-level must be 0, 1 or 2, found {mesh_level}");
+            }
+            let subject = load_subject(&args.subject)?;
+            let options = tibiafmu::solid_mesh::LoftOptions::level(mesh_level);
+            let lofted = tibiafmu::solid_mesh::loft(&subject, &options).context("lofting the solid mesh")?;
+            write_atomic(&output, tibiafmu::solid_mesh::write_gmsh22(&lofted.mesh).as_bytes())?;
+            let m = &lofted.mesh;
+            let summary = json!({
+                "mesh": output.display().to_string(), "nodes": m.nodes.len(), "dof": 3 * m.nodes.len(), "tets": m.tets.len(),
+                "element_sets": m.element_sets, "node_sets": m.node_sets.iter().map(|(n, v)| json!({"name": n, "nodes": v.len()})).collect::<Vec<_>>(),
+                "volume_m3": m.volume(), "marrow_volume_m3": lofted.marrow.iter().map(|s| s.volume).sum::<f64>(), "options": options,
+            });
+            if args.json {
+                print_json(&summary);
+            } else {
+                println!("wrote {} ({} nodes, {} tets)", output.display(), m.nodes.len(), m.tets.len());
             }
         }
         Command::Package { model: args, reduction, solid, output, library } => {

@@ -29,11 +29,102 @@ use crate::spider::{Coupling, Tied};
 use crate::subject::Subject;
 
 /// How the solid twin is meshed and tied (stored in the reduced model's settings).
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct SolidSettings {
+    /// Density of the lofted twin (ignored when `mesh_file` is given).
     pub mesh: LoftOptions,
     pub coupling: Coupling,
+    /// An imported mesh instead of the lofted twin.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub mesh_file: Option<MeshFile>,
+}
+
+/// A user's tetrahedral mesh (Gmsh `.msh` or Abaqus `.inp`): element sets `cortical` (and
+/// optionally `cancellous`) name the materials, node sets `knee` and `ankle` the metaphysis
+/// surfaces the ports hold. The bone's long axis is taken per tet from the subject's stations
+/// (the line through the section centroids at the tet's height).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MeshFile {
+    pub path: String,
+    /// Metres per file unit (1e-3 for a mesh in millimetres).
+    pub scale: f64,
+    /// SHA-256 of the file's bytes, so the reduced model's content hash covers the mesh.
+    pub sha256: String,
+}
+
+impl MeshFile {
+    /// Describes a mesh file (hashing its contents).
+    pub fn new(path: &str, scale: f64) -> Result<MeshFile, String> {
+        use sha2::{Digest, Sha256};
+        let bytes = std::fs::read(path).map_err(|e| format!("{path}: {e}"))?;
+        let sha256 = Sha256::digest(&bytes).iter().map(|b| format!("{b:02x}")).collect();
+        Ok(MeshFile { path: path.into(), scale, sha256 })
+    }
+}
+
+/// Reads and assembles an imported mesh with the subject's materials at `values`.
+pub fn imported_model(subject: &Subject, file: &MeshFile, values: &MaterialValues) -> Result<SolidModel, ReducedModelError> {
+    let f = "solid.mesh_file";
+    if !(file.scale.is_finite() && file.scale > 0.0) {
+        return Err(invalid(&format!("{f}.scale"), format!("must be a positive number, found {}", file.scale)));
+    }
+    let text = std::fs::read_to_string(&file.path).map_err(|e| invalid(f, format!("{}: {e}", file.path)))?;
+    let lower = file.path.to_ascii_lowercase();
+    let mut mesh = if lower.ends_with(".msh") {
+        crate::mesh_io::read_gmsh(&text)
+    } else if lower.ends_with(".inp") {
+        crate::mesh_io::read_abaqus(&text)
+    } else {
+        return Err(invalid(f, format!("{}: expected a .msh (Gmsh) or .inp (Abaqus) file", file.path)));
+    }
+    .map_err(|e| invalid(f, format!("{}: {e}", file.path)))?;
+    mesh.nodes.iter_mut().for_each(|p| *p = p.map(|c| c * file.scale));
+    mesh.validate_and_orient().map_err(|e| invalid(f, format!("{}: {e}", file.path)))?;
+    for set in [crate::solid_mesh::KNEE, crate::solid_mesh::ANKLE] {
+        if !mesh.node_sets.iter().any(|(n, v)| n == set && !v.is_empty()) {
+            return Err(invalid(f, format!("{}: needs a node set (or physical surface) named `{set}`", file.path)));
+        }
+    }
+    // long axis per tet from the station centroids
+    let centres: Vec<[f64; 3]> = subject
+        .stations
+        .iter()
+        .map(|st| {
+            let c = st.contours.as_ref().map_or([0.0, 0.0], |c| c.periosteal.moments().centroid());
+            [c[0], st.y, c[1]]
+        })
+        .collect();
+    let axis = mesh
+        .tets
+        .iter()
+        .map(|t| {
+            let y = t.iter().map(|&i| mesh.nodes[i][1]).sum::<f64>() / 4.0;
+            let k = centres.windows(2).position(|w| y <= w[1][1]).unwrap_or(centres.len().saturating_sub(2));
+            let (a, b) = (centres[k], centres[(k + 1).min(centres.len() - 1)]);
+            let d = [b[0] - a[0], b[1] - a[1], b[2] - a[2]];
+            let l = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
+            if l > 0.0 {
+                d.map(|x| x / l)
+            } else {
+                [0.0, 1.0, 0.0]
+            }
+        })
+        .collect();
+    let m = &subject.materials;
+    let cortical = SolidMaterial { elastic: TransverselyIsotropic::from_beam(&m.compact, values.e[0]), density: values.rho[0] };
+    let cancellous = SolidMaterial { elastic: TransverselyIsotropic::from_beam(&m.cancellous, values.e[1]), density: values.rho[1] };
+    let mats = mesh
+        .element_sets
+        .iter()
+        .map(|s| match s.as_str() {
+            CORTICAL => Ok(cortical),
+            CANCELLOUS => Ok(cancellous),
+            other => Err(invalid(f, format!("{}: element set `{other}` names no material (use `cortical` or `cancellous`)", file.path))),
+        })
+        .collect::<Result<Vec<_>, _>>()?;
+    SolidModel::assemble(mesh, axis, mats, vec![], values.rho[2]).map_err(|e| invalid(f, e.to_string()))
 }
 
 fn invalid(field: &str, reason: impl Into<String>) -> ReducedModelError {
@@ -59,7 +150,10 @@ pub fn build(subject: &Subject, settings: &ReductionSettings, solid: &SolidSetti
         return Err(invalid("inertia_relief_vectors", "not available for the solid model; set it to false"));
     }
     let values = MaterialValues::from_vec(settings.materials);
-    let model = solid_model(subject, &solid.mesh, &values)?;
+    let model = match &solid.mesh_file {
+        Some(file) => imported_model(subject, file, &values)?,
+        None => solid_model(subject, &solid.mesh, &values)?,
+    };
     let spiders = joint_spiders(subject, &model, solid.coupling).map_err(|e| invalid("solid.coupling", e.to_string()))?;
     let tied = Tied::new(&model.mesh.nodes, &spiders).map_err(|e| invalid("solid.coupling", e.to_string()))?;
     let (kw, mw) = (tied.congruence(&model.k), tied.congruence(&model.m));

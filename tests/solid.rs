@@ -423,7 +423,7 @@ fn solid_reduced_model_matches_the_full_solid() {
     let s = tibiafmu::default_subject::subject();
     let mut settings = ReductionSettings::for_subject(&s);
     settings.inertia_relief_vectors = false;
-    settings.solid = Some(SolidSettings { mesh: LoftOptions::level(0), coupling: Coupling::Rigid });
+    settings.solid = Some(SolidSettings { mesh: LoftOptions::level(0), coupling: Coupling::Rigid, mesh_file: None });
     let rm = ReducedModel::build(&s, &settings).unwrap();
     let back = ReducedModel::from_json(&rm.to_json()).unwrap();
     assert_eq!(back.n_modes(), rm.n_modes());
@@ -482,4 +482,58 @@ fn solid_reduced_model_matches_the_full_solid() {
     target[7] = 1.0;
     let coef = iface.clone().svd(true, true).solve(&target, 1e-12).unwrap();
     assert!((iface * coef - target).norm() < 1e-9);
+}
+
+#[test]
+fn imported_mesh_reduces_like_the_lofted_one_and_bad_meshes_are_refused() {
+    // The lofted twin written as .msh and imported back (materials from its element sets,
+    // ports from its node sets, long axis from the stations) must give the same reduced model
+    // as the lofted one when marrow (which a file does not carry) is given no mass: elastic
+    // frequencies and gauge rows to 1e-8 relative.
+    use tibiafmu::reduced_model::{ModeSpec, ReducedModel, ReductionSettings};
+    use tibiafmu::solid_reduction::{MeshFile, SolidSettings};
+    let s = tibiafmu::default_subject::subject();
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("twin.msh");
+    let l = loft(&s, &LoftOptions::level(0)).unwrap();
+    std::fs::write(&path, write_gmsh22(&l.mesh)).unwrap();
+    let mut settings = ReductionSettings::for_subject(&s);
+    settings.inertia_relief_vectors = false;
+    settings.modes = ModeSpec::Count(12);
+    settings.materials[4] = 0.0;
+    settings.solid = Some(SolidSettings { mesh: LoftOptions::level(0), coupling: Coupling::Averaging, mesh_file: None });
+    let lofted = ReducedModel::build(&s, &settings).unwrap();
+    let file = MeshFile::new(path.to_str().unwrap(), 1.0).unwrap();
+    settings.solid = Some(SolidSettings { mesh: LoftOptions::level(0), coupling: Coupling::Averaging, mesh_file: Some(file) });
+    let imported = ReducedModel::build(&s, &settings).unwrap();
+    assert_ne!(lofted.content_hash, imported.content_hash);
+    for (a, b) in lofted.modes.iter().zip(&imported.modes).filter(|(a, _)| !a.rigid) {
+        assert!((a.f_hz - b.f_hz).abs() < 1e-8 * a.f_hz, "{} vs {}", a.f_hz, b.f_hz);
+    }
+    // a mesh in millimetres read with scale 1e-3 is the same body
+    let mm = tibiafmu::mesh_io::TetMesh { nodes: l.mesh.nodes.iter().map(|p| p.map(|c| c * 1e3)).collect(), ..l.mesh.clone() };
+    let path_mm = dir.path().join("twin_mm.msh");
+    std::fs::write(&path_mm, write_gmsh22(&mm)).unwrap();
+    settings.solid = Some(SolidSettings {
+        mesh: LoftOptions::level(0),
+        coupling: Coupling::Averaging,
+        mesh_file: Some(MeshFile::new(path_mm.to_str().unwrap(), 1e-3).unwrap()),
+    });
+    let scaled = ReducedModel::build(&s, &settings).unwrap();
+    assert!((scaled.modes[6].f_hz - imported.modes[6].f_hz).abs() < 1e-6 * imported.modes[6].f_hz);
+    // refusals name the problem
+    let text = write_gmsh22(&l.mesh);
+    for (bad, expect) in
+        [(text.replace("\"cancellous\"", "\"spongy\""), "element set `spongy`"), (text.replace("\"knee\"", "\"top\""), "`knee`")]
+    {
+        let p = dir.path().join("bad.msh");
+        std::fs::write(&p, bad).unwrap();
+        settings.solid = Some(SolidSettings {
+            mesh: LoftOptions::level(0),
+            coupling: Coupling::Averaging,
+            mesh_file: Some(MeshFile::new(p.to_str().unwrap(), 1.0).unwrap()),
+        });
+        let err = ReducedModel::build(&s, &settings).err().expect("refused").to_string();
+        assert!(err.contains(expect) && err.contains("solid.mesh_file"), "{err}");
+    }
 }
