@@ -17,13 +17,26 @@ fn main() {
         ("subject", base_c, base_s),
         ("transverse to E_L (all)", stiff(base_c, 1.7), stiff(base_s, 1.7)),
         ("cortical G_LT x2", TransverselyIsotropic { g_long: base_c.g_long * 2.0, ..base_c }, base_s),
-        ("cancellous x10 (all)", base_c, TransverselyIsotropic { e_long: base_s.e_long * 10.0, g_long: base_s.g_long * 10.0, e_trans: base_s.e_trans * 10.0, g_trans: base_s.g_trans * 10.0, ..base_s }),
+        (
+            "cancellous x10 (all)",
+            base_c,
+            TransverselyIsotropic {
+                e_long: base_s.e_long * 10.0,
+                g_long: base_s.g_long * 10.0,
+                e_trans: base_s.e_trans * 10.0,
+                g_trans: base_s.g_trans * 10.0,
+                ..base_s
+            },
+        ),
     ];
     for (name, c, k) in cases {
         let l = loft(&s, &LoftOptions::level(level)).unwrap();
         let sm = SolidModel::from_lofted(
             l,
-            &[(CORTICAL, SolidMaterial { elastic: c, density: m.compact.density.mean }), (CANCELLOUS, SolidMaterial { elastic: k, density: m.cancellous.density.mean })],
+            &[
+                (CORTICAL, SolidMaterial { elastic: c, density: m.compact.density.mean }),
+                (CANCELLOUS, SolidMaterial { elastic: k, density: m.cancellous.density.mean }),
+            ],
             m.marrow.density.mean,
         )
         .unwrap();

@@ -9,7 +9,7 @@ use tibiafmu::subject::Contours;
 
 fn main() {
     let mut s = tibiafmu::default_subject::subject();
-    let marrow_on = std::env::args().nth(1).map_or(true, |a| a != "nomarrow");
+    let marrow_on = std::env::args().nth(1).is_none_or(|a| a != "nomarrow");
     for st in &mut s.stations {
         let e = ellipse(0.007, 0.007, [0.0, 0.0], 48);
         st.contours = Some(Contours { periosteal: ellipse(0.012, 0.012, [0.0, 0.0], 48), endosteal: Some(e.clone()), marrow: Some(e) });

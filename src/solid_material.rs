@@ -119,7 +119,7 @@ impl TransverselyIsotropic {
             return Err(err("nu_long", "must be finite".into()));
         }
         let min = self.local_compliance().symmetric_eigenvalues().min();
-        if !(min > 0.0) {
+        if min.is_nan() || min <= 0.0 {
             return Err(err(
                 "nu_long",
                 format!(

@@ -292,7 +292,9 @@ pub fn loft(subject: &Subject, o: &LoftOptions) -> Result<LoftedMesh, LoftError>
     // axis of slab p = axis of its station interval
     let slab_axis: Vec<[f64; 3]> = (0..planes.len() - 1).map(|p| planes[p].axis).collect();
     // 2D cells of a section: (triangle vertices as (level, sector)), interior layer or None (cortex)
-    let mut cells: Vec<([(usize, usize); 3], Option<usize>, usize)> = Vec::new(); // (tri, interior layer, sector)
+    // (triangle as (level, sector) pairs, interior layer or None for the cortex, sector)
+    type Cell = ([(usize, usize); 3], Option<usize>, usize);
+    let mut cells: Vec<Cell> = Vec::new();
     for k in 0..n {
         cells.push(([(0, 0), (1, k), (1, k + 1)], Some(0), k));
         for level in 1..levels - 1 {

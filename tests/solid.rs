@@ -533,7 +533,47 @@ fn imported_mesh_reduces_like_the_lofted_one_and_bad_meshes_are_refused() {
             coupling: Coupling::Averaging,
             mesh_file: Some(MeshFile::new(p.to_str().unwrap(), 1.0).unwrap()),
         });
-        let err = ReducedModel::build(&s, &settings).err().expect("refused").to_string();
+        let err = ReducedModel::build(&s, &settings).expect_err("refused").to_string();
         assert!(err.contains(expect) && err.contains("solid.mesh_file"), "{err}");
+    }
+}
+
+#[test]
+fn subspace_iteration_agrees_with_the_sparse_lanczos_on_the_clamped_solid() {
+    // Two independent sparse eigensolvers on the coarse solid with the ankle port clamped
+    // (K positive definite): this branch's shift-invert subspace iteration and the sparse
+    // branch's verified block Lanczos agree on the 10 lowest ω² to 1e-8 relative.
+    use faer::sparse::Triplet;
+    let s = tibiafmu::default_subject::subject();
+    let sm = SolidModel::from_subject(&s, &LoftOptions::level(0)).unwrap();
+    let spiders = tibiafmu::solid_recovery::joint_spiders(&s, &sm, Coupling::Rigid).unwrap();
+    let tied = Tied::new(&sm.mesh.nodes, &spiders).unwrap();
+    let drop = |a: &tibiafmu::solid_model::Sparse| {
+        let keep = |i: usize| !(6..12).contains(&i);
+        let map = |i: usize| if i < 6 { i } else { i - 6 };
+        let sym = a.symbolic();
+        let (cp, ri, v) = (sym.col_ptr(), sym.row_idx(), a.val());
+        let mut t = Vec::new();
+        for j in (0..a.ncols()).filter(|&j| keep(j)) {
+            for k in cp[j]..cp[j + 1] {
+                if keep(ri[k]) {
+                    t.push(Triplet::new(map(ri[k]), map(j), v[k]));
+                }
+            }
+        }
+        tibiafmu::solid_model::Sparse::try_new_from_triplets(a.nrows() - 6, a.ncols() - 6, &t).unwrap()
+    };
+    let (k, m) = (drop(&tied.congruence(&sm.k)), drop(&tied.congruence(&sm.m)));
+    let ours = lowest_modes(&k, &m, 10, 0.0, 1e-13).unwrap();
+    let theirs = tibiafmu::sparse_eigen::lowest_modes(
+        &k,
+        &m,
+        tibiafmu::sparse_eigen::ModeRequest::Count(10),
+        &tibiafmu::sparse_eigen::EigenOptions::default(),
+    )
+    .unwrap();
+    for i in 0..10 {
+        let (a, b) = (ours.omega2[i], theirs.omega2[i]);
+        assert!((a - b).abs() < 1e-8 * b, "mode {i}: {a} vs {b}");
     }
 }
