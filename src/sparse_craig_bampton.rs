@@ -20,7 +20,7 @@ use nalgebra::DMatrix;
 
 use crate::eigen::{generalized_symmetric, EigenError};
 use crate::sparse_eigen::{modes_with_factor, peak_rss_bytes, EigenOptions, GeneralizedModes, ModeRequest, SparseEigenError};
-use crate::sparse_factor::{Analysis, FactorError, PencilPattern};
+use crate::sparse_factor::{submatrix, Analysis, FactorError, PencilPattern};
 
 #[derive(Debug, thiserror::Error)]
 pub enum SparseReductionError {
@@ -246,36 +246,13 @@ pub fn reduce(
 
 /// `A_II` (sparse, interior renumbered 0..ni) and `A_IB` (dense ni × nb).
 fn split(a: &SparseColMat<usize, f64>, interior: &[usize], boundary: &[usize]) -> (SparseColMat<usize, f64>, Mat<f64>) {
-    let n = a.nrows();
-    let mut new_index = vec![usize::MAX; n];
+    let mut new_index = vec![usize::MAX; a.nrows()];
     for (r, &i) in interior.iter().enumerate() {
         new_index[i] = r;
     }
+    let aii = submatrix(a, interior);
     let a = a.as_ref();
-    let mut col_ptr = vec![0usize];
-    let (mut row_idx, mut vals) = (Vec::new(), Vec::new());
-    for &j in interior {
-        let mut entries: Vec<(usize, f64)> = a
-            .row_idx_of_col_raw(j)
-            .iter()
-            .zip(a.val_of_col(j))
-            .filter_map(|(&i, &v)| (new_index[i] != usize::MAX).then_some((new_index[i], v)))
-            .collect();
-        entries.sort_unstable_by_key(|e| e.0);
-        // duplicates (unsorted input) are summed
-        for (i, v) in entries {
-            if row_idx.len() > *col_ptr.last().unwrap() && *row_idx.last().unwrap() == i {
-                *vals.last_mut().unwrap() += v;
-            } else {
-                row_idx.push(i);
-                vals.push(v);
-            }
-        }
-        col_ptr.push(row_idx.len());
-    }
-    let ni = interior.len();
-    let aii = SparseColMat::new(SymbolicSparseColMat::new_checked(ni, ni, col_ptr, None, row_idx), vals);
-    let mut aib = Mat::zeros(ni, boundary.len());
+    let mut aib = Mat::zeros(interior.len(), boundary.len());
     for (c, &j) in boundary.iter().enumerate() {
         for (&i, &v) in a.row_idx_of_col_raw(j).iter().zip(a.val_of_col(j)) {
             if new_index[i] != usize::MAX {

@@ -208,10 +208,12 @@ pub(crate) fn modes_with_factor(
     }
     let t2 = Instant::now();
     let b = opts.block_size.min(n / 4).max(1);
-    // a few modes past the wanted ones: the Sturm shift goes into a gap among them
-    let guard = b.max(3);
-    let nev = (wanted + guard).min(n / 2);
-    let lanczos = BlockLanczos::run(chol, m.as_ref(), n, nev, b, opts, &mut report)?;
+    // Ritz pairs tracked: a block past the wanted ones; converged: two more than wanted, so
+    // that the Sturm shift can sit in a gap between converged eigenvalues (for a cutoff the
+    // count is known and the wanted ones suffice)
+    let nev = (wanted + b).min(n / 2);
+    let need = if cutoff.is_some() { wanted } else { (wanted + 2).min(nev) };
+    let lanczos = BlockLanczos::run(chol, m.as_ref(), n, nev, need, b, opts, &mut report)?;
     report.lanczos_s = t2.elapsed().as_secs_f64();
 
     // verification
@@ -278,12 +280,14 @@ pub(crate) fn modes_with_factor(
 struct BlockLanczos;
 
 impl BlockLanczos {
-    /// Returns the `nev` largest θ (descending) and their M-orthonormal Ritz vectors.
+    /// Tracks the `nev` largest θ; returns, once at least the first `need` have converged, every
+    /// leading converged θ (descending) with its M-orthonormal Ritz vector.
     fn run(
         chol: &Cholesky<'_>,
         m: SparseColMatRef<'_, usize, f64>,
         n: usize,
         nev: usize,
+        need: usize,
         b: usize,
         opts: &EigenOptions,
         report: &mut SolveReport,
@@ -348,13 +352,13 @@ impl BlockLanczos {
             };
             let converged = (0..nev).take_while(|&k| residual(k) <= opts.tolerance).count();
             if let Some(bar) = &bar {
-                bar.set_message(format!("{converged}/{nev} modes converged, basis {end}, {} solves", report.solves));
+                bar.set_message(format!("{converged}/{need} modes converged, basis {end}, {} solves", report.solves));
             }
-            let done = converged >= nev;
+            let done = converged >= need;
             if !done && end + b <= max_cols {
                 continue;
             }
-            let keep = if done { nev } else { (nev + (max_cols - nev) / 2).min(max_cols - 2 * b).max(nev) };
+            let keep = if done { converged } else { (nev + (max_cols - nev) / 2).min(max_cols - 2 * b).max(nev) };
             let s = Mat::<f64>::from_fn(end, keep, |r, c| eig.eigenvectors[(r, order[c])]);
             let theta: Vec<f64> = (0..keep).map(|c| eig.eigenvalues[order[c]]).collect();
             let mut y = Mat::<f64>::zeros(n, keep);
@@ -370,7 +374,7 @@ impl BlockLanczos {
                 if let Some(bar) = bar {
                     bar.finish_and_clear();
                 }
-                return Err(SparseEigenError::NotConverged { converged, wanted: nev, restarts });
+                return Err(SparseEigenError::NotConverged { converged, wanted: need, restarts });
             }
             restarts += 1;
             if let Some(bar) = &bar {
@@ -410,6 +414,31 @@ fn orthonormalise_block(m: SparseColMatRef<'_, usize, f64>, basis: MatRef<'_, f6
             let c = m_inner(m, basis, w.rb(), par);
             matmul(w.rb_mut(), Accum::Add, basis, c.as_ref(), -1.0, par);
         }
+    }
+    // fast path, Cholesky QR twice: W ← W R⁻¹ with RᵀR = WᵀMW, while the block is well
+    // conditioned (a linear combination of W stays M-orthogonal to the basis)
+    let mut fast = true;
+    for _pass in 0..2 {
+        let g = m_inner(m, w.rb(), w.rb(), par);
+        let g = DMatrix::from_fn(b, b, |i, j| 0.5 * (g[(i, j)] + g[(j, i)]));
+        let gmax = (0..b).map(|i| g[(i, i)]).fold(0.0, f64::max);
+        let Some(chol) = g.cholesky() else {
+            fast = false;
+            break;
+        };
+        let l = chol.l();
+        if !(gmax > 0.0) || (0..b).any(|i| l[(i, i)] * l[(i, i)] < 1e-10 * gmax) {
+            fast = false;
+            break;
+        }
+        let rinv = l.transpose().try_inverse().expect("positive diagonal");
+        let rinv = Mat::from_fn(b, b, |i, j| rinv[(i, j)]);
+        let mut x = Mat::zeros(n, b);
+        matmul(x.as_mut(), Accum::Replace, w.rb(), rinv.as_ref(), 1.0, par);
+        w.copy_from(&x);
+    }
+    if fast {
+        return;
     }
     for j in 0..b {
         let mut attempts = 0;

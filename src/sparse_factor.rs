@@ -232,3 +232,35 @@ impl Cholesky<'_> {
         LltRef::new(sym, &self.values).solve_in_place_with_conj(Conj::No, rhs, par, MemStack::new(&mut mem));
     }
 }
+
+/// The rows and columns `keep` of `a` (in that order), renumbered 0..keep.len(); duplicate
+/// entries are summed. Used for the interior block K_II of a reduction.
+pub fn submatrix(a: &SparseColMat<usize, f64>, keep: &[usize]) -> SparseColMat<usize, f64> {
+    let mut new_index = vec![usize::MAX; a.nrows()];
+    for (r, &i) in keep.iter().enumerate() {
+        new_index[i] = r;
+    }
+    let a = a.as_ref();
+    let mut col_ptr = Vec::with_capacity(keep.len() + 1);
+    col_ptr.push(0usize);
+    let (mut row_idx, mut vals) = (Vec::new(), Vec::new());
+    let mut entries: Vec<(usize, f64)> = Vec::new();
+    for &j in keep {
+        entries.clear();
+        entries.extend(
+            a.row_idx_of_col_raw(j).iter().zip(a.val_of_col(j)).filter_map(|(&i, &v)| (new_index[i] != usize::MAX).then_some((new_index[i], v))),
+        );
+        entries.sort_unstable_by_key(|e| e.0);
+        let start = row_idx.len();
+        for &(i, v) in &entries {
+            if row_idx.len() > start && *row_idx.last().unwrap() == i {
+                *vals.last_mut().unwrap() += v;
+            } else {
+                row_idx.push(i);
+                vals.push(v);
+            }
+        }
+        col_ptr.push(row_idx.len());
+    }
+    SparseColMat::new(SymbolicSparseColMat::new_checked(keep.len(), keep.len(), col_ptr, None, row_idx), vals)
+}

@@ -23,8 +23,8 @@ pub enum Ordering {
     Custom(Vec<usize>),
 }
 
-/// Sets at or below this size are not dissected further.
-const LEAF: usize = 192;
+/// Sets at or below this size are not dissected further but ordered by AMD.
+const LEAF: usize = 20000;
 
 impl Ordering {
     /// The restriction of this ordering to the rows `keep` (in that order), e.g. the interior
@@ -94,7 +94,7 @@ pub fn nested_dissection(pattern: &PencilPattern, coords: &[[f64; 3]]) -> Vec<us
 
 fn dissect(p: &PencilPattern, coords: &[[f64; 3]], mut set: Vec<usize>, side: &mut [u8], out: &mut Vec<usize>) {
     if set.len() <= LEAF {
-        out.extend(set);
+        leaf_amd(p, set, side, out);
         return;
     }
     // cut across the longest extent of the set's bounding box, at the median
@@ -142,13 +142,53 @@ fn dissect(p: &PencilPattern, coords: &[[f64; 3]], mut set: Vec<usize>, side: &m
     }
     drop(left);
     if interior.is_empty() && right.len() <= separator.len() {
-        // no progress possible (dense coupling): stop here
-        out.extend(interior);
-        out.extend(right);
-        out.extend(separator);
+        // no progress possible (dense coupling): order the whole set by AMD
+        let mut all = separator;
+        all.extend(right);
+        leaf_amd(p, all, side, out);
         return;
     }
     dissect(p, coords, interior, side, out);
     dissect(p, coords, right, side, out);
     out.extend(separator);
+}
+
+/// Appends `set` in the AMD order of its induced subgraph. `mark` is scratch (all zero).
+fn leaf_amd(p: &PencilPattern, set: Vec<usize>, mark: &mut [u8], out: &mut Vec<usize>) {
+    use faer::dyn_stack::{MemBuffer, MemStack};
+    use faer::sparse::linalg::amd;
+    use faer::sparse::SymbolicSparseColMat;
+    let n = set.len();
+    if n <= 2 {
+        out.extend(set);
+        return;
+    }
+    // local numbering through a map stored in a temporary vector (sets are small)
+    let mut local = std::collections::HashMap::with_capacity(n);
+    for (k, &i) in set.iter().enumerate() {
+        local.insert(i, k);
+        mark[i] = 3;
+    }
+    let mut col_ptr = Vec::with_capacity(n + 1);
+    let mut row_idx = Vec::new();
+    col_ptr.push(0usize);
+    for &j in &set {
+        for &i in &p.row_idx[p.col_ptr[j]..p.col_ptr[j + 1]] {
+            if mark[i] == 3 {
+                row_idx.push(local[&i]);
+            }
+        }
+        col_ptr.push(row_idx.len());
+    }
+    for &i in &set {
+        mark[i] = 0;
+    }
+    let nnz = row_idx.len();
+    let a = SymbolicSparseColMat::new_unsorted_checked(n, n, col_ptr, None, row_idx);
+    let (mut fwd, mut inv) = (vec![0usize; n], vec![0usize; n]);
+    let mut mem = MemBuffer::new(amd::order_maybe_unsorted_scratch::<usize>(n, nnz));
+    match amd::order_maybe_unsorted(&mut fwd, &mut inv, a.as_ref(), amd::Control::default(), MemStack::new(&mut mem)) {
+        Ok(_) => out.extend(fwd.iter().map(|&k| set[k])),
+        Err(_) => out.extend(set),
+    }
 }

@@ -217,8 +217,8 @@ fn nested_dissection_ordering_gives_the_same_modes() {
     for i in 0..10 {
         assert!((amd.omega2[i] / nd.omega2[i] - 1.0).abs() < 1e-10);
     }
-    // fill comparison: see the benchmark (work in progress)
-    let _ = (amd.report.nnz_factor, nd.report.nnz_factor);
+    let (fa, fn_) = (amd.report.nnz_factor, nd.report.nnz_factor);
+    eprintln!("factor entries: AMD {fa}, nested dissection {fn_}");
 }
 
 #[test]

@@ -1,0 +1,325 @@
+//! Sparse fixed-interface modes against scipy, and a 1M-DOF slender-bone reduction.
+//!
+//! `cargo bench --bench sparse_eigen -- eigen`   17k and 200k DOF: faer Cholesky + block
+//!     Lanczos vs scipy `eigsh(K, k, M, sigma=0)` on the same matrices (k = 10, 30), one run
+//!     each; scipy runs in `target/bench-venv` (created with scipy from PyPI on first use).
+//! `cargo bench --bench sparse_eigen -- fill`    factor size with AMD vs nested dissection.
+//! `cargo bench --bench sparse_eigen -- million` Craig–Bampton of a 1M-DOF tube: time, memory.
+//!
+//! The mesh: a hollow cylinder of bone-like proportions (length 360 mm, radii 12 / 7 mm — a
+//! tibial shaft), structured hexahedra in (r, θ, z) split into 5 linear tetrahedra each,
+//! isotropic E = 17 GPa, ν = 0.3, ρ = 1900 kg/m³, consistent mass. Fixed interface: both end
+//! faces clamped.
+
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::process::Command;
+use std::time::Instant;
+
+use faer::sparse::{SparseColMat, SymbolicSparseColMat};
+use tibiafmu::sparse_craig_bampton::reduce;
+use tibiafmu::sparse_eigen::{lowest_modes, peak_rss_bytes, EigenOptions, ModeRequest};
+use tibiafmu::sparse_factor::{submatrix, Analysis, PencilPattern};
+use tibiafmu::sparse_ordering::Ordering;
+use tibiafmu::tetrahedron::{hex_to_tets, tetrahedron};
+
+const LENGTH: f64 = 0.36;
+const R_OUT: f64 = 0.012;
+const R_IN: f64 = 0.007;
+
+struct Tube {
+    coords: Vec<[f64; 3]>,
+    tets: Vec<[usize; 4]>,
+}
+
+/// `nr` radial, `nt` circumferential (even), `nz` axial hexahedra.
+fn tube(nr: usize, nt: usize, nz: usize) -> Tube {
+    assert!(nt % 2 == 0, "even circumferential count keeps the 5-tet split conforming");
+    let node = |i: usize, j: usize, k: usize| i + (nr + 1) * ((j % nt) + nt * k);
+    let mut coords = vec![[0.0; 3]; (nr + 1) * nt * (nz + 1)];
+    for k in 0..=nz {
+        for j in 0..nt {
+            for i in 0..=nr {
+                let r = R_IN + (R_OUT - R_IN) * i as f64 / nr as f64;
+                let t = 2.0 * std::f64::consts::PI * j as f64 / nt as f64;
+                coords[node(i, j, k)] = [r * t.cos(), r * t.sin(), LENGTH * k as f64 / nz as f64];
+            }
+        }
+    }
+    let mut tets = Vec::with_capacity(5 * nr * nt * nz);
+    for k in 0..nz {
+        for j in 0..nt {
+            for i in 0..nr {
+                let h = [
+                    node(i, j, k),
+                    node(i + 1, j, k),
+                    node(i + 1, j + 1, k),
+                    node(i, j + 1, k),
+                    node(i, j, k + 1),
+                    node(i + 1, j, k + 1),
+                    node(i + 1, j + 1, k + 1),
+                    node(i, j + 1, k + 1),
+                ];
+                for t in hex_to_tets((i + j + k) % 2 == 1) {
+                    tets.push(t.map(|a| h[a]));
+                }
+            }
+        }
+    }
+    Tube { coords, tets }
+}
+
+/// Assembles K and M (3 DOFs per node, both triangles) straight into CSC: the node graph
+/// first, then each element's 3×3 blocks by binary search (no triplet list: at 1M DOFs it
+/// would take ~10 GB).
+fn assemble(t: &Tube) -> (SparseColMat<usize, f64>, SparseColMat<usize, f64>) {
+    let (e, nu, rho) = (17e9, 0.3, 1900.0);
+    let g = e / (2.0 * (1.0 + nu));
+    let bulk = e / (3.0 * (1.0 - 2.0 * nu));
+    let nn = t.coords.len();
+    let mut nbrs: Vec<Vec<u32>> = vec![Vec::new(); nn];
+    for tet in &t.tets {
+        for &a in tet {
+            for &b in tet {
+                nbrs[a].push(b as u32);
+            }
+        }
+    }
+    for l in &mut nbrs {
+        l.sort_unstable();
+        l.dedup();
+    }
+    let n = 3 * nn;
+    let mut col_ptr = Vec::with_capacity(n + 1);
+    col_ptr.push(0usize);
+    let mut row_idx = Vec::new();
+    for l in &nbrs {
+        for _d in 0..3 {
+            for &b in l {
+                row_idx.extend([3 * b as usize, 3 * b as usize + 1, 3 * b as usize + 2]);
+            }
+            col_ptr.push(row_idx.len());
+        }
+    }
+    let nnz = row_idx.len();
+    let (mut kv, mut mv) = (vec![0.0; nnz], vec![0.0; nnz]);
+    for tet in &t.tets {
+        let arr = tetrahedron(tet.map(|a| t.coords[a])).expect("tube tets are positively oriented");
+        for (p, &a) in tet.iter().enumerate() {
+            for (q, &b) in tet.iter().enumerate() {
+                let idx = nbrs[a].binary_search(&(b as u32)).unwrap();
+                for d in 0..3 {
+                    let base = col_ptr[3 * a + d] + 3 * idx;
+                    for c in 0..3 {
+                        let (r, s) = (3 * q + c, 3 * p + d);
+                        kv[base + c] += 2.0 * g * arr.k_dev[(r, s)] + 3.0 * bulk * arr.k_hyd[(r, s)];
+                        mv[base + c] += rho * arr.mass[(r, s)];
+                    }
+                }
+            }
+        }
+    }
+    drop(nbrs);
+    let sym = SymbolicSparseColMat::new_checked(n, n, col_ptr, None, row_idx);
+    (SparseColMat::new(sym.clone(), kv), SparseColMat::new(sym, mv))
+}
+
+/// Clamped-clamped fixed interface: DOFs not on the end faces, and their coordinates.
+fn free_dofs(t: &Tube) -> (Vec<usize>, Vec<[f64; 3]>) {
+    let mut keep = Vec::new();
+    let mut xyz = Vec::new();
+    for (a, c) in t.coords.iter().enumerate() {
+        if c[2] > 1e-9 && c[2] < LENGTH - 1e-9 {
+            for d in 0..3 {
+                keep.push(3 * a + d);
+                xyz.push(*c);
+            }
+        }
+    }
+    (keep, xyz)
+}
+
+fn write_npy_f64(path: &Path, v: &[f64]) {
+    write_npy(path, "<f8", v.len(), &mut v.iter().flat_map(|x| x.to_le_bytes()));
+}
+fn write_npy_i64(path: &Path, v: &[usize]) {
+    write_npy(path, "<i8", v.len(), &mut v.iter().flat_map(|&x| (x as i64).to_le_bytes()));
+}
+fn write_npy(path: &Path, dtype: &str, len: usize, bytes: &mut dyn Iterator<Item = u8>) {
+    let mut header = format!("{{'descr': '{dtype}', 'fortran_order': False, 'shape': ({len},), }}");
+    while (10 + header.len() + 1) % 64 != 0 {
+        header.push(' ');
+    }
+    header.push('\n');
+    let mut f = std::io::BufWriter::new(std::fs::File::create(path).unwrap());
+    f.write_all(b"\x93NUMPY\x01\x00").unwrap();
+    f.write_all(&(header.len() as u16).to_le_bytes()).unwrap();
+    f.write_all(header.as_bytes()).unwrap();
+    let buf: Vec<u8> = bytes.collect();
+    f.write_all(&buf).unwrap();
+}
+
+/// K and M as CSC arrays for scipy.
+fn export(dir: &Path, k: &SparseColMat<usize, f64>, m: &SparseColMat<usize, f64>) {
+    std::fs::create_dir_all(dir).unwrap();
+    let (kr, mr) = (k.as_ref(), m.as_ref());
+    write_npy_i64(&dir.join("indptr.npy"), kr.symbolic().col_ptr());
+    write_npy_i64(&dir.join("indices.npy"), kr.symbolic().row_idx());
+    write_npy_f64(&dir.join("k.npy"), kr.val());
+    assert_eq!(mr.symbolic().row_idx(), kr.symbolic().row_idx(), "K and M share their pattern");
+    write_npy_f64(&dir.join("m.npy"), mr.val());
+}
+
+fn target_dir() -> PathBuf {
+    std::env::var_os("CARGO_TARGET_DIR").map(PathBuf::from).unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("target"))
+}
+
+fn venv_python() -> PathBuf {
+    let venv = target_dir().join("bench-venv");
+    let python = venv.join("bin/python");
+    if !python.exists() {
+        let ok = Command::new("python3").args(["-m", "venv"]).arg(&venv).status().unwrap().success();
+        assert!(ok, "python3 -m venv failed");
+        let ok = Command::new(&python).args(["-m", "pip", "install", "-q", "scipy==1.17.1", "numpy"]).status().unwrap().success();
+        assert!(ok, "pip install scipy failed");
+    }
+    python
+}
+
+fn scipy(dir: &Path, k: usize, variant: &str) -> (f64, Vec<f64>) {
+    let script = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("benches/scipy_eigsh.py");
+    let out = Command::new(venv_python()).arg(script).arg(dir).arg(k.to_string()).arg(variant).output().unwrap();
+    assert!(out.status.success(), "scipy failed: {}", String::from_utf8_lossy(&out.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let t = v["seconds"].as_f64().unwrap();
+    let mut w: Vec<f64> = v["omega2"].as_array().unwrap().iter().map(|x| x.as_f64().unwrap()).collect();
+    w.sort_by(f64::total_cmp);
+    (t, w)
+}
+
+fn gb(b: Option<u64>) -> String {
+    b.map(|b| format!("{:.2} GB", b as f64 / 1e9)).unwrap_or_else(|| "?".into())
+}
+
+/// (nr, nt, nz) for about `dofs` unknowns.
+fn sizes() -> Vec<(&'static str, usize, usize, usize)> {
+    vec![("17k", 2, 24, 79), ("200k", 4, 48, 277), ("1M", 8, 96, 385)]
+}
+
+fn fixed_interface(nr: usize, nt: usize, nz: usize) -> (SparseColMat<usize, f64>, SparseColMat<usize, f64>, Vec<[f64; 3]>) {
+    let t = tube(nr, nt, nz);
+    let (k, m) = assemble(&t);
+    let (keep, xyz) = free_dofs(&t);
+    (submatrix(&k, &keep), submatrix(&m, &keep), xyz)
+}
+
+fn eigen_bench(which: &[&str], variants: &[&str]) {
+    println!("Fixed-interface modes of a clamped tube, faer (this crate) vs scipy eigsh(K, k, M, sigma=0); one run each.");
+    println!("Machine: 2 cores shared with other jobs; faer uses both (rayon), scipy's SuperLU + ARPACK one.");
+    for (name, nr, nt, nz) in sizes().into_iter().filter(|s| which.contains(&s.0)) {
+        let t0 = Instant::now();
+        let (k, m, xyz) = fixed_interface(nr, nt, nz);
+        let dir = target_dir().join("sparse-bench").join(name);
+        export(&dir, &k, &m);
+        println!("\n{name}: n = {}, nnz(K) = {}, assembled and written in {:.1} s", k.nrows(), k.compute_nnz(), t0.elapsed().as_secs_f64());
+        for nev in [10usize, 30] {
+            for (oname, ordering) in [("AMD", Ordering::Amd), ("ND", Ordering::Coordinates(xyz.clone()))] {
+                let t1 = Instant::now();
+                let modes = lowest_modes(&k, &m, ModeRequest::Count(nev), &EigenOptions { ordering, ..Default::default() }).unwrap();
+                let ours = t1.elapsed().as_secs_f64();
+                let r = &modes.report;
+                println!(
+                    "  k={nev:>2} faer {oname:>3}: {ours:>7.2} s (analysis {:.2}, Cholesky {:.2}, Lanczos {:.2} [{} solves, {} restarts], verify {:.2}); L entries {:.1}M; orth {:.1e}, resid {:.1e}, Sturm {} below {:.4e}",
+                    r.analysis_s, r.factor_s, r.lanczos_s, r.solves, r.restarts, r.verify_s, r.nnz_factor as f64 / 1e6,
+                    r.max_orthonormality_error, r.max_relative_residual, r.sturm_count, r.sturm_shift
+                );
+                if oname != "AMD" {
+                    continue;
+                }
+                for variant in variants {
+                    let (ts, ws) = scipy(&dir, nev, variant);
+                    let dev = modes.omega2.iter().zip(&ws).map(|(a, b)| (a / b - 1.0).abs()).fold(0.0, f64::max);
+                    println!(
+                        "  k={nev:>2} scipy {variant}: {ts:>7.2} s   ratio scipy/faer = {:.1}x; max |Δω²|/ω² vs faer = {dev:.1e}; f1 = {:.1} Hz",
+                        ts / ours,
+                        modes.hz()[0]
+                    );
+                }
+            }
+        }
+    }
+}
+
+fn fill_bench() {
+    println!("Cholesky factor entries of the clamped tube's K, AMD vs geometric nested dissection (symbolic only)");
+    for (name, nr, nt, nz) in sizes() {
+        let (k, m, xyz) = fixed_interface(nr, nt, nz);
+        let p = PencilPattern::new(k.as_ref(), m.as_ref()).unwrap();
+        for (oname, o) in [("AMD", Ordering::Amd), ("ND", Ordering::Coordinates(xyz.clone()))] {
+            let t = Instant::now();
+            let a = Analysis::new(&p, &o, faer::Par::rayon(0)).unwrap();
+            println!(
+                "  {name:>4} n={:>8} {oname:>3}: L entries {:>8.1}M ({:.2} GB), analysis {:.1} s, peak RSS {}",
+                k.nrows(),
+                a.factor_nnz() as f64 / 1e6,
+                a.factor_nnz() as f64 * 8e-9,
+                t.elapsed().as_secs_f64(),
+                gb(peak_rss_bytes())
+            );
+        }
+    }
+}
+
+fn million_bench() {
+    let (_, nr, nt, nz) = sizes()[2];
+    let t0 = Instant::now();
+    let t = tube(nr, nt, nz);
+    let (k, m) = assemble(&t);
+    let n = k.nrows();
+    // boundary: four nodes 90° apart on the outer surface at each end (24 DOFs) — enough to
+    // hold the body, as the knee and ankle ports do through their spiders
+    let mut boundary = Vec::new();
+    for z in [0usize, nz] {
+        for j in [0, nt / 4, nt / 2, 3 * nt / 4] {
+            let a = nr + (nr + 1) * (j + nt * z);
+            boundary.extend([3 * a, 3 * a + 1, 3 * a + 2]);
+        }
+    }
+    let xyz: Vec<[f64; 3]> = (0..n).map(|i| t.coords[i / 3]).collect();
+    drop(t);
+    let assembly = t0.elapsed().as_secs_f64();
+    println!("1M-DOF tube: n = {n}, nnz(K) = {}, assembled in {assembly:.1} s, peak RSS {}", k.compute_nnz(), gb(peak_rss_bytes()));
+    let opts = EigenOptions { ordering: Ordering::Coordinates(xyz), progress: true, ..Default::default() };
+    let cb = reduce(&k, &m, &boundary, ModeRequest::Count(30), &opts).unwrap();
+    let r = &cb.report;
+    println!("{}", serde_json::to_string_pretty(r).unwrap());
+    println!(
+        "Craig–Bampton {} boundary + {} modes: {:.1} s total (analysis {:.1}, Cholesky {:.1}, constraint modes {:.1}, Lanczos+verify {:.1}, projection {:.1}); L entries {:.0}M; peak RSS {}",
+        r.n_boundary, r.n_modes, r.total_s, r.analysis_s, r.factor_s, r.constraint_modes_s, r.eigen_s, r.projection_s,
+        r.nnz_factor as f64 / 1e6, gb(r.peak_rss_bytes)
+    );
+    let hz = cb.fixed_interface.hz();
+    println!("fixed-interface f1..f6 [Hz]: {:?}", &hz[..6].iter().map(|f| (f * 10.0).round() / 10.0).collect::<Vec<_>>());
+}
+
+fn main() {
+    let args: Vec<String> = std::env::args().skip(1).filter(|a| !a.starts_with("--")).collect();
+    let has = |s: &str| args.iter().any(|a| a == s);
+    if has("fill") {
+        fill_bench();
+    }
+    if has("million") {
+        million_bench();
+    }
+    if has("eigen") || args.is_empty() {
+        let which: Vec<&str> = if has("17k") { vec!["17k"] } else { vec!["17k", "200k"] };
+        let variants: Vec<&str> = if has("noscipy") {
+            vec![]
+        } else if has("mmd") {
+            vec!["default", "mmd"]
+        } else {
+            vec!["default"]
+        };
+        eigen_bench(&which, &variants);
+    }
+}
