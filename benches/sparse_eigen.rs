@@ -197,6 +197,10 @@ fn scipy(dir: &Path, k: usize, variant: &str) -> (f64, Vec<f64>) {
     (t, w)
 }
 
+fn has_arg(s: &str) -> bool {
+    std::env::args().any(|a| a == s)
+}
+
 fn gb(b: Option<u64>) -> String {
     b.map(|b| format!("{:.2} GB", b as f64 / 1e9)).unwrap_or_else(|| "?".into())
 }
@@ -223,14 +227,21 @@ fn eigen_bench(which: &[&str], variants: &[&str]) {
         export(&dir, &k, &m);
         println!("\n{name}: n = {}, nnz(K) = {}, assembled and written in {:.1} s", k.nrows(), k.compute_nnz(), t0.elapsed().as_secs_f64());
         for nev in [10usize, 30] {
-            for (oname, ordering) in [("AMD", Ordering::Amd), ("ND", Ordering::Coordinates(xyz.clone()))] {
+            let orderings = if has_arg("nd") {
+                vec![("AMD", Ordering::Amd), ("ND", Ordering::Coordinates(xyz.clone()))]
+            } else {
+                vec![("AMD", Ordering::Amd)]
+            };
+            for (oname, ordering) in orderings {
                 let t1 = Instant::now();
-                let modes = lowest_modes(&k, &m, ModeRequest::Count(nev), &EigenOptions { ordering, ..Default::default() }).unwrap();
+                let block_size = if has_arg("b12") { 12 } else { EigenOptions::default().block_size };
+                let modes =
+                    lowest_modes(&k, &m, ModeRequest::Count(nev), &EigenOptions { ordering, block_size, ..Default::default() }).unwrap();
                 let ours = t1.elapsed().as_secs_f64();
                 let r = &modes.report;
                 println!(
-                    "  k={nev:>2} faer {oname:>3}: {ours:>7.2} s (analysis {:.2}, Cholesky {:.2}, Lanczos {:.2} [{} solves, {} restarts], verify {:.2}); L entries {:.1}M; orth {:.1e}, resid {:.1e}, Sturm {} below {:.4e}",
-                    r.analysis_s, r.factor_s, r.lanczos_s, r.solves, r.restarts, r.verify_s, r.nnz_factor as f64 / 1e6,
+                    "  k={nev:>2} faer {oname:>3}: {ours:>7.2} s (analysis {:.2}, Cholesky {:.2}, Lanczos {:.2} [{} solves {:.2} s, orthogonalisation {:.2} s, {} restarts], verify {:.2}); L entries {:.1}M; orth {:.1e}, resid {:.1e}, Sturm {} below {:.4e}",
+                    r.analysis_s, r.factor_s, r.lanczos_s, r.solves, r.solve_s, r.orthogonalise_s, r.restarts, r.verify_s, r.nnz_factor as f64 / 1e6,
                     r.max_orthonormality_error, r.max_relative_residual, r.sturm_count, r.sturm_shift
                 );
                 if oname != "AMD" {
@@ -312,7 +323,11 @@ fn main() {
         million_bench();
     }
     if has("eigen") || args.is_empty() {
-        let which: Vec<&str> = if has("17k") { vec!["17k"] } else { vec!["17k", "200k"] };
+        let which: Vec<&str> = match (has("17k"), has("200k")) {
+            (true, false) => vec!["17k"],
+            (false, true) => vec!["200k"],
+            _ => vec!["17k", "200k"],
+        };
         let variants: Vec<&str> = if has("noscipy") {
             vec![]
         } else if has("mmd") {

@@ -19,8 +19,8 @@ use faer::{Accum, Mat};
 use nalgebra::DMatrix;
 
 use crate::eigen::{generalized_symmetric, EigenError};
-use crate::sparse_eigen::{modes_with_factor, peak_rss_bytes, EigenOptions, GeneralizedModes, ModeRequest, SparseEigenError};
-use crate::sparse_factor::{submatrix, Analysis, FactorError, PencilPattern};
+use crate::sparse_eigen::{peak_rss_bytes, EigenOptions, GeneralizedModes, ModeRequest, Plan, SolveReport, SparseEigenError};
+use crate::sparse_factor::{inner, submatrix, symmetric_times, Analysis, FactorError, PencilPattern};
 
 #[derive(Debug, thiserror::Error)]
 pub enum SparseReductionError {
@@ -149,7 +149,6 @@ pub fn reduce(
     }
     let interior: Vec<usize> = (0..n).filter(|&i| !is_boundary[i]).collect();
     let nb = boundary.len();
-    let ni = interior.len();
     let bar = stage_bar(opts.progress);
     let stage = |msg: &str| {
         if let Some(b) = &bar {
@@ -162,13 +161,17 @@ pub fn reduce(
     let (mii, _) = split(m, &interior, boundary);
     let ordering = opts.ordering.restricted(&interior, n).ok_or(SparseReductionError::Ordering(n))?;
     let pattern = PencilPattern::new(kii.as_ref(), mii.as_ref())?;
+    drop((kii, mii));
     let analysis = Analysis::new(&pattern, &ordering, opts.par())?;
     let analysis_s = t0.elapsed().as_secs_f64();
+    let mut eigen_report = SolveReport { analysis_s, ..Default::default() };
+    let plan = Plan::new(&pattern, &analysis, request, opts, &mut eigen_report)?;
 
     stage("Cholesky of K_II");
     let t1 = Instant::now();
     let chol = analysis.cholesky(pattern.stiffness().as_ref())?;
     let factor_s = t1.elapsed().as_secs_f64();
+    eigen_report.factor_s = factor_s;
 
     stage("constraint modes");
     let t2 = Instant::now();
@@ -188,10 +191,11 @@ pub fn reduce(
 
     stage("fixed-interface modes (block Lanczos)");
     let t3 = Instant::now();
-    let mut modes = modes_with_factor(&pattern, &analysis, &chol, request, opts)?;
-    modes.report.analysis_s = analysis_s;
-    modes.report.factor_s = factor_s;
+    let candidates = plan.iterate(&pattern, &chol, opts, &mut eigen_report)?;
+    // the Sturm check needs a second factor of the same size: free this one first
     drop(chol);
+    stage("Sturm check and residuals");
+    let modes = plan.verify(&pattern, &analysis, candidates, opts, eigen_report)?;
     let nm = modes.len();
     let mut padded = Mat::zeros(n, nm);
     for c in 0..nm {
@@ -200,6 +204,7 @@ pub fn reduce(
         }
     }
     let fixed_interface = GeneralizedModes { omega2: modes.omega2, vectors: padded, report: modes.report };
+    drop(pattern);
     let eigen_s = t3.elapsed().as_secs_f64();
 
     stage("projection");
@@ -215,9 +220,16 @@ pub fn reduce(
     let t = cb.basis();
     let par = opts.par();
     let project = |a: &SparseColMat<usize, f64>| {
-        let mut at = Mat::zeros(n, nb + nm);
-        sparse_dense_matmul(at.as_mut(), Accum::Replace, a.as_ref(), t.as_ref(), 1.0, par);
-        let r = t.transpose() * &at;
+        let ar = a.as_ref();
+        let at = match ar.symbolic().col_nnz() {
+            None => symmetric_times(ar.symbolic().col_ptr(), ar.symbolic().row_idx(), ar.val(), t.as_ref()),
+            Some(_) => {
+                let mut at = Mat::zeros(n, nb + nm);
+                sparse_dense_matmul(at.as_mut(), Accum::Replace, ar, t.as_ref(), 1.0, par);
+                at
+            }
+        };
+        let r = inner(t.as_ref(), at.as_ref());
         Mat::from_fn(nb + nm, nb + nm, |i, j| 0.5 * (r[(i, j)] + r[(j, i)]))
     };
     cb.k_reduced = project(k);
@@ -240,7 +252,6 @@ pub fn reduce(
         peak_rss_bytes: peak_rss_bytes(),
         eigen: cb.fixed_interface.report.clone(),
     };
-    let _ = ni;
     Ok(cb)
 }
 

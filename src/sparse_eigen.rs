@@ -20,12 +20,11 @@ use std::time::Instant;
 
 use faer::linalg::matmul::matmul;
 use faer::reborrow::{Reborrow, ReborrowMut};
-use faer::sparse::linalg::matmul::sparse_dense_matmul;
-use faer::sparse::{SparseColMat, SparseColMatRef};
+use faer::sparse::SparseColMat;
 use faer::{Accum, Mat, MatMut, MatRef, Par};
 use nalgebra::{DMatrix, SymmetricEigen};
 
-use crate::sparse_factor::{Analysis, Cholesky, FactorError, PencilPattern};
+use crate::sparse_factor::{inner, Analysis, Cholesky, FactorError, PencilPattern};
 use crate::sparse_ordering::Ordering;
 
 /// Which modes to compute.
@@ -110,6 +109,10 @@ pub struct SolveReport {
     pub verify_s: f64,
     /// Columns solved with the factor (block size × block steps).
     pub solves: usize,
+    /// Time in the triangular solves (part of `lanczos_s`).
+    pub solve_s: f64,
+    /// Time in M-orthogonalisation (part of `lanczos_s`).
+    pub orthogonalise_s: f64,
     pub restarts: usize,
     /// Shift of the Sturm check and the number of eigenvalues below it.
     pub sturm_shift: f64,
@@ -159,121 +162,167 @@ pub fn lowest_modes(
     let t0 = Instant::now();
     let pattern = PencilPattern::new(k.as_ref(), m.as_ref())?;
     let analysis = Analysis::new(&pattern, &opts.ordering, opts.par())?;
-    let analysis_s = t0.elapsed().as_secs_f64();
+    let mut report = SolveReport { analysis_s: t0.elapsed().as_secs_f64(), ..Default::default() };
+    let plan = Plan::new(&pattern, &analysis, request, opts, &mut report)?;
     let t1 = Instant::now();
     let chol = analysis.cholesky(pattern.stiffness().as_ref())?;
-    let factor_s = t1.elapsed().as_secs_f64();
-    let mut out = modes_with_factor(&pattern, &analysis, &chol, request, opts)?;
-    out.report.analysis_s = analysis_s;
-    out.report.factor_s = factor_s;
-    Ok(out)
+    report.factor_s = t1.elapsed().as_secs_f64();
+    let candidates = plan.iterate(&pattern, &chol, opts, &mut report)?;
+    // the Sturm check factorises K − σM: free the Cholesky first (at 1M DOFs each is ~8 GB)
+    drop(chol);
+    plan.verify(&pattern, &analysis, candidates, opts, report)
 }
 
-/// The solve on a given analysis and Cholesky of K (shared with the Craig–Bampton reduction,
-/// which needs the same factor for its constraint modes).
-pub(crate) fn modes_with_factor(
-    pattern: &PencilPattern,
-    analysis: &Analysis,
-    chol: &Cholesky<'_>,
-    request: ModeRequest,
-    opts: &EigenOptions,
-) -> Result<GeneralizedModes, SparseEigenError> {
-    let n = pattern.n;
-    if opts.block_size == 0 || opts.block_size > 64 {
-        return Err(SparseEigenError::BadOption("block_size", format!("{} (must be 1..=64)", opts.block_size)));
-    }
-    if !(opts.tolerance > 0.0 && opts.tolerance < 1e-2) {
-        return Err(SparseEigenError::BadOption("tolerance", format!("{} (must be in (0, 1e-2))", opts.tolerance)));
-    }
-    let mut report = SolveReport { n, nnz_matrix: pattern.nnz(), nnz_factor: analysis.factor_nnz(), ..Default::default() };
-    let m = pattern.mass();
-    let k = pattern.stiffness();
-    // how many modes: given, or counted by the inertia at the cutoff
-    let (wanted, cutoff) = match request {
-        ModeRequest::Count(c) => (c, None),
-        ModeRequest::BelowOmega2(w) => {
-            if !(w.is_finite() && w > 0.0) {
-                return Err(SparseEigenError::BadRequest(format!("BelowOmega2({w}) must be finite and positive")));
-            }
-            let c = analysis.negative_pivots(pattern.shifted(w).as_ref(), w)?;
-            (c, Some((w, c)))
-        }
-    };
-    if wanted == 0 {
-        report.peak_rss_bytes = peak_rss_bytes();
-        return Ok(GeneralizedModes { omega2: vec![], vectors: Mat::zeros(n, 0), report });
-    }
-    if 2 * wanted > n {
-        return Err(SparseEigenError::TooManyModes(wanted, n));
-    }
-    let t2 = Instant::now();
-    let b = opts.block_size.min(n / 4).max(1);
-    // Ritz pairs tracked: a block past the wanted ones; converged: two more than wanted, so
-    // that the Sturm shift can sit in a gap between converged eigenvalues (for a cutoff the
-    // count is known and the wanted ones suffice)
-    let nev = (wanted + b).min(n / 2);
-    let need = if cutoff.is_some() { wanted } else { (wanted + 2).min(nev) };
-    let lanczos = BlockLanczos::run(chol, m.as_ref(), n, nev, need, b, opts, &mut report)?;
-    report.lanczos_s = t2.elapsed().as_secs_f64();
+/// What a request asks for, settled before any numeric factorisation (a cutoff is turned
+/// into a count by the inertia of `K − ω²_max M`).
+pub(crate) struct Plan {
+    wanted: usize,
+    cutoff: Option<f64>,
+}
 
-    // verification
-    let t3 = Instant::now();
-    let (theta, y) = lanczos;
-    // θ descending ↔ ω² ascending
-    let omega2: Vec<f64> = theta.iter().map(|t| 1.0 / t).collect();
-    let (n_return, sigma_c, expect_below) = match cutoff {
-        Some((w, c)) => (c, w, c),
-        None => {
-            // widest relative gap between ω²_{j} and ω²_{j+1}, j ≥ wanted − 1
-            let j = (wanted - 1..omega2.len() - 1)
-                .max_by(|&a, &b| (omega2[a + 1] / omega2[a]).total_cmp(&(omega2[b + 1] / omega2[b])))
-                .unwrap_or(wanted - 1);
-            (wanted, 0.5 * (omega2[j] + omega2[j + 1]), j + 1)
+/// Converged Ritz pairs, ω² ascending, not yet verified.
+pub(crate) struct Candidates {
+    omega2: Vec<f64>,
+    vectors: Mat<f64>,
+}
+
+impl Plan {
+    pub(crate) fn new(
+        pattern: &PencilPattern,
+        analysis: &Analysis,
+        request: ModeRequest,
+        opts: &EigenOptions,
+        report: &mut SolveReport,
+    ) -> Result<Plan, SparseEigenError> {
+        let n = pattern.n;
+        if opts.block_size == 0 || opts.block_size > 64 {
+            return Err(SparseEigenError::BadOption("block_size", format!("{} (must be 1..=64)", opts.block_size)));
         }
-    };
-    let found_below = omega2.iter().filter(|&&w| w < sigma_c).count();
-    let below = if cutoff.is_some() { expect_below } else { analysis.negative_pivots(pattern.shifted(sigma_c).as_ref(), sigma_c)? };
-    report.sturm_shift = sigma_c;
-    report.sturm_count = below;
-    if below != found_below || found_below != expect_below {
-        return Err(SparseEigenError::SturmMismatch { sigma: sigma_c, below, found: found_below });
-    }
-    let omega2 = omega2[..n_return].to_vec();
-    let vectors = y.get(.., ..n_return).to_owned();
-    let par = opts.par();
-    let mut mv = Mat::zeros(n, n_return);
-    sparse_dense_matmul(mv.as_mut(), Accum::Replace, m.as_ref(), vectors.as_ref(), 1.0, par);
-    let mut kv = Mat::zeros(n, n_return);
-    sparse_dense_matmul(kv.as_mut(), Accum::Replace, k.as_ref(), vectors.as_ref(), 1.0, par);
-    let gram = vectors.transpose() * &mv;
-    let mut orth: f64 = 0.0;
-    for i in 0..n_return {
-        for j in 0..n_return {
-            orth = orth.max((gram[(i, j)] - if i == j { 1.0 } else { 0.0 }).abs());
+        if !(opts.tolerance > 0.0 && opts.tolerance < 1e-2) {
+            return Err(SparseEigenError::BadOption("tolerance", format!("{} (must be in (0, 1e-2))", opts.tolerance)));
         }
-    }
-    report.max_orthonormality_error = orth;
-    if !(orth <= 1e-8) {
-        return Err(SparseEigenError::NotOrthonormal(orth));
-    }
-    let mut worst: f64 = 0.0;
-    for j in 0..n_return {
-        let (mut r2, mut k2) = (0.0, 0.0);
-        for i in 0..n {
-            let r = kv[(i, j)] - omega2[j] * mv[(i, j)];
-            r2 += r * r;
-            k2 += kv[(i, j)] * kv[(i, j)];
+        report.n = n;
+        report.nnz_matrix = pattern.nnz();
+        report.nnz_factor = analysis.factor_nnz();
+        let plan = match request {
+            ModeRequest::Count(c) => Plan { wanted: c, cutoff: None },
+            ModeRequest::BelowOmega2(w) => {
+                if !(w.is_finite() && w > 0.0) {
+                    return Err(SparseEigenError::BadRequest(format!("BelowOmega2({w}) must be finite and positive")));
+                }
+                let c = analysis.negative_pivots(pattern.shifted(w).as_ref(), w)?;
+                report.sturm_shift = w;
+                report.sturm_count = c;
+                Plan { wanted: c, cutoff: Some(w) }
+            }
+        };
+        if 2 * plan.wanted + 2 > n {
+            return Err(SparseEigenError::TooManyModes(plan.wanted, n));
         }
-        let rel = (r2 / k2).sqrt();
-        worst = worst.max(rel);
-        if !(rel <= 1e-6) {
-            return Err(SparseEigenError::Residual { mode: j, residual: rel });
-        }
+        Ok(plan)
     }
-    report.max_relative_residual = worst;
-    report.verify_s = t3.elapsed().as_secs_f64();
-    report.peak_rss_bytes = peak_rss_bytes();
-    Ok(GeneralizedModes { omega2, vectors, report })
+
+    /// Block Lanczos on the Cholesky factor of K.
+    pub(crate) fn iterate(
+        &self,
+        pattern: &PencilPattern,
+        chol: &Cholesky<'_>,
+        opts: &EigenOptions,
+        report: &mut SolveReport,
+    ) -> Result<Candidates, SparseEigenError> {
+        let n = pattern.n;
+        if self.wanted == 0 {
+            return Ok(Candidates { omega2: vec![], vectors: Mat::zeros(n, 0) });
+        }
+        let t = Instant::now();
+        let b = opts.block_size.min(n / 4).max(1);
+        // Ritz pairs tracked: a block past the wanted ones; converged: two more than wanted, so
+        // that the Sturm shift can sit in a gap between converged eigenvalues (for a cutoff the
+        // count is known and the wanted ones suffice)
+        let nev = (self.wanted + b).min(n / 2);
+        let need = if self.cutoff.is_some() { self.wanted } else { (self.wanted + 2).min(nev) };
+        let (theta, vectors) = BlockLanczos::run(chol, pattern, n, nev, need, b, opts, report)?;
+        report.lanczos_s = t.elapsed().as_secs_f64();
+        // θ descending ↔ ω² ascending
+        Ok(Candidates { omega2: theta.iter().map(|t| 1.0 / t).collect(), vectors })
+    }
+
+    /// Sturm count, M-orthonormality and residuals; the modes are returned only if all pass.
+    pub(crate) fn verify(
+        &self,
+        pattern: &PencilPattern,
+        analysis: &Analysis,
+        cand: Candidates,
+        opts: &EigenOptions,
+        mut report: SolveReport,
+    ) -> Result<GeneralizedModes, SparseEigenError> {
+        let n = pattern.n;
+        let t3 = Instant::now();
+        let wanted = self.wanted;
+        if wanted == 0 {
+            report.peak_rss_bytes = peak_rss_bytes();
+            return Ok(GeneralizedModes { omega2: vec![], vectors: Mat::zeros(n, 0), report });
+        }
+        let omega2 = cand.omega2;
+        let (sigma_c, expect_below) = match self.cutoff {
+            Some(w) => (w, wanted),
+            None => {
+                if omega2.len() <= wanted {
+                    return Err(SparseEigenError::NotConverged { converged: omega2.len(), wanted: wanted + 1, restarts: report.restarts });
+                }
+                // widest relative gap between converged ω²_j and ω²_{j+1}, j ≥ wanted − 1
+                let j = (wanted - 1..omega2.len() - 1)
+                    .max_by(|&a, &b| (omega2[a + 1] / omega2[a]).total_cmp(&(omega2[b + 1] / omega2[b])))
+                    .unwrap();
+                (0.5 * (omega2[j] + omega2[j + 1]), j + 1)
+            }
+        };
+        let found_below = omega2.iter().filter(|&&w| w < sigma_c).count();
+        let below = match self.cutoff {
+            Some(_) => report.sturm_count,
+            None => analysis.negative_pivots(pattern.shifted(sigma_c).as_ref(), sigma_c)?,
+        };
+        report.sturm_shift = sigma_c;
+        report.sturm_count = below;
+        if below != found_below || found_below != expect_below {
+            return Err(SparseEigenError::SturmMismatch { sigma: sigma_c, below, found: found_below });
+        }
+        let omega2 = omega2[..wanted].to_vec();
+        let vectors = cand.vectors.get(.., ..wanted).to_owned();
+        let par = opts.par();
+        let _ = par;
+        let mv = pattern.mass_times(vectors.as_ref());
+        let kv = pattern.stiffness_times(vectors.as_ref());
+        let gram = inner(vectors.as_ref(), mv.as_ref());
+        let mut orth: f64 = 0.0;
+        for i in 0..wanted {
+            for j in 0..wanted {
+                orth = orth.max((gram[(i, j)] - if i == j { 1.0 } else { 0.0 }).abs());
+            }
+        }
+        report.max_orthonormality_error = orth;
+        if !(orth <= 1e-8) {
+            return Err(SparseEigenError::NotOrthonormal(orth));
+        }
+        let mut worst: f64 = 0.0;
+        for j in 0..wanted {
+            let (mut r2, mut k2) = (0.0, 0.0);
+            for i in 0..n {
+                let r = kv[(i, j)] - omega2[j] * mv[(i, j)];
+                r2 += r * r;
+                k2 += kv[(i, j)] * kv[(i, j)];
+            }
+            let rel = (r2 / k2).sqrt();
+            worst = worst.max(rel);
+            if !(rel <= 1e-6) {
+                return Err(SparseEigenError::Residual { mode: j, residual: rel });
+            }
+        }
+        report.max_relative_residual = worst;
+        report.verify_s = t3.elapsed().as_secs_f64();
+        report.peak_rss_bytes = peak_rss_bytes();
+        Ok(GeneralizedModes { omega2, vectors, report })
+    }
 }
 
 /// Thick-restart block Lanczos: basis V (M-orthonormal columns), projected T = Vᵀ M Op V.
@@ -284,7 +333,7 @@ impl BlockLanczos {
     /// leading converged θ (descending) with its M-orthonormal Ritz vector.
     fn run(
         chol: &Cholesky<'_>,
-        m: SparseColMatRef<'_, usize, f64>,
+        m: &PencilPattern,
         n: usize,
         nev: usize,
         need: usize,
@@ -294,17 +343,21 @@ impl BlockLanczos {
     ) -> Result<(Vec<f64>, Mat<f64>), SparseEigenError> {
         let par = opts.par();
         // basis size: about twice the wanted count, in whole blocks, below n
-        let max_cols = (2 * nev + 2 * b).max(nev + 4 * b).div_ceil(b) * b;
+        let max_cols = (2 * nev + 2 * b).max(nev + 6 * b).div_ceil(b) * b;
         let max_cols = max_cols.min((n - b) / b * b);
-        if max_cols < nev + 2 * b {
+        if max_cols < nev + 3 * b {
             return Err(SparseEigenError::TooManyModes(nev, n));
         }
+        // V and M V side by side: every M-inner product with the basis is then a dense
+        // product, and the operator needs no M product (Op V_j = K⁻¹ (M V)_j)
         let mut v = Mat::<f64>::zeros(n, max_cols + b);
+        let mut mv = Mat::<f64>::zeros(n, max_cols + b);
         let mut t = DMatrix::<f64>::zeros(max_cols, max_cols);
         let mut rng = SplitMix(opts.seed);
         let mut start = Mat::from_fn(n, b, |_, _| rng.next() - 0.5);
-        orthonormalise_block(m, v.get(.., ..0), start.as_mut(), &mut rng, par);
+        let mstart = orthonormalise_block(m, v.get(.., ..0), mv.get(.., ..0), start.as_mut(), &mut rng, par);
         v.get_mut(.., 0..b).copy_from(&start);
+        mv.get_mut(.., 0..b).copy_from(&mstart);
         // columns before `active` are complete: their Op images are in T
         let mut active = 0usize;
         let bar = progress_bar(opts.progress, opts.max_restarts as u64 + 1);
@@ -312,12 +365,14 @@ impl BlockLanczos {
         loop {
             let end = active + b;
             // W = K⁻¹ M V_active
-            let mut w = Mat::zeros(n, b);
-            sparse_dense_matmul(w.as_mut(), Accum::Replace, m, v.get(.., active..end), 1.0, par);
+            let mut w = mv.get(.., active..end).to_owned();
+            let ts = Instant::now();
             chol.solve_in_place(w.as_mut());
+            report.solve_s += ts.elapsed().as_secs_f64();
             report.solves += b;
+            let tg = Instant::now();
             // first Gram–Schmidt pass: its coefficients are T's column block
-            let coef = m_inner(m, v.get(.., ..end), w.as_ref(), par);
+            let coef = inner(mv.get(.., ..end), w.as_ref());
             for j in 0..b {
                 for i in 0..end {
                     t[(i, active + j)] = coef[(i, j)];
@@ -326,10 +381,12 @@ impl BlockLanczos {
             }
             matmul(w.as_mut(), Accum::Add, v.get(.., ..end), coef.as_ref(), -1.0, par);
             let w_saved = w.clone();
-            orthonormalise_block(m, v.get(.., ..end), w.as_mut(), &mut rng, par);
+            let mw = orthonormalise_block(m, v.get(.., ..end), mv.get(.., ..end), w.as_mut(), &mut rng, par);
             // coupling of the new block: Op V_active = V T + V_new R
-            let r = m_inner(m, w.as_ref(), w_saved.as_ref(), par);
+            let r = inner(mw.as_ref(), w_saved.as_ref());
             v.get_mut(.., end..end + b).copy_from(&w);
+            mv.get_mut(.., end..end + b).copy_from(&mw);
+            report.orthogonalise_s += tg.elapsed().as_secs_f64();
             active = end;
             if end < nev + b {
                 continue;
@@ -354,11 +411,19 @@ impl BlockLanczos {
             if let Some(bar) = &bar {
                 bar.set_message(format!("{converged}/{need} modes converged, basis {end}, {} solves", report.solves));
             }
+            // TIBIAFMU_LANCZOS_DEBUG=1 prints the convergence front at every Rayleigh–Ritz step
+            if std::env::var_os("TIBIAFMU_LANCZOS_DEBUG").is_some() {
+                let r: Vec<String> = (converged.saturating_sub(2)..(converged + 3).min(end))
+                    .map(|k| format!("{k}:{:.1e}@{:.6e}", residual(k), 1.0 / eig.eigenvalues[order[k]]))
+                    .collect();
+                eprintln!("end {end} converged {converged}/{need}: {}", r.join(" "));
+            }
             let done = converged >= need;
             if !done && end + b <= max_cols {
                 continue;
             }
-            let keep = if done { converged } else { (nev + (max_cols - nev) / 2).min(max_cols - 2 * b).max(nev) };
+            // keep the tracked Ritz vectors and half the rest, leaving room for ≥ 3 block steps
+            let keep = if done { converged } else { (nev + (max_cols - nev) / 2).min(max_cols - 3 * b).max(nev) };
             let s = Mat::<f64>::from_fn(end, keep, |r, c| eig.eigenvectors[(r, order[c])]);
             let theta: Vec<f64> = (0..keep).map(|c| eig.eigenvalues[order[c]]).collect();
             let mut y = Mat::<f64>::zeros(n, keep);
@@ -382,9 +447,14 @@ impl BlockLanczos {
             }
             // thick restart: V = [Y | V_new], T = diag(Θ) (its coupling to V_new is filled
             // by symmetry when Op V_new is projected)
+            let mut my = Mat::<f64>::zeros(n, keep);
+            matmul(my.as_mut(), Accum::Replace, mv.get(.., ..end), s.as_ref(), 1.0, par);
             let next = v.get(.., end..end + b).to_owned();
+            let mnext = mv.get(.., end..end + b).to_owned();
             v.get_mut(.., ..keep).copy_from(&y);
             v.get_mut(.., keep..keep + b).copy_from(&next);
+            mv.get_mut(.., ..keep).copy_from(&my);
+            mv.get_mut(.., keep..keep + b).copy_from(&mnext);
             t.fill(0.0);
             for c in 0..keep {
                 t[(c, c)] = theta[c];
@@ -395,31 +465,37 @@ impl BlockLanczos {
 }
 
 /// `Aᵀ M B`.
-fn m_inner(m: SparseColMatRef<'_, usize, f64>, a: MatRef<'_, f64>, bm: MatRef<'_, f64>, par: Par) -> Mat<f64> {
-    let mut mb = Mat::zeros(bm.nrows(), bm.ncols());
-    sparse_dense_matmul(mb.as_mut(), Accum::Replace, m, bm, 1.0, par);
-    let mut c = Mat::zeros(a.ncols(), bm.ncols());
-    matmul(c.as_mut(), Accum::Replace, a.transpose(), mb.as_ref(), 1.0, par);
-    c
+fn m_inner(m: &PencilPattern, a: MatRef<'_, f64>, bm: MatRef<'_, f64>, _par: Par) -> Mat<f64> {
+    inner(a, m.mass_times(bm).as_ref())
 }
 
-/// Makes the columns of `w` M-orthonormal to `basis` and to each other (Gram–Schmidt twice,
-/// column by column). A column that vanishes (the Krylov space became invariant in that
-/// direction) is replaced by a fresh random vector, which keeps the block size.
-fn orthonormalise_block(m: SparseColMatRef<'_, usize, f64>, basis: MatRef<'_, f64>, mut w: MatMut<'_, f64>, rng: &mut SplitMix, par: Par) {
+/// Makes the columns of `w` M-orthonormal to `basis` (whose M image is `mbasis`) and to each
+/// other, and returns `M w`: block Gram–Schmidt twice, then Cholesky QR twice; if the block
+/// is ill-conditioned, Gram–Schmidt column by column, where a column that vanishes (the
+/// Krylov space became invariant in that direction) is replaced by a fresh random vector,
+/// which keeps the block size.
+fn orthonormalise_block(
+    m: &PencilPattern,
+    basis: MatRef<'_, f64>,
+    mbasis: MatRef<'_, f64>,
+    mut w: MatMut<'_, f64>,
+    rng: &mut SplitMix,
+    par: Par,
+) -> Mat<f64> {
     let n = w.nrows();
     let b = w.ncols();
     for _pass in 0..2 {
         if basis.ncols() > 0 {
-            let c = m_inner(m, basis, w.rb(), par);
+            let c = inner(mbasis, w.rb());
             matmul(w.rb_mut(), Accum::Add, basis, c.as_ref(), -1.0, par);
         }
     }
     // fast path, Cholesky QR twice: W ← W R⁻¹ with RᵀR = WᵀMW, while the block is well
     // conditioned (a linear combination of W stays M-orthogonal to the basis)
+    let mut mw = m.mass_times(w.rb());
     let mut fast = true;
     for _pass in 0..2 {
-        let g = m_inner(m, w.rb(), w.rb(), par);
+        let g = inner(w.rb(), mw.as_ref());
         let g = DMatrix::from_fn(b, b, |i, j| 0.5 * (g[(i, j)] + g[(j, i)]));
         let gmax = (0..b).map(|i| g[(i, i)]).fold(0.0, f64::max);
         let Some(chol) = g.cholesky() else {
@@ -436,9 +512,11 @@ fn orthonormalise_block(m: SparseColMatRef<'_, usize, f64>, basis: MatRef<'_, f6
         let mut x = Mat::zeros(n, b);
         matmul(x.as_mut(), Accum::Replace, w.rb(), rinv.as_ref(), 1.0, par);
         w.copy_from(&x);
+        matmul(x.as_mut(), Accum::Replace, mw.as_ref(), rinv.as_ref(), 1.0, par);
+        mw = x;
     }
     if fast {
-        return;
+        return mw;
     }
     for j in 0..b {
         let mut attempts = 0;
@@ -469,9 +547,10 @@ fn orthonormalise_block(m: SparseColMatRef<'_, usize, f64>, basis: MatRef<'_, f6
             }
         }
     }
+    m.mass_times(w.rb())
 }
 
-fn m_norm(m: SparseColMatRef<'_, usize, f64>, x: MatRef<'_, f64>, par: Par) -> f64 {
+fn m_norm(m: &PencilPattern, x: MatRef<'_, f64>, par: Par) -> f64 {
     m_inner(m, x, x, par)[(0, 0)].max(0.0).sqrt()
 }
 

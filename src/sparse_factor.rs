@@ -11,7 +11,7 @@ use faer::sparse::linalg::cholesky::{
     SymmetricOrdering,
 };
 use faer::sparse::{SparseColMat, SparseColMatRef, SymbolicSparseColMat};
-use faer::{Conj, MatMut, Par, Side};
+use faer::{Conj, Mat, MatMut, MatRef, Par, Side};
 
 use crate::sparse_ordering::Ordering;
 
@@ -103,6 +103,16 @@ impl PencilPattern {
 
     pub fn nnz(&self) -> usize {
         self.row_idx.len()
+    }
+
+    /// `M X` (the pencil's mass on a block).
+    pub fn mass_times(&self, x: MatRef<'_, f64>) -> Mat<f64> {
+        symmetric_times(&self.col_ptr, &self.row_idx, &self.m, x)
+    }
+
+    /// `K X`.
+    pub fn stiffness_times(&self, x: MatRef<'_, f64>) -> Mat<f64> {
+        symmetric_times(&self.col_ptr, &self.row_idx, &self.k, x)
     }
 
     fn symbolic(&self) -> SymbolicSparseColMat<usize> {
@@ -248,7 +258,10 @@ pub fn submatrix(a: &SparseColMat<usize, f64>, keep: &[usize]) -> SparseColMat<u
     for &j in keep {
         entries.clear();
         entries.extend(
-            a.row_idx_of_col_raw(j).iter().zip(a.val_of_col(j)).filter_map(|(&i, &v)| (new_index[i] != usize::MAX).then_some((new_index[i], v))),
+            a.row_idx_of_col_raw(j)
+                .iter()
+                .zip(a.val_of_col(j))
+                .filter_map(|(&i, &v)| (new_index[i] != usize::MAX).then_some((new_index[i], v))),
         );
         entries.sort_unstable_by_key(|e| e.0);
         let start = row_idx.len();
@@ -263,4 +276,56 @@ pub fn submatrix(a: &SparseColMat<usize, f64>, keep: &[usize]) -> SparseColMat<u
         col_ptr.push(row_idx.len());
     }
     SparseColMat::new(SymbolicSparseColMat::new_checked(keep.len(), keep.len(), col_ptr, None, row_idx), vals)
+}
+
+/// `Aᵀ B` for tall, skinny A and B (n × a, n × b): row chunks in parallel, each a sequential
+/// faer product, summed. (faer 0.24's parallel matmul of this shape was measured 40× slower
+/// than its sequential one on 2 threads: 835 vs 22 ms for 84×200k times 200k×6.)
+pub fn inner(a: MatRef<'_, f64>, b: MatRef<'_, f64>) -> Mat<f64> {
+    use rayon::prelude::*;
+    const CHUNK: usize = 16384;
+    let n = a.nrows();
+    assert_eq!(b.nrows(), n);
+    let (p, q) = (a.ncols(), b.ncols());
+    let starts: Vec<usize> = (0..n).step_by(CHUNK).collect();
+    starts
+        .par_iter()
+        .map(|&s| {
+            let e = (s + CHUNK).min(n);
+            let mut c = Mat::zeros(p, q);
+            faer::linalg::matmul::matmul(c.as_mut(), faer::Accum::Replace, a.get(s..e, ..).transpose(), b.get(s..e, ..), 1.0, Par::Seq);
+            c
+        })
+        .reduce(|| Mat::zeros(p, q), |x, y| x + y)
+}
+
+/// `A X` for a symmetric sparse A (both triangles stored) and a dense block X (n × b), in the
+/// gather form `y_i = Σ_j A_ji x_j` over column i (= row i by symmetry), rows in parallel and
+/// all b columns per entry at once. faer's general sparse × dense product walks the matrix
+/// once per column of X (measured ~5× slower for b = 6 on an FE pattern).
+pub fn symmetric_times(col_ptr: &[usize], row_idx: &[usize], val: &[f64], x: MatRef<'_, f64>) -> Mat<f64> {
+    use rayon::prelude::*;
+    let (n, b) = (x.nrows(), x.ncols());
+    // X row-major, so the b entries of one row are contiguous
+    let mut xt = vec![0.0; n * b];
+    for c in 0..b {
+        for i in 0..n {
+            xt[i * b + c] = x[(i, c)];
+        }
+    }
+    let mut yt = vec![0.0; n * b];
+    yt.par_chunks_mut(b * 1024).enumerate().for_each(|(chunk, out)| {
+        let i0 = chunk * 1024;
+        for (r, y) in out.chunks_mut(b).enumerate() {
+            let i = i0 + r;
+            for p in col_ptr[i]..col_ptr[i + 1] {
+                let (j, a) = (row_idx[p], val[p]);
+                let xj = &xt[j * b..j * b + b];
+                for c in 0..b {
+                    y[c] += a * xj[c];
+                }
+            }
+        }
+    });
+    Mat::from_fn(n, b, |i, c| yt[i * b + c])
 }
