@@ -713,7 +713,15 @@ fn run(cli: Cli) -> Result<()> {
             let (subject, model) = build(&args, None)?;
             let mut settings = reduction_settings(&args, &reduction, &subject, &model)?;
             solid.apply(&mut settings)?;
-            let rm = ReducedModel::build(&subject, &settings).context("reducing the model")?;
+            // the solid's reduction can take minutes: progress on stderr, time and memory reported
+            let (rm, report) = match &settings.solid {
+                Some(sol) => {
+                    let (rm, r) =
+                        tibiafmu::solid_reduction::build_reporting(&subject, &settings, sol, true).context("reducing the solid model")?;
+                    (rm, Some(r))
+                }
+                None => (ReducedModel::build(&subject, &settings).context("reducing the model")?, None),
+            };
             let library = match library {
                 Some(l) => l,
                 None => tibiafmu::package::find_library()?,
@@ -724,6 +732,7 @@ fn run(cli: Cli) -> Result<()> {
                 "fmu": output.display().to_string(), "guid": md.guid, "model_identifier": md.model_identifier,
                 "modal_coordinates": rm.n_modes(), "inputs": count(model_description::Causality::Input),
                 "outputs": count(model_description::Causality::Output), "parameters": count(model_description::Causality::Parameter),
+                "solid_reduction": report,
             });
             if args.json {
                 print_json(&summary);

@@ -143,6 +143,16 @@ pub fn solid_model(subject: &Subject, mesh: &LoftOptions, values: &MaterialValue
 
 /// Reduces the solid twin of a subject.
 pub fn build(subject: &Subject, settings: &ReductionSettings, solid: &SolidSettings) -> Result<ReducedModel, ReducedModelError> {
+    build_reporting(subject, settings, solid, false).map(|(rm, _)| rm)
+}
+
+/// As [`build`], with a progress bar on stderr if asked, and the reduction's time and memory.
+pub fn build_reporting(
+    subject: &Subject,
+    settings: &ReductionSettings,
+    solid: &SolidSettings,
+    progress: bool,
+) -> Result<(ReducedModel, crate::sparse_craig_bampton::ReductionReport), ReducedModelError> {
     if !(settings.damping_ratio.is_finite() && (0.0..1.0).contains(&settings.damping_ratio)) {
         return Err(invalid("damping_ratio", format!("must lie in [0, 1), found {}", settings.damping_ratio)));
     }
@@ -174,7 +184,7 @@ pub fn build(subject: &Subject, settings: &ReductionSettings, solid: &SolidSetti
             }
         }
     }
-    let opts = EigenOptions { ordering: Ordering::Coordinates(coords), ..Default::default() };
+    let opts = EigenOptions { ordering: Ordering::Coordinates(coords), progress, ..Default::default() };
     let boundary: Vec<usize> = (0..nb).collect();
     let cb = reduce(&kw, &mw, &boundary, request, &opts).map_err(|e| invalid("modes", e.to_string()))?;
     let orth = cb.orthonormalise(RIGID_MODES).map_err(|e| invalid("modes", e.to_string()))?;
@@ -279,5 +289,5 @@ pub fn build(subject: &Subject, settings: &ReductionSettings, solid: &SolidSetti
         fixed_interface_hz: cb.fixed_interface.hz(),
     };
     rm.validate()?;
-    Ok(rm)
+    Ok((rm, cb.report))
 }
