@@ -577,3 +577,32 @@ fn subspace_iteration_agrees_with_the_sparse_lanczos_on_the_clamped_solid() {
         assert!((a - b).abs() < 1e-8 * b, "mode {i}: {a} vs {b}");
     }
 }
+
+#[test]
+fn cli_writes_the_lofted_mesh_and_refuses_a_mesh_without_the_solid_model() {
+    // `solid-mesh --json` reports the mesh it wrote (same counts as the library's loft, and
+    // the file reads back); `package --mesh` without `--model solid` is refused by name.
+    let dir = tempfile::tempdir().unwrap();
+    let msh = dir.path().join("twin.msh");
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_tibiafmu"))
+        .args(["solid-mesh", "--subject", "default", "--mesh-level", "0", "--json", "-o"])
+        .arg(&msh)
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let l = loft(&tibiafmu::default_subject::subject(), &LoftOptions::level(0)).unwrap();
+    assert_eq!(v["tets"], l.mesh.tets.len());
+    assert_eq!(v["nodes"], l.mesh.nodes.len());
+    assert_eq!(read_gmsh(&std::fs::read_to_string(&msh).unwrap()).unwrap().tets.len(), l.mesh.tets.len());
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_tibiafmu"))
+        .args(["package", "--subject", "default", "--mesh"])
+        .arg(&msh)
+        .arg("-o")
+        .arg(dir.path().join("x.fmu"))
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("--mesh needs --model solid"));
+    assert!(!dir.path().join("x.fmu").exists());
+}
