@@ -128,12 +128,26 @@ enum Command {
         #[arg(short = 'o', long)]
         output: Option<PathBuf>,
     },
+    /// Loft the subject's solid (tetrahedral) twin from its section contours and write it as
+    /// Gmsh MSH 2.2 (element sets cortical/cancellous, node sets knee/ankle).
+    SolidMesh {
+        #[command(flatten)]
+        model: ModelArgs,
+        /// Mesh density: 0 coarse, 1 medium, 2 fine.
+        #[arg(long, default_value_t = 1)]
+        mesh_level: usize,
+        /// The .msh file to write.
+        #[arg(short = 'o', long)]
+        output: PathBuf,
+    },
     /// Package the subject's reduced tibia as an FMI 2.0 Co-Simulation FMU.
     Package {
         #[command(flatten)]
         model: ModelArgs,
         #[command(flatten)]
         reduction: ReductionArgs,
+        #[command(flatten)]
+        solid: SolidArgs,
         /// The .fmu to write (atomically).
         #[arg(short = 'o', long)]
         output: PathBuf,
@@ -247,6 +261,71 @@ enum Command {
 enum HoldArg {
     Zero,
     First,
+}
+
+/// Which body to reduce: the beam, or the subject's lofted solid (tetrahedral) twin.
+#[derive(Args, Clone)]
+struct SolidArgs {
+    /// `tibia` (Timoshenko beam) or `solid` (lofted tetrahedral twin, sparse Craig–Bampton).
+    #[arg(long = "model", value_enum, default_value_t = BodyKind::Tibia)]
+    body: BodyKind,
+    /// Solid mesh density: 0 coarse, 1 medium, 2 fine (see README "Solid tibia").
+    #[arg(long, default_value_t = 1)]
+    mesh_level: usize,
+    /// How the knee and ankle ports hold the end faces of the solid.
+    #[arg(long, value_enum, default_value_t = CouplingArg::Rigid)]
+    coupling: CouplingArg,
+    /// Use this tetrahedral mesh (.msh or .inp; element sets `cortical`/`cancellous`, node
+    /// sets `knee`/`ankle`) instead of lofting the subject's contours.
+    #[arg(long)]
+    mesh: Option<PathBuf>,
+    /// Metres per mesh-file unit (0.001 for millimetres).
+    #[arg(long, default_value_t = 1.0)]
+    mesh_scale: f64,
+}
+
+#[derive(Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+enum BodyKind {
+    Tibia,
+    Solid,
+}
+
+#[derive(Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+enum CouplingArg {
+    /// RBE2-like: the face moves rigidly with the port.
+    Rigid,
+    /// RBE3-like: the port moves as the face's weighted average; no stiffening.
+    Averaging,
+}
+
+impl SolidArgs {
+    /// Switches the settings to the solid twin when asked.
+    fn apply(&self, s: &mut ReductionSettings) -> Result<()> {
+        if self.body == BodyKind::Solid {
+            if self.mesh_level > 2 {
+                anyhow::bail!("--mesh-level must be 0, 1 or 2, found {}", self.mesh_level);
+            }
+            let coupling = match self.coupling {
+                CouplingArg::Rigid => tibiafmu::spider::Coupling::Rigid,
+                CouplingArg::Averaging => tibiafmu::spider::Coupling::Averaging,
+            };
+            s.inertia_relief_vectors = false;
+            let mesh_file = match &self.mesh {
+                Some(p) => {
+                    Some(tibiafmu::solid_reduction::MeshFile::new(&p.display().to_string(), self.mesh_scale).map_err(anyhow::Error::msg)?)
+                }
+                None => None,
+            };
+            s.solid = Some(tibiafmu::solid_reduction::SolidSettings {
+                mesh: tibiafmu::solid_mesh::LoftOptions::level(self.mesh_level),
+                coupling,
+                mesh_file,
+            });
+        } else if self.mesh.is_some() {
+            anyhow::bail!("--mesh needs --model solid");
+        }
+        Ok(())
+    }
 }
 
 #[derive(Args, Clone)]
@@ -659,10 +738,39 @@ fn run(cli: Cli) -> Result<()> {
                 }
             }
         }
-        Command::Package { model: args, reduction, output, library } => {
+        Command::SolidMesh { model: args, mesh_level, output } => {
+            if mesh_level > 2 {
+                anyhow::bail!("--mesh-level must be 0, 1 or 2, found {mesh_level}");
+            }
+            let subject = load_subject(&args.subject)?;
+            let options = tibiafmu::solid_mesh::LoftOptions::level(mesh_level);
+            let lofted = tibiafmu::solid_mesh::loft(&subject, &options).context("lofting the solid mesh")?;
+            write_atomic(&output, tibiafmu::solid_mesh::write_gmsh22(&lofted.mesh).as_bytes())?;
+            let m = &lofted.mesh;
+            let summary = json!({
+                "mesh": output.display().to_string(), "nodes": m.nodes.len(), "dof": 3 * m.nodes.len(), "tets": m.tets.len(),
+                "element_sets": m.element_sets, "node_sets": m.node_sets.iter().map(|(n, v)| json!({"name": n, "nodes": v.len()})).collect::<Vec<_>>(),
+                "volume_m3": m.volume(), "marrow_volume_m3": lofted.marrow.iter().map(|s| s.volume).sum::<f64>(), "options": options,
+            });
+            if args.json {
+                print_json(&summary);
+            } else {
+                println!("wrote {} ({} nodes, {} tets)", output.display(), m.nodes.len(), m.tets.len());
+            }
+        }
+        Command::Package { model: args, reduction, solid, output, library } => {
             let (subject, model) = build(&args, None)?;
-            let settings = reduction_settings(&args, &reduction, &subject, &model)?;
-            let rm = ReducedModel::build(&subject, &settings).context("reducing the model")?;
+            let mut settings = reduction_settings(&args, &reduction, &subject, &model)?;
+            solid.apply(&mut settings)?;
+            // the solid's reduction can take minutes: progress on stderr, time and memory reported
+            let (rm, report) = match &settings.solid {
+                Some(sol) => {
+                    let (rm, r) =
+                        tibiafmu::solid_reduction::build_reporting(&subject, &settings, sol, true).context("reducing the solid model")?;
+                    (rm, Some(r))
+                }
+                None => (ReducedModel::build(&subject, &settings).context("reducing the model")?, None),
+            };
             let library = match library {
                 Some(l) => l,
                 None => tibiafmu::package::find_library()?,
@@ -673,6 +781,7 @@ fn run(cli: Cli) -> Result<()> {
                 "fmu": output.display().to_string(), "guid": md.guid, "model_identifier": md.model_identifier,
                 "modal_coordinates": rm.n_modes(), "inputs": count(model_description::Causality::Input),
                 "outputs": count(model_description::Causality::Output), "parameters": count(model_description::Causality::Parameter),
+                "solid_reduction": report,
             });
             if args.json {
                 print_json(&summary);

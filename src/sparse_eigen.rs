@@ -1,0 +1,579 @@
+//! Lowest modes of a large sparse pencil `K φ = ω² M φ` (solid tibia, fixed interface).
+//!
+//! Shift-invert block Lanczos in the M inner product: the operator `(K − σM)⁻¹ M` maps the
+//! lowest ω² to the largest, well separated eigenvalues `θ = 1/(ω² − σ)`, so a Krylov space a
+//! few times the number of wanted modes captures them. One sparse Cholesky of `K − σM` (σ = 0:
+//! K is positive definite with the interface held) is reused for every block solve. Every new
+//! block is M-orthogonalised against the whole basis twice (full reorthogonalisation: no
+//! ghost copies of converged modes), and the Rayleigh–Ritz matrix `Vᵀ M Op V` is formed from
+//! those same coefficients. When the basis reaches its size limit it is restarted thick: the
+//! best Ritz vectors are kept and the Krylov space grows again from the residual block.
+//!
+//! Blocks matter for bone: bending modes come in near-pairs (two planes) and a single-vector
+//! Krylov space finds one member of a near-degenerate pair long before the other.
+//!
+//! Nothing is returned unverified: residuals `‖Kφ − ω²Mφ‖`, `‖ΦᵀMΦ − I‖` and the mode count
+//! by Sturm sequence (the inertia of an LDLᵀ of `K − σ_c M` at a shift in a gap just above the
+//! last returned mode = the number of eigenvalues below σ_c) must all pass, else an error.
+
+use std::time::Instant;
+
+use faer::linalg::matmul::matmul;
+use faer::reborrow::{Reborrow, ReborrowMut};
+use faer::sparse::SparseColMat;
+use faer::{Accum, Mat, MatMut, MatRef, Par};
+use nalgebra::{DMatrix, SymmetricEigen};
+
+use crate::sparse_factor::{inner, Analysis, Cholesky, FactorError, PencilPattern};
+use crate::sparse_ordering::Ordering;
+
+/// Which modes to compute.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum ModeRequest {
+    /// The lowest `n` modes.
+    Count(usize),
+    /// Every mode with ω² below this value [rad²/s²].
+    BelowOmega2(f64),
+}
+
+/// Solver settings.
+#[derive(Clone, Debug)]
+pub struct EigenOptions {
+    /// Lanczos block size: at least the largest multiplicity expected (bone: pairs; 6 is safe).
+    pub block_size: usize,
+    /// Relative residual `‖Op y − θ y‖_M / θ` at which a Ritz pair counts as converged.
+    pub tolerance: f64,
+    /// Thick restarts allowed before giving up.
+    pub max_restarts: usize,
+    /// Fill-reducing ordering for the Cholesky.
+    pub ordering: Ordering,
+    /// Show a progress bar on stderr.
+    pub progress: bool,
+    /// Threads for faer (0 = rayon's default pool).
+    pub threads: usize,
+    /// Seed of the random starting block (results are reproducible).
+    pub seed: u64,
+}
+
+impl Default for EigenOptions {
+    fn default() -> Self {
+        EigenOptions {
+            block_size: 6,
+            tolerance: 1e-10,
+            max_restarts: 50,
+            ordering: Ordering::Amd,
+            progress: false,
+            threads: 0,
+            seed: 0x5eed,
+        }
+    }
+}
+
+impl EigenOptions {
+    pub(crate) fn par(&self) -> Par {
+        Par::rayon(self.threads)
+    }
+}
+
+/// Why the modes could not be computed or verified.
+#[derive(Debug, thiserror::Error)]
+pub enum SparseEigenError {
+    #[error(transparent)]
+    Factor(#[from] FactorError),
+    #[error("requested {0} modes of a {1}-unknown problem; use the dense solver for more than n/2")]
+    TooManyModes(usize, usize),
+    #[error("mode request: {0}")]
+    BadRequest(String),
+    #[error("option `{0}`: {1}")]
+    BadOption(&'static str, String),
+    #[error("Lanczos did not converge: {converged} of {wanted} modes after {restarts} restarts")]
+    NotConverged { converged: usize, wanted: usize, restarts: usize },
+    #[error("Sturm check failed: {below} eigenvalues lie below σ = {sigma:e}, the solver found {found}")]
+    SturmMismatch { sigma: f64, below: usize, found: usize },
+    #[error("modes are not M-orthonormal: max |ΦᵀMΦ − I| = {0:e}")]
+    NotOrthonormal(f64),
+    #[error("mode {mode} has relative residual {residual:e}")]
+    Residual { mode: usize, residual: f64 },
+}
+
+/// What a solve cost and how it was verified.
+#[derive(Clone, Debug, Default, serde::Serialize)]
+pub struct SolveReport {
+    pub n: usize,
+    pub nnz_matrix: usize,
+    /// Entries of the Cholesky factor.
+    pub nnz_factor: usize,
+    pub analysis_s: f64,
+    pub factor_s: f64,
+    pub lanczos_s: f64,
+    pub verify_s: f64,
+    /// Columns solved with the factor (block size × block steps).
+    pub solves: usize,
+    /// Time in the triangular solves (part of `lanczos_s`).
+    pub solve_s: f64,
+    /// Time in M-orthogonalisation (part of `lanczos_s`).
+    pub orthogonalise_s: f64,
+    pub restarts: usize,
+    /// Shift of the Sturm check and the number of eigenvalues below it.
+    pub sturm_shift: f64,
+    pub sturm_count: usize,
+    pub max_orthonormality_error: f64,
+    pub max_relative_residual: f64,
+    /// Peak resident memory of the process so far (VmHWM) [bytes], if known.
+    pub peak_rss_bytes: Option<u64>,
+}
+
+/// Eigenpairs, ω² ascending, vectors M-orthonormal (n × modes).
+pub struct GeneralizedModes {
+    pub omega2: Vec<f64>,
+    pub vectors: Mat<f64>,
+    pub report: SolveReport,
+}
+
+impl GeneralizedModes {
+    pub fn len(&self) -> usize {
+        self.omega2.len()
+    }
+    pub fn is_empty(&self) -> bool {
+        self.omega2.is_empty()
+    }
+    /// Natural frequencies [Hz].
+    pub fn hz(&self) -> Vec<f64> {
+        self.omega2.iter().map(|w| w.max(0.0).sqrt() / (2.0 * std::f64::consts::PI)).collect()
+    }
+}
+
+/// Peak resident set size of this process (Linux VmHWM) [bytes].
+pub fn peak_rss_bytes() -> Option<u64> {
+    let s = std::fs::read_to_string("/proc/self/status").ok()?;
+    let line = s.lines().find(|l| l.starts_with("VmHWM:"))?;
+    let kb: u64 = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kb * 1024)
+}
+
+/// Lowest modes of `K φ = ω² M φ`; K symmetric positive definite, M symmetric positive
+/// semi-definite with positive diagonal, both with both triangles stored.
+pub fn lowest_modes(
+    k: &SparseColMat<usize, f64>,
+    m: &SparseColMat<usize, f64>,
+    request: ModeRequest,
+    opts: &EigenOptions,
+) -> Result<GeneralizedModes, SparseEigenError> {
+    let t0 = Instant::now();
+    let pattern = PencilPattern::new(k.as_ref(), m.as_ref())?;
+    let analysis = Analysis::new(&pattern, &opts.ordering, opts.par())?;
+    let mut report = SolveReport { analysis_s: t0.elapsed().as_secs_f64(), ..Default::default() };
+    let plan = Plan::new(&pattern, &analysis, request, opts, &mut report)?;
+    let t1 = Instant::now();
+    let chol = analysis.cholesky(pattern.stiffness().as_ref())?;
+    report.factor_s = t1.elapsed().as_secs_f64();
+    let candidates = plan.iterate(&pattern, &chol, opts, &mut report)?;
+    // the Sturm check factorises K − σM: free the Cholesky first (at 1M DOFs each is ~8 GB)
+    drop(chol);
+    plan.verify(&pattern, &analysis, candidates, opts, report)
+}
+
+/// What a request asks for, settled before any numeric factorisation (a cutoff is turned
+/// into a count by the inertia of `K − ω²_max M`).
+pub(crate) struct Plan {
+    wanted: usize,
+    cutoff: Option<f64>,
+}
+
+/// Converged Ritz pairs, ω² ascending, not yet verified.
+pub(crate) struct Candidates {
+    omega2: Vec<f64>,
+    vectors: Mat<f64>,
+}
+
+impl Plan {
+    pub(crate) fn new(
+        pattern: &PencilPattern,
+        analysis: &Analysis,
+        request: ModeRequest,
+        opts: &EigenOptions,
+        report: &mut SolveReport,
+    ) -> Result<Plan, SparseEigenError> {
+        let n = pattern.n;
+        if opts.block_size == 0 || opts.block_size > 64 {
+            return Err(SparseEigenError::BadOption("block_size", format!("{} (must be 1..=64)", opts.block_size)));
+        }
+        if !(opts.tolerance > 0.0 && opts.tolerance < 1e-2) {
+            return Err(SparseEigenError::BadOption("tolerance", format!("{} (must be in (0, 1e-2))", opts.tolerance)));
+        }
+        report.n = n;
+        report.nnz_matrix = pattern.nnz();
+        report.nnz_factor = analysis.factor_nnz();
+        let plan = match request {
+            ModeRequest::Count(c) => Plan { wanted: c, cutoff: None },
+            ModeRequest::BelowOmega2(w) => {
+                if !(w.is_finite() && w > 0.0) {
+                    return Err(SparseEigenError::BadRequest(format!("BelowOmega2({w}) must be finite and positive")));
+                }
+                let c = analysis.negative_pivots(pattern.shifted(w).as_ref(), w)?;
+                report.sturm_shift = w;
+                report.sturm_count = c;
+                Plan { wanted: c, cutoff: Some(w) }
+            }
+        };
+        if 2 * plan.wanted + 2 > n {
+            return Err(SparseEigenError::TooManyModes(plan.wanted, n));
+        }
+        Ok(plan)
+    }
+
+    /// Block Lanczos on the Cholesky factor of K.
+    pub(crate) fn iterate(
+        &self,
+        pattern: &PencilPattern,
+        chol: &Cholesky<'_>,
+        opts: &EigenOptions,
+        report: &mut SolveReport,
+    ) -> Result<Candidates, SparseEigenError> {
+        let n = pattern.n;
+        if self.wanted == 0 {
+            return Ok(Candidates { omega2: vec![], vectors: Mat::zeros(n, 0) });
+        }
+        let t = Instant::now();
+        let b = opts.block_size.min(n / 4).max(1);
+        // Ritz pairs tracked: a block past the wanted ones; converged: two more than wanted, so
+        // that the Sturm shift can sit in a gap between converged eigenvalues (for a cutoff the
+        // count is known and the wanted ones suffice)
+        let nev = (self.wanted + b).min(n / 2);
+        let need = if self.cutoff.is_some() { self.wanted } else { (self.wanted + 2).min(nev) };
+        let (theta, vectors) = BlockLanczos::run(chol, pattern, n, nev, need, b, opts, report)?;
+        report.lanczos_s = t.elapsed().as_secs_f64();
+        // θ descending ↔ ω² ascending
+        Ok(Candidates { omega2: theta.iter().map(|t| 1.0 / t).collect(), vectors })
+    }
+
+    /// Sturm count, M-orthonormality and residuals; the modes are returned only if all pass.
+    pub(crate) fn verify(
+        &self,
+        pattern: &PencilPattern,
+        analysis: &Analysis,
+        cand: Candidates,
+        opts: &EigenOptions,
+        mut report: SolveReport,
+    ) -> Result<GeneralizedModes, SparseEigenError> {
+        let n = pattern.n;
+        let t3 = Instant::now();
+        let wanted = self.wanted;
+        if wanted == 0 {
+            report.peak_rss_bytes = peak_rss_bytes();
+            return Ok(GeneralizedModes { omega2: vec![], vectors: Mat::zeros(n, 0), report });
+        }
+        let omega2 = cand.omega2;
+        let (sigma_c, expect_below) = match self.cutoff {
+            Some(w) => (w, wanted),
+            None => {
+                if omega2.len() <= wanted {
+                    return Err(SparseEigenError::NotConverged { converged: omega2.len(), wanted: wanted + 1, restarts: report.restarts });
+                }
+                // widest relative gap between converged ω²_j and ω²_{j+1}, j ≥ wanted − 1
+                let j = (wanted - 1..omega2.len() - 1)
+                    .max_by(|&a, &b| (omega2[a + 1] / omega2[a]).total_cmp(&(omega2[b + 1] / omega2[b])))
+                    .unwrap();
+                (0.5 * (omega2[j] + omega2[j + 1]), j + 1)
+            }
+        };
+        let found_below = omega2.iter().filter(|&&w| w < sigma_c).count();
+        let below = match self.cutoff {
+            Some(_) => report.sturm_count,
+            None => analysis.negative_pivots(pattern.shifted(sigma_c).as_ref(), sigma_c)?,
+        };
+        report.sturm_shift = sigma_c;
+        report.sturm_count = below;
+        if below != found_below || found_below != expect_below {
+            return Err(SparseEigenError::SturmMismatch { sigma: sigma_c, below, found: found_below });
+        }
+        let omega2 = omega2[..wanted].to_vec();
+        let vectors = cand.vectors.get(.., ..wanted).to_owned();
+        let par = opts.par();
+        let _ = par;
+        let mv = pattern.mass_times(vectors.as_ref());
+        let kv = pattern.stiffness_times(vectors.as_ref());
+        let gram = inner(vectors.as_ref(), mv.as_ref());
+        let mut orth: f64 = 0.0;
+        for i in 0..wanted {
+            for j in 0..wanted {
+                orth = orth.max((gram[(i, j)] - if i == j { 1.0 } else { 0.0 }).abs());
+            }
+        }
+        report.max_orthonormality_error = orth;
+        if !(orth <= 1e-8) {
+            return Err(SparseEigenError::NotOrthonormal(orth));
+        }
+        let mut worst: f64 = 0.0;
+        for j in 0..wanted {
+            let (mut r2, mut k2) = (0.0, 0.0);
+            for i in 0..n {
+                let r = kv[(i, j)] - omega2[j] * mv[(i, j)];
+                r2 += r * r;
+                k2 += kv[(i, j)] * kv[(i, j)];
+            }
+            let rel = (r2 / k2).sqrt();
+            worst = worst.max(rel);
+            if !(rel <= 1e-6) {
+                return Err(SparseEigenError::Residual { mode: j, residual: rel });
+            }
+        }
+        report.max_relative_residual = worst;
+        report.verify_s = t3.elapsed().as_secs_f64();
+        report.peak_rss_bytes = peak_rss_bytes();
+        Ok(GeneralizedModes { omega2, vectors, report })
+    }
+}
+
+/// Thick-restart block Lanczos: basis V (M-orthonormal columns), projected T = Vᵀ M Op V.
+struct BlockLanczos;
+
+impl BlockLanczos {
+    /// Tracks the `nev` largest θ; returns, once at least the first `need` have converged, every
+    /// leading converged θ (descending) with its M-orthonormal Ritz vector.
+    fn run(
+        chol: &Cholesky<'_>,
+        m: &PencilPattern,
+        n: usize,
+        nev: usize,
+        need: usize,
+        b: usize,
+        opts: &EigenOptions,
+        report: &mut SolveReport,
+    ) -> Result<(Vec<f64>, Mat<f64>), SparseEigenError> {
+        let par = opts.par();
+        // basis size: about twice the wanted count, in whole blocks, below n
+        let max_cols = (2 * nev + 2 * b).max(nev + 6 * b).div_ceil(b) * b;
+        let max_cols = max_cols.min((n - b) / b * b);
+        if max_cols < nev + 3 * b {
+            return Err(SparseEigenError::TooManyModes(nev, n));
+        }
+        // V and M V side by side: every M-inner product with the basis is then a dense
+        // product, and the operator needs no M product (Op V_j = K⁻¹ (M V)_j)
+        let mut v = Mat::<f64>::zeros(n, max_cols + b);
+        let mut mv = Mat::<f64>::zeros(n, max_cols + b);
+        let mut t = DMatrix::<f64>::zeros(max_cols, max_cols);
+        let mut rng = SplitMix(opts.seed);
+        let mut start = Mat::from_fn(n, b, |_, _| rng.next() - 0.5);
+        let mstart = orthonormalise_block(m, v.get(.., ..0), mv.get(.., ..0), start.as_mut(), &mut rng, par);
+        v.get_mut(.., 0..b).copy_from(&start);
+        mv.get_mut(.., 0..b).copy_from(&mstart);
+        // columns before `active` are complete: their Op images are in T
+        let mut active = 0usize;
+        let bar = progress_bar(opts.progress, opts.max_restarts as u64 + 1);
+        let mut restarts = 0;
+        loop {
+            let end = active + b;
+            // W = K⁻¹ M V_active
+            let mut w = mv.get(.., active..end).to_owned();
+            let ts = Instant::now();
+            chol.solve_in_place(w.as_mut());
+            report.solve_s += ts.elapsed().as_secs_f64();
+            report.solves += b;
+            let tg = Instant::now();
+            // first Gram–Schmidt pass: its coefficients are T's column block
+            let coef = inner(mv.get(.., ..end), w.as_ref());
+            for j in 0..b {
+                for i in 0..end {
+                    t[(i, active + j)] = coef[(i, j)];
+                    t[(active + j, i)] = coef[(i, j)];
+                }
+            }
+            matmul(w.as_mut(), Accum::Add, v.get(.., ..end), coef.as_ref(), -1.0, par);
+            let w_saved = w.clone();
+            let mw = orthonormalise_block(m, v.get(.., ..end), mv.get(.., ..end), w.as_mut(), &mut rng, par);
+            // coupling of the new block: Op V_active = V T + V_new R
+            let r = inner(mw.as_ref(), w_saved.as_ref());
+            v.get_mut(.., end..end + b).copy_from(&w);
+            mv.get_mut(.., end..end + b).copy_from(&mw);
+            report.orthogonalise_s += tg.elapsed().as_secs_f64();
+            active = end;
+            if end < nev + b {
+                continue;
+            }
+            // Rayleigh–Ritz on the complete columns
+            let tt = t.view((0, 0), (end, end)).into_owned();
+            let tt = (&tt + tt.transpose()) * 0.5;
+            let eig = SymmetricEigen::new(tt);
+            let mut order: Vec<usize> = (0..end).collect();
+            order.sort_by(|&a, &c| eig.eigenvalues[c].total_cmp(&eig.eigenvalues[a]));
+            // ‖Op y − θ y‖_M = ‖R s_last‖ for y = V s
+            let residual = |k: usize| -> f64 {
+                let col = eig.eigenvectors.column(order[k]);
+                let mut acc = 0.0;
+                for i in 0..b {
+                    let x: f64 = (0..b).map(|j| r[(i, j)] * col[end - b + j]).sum();
+                    acc += x * x;
+                }
+                acc.sqrt() / eig.eigenvalues[order[k]].abs()
+            };
+            let converged = (0..nev).take_while(|&k| residual(k) <= opts.tolerance).count();
+            if let Some(bar) = &bar {
+                bar.set_message(format!("{converged}/{need} modes converged, basis {end}, {} solves", report.solves));
+            }
+            // TIBIAFMU_LANCZOS_DEBUG=1 prints the convergence front at every Rayleigh–Ritz step
+            if std::env::var_os("TIBIAFMU_LANCZOS_DEBUG").is_some() {
+                let r: Vec<String> = (converged.saturating_sub(2)..(converged + 3).min(end))
+                    .map(|k| format!("{k}:{:.1e}@{:.6e}", residual(k), 1.0 / eig.eigenvalues[order[k]]))
+                    .collect();
+                eprintln!("end {end} converged {converged}/{need}: {}", r.join(" "));
+            }
+            let done = converged >= need;
+            if !done && end + b <= max_cols {
+                continue;
+            }
+            // keep the tracked Ritz vectors and half the rest, leaving room for ≥ 3 block steps
+            let keep = if done { converged } else { (nev + (max_cols - nev) / 2).min(max_cols - 3 * b).max(nev) };
+            let s = Mat::<f64>::from_fn(end, keep, |r, c| eig.eigenvectors[(r, order[c])]);
+            let theta: Vec<f64> = (0..keep).map(|c| eig.eigenvalues[order[c]]).collect();
+            let mut y = Mat::<f64>::zeros(n, keep);
+            matmul(y.as_mut(), Accum::Replace, v.get(.., ..end), s.as_ref(), 1.0, par);
+            if done {
+                report.restarts = restarts;
+                if let Some(bar) = bar {
+                    bar.finish_and_clear();
+                }
+                return Ok((theta, y));
+            }
+            if restarts >= opts.max_restarts {
+                if let Some(bar) = bar {
+                    bar.finish_and_clear();
+                }
+                return Err(SparseEigenError::NotConverged { converged, wanted: need, restarts });
+            }
+            restarts += 1;
+            if let Some(bar) = &bar {
+                bar.inc(1);
+            }
+            // thick restart: V = [Y | V_new], T = diag(Θ) (its coupling to V_new is filled
+            // by symmetry when Op V_new is projected)
+            let mut my = Mat::<f64>::zeros(n, keep);
+            matmul(my.as_mut(), Accum::Replace, mv.get(.., ..end), s.as_ref(), 1.0, par);
+            let next = v.get(.., end..end + b).to_owned();
+            let mnext = mv.get(.., end..end + b).to_owned();
+            v.get_mut(.., ..keep).copy_from(&y);
+            v.get_mut(.., keep..keep + b).copy_from(&next);
+            mv.get_mut(.., ..keep).copy_from(&my);
+            mv.get_mut(.., keep..keep + b).copy_from(&mnext);
+            t.fill(0.0);
+            for c in 0..keep {
+                t[(c, c)] = theta[c];
+            }
+            active = keep;
+        }
+    }
+}
+
+/// `Aᵀ M B`.
+fn m_inner(m: &PencilPattern, a: MatRef<'_, f64>, bm: MatRef<'_, f64>, _par: Par) -> Mat<f64> {
+    inner(a, m.mass_times(bm).as_ref())
+}
+
+/// Makes the columns of `w` M-orthonormal to `basis` (whose M image is `mbasis`) and to each
+/// other, and returns `M w`: block Gram–Schmidt twice, then Cholesky QR twice; if the block
+/// is ill-conditioned, Gram–Schmidt column by column, where a column that vanishes (the
+/// Krylov space became invariant in that direction) is replaced by a fresh random vector,
+/// which keeps the block size.
+fn orthonormalise_block(
+    m: &PencilPattern,
+    basis: MatRef<'_, f64>,
+    mbasis: MatRef<'_, f64>,
+    mut w: MatMut<'_, f64>,
+    rng: &mut SplitMix,
+    par: Par,
+) -> Mat<f64> {
+    let n = w.nrows();
+    let b = w.ncols();
+    for _pass in 0..2 {
+        if basis.ncols() > 0 {
+            let c = inner(mbasis, w.rb());
+            matmul(w.rb_mut(), Accum::Add, basis, c.as_ref(), -1.0, par);
+        }
+    }
+    // fast path, Cholesky QR twice: W ← W R⁻¹ with RᵀR = WᵀMW, while the block is well
+    // conditioned (a linear combination of W stays M-orthogonal to the basis)
+    let mut mw = m.mass_times(w.rb());
+    let mut fast = true;
+    for _pass in 0..2 {
+        let g = inner(w.rb(), mw.as_ref());
+        let g = DMatrix::from_fn(b, b, |i, j| 0.5 * (g[(i, j)] + g[(j, i)]));
+        let gmax = (0..b).map(|i| g[(i, i)]).fold(0.0, f64::max);
+        let Some(chol) = g.cholesky() else {
+            fast = false;
+            break;
+        };
+        let l = chol.l();
+        if !(gmax > 0.0) || (0..b).any(|i| l[(i, i)] * l[(i, i)] < 1e-10 * gmax) {
+            fast = false;
+            break;
+        }
+        let rinv = l.transpose().try_inverse().expect("positive diagonal");
+        let rinv = Mat::from_fn(b, b, |i, j| rinv[(i, j)]);
+        let mut x = Mat::zeros(n, b);
+        matmul(x.as_mut(), Accum::Replace, w.rb(), rinv.as_ref(), 1.0, par);
+        w.copy_from(&x);
+        matmul(x.as_mut(), Accum::Replace, mw.as_ref(), rinv.as_ref(), 1.0, par);
+        mw = x;
+    }
+    if fast {
+        return mw;
+    }
+    for j in 0..b {
+        let mut attempts = 0;
+        loop {
+            let norm0 = m_norm(m, w.rb().get(.., j..j + 1), par);
+            for _pass in 0..2 {
+                if basis.ncols() > 0 {
+                    let c = m_inner(m, basis, w.rb().get(.., j..j + 1), par);
+                    matmul(w.rb_mut().get_mut(.., j..j + 1), Accum::Add, basis, c.as_ref(), -1.0, par);
+                }
+                if j > 0 {
+                    let c = m_inner(m, w.rb().get(.., ..j), w.rb().get(.., j..j + 1), par);
+                    let (prev, mut cur) = w.rb_mut().split_at_col_mut(j);
+                    matmul(cur.rb_mut().get_mut(.., 0..1), Accum::Add, prev.rb(), c.as_ref(), -1.0, par);
+                }
+            }
+            let norm = m_norm(m, w.rb().get(.., j..j + 1), par);
+            if norm > 1e-8 * norm0 && norm > 0.0 {
+                for i in 0..n {
+                    w[(i, j)] /= norm;
+                }
+                break;
+            }
+            attempts += 1;
+            assert!(attempts < 10, "cannot extend the Krylov basis: M is rank deficient");
+            for i in 0..n {
+                w[(i, j)] = rng.next() - 0.5;
+            }
+        }
+    }
+    m.mass_times(w.rb())
+}
+
+fn m_norm(m: &PencilPattern, x: MatRef<'_, f64>, par: Par) -> f64 {
+    m_inner(m, x, x, par)[(0, 0)].max(0.0).sqrt()
+}
+
+fn progress_bar(show: bool, len: u64) -> Option<indicatif::ProgressBar> {
+    if !show {
+        return None;
+    }
+    let bar = indicatif::ProgressBar::new(len);
+    bar.set_style(indicatif::ProgressStyle::with_template("{spinner} Lanczos restarts {pos} [{elapsed_precise}] {msg}").unwrap());
+    bar.enable_steady_tick(std::time::Duration::from_millis(200));
+    Some(bar)
+}
+
+/// Small deterministic generator for starting vectors (reproducible runs).
+struct SplitMix(u64);
+
+impl SplitMix {
+    fn next(&mut self) -> f64 {
+        self.0 = self.0.wrapping_add(0x9E3779B97F4A7C15);
+        let mut z = self.0;
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58476D1CE4E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D049BB133111EB);
+        z ^= z >> 31;
+        (z >> 11) as f64 / (1u64 << 53) as f64
+    }
+}
