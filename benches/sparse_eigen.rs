@@ -282,7 +282,9 @@ fn fill_bench() {
 }
 
 fn million_bench() {
-    let (_, nr, nt, nz) = sizes()[2];
+    // `million 17k` / `million 200k`: the same reduction on a smaller tube (a quick check)
+    let size = sizes().into_iter().find(|s| has_arg(s.0)).unwrap_or(sizes()[2]);
+    let (_, nr, nt, nz) = size;
     let t0 = Instant::now();
     let t = tube(nr, nt, nz);
     let (k, m) = assemble(&t);
@@ -299,8 +301,38 @@ fn million_bench() {
     let xyz: Vec<[f64; 3]> = (0..n).map(|i| t.coords[i / 3]).collect();
     drop(t);
     let assembly = t0.elapsed().as_secs_f64();
-    println!("1M-DOF tube: n = {n}, nnz(K) = {}, assembled in {assembly:.1} s, peak RSS {}", k.compute_nnz(), gb(peak_rss_bytes()));
-    let opts = EigenOptions { ordering: Ordering::Coordinates(xyz), progress: true, ..Default::default() };
+    println!("tube: n = {n}, nnz(K) = {}, assembled in {assembly:.1} s, peak RSS {}", k.compute_nnz(), gb(peak_rss_bytes()));
+    let ordering = if has_arg("amd") { Ordering::Amd } else { Ordering::Coordinates(xyz) };
+    let opts = EigenOptions { ordering, progress: true, ..Default::default() };
+    if has_arg("direct") {
+        let interior: Vec<usize> = (0..n).filter(|i| !boundary.contains(i)).collect();
+        let r = lowest_modes(&submatrix(&k, &interior), &submatrix(&m, &interior), ModeRequest::Count(30), &EigenOptions::default());
+        println!("direct: {:?}", r.map(|m| m.report));
+        let (ki, mi) = (submatrix(&k, &interior), submatrix(&m, &interior));
+        let p = PencilPattern::new(ki.as_ref(), mi.as_ref()).unwrap();
+        let a = Analysis::new(&p, &Ordering::Amd, faer::Par::rayon(0)).unwrap();
+        let c = a.cholesky(p.stiffness().as_ref()).unwrap();
+        let x = faer::Mat::<f64>::from_fn(interior.len(), 2, |i, j| ((i * 7 + j * 3) % 13) as f64 - 6.0);
+        let mut y = x.clone();
+        c.solve_in_place(y.as_mut());
+        let kx = p.stiffness_times(y.as_ref());
+        let e = (0..interior.len()).map(|i| (kx[(i, 0)] - x[(i, 0)]).powi(2)).sum::<f64>().sqrt()
+            / (0..interior.len()).map(|i| x[(i, 0)].powi(2)).sum::<f64>().sqrt();
+        let ki_ref = faer::sparse::linalg::matmul::sparse_dense_matmul;
+        let mut kx2 = faer::Mat::zeros(interior.len(), 2);
+        ki_ref(kx2.as_mut(), faer::Accum::Replace, ki.as_ref(), y.as_ref(), 1.0, faer::Par::Seq);
+        let e2 = (0..interior.len()).map(|i| (kx2[(i, 0)] - x[(i, 0)]).powi(2)).sum::<f64>().sqrt()
+            / (0..interior.len()).map(|i| x[(i, 0)].powi(2)).sum::<f64>().sqrt();
+        let asym = (0..ki.ncols())
+            .map(|j| {
+                let d = ki.to_dense();
+                (0..ki.nrows()).map(|i| (d[(i, j)] - d[(j, i)]).abs()).fold(0.0, f64::max)
+            })
+            .take(50)
+            .fold(0.0, f64::max);
+        println!("solve residual with symmetric_times {e:e}, with faer spmm {e2:e}; asym(first 50 cols) {asym:e}");
+        return;
+    }
     let cb = reduce(&k, &m, &boundary, ModeRequest::Count(30), &opts).unwrap();
     let r = &cb.report;
     println!("{}", serde_json::to_string_pretty(r).unwrap());

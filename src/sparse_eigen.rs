@@ -92,6 +92,8 @@ pub enum SparseEigenError {
     SturmMismatch { sigma: f64, below: usize, found: usize },
     #[error("modes are not M-orthonormal: max |ΦᵀMΦ − I| = {0:e}")]
     NotOrthonormal(f64),
+    #[error("the dense eigensolver failed on the {0}x{0} projected matrix")]
+    DenseEigen(usize),
     #[error("mode {mode} has relative residual {residual:e}")]
     Residual { mode: usize, residual: f64 },
 }
@@ -313,6 +315,10 @@ impl Plan {
                 k2 += kv[(i, j)] * kv[(i, j)];
             }
             let rel = (r2 / k2).sqrt();
+            if std::env::var_os("TIBIAFMU_LANCZOS_DEBUG").is_some() {
+                let rq: f64 = (0..n).map(|i| kv[(i, j)] * vectors[(i, j)]).sum();
+                eprintln!("mode {j}: ω² {:.9e} Rayleigh {:.9e} residual {rel:.1e}", omega2[j], rq);
+            }
             worst = worst.max(rel);
             if !(rel <= 1e-6) {
                 return Err(SparseEigenError::Residual { mode: j, residual: rel });
@@ -394,7 +400,7 @@ impl BlockLanczos {
             // Rayleigh–Ritz on the complete columns
             let tt = t.view((0, 0), (end, end)).into_owned();
             let tt = (&tt + tt.transpose()) * 0.5;
-            let eig = SymmetricEigen::new(tt);
+            let eig = projected_eigen(tt)?;
             let mut order: Vec<usize> = (0..end).collect();
             order.sort_by(|&a, &c| eig.eigenvalues[c].total_cmp(&eig.eigenvalues[a]));
             // ‖Op y − θ y‖_M = ‖R s_last‖ for y = V s
@@ -462,6 +468,73 @@ impl BlockLanczos {
             active = keep;
         }
     }
+}
+
+/// Eigenpairs of the small symmetric projected matrix T, checked: nalgebra's symmetric QR
+/// first, cyclic Jacobi if any pair has a residual above 1e-12 ‖T‖. (nalgebra 0.33 was seen
+/// to return pairs with residual 4e-4 ‖T‖ on thick-restart matrices — a near-diagonal block
+/// beside a tridiagonal one — which mixed three Ritz vectors of the clamped tube.)
+fn projected_eigen(t: DMatrix<f64>) -> Result<SymmetricEigen<f64, nalgebra::Dyn>, SparseEigenError> {
+    let m = t.nrows();
+    let ok = |e: &SymmetricEigen<f64, nalgebra::Dyn>| {
+        let scale = e.eigenvalues.amax().max(f64::MIN_POSITIVE);
+        (0..m).all(|c| {
+            let v = e.eigenvectors.column(c);
+            (&t * v - v * e.eigenvalues[c]).norm() <= 1e-12 * scale
+        })
+    };
+    let e = SymmetricEigen::new(t.clone());
+    if ok(&e) {
+        return Ok(e);
+    }
+    let e = jacobi_eigen(t.clone());
+    if ok(&e) {
+        return Ok(e);
+    }
+    Err(SparseEigenError::DenseEigen(m))
+}
+
+/// Cyclic Jacobi rotations until the off-diagonal part is below round-off: slow (O(m³) per
+/// sweep) but unconditionally accurate for symmetric matrices.
+fn jacobi_eigen(mut a: DMatrix<f64>) -> SymmetricEigen<f64, nalgebra::Dyn> {
+    let m = a.nrows();
+    let mut v = DMatrix::<f64>::identity(m, m);
+    for _sweep in 0..100 {
+        let off: f64 = (0..m).flat_map(|i| (0..m).filter(move |&j| j != i).map(move |j| (i, j))).map(|(i, j)| a[(i, j)] * a[(i, j)]).sum();
+        let diag: f64 = (0..m).map(|i| a[(i, i)] * a[(i, i)]).sum();
+        if off <= 1e-32 * diag {
+            break;
+        }
+        for p in 0..m {
+            for q in p + 1..m {
+                let apq = a[(p, q)];
+                if apq == 0.0 {
+                    continue;
+                }
+                let theta = (a[(q, q)] - a[(p, p)]) / (2.0 * apq);
+                let t = theta.signum() / (theta.abs() + (theta * theta + 1.0).sqrt());
+                let t = if theta == 0.0 { 1.0 } else { t };
+                let c = 1.0 / (t * t + 1.0).sqrt();
+                let s = t * c;
+                for k in 0..m {
+                    let (akp, akq) = (a[(k, p)], a[(k, q)]);
+                    a[(k, p)] = c * akp - s * akq;
+                    a[(k, q)] = s * akp + c * akq;
+                }
+                for k in 0..m {
+                    let (apk, aqk) = (a[(p, k)], a[(q, k)]);
+                    a[(p, k)] = c * apk - s * aqk;
+                    a[(q, k)] = s * apk + c * aqk;
+                }
+                for k in 0..m {
+                    let (vkp, vkq) = (v[(k, p)], v[(k, q)]);
+                    v[(k, p)] = c * vkp - s * vkq;
+                    v[(k, q)] = s * vkp + c * vkq;
+                }
+            }
+        }
+    }
+    SymmetricEigen { eigenvalues: nalgebra::DVector::from_fn(m, |i, _| a[(i, i)]), eigenvectors: v }
 }
 
 /// `Aᵀ M B`.
