@@ -650,3 +650,41 @@ impl SplitMix {
         (z >> 11) as f64 / (1u64 << 53) as f64
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn jacobi_matches_the_defining_property_on_an_arrowhead_with_pairs() {
+        // The shape of a thick-restart projection: diag(Θ) with exact pairs, coupled through
+        // one block row to a tridiagonal tail. Every pair must satisfy ‖T s − θ s‖ ≤ 1e-12 ‖T‖
+        // (round-off of the rotations) and the vectors must be orthonormal to 1e-12.
+        let (k, m) = (12, 20);
+        let mut t = DMatrix::<f64>::zeros(m, m);
+        for i in 0..k {
+            t[(i, i)] = 1.0 / (1.0 + (i / 2) as f64);
+        }
+        for j in k..m {
+            t[(j, j)] = 0.05 / (1 + j - k) as f64;
+            if j + 1 < m {
+                t[(j, j + 1)] = 0.01;
+                t[(j + 1, j)] = 0.01;
+            }
+        }
+        for i in 0..k {
+            let c = 1e-9 * (i as f64 + 1.0);
+            t[(i, k)] = c;
+            t[(k, i)] = c;
+        }
+        let e = jacobi_eigen(t.clone());
+        let scale = e.eigenvalues.amax();
+        for c in 0..m {
+            let v = e.eigenvectors.column(c);
+            assert!((&t * v - v * e.eigenvalues[c]).norm() <= 1e-12 * scale, "pair {c}");
+        }
+        let g = e.eigenvectors.transpose() * &e.eigenvectors;
+        assert!((g - DMatrix::<f64>::identity(m, m)).amax() < 1e-12);
+        assert!(projected_eigen(t).is_ok());
+    }
+}
