@@ -250,6 +250,8 @@ fn eigen_bench(which: &[&str], variants: &[&str]) {
                 for variant in variants {
                     let (ts, ws) = scipy(&dir, nev, variant);
                     let dev = modes.omega2.iter().zip(&ws).map(|(a, b)| (a / b - 1.0).abs()).fold(0.0, f64::max);
+                    // the reference check of issue 7: scipy's shift-invert ARPACK on the same matrices
+                    assert!(dev < 1e-8, "faer and scipy eigenvalues differ by {dev:e}");
                     println!(
                         "  k={nev:>2} scipy {variant}: {ts:>7.2} s   ratio scipy/faer = {:.1}x; max |Δω²|/ω² vs faer = {dev:.1e}; f1 = {:.1} Hz",
                         ts / ours,
@@ -304,6 +306,7 @@ fn million_bench() {
     println!("tube: n = {n}, nnz(K) = {}, assembled in {assembly:.1} s, peak RSS {}", k.compute_nnz(), gb(peak_rss_bytes()));
     let ordering = if has_arg("amd") { Ordering::Amd } else { Ordering::Coordinates(xyz) };
     let opts = EigenOptions { ordering, progress: true, ..Default::default() };
+    // `direct`: the fixed-interface solve alone, plus a check of the Cholesky solve
     if has_arg("direct") {
         let interior: Vec<usize> = (0..n).filter(|i| !boundary.contains(i)).collect();
         let r = lowest_modes(&submatrix(&k, &interior), &submatrix(&m, &interior), ModeRequest::Count(30), &EigenOptions::default());
@@ -318,19 +321,7 @@ fn million_bench() {
         let kx = p.stiffness_times(y.as_ref());
         let e = (0..interior.len()).map(|i| (kx[(i, 0)] - x[(i, 0)]).powi(2)).sum::<f64>().sqrt()
             / (0..interior.len()).map(|i| x[(i, 0)].powi(2)).sum::<f64>().sqrt();
-        let ki_ref = faer::sparse::linalg::matmul::sparse_dense_matmul;
-        let mut kx2 = faer::Mat::zeros(interior.len(), 2);
-        ki_ref(kx2.as_mut(), faer::Accum::Replace, ki.as_ref(), y.as_ref(), 1.0, faer::Par::Seq);
-        let e2 = (0..interior.len()).map(|i| (kx2[(i, 0)] - x[(i, 0)]).powi(2)).sum::<f64>().sqrt()
-            / (0..interior.len()).map(|i| x[(i, 0)].powi(2)).sum::<f64>().sqrt();
-        let asym = (0..ki.ncols())
-            .map(|j| {
-                let d = ki.to_dense();
-                (0..ki.nrows()).map(|i| (d[(i, j)] - d[(j, i)]).abs()).fold(0.0, f64::max)
-            })
-            .take(50)
-            .fold(0.0, f64::max);
-        println!("solve residual with symmetric_times {e:e}, with faer spmm {e2:e}; asym(first 50 cols) {asym:e}");
+        println!("Cholesky solve residual |K K⁻¹x − x|/|x| = {e:e}");
         return;
     }
     let cb = reduce(&k, &m, &boundary, ModeRequest::Count(30), &opts).unwrap();
