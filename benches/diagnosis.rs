@@ -1,0 +1,41 @@
+//! Wall time of one `diagnose` over the whole effect library on seed 000's table 1, and of a
+//! small withheld-effect bench, each as a ratio against one calibration of the base model in
+//! the same process (the fit every candidate repeats). Run: `cargo bench --bench diagnosis`.
+
+use std::time::Instant;
+
+use tibiafmu::beam_model::{BeamModel, ModelOptions};
+use tibiafmu::calibration::{calibrate, CalibrationOptions, FrequencyData};
+use tibiafmu::default_subject;
+use tibiafmu::diagnosis::bench::{self, BenchSettings, DataKind};
+use tibiafmu::diagnosis::measurements::Measurements;
+use tibiafmu::diagnosis::tibia_model::TibiaModel;
+use tibiafmu::diagnosis::{diagnose, select_effects, DiagnoseOptions, Problem};
+
+fn seconds(f: impl FnOnce()) -> f64 {
+    let t = Instant::now();
+    f();
+    t.elapsed().as_secs_f64()
+}
+
+fn main() {
+    let table = include_str!("../examples/data/thomsen1990_measured.json");
+    let s = default_subject::subject();
+    let model = BeamModel::build(&s, ModelOptions::default()).unwrap();
+    let freq = FrequencyData::from_json(table).unwrap();
+    let calib = (0..3)
+        .map(|_| seconds(|| drop(calibrate(&model, &s.materials, &freq, &CalibrationOptions::default()).unwrap())))
+        .fold(f64::INFINITY, f64::min);
+    let tibia = TibiaModel::new(&s, model.sections.clone(), 1);
+    let problem = Problem { model: &tibia, subject: &s, base: Default::default() };
+    let data = Measurements::from_json(table).unwrap();
+    let all = select_effects(None).unwrap();
+    let one = seconds(|| drop(diagnose(&problem, &data, &all, &DiagnoseOptions::default()).unwrap()));
+    println!("calibration (base model, best of 3)        {:>8.3} s", calib);
+    println!("diagnose, whole library ({} effects)       {:>8.3} s  = {:.0} calibrations", all.len(), one, one / calib);
+    for kind in [DataKind::Frequencies, DataKind::Frf] {
+        let settings = BenchSettings { replicates: 1, noise_levels: vec![1.0], data: vec![kind], ..Default::default() };
+        let b = seconds(|| drop(bench::run(&s, &model.sections, &settings).unwrap()));
+        println!("diagnose-bench {kind:?}, 1 replicate x {} truths {:>8.3} s  = {:.0} calibrations", all.len() + 1, b, b / calib);
+    }
+}
