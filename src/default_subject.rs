@@ -207,6 +207,7 @@ pub fn subject_with(d: &Dimensions) -> Subject {
         joints: Joints { knee: [0.0, LENGTH, 0.0], ankle: [0.0, 0.0, 0.0] },
         gauges,
         accelerometers,
+        leg: Some(crate::leg_geometry::default_leg(LENGTH)),
     }
 }
 

@@ -3,6 +3,7 @@
 //!
 //! The library knows nothing of FMI or the command line; see `README.md` for the tour.
 
+pub mod band;
 pub mod beam_model;
 pub mod calibration;
 pub mod cosim;
@@ -15,6 +16,12 @@ pub mod fmi2;
 pub mod frf;
 pub mod geometry;
 pub mod interface;
+pub mod johnson_runs;
+pub mod leg_frf;
+pub mod leg_geometry;
+pub mod leg_mesh;
+pub mod leg_model;
+pub mod leg_reduction;
 pub mod loads;
 pub mod lti_stepper;
 pub mod material;

@@ -167,8 +167,8 @@ enum Command {
         #[arg(long)]
         json: bool,
     },
-    /// Accelerance of the viscoelastic tibia for a run of seed 001 (runs 1-3: tibia alone,
-    /// pinned ends; the leg of runs 4-8 is not built yet).
+    /// Accelerance for a run of seed 001: runs 1-3 the tibia alone on pinned ends, runs 4-8
+    /// the viscoelastic leg (fibula, flesh, interosseous ligament, end supports).
     Frf {
         #[command(flatten)]
         model: ModelArgs,
@@ -191,6 +191,15 @@ enum Command {
         /// Read through a strapped accelerometer: `MASS,STIFFNESS,DAMPING` (kg, N/m, N s/m).
         #[arg(long, value_delimiter = ',')]
         sensor_mount: Option<Vec<f64>>,
+        /// Leg runs: where the accelerometer sits, `bone` (at the drive point) or `skin` (over it).
+        #[arg(long, default_value = "bone")]
+        sensor: String,
+        /// Leg mesh `STATIONS,AROUND,LAYERS` (seed 001: 11,7,2 = 15 hexahedra per segment).
+        #[arg(long, value_delimiter = ',', default_values_t = [11usize, 7, 2])]
+        mesh: Vec<usize>,
+        /// Also write a PNG of all eight runs side by side (as the seed's figures).
+        #[arg(long)]
+        png: Option<PathBuf>,
     },
     /// Write the embedded default subject, or check a subject file.
     Subject {
@@ -252,6 +261,94 @@ fn drive_point(subject: &Subject, model: &BeamModel) -> Result<tibiafmu::frf::Dr
     let (dx, dz) = (g.point[0] - c[0], g.point[1] - c[1]);
     let n = (dx * dx + dz * dz).sqrt();
     Ok(tibiafmu::frf::DrivePoint { node: model.station_node(g.station), arm: g.point, direction: [dx / n, 0.0, dz / n] })
+}
+
+/// `pinned` or `TRANSLATIONAL,ROTATIONAL`.
+fn parse_supports(supports: &str) -> Result<Option<[f64; 2]>> {
+    if supports == "pinned" {
+        return Ok(None);
+    }
+    let v: Vec<f64> = supports
+        .split(',')
+        .map(|x| x.trim().parse::<f64>())
+        .collect::<Result<_, _>>()
+        .map_err(|_| anyhow::anyhow!("--supports must be `pinned` or TRANSLATIONAL,ROTATIONAL, found `{supports}`"))?;
+    let [translational, rotational] = v[..] else {
+        anyhow::bail!("--supports needs two stiffnesses TRANSLATIONAL,ROTATIONAL, found `{supports}`")
+    };
+    Ok(Some([translational, rotational]))
+}
+
+/// Runs 1-3: the Timoshenko tibia alone.
+fn tibia_run_frf(
+    args: &ModelArgs,
+    run: usize,
+    method: &str,
+    supports: Option<[f64; 2]>,
+    mount: Option<&tibiafmu::frf::SensorMount>,
+    f: &[f64],
+) -> Result<(tibiafmu::frf::Frf, String)> {
+    let (subject, model) = build(args, None)?;
+    let law = tibiafmu::frf::seed_bone_law(run).map_err(anyhow::Error::msg)?;
+    let sup = match supports {
+        None => tibiafmu::frf::Supports::Pinned,
+        Some([translational, rotational]) => tibiafmu::frf::Supports::Elastic { translational, rotational },
+    };
+    let tibia = tibiafmu::frf::PinnedTibia::supported(&model, &subject.materials.values(), law, sup)?;
+    let point = drive_point(&subject, &model)?;
+    let method = match method {
+        "auto" if sup == tibiafmu::frf::Supports::Pinned => "modal",
+        "auto" => "full",
+        m => m,
+    };
+    let frf = match method {
+        "modal" => tibia.modal(&point, model.ndof(), f, 5000.0)?,
+        "full" => tibia.full(&point, model.ndof(), f)?,
+        other => anyhow::bail!("--method for runs 1-3 must be `auto`, `modal` or `full`, found `{other}`"),
+    };
+    let frf = match mount {
+        Some(m) => frf.through_mount(m),
+        None => frf,
+    };
+    let ends = if supports.is_some() { "elastic" } else { "pinned" };
+    Ok((frf, format!("tibia alone ({method}), {ends} ends, drive point anteromedial_midshaft")))
+}
+
+/// Runs 4-8: the viscoelastic leg.
+#[allow(clippy::too_many_arguments)]
+fn leg_run_frf(
+    args: &ModelArgs,
+    run: usize,
+    method: &str,
+    supports: Option<[f64; 2]>,
+    site: tibiafmu::leg_frf::SensorSite,
+    mount: Option<&tibiafmu::frf::SensorMount>,
+    density: tibiafmu::leg_mesh::MeshDensity,
+    f: &[f64],
+) -> Result<(tibiafmu::frf::Frf, String)> {
+    use tibiafmu::johnson_runs::{ElasticSupports, EndConditions};
+    let subject = load_subject(&args.subject)?;
+    let mut law = tibiafmu::johnson_runs::seed_run(run).map_err(anyhow::Error::msg)?;
+    if let Some([translational, rotational]) = supports {
+        let e = ElasticSupports { translational, rotational, translational_damping: 0.0, rotational_damping: 0.0 };
+        e.validate().map_err(|e| anyhow::anyhow!("--supports: {e}"))?;
+        law.ends = EndConditions::Elastic(e);
+    }
+    let test = tibiafmu::leg_frf::LegTest::for_run(&subject, density, &law).context("building the leg model")?;
+    let method = if method == "auto" { "reduced" } else { method };
+    let frf = match method {
+        "reduced" => {
+            let red = test.reduced(&Default::default())?;
+            red.frf(&law, &test.drive, &test.sensor(site)?, mount, f)?
+        }
+        "full" => test.full(&law, site, mount, f)?,
+        other => anyhow::bail!("--method for the leg must be `auto`, `reduced` or `full`, found `{other}`"),
+    };
+    let ends = match law.ends {
+        EndConditions::Pinned => "pinned ends".to_string(),
+        EndConditions::Elastic(e) => format!("elastic ends {} N/m, {} N m/rad", e.translational, e.rotational),
+    };
+    Ok((frf, format!("leg ({method}, {} DOF), {ends}, drive point anteromedial_midshaft", test.model.ndof())))
 }
 
 fn load_subject(name: &str) -> Result<Subject> {
@@ -694,66 +791,61 @@ fn run(cli: Cli) -> Result<()> {
                 println!("  max shear strain                            {:>8.1}   948 / 829-1183", peaks["shear_max"].as_f64().unwrap());
             }
         }
-        Command::Frf { model: args, which, run, points, method, supports, sensor_mount } => {
+        Command::Frf { model: args, which, run, points, method, supports, sensor_mount, sensor, mesh, png } => {
             if which != "tibia" && which != "leg" {
                 anyhow::bail!("--model must be `tibia` or `leg`, found `{which}`");
             }
             if !(1..=8).contains(&run) {
                 anyhow::bail!("seed 001 has runs 1-8, not {run}");
             }
-            if !tibiafmu::frf::tibia_only(run) {
-                anyhow::bail!("run {run} needs the viscoelastic leg (flesh, fibula, interosseous ligament, elastic supports), which is not built yet; runs 1-3 (tibia alone, pinned) are available");
+            if !tibiafmu::frf::tibia_only(run) && which == "tibia" {
+                anyhow::bail!("run {run} is a leg run (flesh, fibula, interosseous ligament); use --model leg");
             }
             if points < 2 {
                 anyhow::bail!("--points must be at least 2");
             }
-            let (subject, model) = build(&args, None)?;
-            let law = tibiafmu::frf::seed_bone_law(run).map_err(anyhow::Error::msg)?;
-            let sup = if supports == "pinned" {
-                tibiafmu::frf::Supports::Pinned
-            } else {
-                let v: Vec<f64> = supports
-                    .split(',')
-                    .map(|x| x.trim().parse::<f64>())
-                    .collect::<Result<_, _>>()
-                    .map_err(|_| anyhow::anyhow!("--supports must be `pinned` or TRANSLATIONAL,ROTATIONAL, found `{supports}`"))?;
-                let [translational, rotational] = v[..] else {
-                    anyhow::bail!("--supports needs two stiffnesses TRANSLATIONAL,ROTATIONAL, found `{supports}`")
-                };
-                tibiafmu::frf::Supports::Elastic { translational, rotational }
-            };
-            let tibia = tibiafmu::frf::PinnedTibia::supported(&model, &subject.materials.values(), law, sup)?;
-            let point = drive_point(&subject, &model)?;
-            let f = tibiafmu::frf::sweep(1000.0, points);
-            let method = if method == "auto" {
-                if sup == tibiafmu::frf::Supports::Pinned {
-                    "modal".to_string()
-                } else {
-                    "full".to_string()
-                }
-            } else {
-                method
-            };
-            let frf = match method.as_str() {
-                "modal" => tibia.modal(&point, model.ndof(), &f, 5000.0)?,
-                "full" => tibia.full(&point, model.ndof(), &f)?,
-                other => anyhow::bail!("--method must be `auto`, `modal` or `full`, found `{other}`"),
-            };
-            let frf = match sensor_mount.as_deref() {
+            let mount = match sensor_mount.as_deref() {
                 Some(&[mass, stiffness, damping]) => {
-                    let mount = tibiafmu::frf::SensorMount { mass, stiffness, damping };
-                    mount.validate().map_err(|e| anyhow::anyhow!("--sensor-mount: {e}"))?;
-                    frf.through_mount(&mount)
+                    let m = tibiafmu::frf::SensorMount { mass, stiffness, damping };
+                    m.validate().map_err(|e| anyhow::anyhow!("--sensor-mount: {e}"))?;
+                    Some(m)
                 }
                 Some(v) => anyhow::bail!("--sensor-mount needs MASS,STIFFNESS,DAMPING, got {} values", v.len()),
-                None => frf,
+                None => None,
             };
+            let site = match sensor.as_str() {
+                "bone" => tibiafmu::leg_frf::SensorSite::Bone,
+                "skin" => tibiafmu::leg_frf::SensorSite::Skin,
+                other => anyhow::bail!("--sensor must be `bone` or `skin`, found `{other}`"),
+            };
+            let density = match mesh[..] {
+                [stations, around, layers] => tibiafmu::leg_mesh::MeshDensity { stations, around, layers },
+                _ => anyhow::bail!("--mesh needs STATIONS,AROUND,LAYERS, got {} values", mesh.len()),
+            };
+            let supports = parse_supports(&supports)?;
+            let f = tibiafmu::frf::sweep(1000.0, points);
+            let one = |run: usize| -> Result<(tibiafmu::frf::Frf, String)> {
+                if tibiafmu::frf::tibia_only(run) {
+                    tibia_run_frf(&args, run, &method, supports, mount.as_ref(), &f)
+                } else {
+                    leg_run_frf(&args, run, &method, supports, site, mount.as_ref(), density, &f)
+                }
+            };
+            let (frf, what) = one(run)?;
+            if let Some(path) = &png {
+                let mut all = Vec::new();
+                for r in 1..=8 {
+                    all.push((format!("run {r}"), if r == run { frf.clone() } else { one(r)?.0 }));
+                }
+                tibiafmu::plot::frf_grid_png(path, "Seed 001 runs 1-8: drive-point accelerance [m/s2/N] vs frequency [Hz]", &all)
+                    .map_err(anyhow::Error::msg)?;
+            }
             if args.json {
                 print_json(
-                    &json!({"run": run, "f_hz": frf.f_hz, "accelerance": frf.accelerance, "peaks": frf.peaks, "unit": "m/s2 per N"}),
+                    &json!({"run": run, "model": what, "f_hz": frf.f_hz, "accelerance": frf.accelerance, "peaks": frf.peaks, "unit": "m/s2 per N"}),
                 );
             } else {
-                println!("seed 001 run {run}: drive-point accelerance at anteromedial_midshaft, tibia on {supports} supports");
+                println!("seed 001 run {run}: {what}");
                 for p in &frf.peaks {
                     println!("  peak {:>7.1} Hz  {:>10.3} m/s2/N", p.f_hz, p.amplitude);
                 }

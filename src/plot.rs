@@ -30,3 +30,56 @@ pub fn strains_svg(path: &std::path::Path, title: &str, t: &[f64], series: &[(St
     chart.configure_series_labels().background_style(WHITE.mix(0.8)).border_style(BLACK).draw().map_err(|e| e.to_string())?;
     root.present().map_err(|e| e.to_string())
 }
+
+/// Registers a system TrueType font for bitmap text (plotters draws no text without one);
+/// false when none is found, and the plot is drawn without labels.
+fn bitmap_font() -> bool {
+    static FONT: std::sync::OnceLock<bool> = std::sync::OnceLock::new();
+    *FONT.get_or_init(|| {
+        let paths = [
+            "/usr/share/fonts/truetype/dejavu/DejaVuSans.ttf",
+            "/usr/share/fonts/TTF/DejaVuSans.ttf",
+            "/System/Library/Fonts/Helvetica.ttc",
+        ];
+        for p in paths {
+            if let Ok(bytes) = std::fs::read(p) {
+                let bytes: &'static [u8] = Box::leak(bytes.into_boxed_slice());
+                if plotters::style::register_font("sans-serif", FontStyle::Normal, bytes).is_ok() {
+                    return true;
+                }
+            }
+        }
+        false
+    })
+}
+
+/// Frequency responses side by side (2 rows of 4 panels, log amplitude), as a PNG.
+pub fn frf_grid_png(path: &std::path::Path, title: &str, runs: &[(String, crate::frf::Frf)]) -> Result<(), String> {
+    let text = bitmap_font();
+    let root = BitMapBackend::new(path, (1600, 820)).into_drawing_area();
+    root.fill(&WHITE).map_err(|e| e.to_string())?;
+    let root = if text { root.titled(title, ("sans-serif", 24)).map_err(|e| e.to_string())? } else { root };
+    let cols = 4;
+    let rows = runs.len().div_ceil(cols).max(1);
+    let panels = root.split_evenly((rows, cols));
+    for (panel, (name, frf)) in panels.iter().zip(runs) {
+        let lo = frf.accelerance.iter().copied().filter(|v| *v > 0.0).fold(f64::INFINITY, f64::min).max(1e-3);
+        let hi = frf.accelerance.iter().copied().fold(0.0, f64::max).max(lo * 10.0);
+        let f1 = frf.f_hz.last().copied().unwrap_or(1000.0);
+        let mut b = ChartBuilder::on(panel);
+        b.margin(10);
+        if text {
+            b.caption(name, ("sans-serif", 18)).x_label_area_size(30).y_label_area_size(50);
+        }
+        let mut chart = b.build_cartesian_2d(0.0..f1, (lo * 0.8..hi * 1.5).log_scale()).map_err(|e| e.to_string())?;
+        if text {
+            chart.configure_mesh().x_labels(5).y_labels(5).draw().map_err(|e| e.to_string())?;
+        } else {
+            chart.configure_mesh().disable_x_mesh().disable_y_mesh().x_labels(0).y_labels(0).draw().map_err(|e| e.to_string())?;
+        }
+        chart
+            .draw_series(LineSeries::new(frf.f_hz.iter().copied().zip(frf.accelerance.iter().map(|v| v.max(lo))), BLUE.stroke_width(2)))
+            .map_err(|e| e.to_string())?;
+    }
+    root.present().map_err(|e| e.to_string())
+}

@@ -37,6 +37,9 @@ pub struct Subject {
     pub gauges: Vec<Gauge>,
     #[serde(default)]
     pub accelerometers: Vec<Accelerometer>,
+    /// The lower leg around the tibia (fibula, skin, tissue densities; seed 001), optional.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub leg: Option<crate::leg_geometry::LegGeometry>,
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
@@ -234,6 +237,9 @@ impl Subject {
         }
         if self.joints.knee[1] <= self.joints.ankle[1] {
             return Err(field_err("joints.knee", "the knee must lie above the ankle (+Y toward the knee)"));
+        }
+        if let Some(leg) = &self.leg {
+            leg.validate(self.stations[0].y, self.stations[self.stations.len() - 1].y).map_err(|(f, r)| field_err(f, r))?;
         }
         let mut names = std::collections::HashSet::new();
         for (i, g) in self.gauges.iter().enumerate() {

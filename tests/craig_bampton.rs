@@ -173,6 +173,7 @@ fn tube(r_out: f64, r_in: f64, stations: usize) -> Subject {
         joints: Joints { knee: [0.0, 0.36, 0.0], ankle: [0.0, 0.0, 0.0] },
         gauges: vec![Gauge { name: "mid".into(), kind: GaugeKind::Rosette, station: (stations - 1) / 2, point: [r_out, 0.0] }],
         accelerometers: vec![],
+        leg: None,
     }
 }
 
