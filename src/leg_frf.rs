@@ -66,10 +66,15 @@ impl LegTest {
     }
 
     /// The reduced model trained on the seed's flesh and ligament laws for these end
-    /// conditions (runs 4, 5, 7 pinned; 6, 8 elastic), for the drive input.
-    pub fn reduced(&self, settings: &ReductionSettings) -> Result<ReducedLeg, LegError> {
+    /// conditions (runs 4, 5, 7 pinned; 6, 8 elastic), for the drive input and, for a skin
+    /// sensor, a force at the skin too (a mounted sensor's reaction acts there).
+    pub fn reduced(&self, settings: &ReductionSettings, site: SensorSite) -> Result<ReducedLeg, LegError> {
         let laws = seed_training(self.model.pinned)?;
-        ReducedLeg::build(&self.model, &laws, std::slice::from_ref(&self.drive), settings)
+        let mut inputs = vec![self.drive.clone()];
+        if site == SensorSite::Skin {
+            inputs.push(self.sensor(site)?);
+        }
+        ReducedLeg::build(&self.model, &laws, &inputs, settings)
     }
 
     pub fn full(&self, run: &LegRun, site: SensorSite, mount: Option<&SensorMount>, f_hz: &[f64]) -> Result<Frf, LegError> {

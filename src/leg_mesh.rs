@@ -240,9 +240,11 @@ impl LegMesh {
             let origin = lerp2(gap, gap2, 0.5);
             let base = mesh.nodes.len();
             let mut ring_skin = Vec::with_capacity(m);
-            for &(p, bone) in &loop_pts {
+            for (idx, &(p, bone)) in loop_pts.iter().enumerate() {
                 // outward from both the gap and the own bone's centroid: rays of neighbouring
-                // tie-ins neither cross nor run through a bone
+                // tie-ins neither cross nor run through a bone; the four ligament corners go
+                // square off the tibia-fibula line, so the two rays over each side of the gap
+                // run parallel
                 let c = if bone == Bone::Tibia { ts.centroid } else { fs.centroid };
                 let unit = |q: [f64; 2]| {
                     let (dx, dz) = (p[0] - q[0], p[1] - q[1]);
@@ -250,7 +252,13 @@ impl LegMesh {
                     [dx / n, dz / n]
                 };
                 let (u1, u2) = (unit(origin), unit(c));
-                let t = (u1[1] + u2[1]).atan2(u1[0] + u2[0]);
+                let t = if idx == 0 || idx == m - 1 {
+                    phi + std::f64::consts::FRAC_PI_2
+                } else if idx == n_t - 1 || idx == n_t {
+                    phi - std::f64::consts::FRAC_PI_2
+                } else {
+                    (u1[1] + u2[1]).atan2(u1[0] + u2[0])
+                };
                 let (a, b) = (ray_exit(&la.skin, p, t), ray_exit(&lb.skin, p, t));
                 let (Some(a), Some(b)) = (a, b) else {
                     return Err(serr(format!("the skin does not enclose the {bone:?} at [{:.4}, {:.4}] m", p[0], p[1])));
@@ -303,10 +311,11 @@ impl LegMesh {
             }
         }
         for (h, hex) in mesh.hexes.iter().enumerate() {
+            let (seg, q) = (h / density.hexes_per_segment(), h % density.hexes_per_segment());
             mesh.hex_tets(hex).map_err(|e| MeshError::Section {
-                station: h / density.hexes_per_segment(),
-                y: mesh.y[h / density.hexes_per_segment()],
-                reason: e,
+                station: seg,
+                y: mesh.y[seg],
+                reason: if q < m * r { format!("{e} (ring {}, hexahedron {} of {m} around)", q / m, q % m) } else { e },
             })?;
         }
         Ok(mesh)

@@ -338,7 +338,7 @@ fn leg_run_frf(
     let method = if method == "auto" { "reduced" } else { method };
     let frf = match method {
         "reduced" => {
-            let red = test.reduced(&Default::default())?;
+            let red = test.reduced(&Default::default(), site)?;
             red.frf(&law, &test.drive, &test.sensor(site)?, mount, f)?
         }
         "full" => test.full(&law, site, mount, f)?,
