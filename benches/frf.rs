@@ -31,4 +31,33 @@ fn main() {
     println!("1000-point FRF, pinned tibia ({} free DOF), best of 3:", m.ndof() - 7);
     println!("  unreduced complex LU per frequency  {:>9.1} ms   1x", full * 1e3);
     println!("  modal (eigen once + 1000 sums)      {:>9.1} ms   {:.0}x faster", modal * 1e3, full / modal);
+    leg();
+}
+
+/// Seed 001 run 7 on the leg (seed mesh, 542 DOF): the trained reduced model against the
+/// unreduced banded complex solve, one 1000-point sweep each, in the same process.
+fn leg() {
+    use tibiafmu::johnson_runs::seed_run;
+    use tibiafmu::leg_frf::{LegTest, SensorSite};
+    use tibiafmu::leg_mesh::MeshDensity;
+    let s = tibiafmu::default_subject::subject();
+    let r = seed_run(7).unwrap();
+    let t = LegTest::for_run(&s, MeshDensity::SEED, &r).unwrap();
+    let f = sweep(1000.0, 1000);
+    let t0 = Instant::now();
+    let full = t.full(&r, SensorSite::Bone, None, &f).unwrap();
+    let t_full = t0.elapsed().as_secs_f64();
+    let t1 = Instant::now();
+    let red = t.reduced(&Default::default(), SensorSite::Bone).unwrap();
+    let t_train = t1.elapsed().as_secs_f64();
+    let t2 = Instant::now();
+    let rf = red.frf(&r, &t.drive, &t.drive, None, &f).unwrap();
+    let t_red = t2.elapsed().as_secs_f64();
+    let amax = full.accelerance.iter().cloned().fold(0.0, f64::max);
+    let err = rf.complex.iter().zip(&full.complex).map(|(a, b)| (a - b).norm()).fold(0.0, f64::max) / amax;
+    println!("1000-point FRF, leg run 7 ({} DOF unreduced, {} reduced coordinates), one run each:", t.model.ndof(), red.size());
+    println!("  unreduced banded complex solve      {:>9.1} ms   1x", t_full * 1e3);
+    println!("  reduced, 1000 dense {}x{} solves   {:>9.1} ms   {:.2}x", red.size(), red.size(), t_red * 1e3, t_full / t_red);
+    println!("  reduced basis training ({} solves)  {:>9.1} ms", red.training_solves, t_train * 1e3);
+    println!("  max |reduced - unreduced| / peak    {:.1e}", err);
 }

@@ -125,25 +125,35 @@ impl ReducedLeg {
         let bc = b.map(|v| C::new(v, 0.0));
         let k = self.size();
         let mut out = Vec::with_capacity(f_hz.len());
-        let mut d = DMatrix::from_element(k, k, C::new(0.0, 0.0));
+        // faer's blocked LU: several times nalgebra's at these sizes (the whole point of the
+        // reduced sweep)
+        let mut d = faer::Mat::<C>::zeros(k, k);
+        let mut rhs = faer::Mat::<C>::zeros(k, 2);
         for &fr in f_hz {
             let w = 2.0 * std::f64::consts::PI * fr;
             let c = coefficients(run, C::new(0.0, w));
-            d.fill(C::new(0.0, 0.0));
-            for (cg, a) in c.iter().zip(&self.arrays) {
-                if *cg != C::new(0.0, 0.0) {
-                    d.zip_apply(a, |x, y| *x += cg * y);
+            for j in 0..k {
+                for i in 0..k {
+                    let mut v = C::new(0.0, 0.0);
+                    for (cg, a) in c.iter().zip(&self.arrays) {
+                        v += cg * a[(i, j)];
+                    }
+                    d[(i, j)] = v;
                 }
             }
-            let lu = d.clone().lu();
-            let p = lu.solve(&bc).ok_or(LegError::Singular(fr))?;
-            let cu: C = p.iter().zip(s.iter()).map(|(p, s)| p * *s).sum();
+            for i in 0..k {
+                rhs[(i, 0)] = bc[i];
+                rhs[(i, 1)] = C::new(s[i], 0.0);
+            }
+            let lu = d.partial_piv_lu();
+            let x = faer::linalg::solvers::Solve::solve(&lu, &rhs);
+            if (0..k).any(|i| !x[(i, 0)].is_finite() || !x[(i, 1)].is_finite()) {
+                return Err(LegError::Singular(fr));
+            }
+            let cu: C = (0..k).map(|i| x[(i, 0)] * s[i]).sum();
             let y = match mount {
                 None => cu,
-                Some(m) => {
-                    let v = lu.solve(&s.map(|v| C::new(v, 0.0))).ok_or(LegError::Singular(fr))?;
-                    mounted(m, w, cu, v.iter().zip(s.iter()).map(|(p, s)| p * *s).sum())
-                }
+                Some(m) => mounted(m, w, cu, (0..k).map(|i| x[(i, 1)] * s[i]).sum()),
             };
             out.push(-(w * w) * y);
         }
