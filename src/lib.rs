@@ -22,6 +22,7 @@ pub mod leg_geometry;
 pub mod leg_mesh;
 pub mod leg_model;
 pub mod leg_reduction;
+pub mod leg_time;
 pub mod loads;
 pub mod lti_stepper;
 pub mod material;

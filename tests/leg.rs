@@ -287,3 +287,76 @@ fn mounted_sensor_over_flesh() {
     let diff = (0..f.len()).map(|i| (skin.complex[i] - m.complex[i]).norm()).fold(0.0, f64::max);
     assert!(diff > 0.05 * amax, "skin and bone readings should differ: {diff} vs {amax}");
 }
+
+#[test]
+fn time_domain_internal_variables_reproduce_the_frf() {
+    // Run 7 (damped bone, flesh and ligament: three relaxing parts) on a reduced basis trained
+    // on run 7 alone (every 10 Hz). (1) The state space with internal variables has exactly
+    // the reduced FRF as transfer function (1e-6 relative). (2) Stepped exactly (h = 20 µs,
+    // first-order hold) with a sine at five frequencies across the main peak, the steady-state
+    // amplitude (least-squares fit over the last 50 ms of 150 ms) matches |A| within 3 % and
+    // the parabola through the five amplitudes peaks within 1 % of the frequency-domain one.
+    use tibiafmu::leg_reduction::{ReducedLeg, ReductionSettings};
+    use tibiafmu::leg_time::LegStateSpace;
+    let r = run(7);
+    let t = LegTest::for_run(&subject(), MeshDensity::SEED, &r).unwrap();
+    let settings = ReductionSettings { frequencies: (0..=60).map(|i| 20.0 * i as f64).collect(), tolerance: 1e-6 };
+    let red = ReducedLeg::build(&t.model, &[r], std::slice::from_ref(&t.drive), &settings).unwrap();
+    let ss = LegStateSpace::new(&red, &r, std::slice::from_ref(&t.drive), std::slice::from_ref(&t.drive)).unwrap();
+    eprintln!("run 7 time domain: {} reduced coordinates, {} states", red.size(), ss.lti.a.nrows());
+    let probe = [50.0, 180.0, 243.0, 400.0, 900.0];
+    let fd = red.frf(&r, &t.drive, &t.drive, None, &probe).unwrap();
+    for (i, &f) in probe.iter().enumerate() {
+        let w = std::f64::consts::TAU * f;
+        let x = ss.lti.frequency_response(w, 0).unwrap();
+        let y: Complex<f64> = (0..x.len()).map(|k| x[k] * ss.c[(0, k)]).sum::<Complex<f64>>() + ss.d[(0, 0)];
+        assert!((y - fd.complex[i]).norm() < 1e-6 * fd.complex[i].norm(), "{f} Hz: {y} vs {}", fd.complex[i]);
+    }
+    // main peak of the reduced FRF
+    let fine = sweep(1000.0, 1000);
+    let a = red.frf(&r, &t.drive, &t.drive, None, &fine).unwrap();
+    let top = significant(&a, 0.999)[0].f_hz;
+    let freqs: Vec<f64> = (-2..=2).map(|k| top * (1.0 + 0.05 * k as f64)).collect();
+    let h = 2e-5;
+    let step = ss.lti.discretise(h).unwrap();
+    let n = ss.lti.a.nrows();
+    let amp_td: Vec<f64> = freqs
+        .iter()
+        .map(|&f| {
+            let w = std::f64::consts::TAU * f;
+            let (mut x, mut tmp) = (nalgebra::DVector::zeros(n), nalgebra::DVector::zeros(n));
+            let steps = (0.15 / h) as usize;
+            let (mut ss_, mut sc, mut cc, mut ys, mut yc) = (0.0, 0.0, 0.0, 0.0, 0.0);
+            for k in 0..steps {
+                let (t0, t1) = (k as f64 * h, (k + 1) as f64 * h);
+                let (u0, u1) = (nalgebra::DVector::from_element(1, (w * t0).sin()), nalgebra::DVector::from_element(1, (w * t1).sin()));
+                step.step(&mut x, &u0, Some(&u1), &mut tmp);
+                if t1 > 0.1 {
+                    let y = (ss.c.row(0) * &x)[0] + ss.d[(0, 0)] * u1[0];
+                    let (s, c) = (w * t1).sin_cos();
+                    ss_ += s * s;
+                    sc += s * c;
+                    cc += c * c;
+                    ys += y * s;
+                    yc += y * c;
+                }
+            }
+            let det = ss_ * cc - sc * sc;
+            let (p, q) = ((ys * cc - yc * sc) / det, (yc * ss_ - ys * sc) / det);
+            (p * p + q * q).sqrt()
+        })
+        .collect();
+    let amp_fd = red.frf(&r, &t.drive, &t.drive, None, &freqs).unwrap().accelerance;
+    for i in 0..freqs.len() {
+        assert!((amp_td[i] / amp_fd[i] - 1.0).abs() < 0.03, "{} Hz: time domain {} vs FRF {}", freqs[i], amp_td[i], amp_fd[i]);
+    }
+    let vertex = |a: &[f64]| {
+        // parabola through the three largest around the middle, in frequency
+        let i = (1..a.len() - 1).max_by(|&x, &y| a[x].total_cmp(&a[y])).unwrap();
+        let (y0, y1, y2) = (a[i - 1], a[i], a[i + 1]);
+        let d = 0.05 * top;
+        freqs[i] + 0.5 * d * (y0 - y2) / (y0 - 2.0 * y1 + y2)
+    };
+    let (ft, ff) = (vertex(&amp_td), vertex(&amp_fd));
+    assert!((ft / ff - 1.0).abs() < 0.01, "peak {ft} vs {ff} Hz");
+}
