@@ -95,7 +95,7 @@ fn bad_input_is_a_clear_error_not_a_panic() {
 }
 
 #[test]
-fn frf_json_and_the_runs_not_built_yet() {
+fn frf_json_tibia_and_leg_runs() {
     let v = json(&["frf", "--subject", "default", "--model", "leg", "--run", "2", "--json"]);
     let f = v["f_hz"].as_array().unwrap();
     let a = v["accelerance"].as_array().unwrap();
@@ -106,7 +106,15 @@ fn frf_json_and_the_runs_not_built_yet() {
     for p in v["peaks"].as_array().unwrap() {
         assert!(p["f_hz"].is_number() && p["amplitude"].is_number());
     }
-    let (code, out, err) = tibiafmu(&["frf", "--run", "5", "--json"]);
+    // a leg run (unreduced, to keep it quick) with more points
+    let v = json(&["frf", "--subject", "default", "--model", "leg", "--run", "5", "--method", "full", "--points", "60", "--json"]);
+    assert_eq!(v["f_hz"].as_array().unwrap().len(), 60);
+    assert!(v["model"].as_str().unwrap().starts_with("leg (full, 542 DOF)"), "{}", v["model"]);
+    assert!(v["peaks"].as_array().unwrap().len() >= 2);
+    let (code, out, err) = tibiafmu(&["frf", "--model", "tibia", "--run", "5", "--json"]);
     assert_eq!(code, 1);
-    assert!(out.is_empty() && err.contains("run 5 needs the viscoelastic leg"), "{err}");
+    assert!(out.is_empty() && err.contains("use --model leg"), "{err}");
+    let (code, _, err) = tibiafmu(&["frf", "--run", "4", "--mesh", "11,3,2", "--json"]);
+    assert_eq!(code, 1);
+    assert!(err.contains("around >= 6"), "{err}");
 }

@@ -60,6 +60,22 @@ fn each_malformed_field_is_named() {
         ),
         (Box::new(|v| v["joints"]["knee"] = serde_json::json!([0.0, -1.0, 0.0])), "joints.knee: the knee must lie above the ankle"),
         (Box::new(|v| v["colour"] = "blue".into()), "unknown field `colour`"),
+        (Box::new(|v| v["leg"]["soft_tissue_density"] = (-5.0).into()), "leg.soft_tissue_density: must be a positive number"),
+        (
+            Box::new(|v| v["leg"]["stations"][2]["skin"] = serde_json::json!([[0.0, 0.0], [1.0, 0.0]])),
+            "leg.stations[2].skin: polygon needs at least 3 vertices",
+        ),
+        (
+            Box::new(|v| v["leg"]["stations"][4]["fibula"]["centre"] = serde_json::json!([0.0, 0.5])),
+            "leg.stations[4].skin: must enclose the fibula",
+        ),
+        (
+            Box::new(|v| {
+                let s = v["leg"]["stations"].as_array_mut().unwrap();
+                s.pop();
+            }),
+            "leg.stations: must span the tibia",
+        ),
     ];
     for (edit, expected) in cases {
         let e = edited(edit);
