@@ -114,6 +114,12 @@ fn frf_json_tibia_and_leg_runs() {
     let (code, out, err) = tibiafmu(&["frf", "--model", "tibia", "--run", "5", "--json"]);
     assert_eq!(code, 1);
     assert!(out.is_empty() && err.contains("use --model leg"), "{err}");
+    // --png: all eight runs side by side
+    let dir = tempfile::tempdir().unwrap();
+    let png = dir.path().join("runs.png");
+    json(&["frf", "--run", "4", "--method", "full", "--png", png.to_str().unwrap(), "--json"]);
+    let bytes = std::fs::read(&png).unwrap();
+    assert!(bytes.starts_with(b"\x89PNG\r\n\x1a\n") && bytes.len() > 10_000, "{} bytes", bytes.len());
     let (code, _, err) = tibiafmu(&["frf", "--run", "4", "--mesh", "11,3,2", "--json"]);
     assert_eq!(code, 1);
     assert!(err.contains("around >= 6"), "{err}");
