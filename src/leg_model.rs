@@ -291,6 +291,36 @@ impl LegModel {
         self.embed(&[(d, dir[0]), (d + 2, dir[1])])
     }
 
+    /// Axial strain at a tibia surface point `[x, z]` (body frame) of `station`: the row `r`
+    /// with `ε = r·U`, `ε = −(a_x u_x'' + a_z u_z'')` for the arm `a` from the section's
+    /// centroid, the nodal curvature the mean of the two adjacent elements' end curvatures.
+    pub fn tibia_axial_strain(&self, station: usize, point: [f64; 2]) -> DVector<f64> {
+        let c = self.mesh.tibia[station].centroid;
+        let arm = [point[0] - c[0], point[1] - c[1]];
+        let ns = self.mesh.y.len();
+        let mut terms: Vec<(usize, f64)> = Vec::new();
+        let mut elems = vec![];
+        if station > 0 {
+            elems.push((station - 1, 1.0));
+        }
+        if station + 1 < ns {
+            elems.push((station, 0.0));
+        }
+        let share = 1.0 / elems.len() as f64;
+        for (e, xi) in elems {
+            let l = self.mesh.y[e + 1] - self.mesh.y[e];
+            let d2 = [(-6.0 + 12.0 * xi) / (l * l), (-4.0 + 6.0 * xi) / l, (6.0 - 12.0 * xi) / (l * l), (-2.0 + 6.0 * xi) / l];
+            let (n0, n1) = (e * self.per_station, (e + 1) * self.per_station);
+            for (plane, a) in [(0usize, arm[0]), (2, arm[1])] {
+                let dofs = [n0 + plane, n0 + plane + 1, n1 + plane, n1 + plane + 1];
+                for k in 0..4 {
+                    terms.push((dofs[k], -share * a * d2[k]));
+                }
+            }
+        }
+        self.embed(&terms)
+    }
+
     /// Reading along `[d_x, d_z]` at the skin node of `station` nearest to that direction
     /// from the tibia (a sensor strapped over flesh), and the node's id.
     pub fn skin_point(&self, station: usize, dir: [f64; 2]) -> Option<(DVector<f64>, usize)> {

@@ -360,3 +360,31 @@ fn time_domain_internal_variables_reproduce_the_frf() {
     let (ft, ff) = (vertex(&amp_td), vertex(&amp_fd));
     assert!((ft / ff - 1.0).abs() < 0.01, "peak {ft} vs {ff} Hz");
 }
+
+#[test]
+fn gauge_strain_under_a_static_midspan_load() {
+    // Tibia alone on pinned ends (41 stations), a static force F along d at the midshaft: the
+    // bending moment there is F L/4 whatever the stiffness varies (statically determinate), so
+    // the axial strain at the gauge is a·I⁻¹d F L/(4E) with the section's second-moment tensor
+    // I and the gauge's arm a. Hermite elements with linearly varying I are within 1 % of it.
+    let s = subject();
+    let bm = BeamModel::build(&s, ModelOptions::default()).unwrap();
+    let mesh = LegMesh::build(&s, &bm, s.leg.as_ref().unwrap(), MeshDensity { stations: 41, around: 7, layers: 2 }).unwrap();
+    let tib = LegModel::build(mesh, Parts::TibiaOnly, true).unwrap();
+    let g = s.gauge("anteromedial_midshaft").unwrap();
+    let j = 20;
+    assert!((tib.mesh.y[j] - s.stations[g.station].y).abs() < 1e-12);
+    let sec = tib.mesh.tibia[j];
+    let d = [0.6, -0.8];
+    let e = 20e9;
+    let k = tib.arrays.bone.to_dense() * e;
+    let u = k.cholesky().unwrap().solve(&tib.tibia_point(j, d));
+    let eps = tib.tibia_axial_strain(j, g.point).dot(&u);
+    let (ixx, izz, ixz) = (sec.i[0], sec.i[1], sec.i[2]);
+    let det = ixx * izz - ixz * ixz;
+    let id = [(izz * d[0] - ixz * d[1]) / det, (ixx * d[1] - ixz * d[0]) / det];
+    let arm = [g.point[0] - sec.centroid[0], g.point[1] - sec.centroid[1]];
+    let l = tib.mesh.y[40] - tib.mesh.y[0];
+    let expected = (arm[0] * id[0] + arm[1] * id[1]) * l / 4.0 / e;
+    assert!((eps / expected - 1.0).abs() < 0.01, "{eps:e} vs {expected:e}");
+}
