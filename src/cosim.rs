@@ -160,10 +160,12 @@ pub enum SlaveError {
     Step(#[from] StepError),
     #[error("snapshot: {0}")]
     Snapshot(String),
+    #[error("{0}")]
+    Invalid(String),
 }
 
-/// A running slave.
-pub struct Slave {
+/// A running tibia slave.
+pub struct TibiaSlave {
     vars: Vec<Variable>,
     outputs_map: Vec<Output>,
     n_inputs: usize,
@@ -185,8 +187,8 @@ pub struct Slave {
 const SNAPSHOT_MAGIC: &[u8; 8] = b"TIBIAFMU";
 const SNAPSHOT_VERSION: u32 = 1;
 
-impl Slave {
-    pub fn new(rm: ReducedModel) -> Result<Slave, SlaveError> {
+impl TibiaSlave {
+    pub fn new(rm: ReducedModel) -> Result<TibiaSlave, SlaveError> {
         let vars = variables(&rm);
         let n_inputs = rm.inputs.len();
         let mut outputs_map = Vec::new();
@@ -205,7 +207,7 @@ impl Slave {
         }
         let damping = rm.settings.damping_ratio;
         let sim = Simulation::new(rm)?;
-        Ok(Slave {
+        Ok(TibiaSlave {
             vars,
             outputs_map,
             n_inputs,
@@ -336,7 +338,7 @@ impl Slave {
     }
 
     /// Advances from the current time by h: inputs held, or linear with the slopes set by
-    /// [`Slave::set_input_derivative`] (first-order hold), exactly. Slopes apply to this step.
+    /// [`TibiaSlave::set_input_derivative`] (first-order hold), exactly. Slopes apply to this step.
     pub fn do_step(&mut self, h: f64) -> Result<(), SlaveError> {
         let foh = self.slopes.iter().any(|&s| s != 0.0);
         if foh {
@@ -497,4 +499,93 @@ impl Slave {
 
 fn rosette_value(r: &Rosette, q: usize) -> f64 {
     [r.axial, r.hoop, r.shear, r.principal_max, r.principal_min, r.shear_max][q]
+}
+
+/// A slave of either model, chosen by the resource's `format`.
+pub enum Slave {
+    Tibia(TibiaSlave),
+    Leg(crate::leg_slave::LegSlave),
+}
+
+macro_rules! each {
+    ($self:ident, $s:ident => $e:expr) => {
+        match $self {
+            Slave::Tibia($s) => $e,
+            Slave::Leg($s) => $e,
+        }
+    };
+}
+
+impl Slave {
+    pub fn new(rm: ReducedModel) -> Result<Slave, SlaveError> {
+        TibiaSlave::new(rm).map(Slave::Tibia)
+    }
+
+    /// Reads a resource file (the tibia's reduced model or the leg's, told apart by its
+    /// `format` field) and returns the slave and the content hash its GUID derives from.
+    pub fn from_resource(text: &str) -> Result<(Slave, String), String> {
+        #[derive(serde::Deserialize)]
+        struct Head {
+            format: String,
+        }
+        let head: Head = serde_json::from_str(text).map_err(|e| format!("format: {e}"))?;
+        if head.format == crate::leg_fmu::FORMAT {
+            let res = crate::leg_fmu::LegResource::from_json(text)?;
+            let hash = res.content_hash.clone();
+            let s = crate::leg_slave::LegSlave::new(res).map_err(|e| format!("leg model rejected: {e}"))?;
+            return Ok((Slave::Leg(s), hash));
+        }
+        let rm = ReducedModel::from_json(text).map_err(|e| e.to_string())?;
+        let hash = rm.content_hash.clone();
+        Ok((Slave::new(rm).map_err(|e| format!("reduced model rejected: {e}"))?, hash))
+    }
+
+    pub fn variables(&self) -> &[Variable] {
+        each!(self, s => s.variables())
+    }
+    pub fn time(&self) -> f64 {
+        each!(self, s => s.time())
+    }
+    pub fn set_time(&mut self, t: f64) {
+        each!(self, s => s.set_time(t))
+    }
+    pub fn initialize(&mut self) -> Result<(), SlaveError> {
+        match self {
+            Slave::Tibia(s) => {
+                s.initialize();
+                Ok(())
+            }
+            Slave::Leg(s) => s.initialize(),
+        }
+    }
+    pub fn set(&mut self, vr: usize, value: f64) -> Result<(), SlaveError> {
+        each!(self, s => s.set(vr, value))
+    }
+    pub fn get(&mut self, vr: usize) -> Result<f64, SlaveError> {
+        each!(self, s => s.get(vr))
+    }
+    pub fn set_input_derivative(&mut self, vr: usize, order: i32, value: f64) -> Result<(), SlaveError> {
+        each!(self, s => s.set_input_derivative(vr, order, value))
+    }
+    pub fn do_step(&mut self, h: f64) -> Result<(), SlaveError> {
+        each!(self, s => s.do_step(h))
+    }
+    pub fn directional_derivative(&mut self, unknown: usize, known: usize) -> Result<f64, SlaveError> {
+        each!(self, s => s.directional_derivative(unknown, known))
+    }
+    pub fn output_derivative(&mut self, vr: usize) -> Result<f64, SlaveError> {
+        each!(self, s => s.output_derivative(vr))
+    }
+    pub fn reset(&mut self) -> Result<(), SlaveError> {
+        each!(self, s => s.reset())
+    }
+    pub fn snapshot(&self) -> Vec<u8> {
+        each!(self, s => s.snapshot())
+    }
+    pub fn check_snapshot(&self, b: &[u8]) -> Result<(), SlaveError> {
+        each!(self, s => s.check_snapshot(b))
+    }
+    pub fn restore(&mut self, b: &[u8]) -> Result<(), SlaveError> {
+        each!(self, s => s.restore(b))
+    }
 }

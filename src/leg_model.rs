@@ -285,6 +285,12 @@ impl LegModel {
         v
     }
 
+    /// Unit generalised force on DOF `k` of the tibia node of `station` (`[u_x, u_x', u_z,
+    /// u_z']`): a transverse force for k = 0, 2, the moment conjugate to a slope for k = 1, 3.
+    pub fn tibia_node_dof(&self, station: usize, k: usize) -> DVector<f64> {
+        self.embed(&[(station * self.per_station + k, 1.0)])
+    }
+
     /// Unit transverse force (or reading) at the tibia node of `station` along `[d_x, d_z]`.
     pub fn tibia_point(&self, station: usize, dir: [f64; 2]) -> DVector<f64> {
         let d = station * self.per_station;

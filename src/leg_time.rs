@@ -30,8 +30,19 @@ pub struct LegStateSpace {
 impl LegStateSpace {
     /// `inputs`: force patterns (columns of B on the free DOFs); `sensors`: reading patterns.
     pub fn new(red: &ReducedLeg, run: &LegRun, inputs: &[DVector<f64>], sensors: &[DVector<f64>]) -> Result<LegStateSpace, LegError> {
-        let r = red.size();
-        let a = &red.arrays;
+        let gb = DMatrix::from_columns(&inputs.iter().map(|v| red.project(v)).collect::<Vec<_>>());
+        let cs = DMatrix::from_rows(&sensors.iter().map(|v| red.project(v).transpose()).collect::<Vec<_>>());
+        Self::from_reduced(&red.arrays, run, &gb, &cs)
+    }
+
+    /// From the reduced arrays (in [`crate::leg_model::ARRAY_NAMES`] order), the reduced
+    /// input matrix `Γᵀ B` (r × inputs) and sensor rows `S Γ` (sensors × r): what an FMU
+    /// rebuilds when a parameter changes, without the mesh.
+    pub fn from_reduced(a: &[DMatrix<f64>], run: &LegRun, gb: &DMatrix<f64>, cs: &DMatrix<f64>) -> Result<LegStateSpace, LegError> {
+        let r = a[0].nrows();
+        if a.len() != 8 || a.iter().any(|x| x.shape() != (r, r)) || gb.nrows() != r || cs.ncols() != r {
+            return Err(LegError::Law(format!("reduced arrays, inputs and sensors disagree on the size {r}")));
+        }
         let minv = a[0].clone().try_inverse().ok_or(LegError::Law("reduced mass is singular".into()))?;
         let sls = run.bone.standard_linear_solid();
         // (array, relaxed, relaxation strength, rate) per relaxing part
@@ -66,13 +77,12 @@ impl LegStateSpace {
                 am[(zg + i, zg + i)] = -*rate;
             }
         }
-        let gb = DMatrix::from_columns(&inputs.iter().map(|v| red.project(v)).collect::<Vec<_>>());
-        let mut bm = DMatrix::zeros(n, inputs.len());
-        bm.view_mut((r, 0), (r, inputs.len())).copy_from(&(&minv * &gb));
-        let cs = DMatrix::from_rows(&sensors.iter().map(|v| red.project(v).transpose()).collect::<Vec<_>>());
+        let m = gb.ncols();
+        let mut bm = DMatrix::zeros(n, m);
+        bm.view_mut((r, 0), (r, m)).copy_from(&(&minv * gb));
         // acceleration = the velocity rows of A and B, read through the sensors
-        let c = &cs * am.view((r, 0), (r, n));
-        let d = &cs * bm.view((r, 0), (r, inputs.len()));
+        let c = cs * am.view((r, 0), (r, n));
+        let d = cs * bm.view((r, 0), (r, m));
         Ok(LegStateSpace { lti: Lti::new(am, bm).map_err(LegError::Law)?, c, d, r })
     }
 }

@@ -137,6 +137,19 @@ enum Command {
         /// The .fmu to write (atomically).
         #[arg(short = 'o', long)]
         output: PathBuf,
+        /// `tibia` (the Craig-Bampton tibia) or `leg` (seed 001's viscoelastic leg on elastic
+        /// supports, parameters the B values and the supports).
+        #[arg(long = "model", default_value = "tibia")]
+        which: String,
+        /// Leg: mesh `STATIONS,AROUND,LAYERS` (seed 001: 11,7,2).
+        #[arg(long, default_value = "11,7,2")]
+        leg_mesh: String,
+        /// Leg: spacing of the basis' training frequencies over 0-1200 Hz [Hz].
+        #[arg(long, default_value_t = 50.0)]
+        leg_training_step: f64,
+        /// Leg: relative singular value below which basis vectors are dropped.
+        #[arg(long, default_value_t = 1e-3)]
+        leg_tolerance: f64,
         /// The FMU shared library (default: libtibiafmu_fmu.so beside this executable, or
         /// TIBIAFMU_FMU_LIBRARY).
         #[arg(long)]
@@ -707,7 +720,46 @@ fn run(cli: Cli) -> Result<()> {
                 }
             }
         }
-        Command::Package { model: args, reduction, output, library } => {
+        Command::Package { model: args, which, leg_mesh, leg_training_step, leg_tolerance, output, library, .. } if which == "leg" => {
+            let subject = load_subject(&args.subject)?;
+            let d: Vec<usize> = leg_mesh.split(',').map(|x| x.trim().parse()).collect::<Result<_, _>>().context("--leg-mesh must be STATIONS,AROUND,LAYERS")?;
+            let [stations, around, layers] = d[..] else { anyhow::bail!("--leg-mesh must be three numbers STATIONS,AROUND,LAYERS, found `{leg_mesh}`") };
+            if !(leg_training_step.is_finite() && leg_training_step > 0.0) {
+                anyhow::bail!("--leg-training-step must be a positive number of Hz, found {leg_training_step}");
+            }
+            if !(leg_tolerance.is_finite() && leg_tolerance > 0.0 && leg_tolerance < 1.0) {
+                anyhow::bail!("--leg-tolerance must lie in (0, 1), found {leg_tolerance}");
+            }
+            let settings = tibiafmu::leg_reduction::ReductionSettings {
+                frequencies: (0..=(1200.0 / leg_training_step) as usize).map(|i| leg_training_step * i as f64).collect(),
+                tolerance: leg_tolerance,
+            };
+            let density = tibiafmu::leg_mesh::MeshDensity { stations, around, layers };
+            let res = tibiafmu::leg_fmu::LegResource::build(&subject, density, &settings).context("building the leg model")?;
+            let library = match library {
+                Some(l) => l,
+                None => tibiafmu::package::find_library()?,
+            };
+            let md = tibiafmu::package::package_leg(&res, &library, &output).with_context(|| format!("packaging {}", output.display()))?;
+            let count = |c: model_description::Causality| md.variables.iter().filter(|v| v.causality == c).count();
+            let summary = json!({
+                "fmu": output.display().to_string(), "guid": md.guid, "model_identifier": md.model_identifier, "model": "leg",
+                "reduced_coordinates": res.size, "inputs": count(model_description::Causality::Input),
+                "outputs": count(model_description::Causality::Output), "parameters": count(model_description::Causality::Parameter),
+            });
+            if args.json {
+                print_json(&summary);
+            } else {
+                println!(
+                    "wrote {} (leg, GUID {}, {} inputs, {} outputs, {} parameters, {} reduced coordinates)",
+                    output.display(), md.guid, summary["inputs"], summary["outputs"], summary["parameters"], res.size
+                );
+            }
+        }
+        Command::Package { model: args, reduction, output, library, which, .. } => {
+            if which != "tibia" {
+                anyhow::bail!("--model must be `tibia` or `leg`, found `{which}`");
+            }
             let (subject, model) = build(&args, None)?;
             let settings = reduction_settings(&args, &reduction, &subject, &model)?;
             let rm = ReducedModel::build(&subject, &settings).context("reducing the model")?;

@@ -13,6 +13,8 @@ use model_description::{
 
 use crate::cosim::{variables, Role};
 use crate::fmi2::guid_from_hash;
+use crate::leg_fmu::LegResource;
+use crate::leg_slave::leg_variables;
 use crate::reduced_model::ReducedModel;
 
 /// The FMU's model identifier (also the shared library's name inside `binaries/linux64/`).
@@ -49,13 +51,36 @@ fn real_type(u: &str) -> (&'static str, &'static str) {
         "m/s2" => ("Acceleration", "Acceleration"),
         "m" => ("Displacement", "Length"),
         "rad" => ("Rotation", "Angle"),
+        "Pa" => ("Modulus", "Pressure"),
+        "1/s" => ("Rate", "Frequency"),
+        "N/m" => ("TranslationalStiffness", "TranslationalStiffness"),
+        "N.m/rad" => ("RotationalStiffness", "RotationalStiffness"),
+        "N.s/m" => ("TranslationalDamping", "TranslationalDamping"),
+        "N.m.s/rad" => ("RotationalDamping", "RotationalDamping"),
         _ => ("Ratio", "Ratio"),
     }
 }
 
 /// The model description of a reduced model's FMU.
 pub fn model_description(rm: &ReducedModel, unix_seconds: u64) -> ModelDescription {
-    let vars = variables(rm);
+    let description = format!(
+        "Flexible tibia of subject {}: Craig-Bampton reduced Timoshenko beam ({} modal coordinates), driven by knee and ankle joint loads, reporting periosteal gauge strains, accelerations and port displacements",
+        rm.subject_id,
+        rm.n_modes()
+    );
+    describe(&variables(rm), format!("tibiafmu {}", rm.subject_id), guid_from_hash(&rm.content_hash), description, unix_seconds)
+}
+
+/// The model description of the viscoelastic leg's FMU.
+pub fn leg_model_description(res: &LegResource, unix_seconds: u64) -> ModelDescription {
+    let description = format!(
+        "Viscoelastic lower leg of subject {} (seed 001: tibia, fibula, flesh, interosseous ligament, elastic end supports), {} reduced coordinates with relaxing-spring internal variables, driven by knee/ankle loads and a shaker force, reporting tibia gauge strains and accelerations",
+        res.subject_id, res.size
+    );
+    describe(&leg_variables(res), format!("tibiafmu leg {}", res.subject_id), guid_from_hash(&res.content_hash), description, unix_seconds)
+}
+
+fn describe(vars: &[crate::cosim::Variable], model_name: String, guid: String, description: String, unix_seconds: u64) -> ModelDescription {
     let inputs: Vec<usize> = vars.iter().enumerate().filter(|(_, v)| v.role == Role::Input).map(|(i, _)| i + 1).collect();
     // microstrain: dimensionless, factor 1e-6 to the SI base
     let ustrain = unit("ustrain", BaseUnit { factor: 1e-6, ..base(0, 0, 0, 0) });
@@ -67,9 +92,20 @@ pub fn model_description(rm: &ReducedModel, unix_seconds: u64) -> ModelDescripti
         unit("m", base(0, 1, 0, 0)),
         unit("rad", base(0, 0, 0, 1)),
         ustrain,
+        unit("Pa", base(1, -1, -2, 0)),
+        unit("1/s", base(0, 0, -1, 0)),
+        unit("N/m", base(1, 0, -2, 0)),
+        unit("N.m/rad", base(1, 2, -2, -1)),
+        unit("N.s/m", base(1, 0, -1, 0)),
+        unit("N.m.s/rad", base(1, 2, -1, -1)),
     ];
+    let used: Vec<&str> = vars.iter().map(|v| v.unit).collect();
+    let units: Vec<Unit> = units.into_iter().filter(|u| used.contains(&u.name.as_str())).collect();
     let mut types: Vec<RealType> = Vec::new();
-    for u in ["N", "N.m", "ustrain", "m/s2", "m", "rad", "1"] {
+    for u in ["N", "N.m", "ustrain", "m/s2", "m", "rad", "1", "Pa", "1/s", "N/m", "N.m/rad", "N.s/m", "N.m.s/rad"] {
+        if !used.contains(&u) {
+            continue;
+        }
         let (name, quantity) = real_type(u);
         types.push(RealType { name: name.into(), quantity: Some(quantity.into()), unit: Some(u.into()), display_unit: None });
     }
@@ -101,14 +137,10 @@ pub fn model_description(rm: &ReducedModel, unix_seconds: u64) -> ModelDescripti
         })
         .collect();
     ModelDescription {
-        model_name: format!("tibiafmu {}", rm.subject_id),
+        model_name,
         model_identifier: MODEL_IDENTIFIER.into(),
-        guid: guid_from_hash(&rm.content_hash),
-        description: format!(
-            "Flexible tibia of subject {}: Craig-Bampton reduced Timoshenko beam ({} modal coordinates), driven by knee and ankle joint loads, reporting periosteal gauge strains, accelerations and port displacements",
-            rm.subject_id,
-            rm.n_modes()
-        ),
+        guid,
+        description,
         author: "tibiafmu".into(),
         version: env!("CARGO_PKG_VERSION").into(),
         generation_tool: format!("tibiafmu {}", env!("CARGO_PKG_VERSION")),
@@ -191,9 +223,55 @@ fn documentation(rm: &ReducedModel, md: &ModelDescription) -> String {
 
 /// Writes the `.fmu` for a reduced model, atomically.
 pub fn package(rm: &ReducedModel, library: &Path, out: &Path) -> Result<ModelDescription, PackageError> {
+    let md = model_description(rm, now());
+    let doc = documentation(rm, &md);
+    write_fmu(&md, library, &rm.to_json(), &doc, out)
+}
+
+/// Writes the `.fmu` of the viscoelastic leg, atomically.
+pub fn package_leg(res: &LegResource, library: &Path, out: &Path) -> Result<ModelDescription, PackageError> {
+    let md = leg_model_description(res, now());
+    let doc = leg_documentation(res, &md);
+    write_fmu(&md, library, &res.to_json(), &doc, out)
+}
+
+fn now() -> u64 {
+    std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map(|d| d.as_secs()).unwrap_or(0)
+}
+
+fn variable_rows(md: &ModelDescription) -> String {
+    let esc = |s: &str| s.replace('&', "&amp;").replace('<', "&lt;").replace('>', "&gt;");
+    let mut rows = String::new();
+    for v in &md.variables {
+        rows.push_str(&format!(
+            "<tr><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td></tr>\n",
+            v.value_reference,
+            esc(&v.name),
+            format!("{:?}", v.causality).to_lowercase(),
+            v.declared_type.as_deref().unwrap_or(""),
+            esc(&v.description)
+        ));
+    }
+    rows
+}
+
+fn leg_documentation(res: &LegResource, md: &ModelDescription) -> String {
+    let esc = |s: &str| s.replace('&', "&amp;").replace('<', "&lt;").replace('>', "&gt;");
+    format!(
+        "<!DOCTYPE html>\n<html><head><meta charset=\"utf-8\"><title>{name}</title></head><body>\n<h1>{name}</h1>\n<p>{desc}.</p>\n\
+<p>Seed 001's leg: bones are bending beams (x anterior, z right, y from the ankle toward the knee); loads act transversely on the tibia's end nodes, and the shaker pushes at the anteromedial midshaft along the outward radial direction. Strains are bending axial strains in microstrain. Mesh {mesh:?} (stations, tie-ins, layers), content hash <code>{hash}</code>.</p>\n\
+<p>All parameters are tunable: a change rebuilds the state space (the relaxing-spring internal variables carry over) before the next step. Defaults are seed run 8.</p>\n\
+<table border=\"1\"><tr><th>vr</th><th>name</th><th>causality</th><th>type</th><th>description</th></tr>\n{rows}</table>\n</body></html>\n",
+        name = esc(&md.model_name),
+        desc = esc(&md.description),
+        mesh = res.mesh,
+        hash = res.content_hash,
+        rows = variable_rows(md),
+    )
+}
+
+fn write_fmu(md: &ModelDescription, library: &Path, resource: &str, doc: &str, out: &Path) -> Result<ModelDescription, PackageError> {
     let io = |e: std::io::Error| PackageError::Io(format!("{}: {e}", out.display()));
-    let now = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map(|d| d.as_secs()).unwrap_or(0);
-    let md = model_description(rm, now);
     let xml = md.to_xml().map_err(|e| PackageError::ModelDescription(e.to_string()))?;
     let so = std::fs::read(library).map_err(|e| PackageError::Io(format!("{}: {e}", library.display())))?;
     let dir = out.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
@@ -205,8 +283,8 @@ pub fn package(rm: &ReducedModel, library: &Path, out: &Path) -> Result<ModelDes
         for (name, bytes) in [
             ("modelDescription.xml", xml.as_bytes()),
             (&format!("binaries/linux64/{MODEL_IDENTIFIER}.so") as &str, &so[..]),
-            (&format!("resources/{RESOURCE_FILE}"), rm.to_json().as_bytes()),
-            ("documentation/index.html", documentation(rm, &md).as_bytes()),
+            (&format!("resources/{RESOURCE_FILE}"), resource.as_bytes()),
+            ("documentation/index.html", doc.as_bytes()),
         ] {
             let mode = if name.ends_with(".so") { 0o755 } else { 0o644 };
             zip.start_file(name, opts.unix_permissions(mode)).map_err(zerr)?;
@@ -215,5 +293,5 @@ pub fn package(rm: &ReducedModel, library: &Path, out: &Path) -> Result<ModelDes
         zip.finish().map_err(zerr)?;
     }
     tmp.persist(out).map_err(|e| io(e.error))?;
-    Ok(md)
+    Ok(md.clone())
 }

@@ -17,7 +17,6 @@ use std::ptr;
 use instance::{allowed, log_raw, Instance, CATEGORIES, FATAL, INITIALIZATION_MODE, INSTANTIATED, STEP_COMPLETE, TERMINATED};
 use tibiafmu::cosim::Slave;
 use tibiafmu::fmi2::*;
-use tibiafmu::reduced_model::ReducedModel;
 
 /// Name of the reduced model inside `resources/`.
 pub const RESOURCE_FILE: &str = "reduced.json";
@@ -158,20 +157,16 @@ unsafe fn instantiate(
         Ok(t) => t,
         Err(e) => return fail(&format!("cannot read the reduced model {}: {e}", file.display())),
     };
-    let rm = match ReducedModel::from_json(&text) {
+    let (slave, hash) = match Slave::from_resource(&text) {
         Ok(r) => r,
         Err(e) => return fail(&format!("corrupt reduced model {}: {e}", file.display())),
     };
-    let expected = guid_from_hash(&rm.content_hash);
+    let expected = guid_from_hash(&hash);
     if guid != expected {
         return fail(&format!(
             "GUID {guid} does not match the resources' {expected} (modelDescription.xml and resources/ come from different packagings)"
         ));
     }
-    let slave = match Slave::new(rm) {
-        Ok(s) => s,
-        Err(e) => return fail(&format!("reduced model rejected: {e}")),
-    };
     let inst = Box::new(Instance {
         name,
         callbacks: cb,
@@ -226,7 +221,9 @@ pub unsafe extern "C" fn fmi2EnterInitializationMode(c: fmi2Component) -> fmi2St
 #[no_mangle]
 pub unsafe extern "C" fn fmi2ExitInitializationMode(c: fmi2Component) -> fmi2Status {
     with_instance(c, "fmi2ExitInitializationMode", allowed::EXIT_INITIALIZATION_MODE, |inst| {
-        inst.slave.initialize();
+        if let Err(e) = inst.slave.initialize() {
+            return inst.fail("fmi2ExitInitializationMode", &e.to_string());
+        }
         inst.state = STEP_COMPLETE;
         inst.event(&format!("fmi2ExitInitializationMode: stepping from t = {}", inst.slave.time()));
         fmi2OK
