@@ -54,7 +54,13 @@ impl LegParameters {
             law.validate().map_err(|e| LegError::Law(format!("{name}: {e}")))?;
         }
         self.supports.validate().map_err(|e| LegError::Law(format!("support: {e}")))?;
-        Ok(LegRun { run: 0, bone: self.bone, flesh: Some(self.flesh), ligament: Some(self.ligament), ends: EndConditions::Elastic(self.supports) })
+        Ok(LegRun {
+            run: 0,
+            bone: self.bone,
+            flesh: Some(self.flesh),
+            ligament: Some(self.ligament),
+            ends: EndConditions::Elastic(self.supports),
+        })
     }
 }
 
@@ -117,15 +123,16 @@ impl LegResource {
         let mut gauge_rows = Vec::new();
         for g in &subject.gauges {
             let yg = subject.stations[g.station].y;
-            let st = (0..model.mesh.y.len()).min_by(|&a, &b| (model.mesh.y[a] - yg).abs().total_cmp(&(model.mesh.y[b] - yg).abs())).unwrap_or(0);
+            let st =
+                (0..model.mesh.y.len()).min_by(|&a, &b| (model.mesh.y[a] - yg).abs().total_cmp(&(model.mesh.y[b] - yg).abs())).unwrap_or(0);
             gauges.push(g.name.clone());
             gauge_rows.push(red.project(&model.tibia_axial_strain(st, g.point)).as_slice().to_vec());
         }
         let sensors = vec!["drive_point".to_string(), "skin".to_string()];
-        let sensor_rows = vec![red.project(&test.sensor(crate::leg_frf::SensorSite::Bone)?).as_slice().to_vec(), red
-            .project(&test.sensor(crate::leg_frf::SensorSite::Skin)?)
-            .as_slice()
-            .to_vec()];
+        let sensor_rows = vec![
+            red.project(&test.sensor(crate::leg_frf::SensorSite::Bone)?).as_slice().to_vec(),
+            red.project(&test.sensor(crate::leg_frf::SensorSite::Skin)?).as_slice().to_vec(),
+        ];
         let mut res = LegResource {
             format: FORMAT.into(),
             version: VERSION,

@@ -101,7 +101,14 @@ pub fn leg_variables(res: &LegResource) -> Vec<Variable> {
         v.push(var(name.to_string(), desc.to_string(), Role::Parameter, unit, Some(value), Some(0.0)));
     }
     for g in &res.gauges {
-        v.push(var(format!("{g}.axial"), format!("axial strain at tibia gauge {g} (bending of the leg's beam)"), Role::Output, "ustrain", None, None));
+        v.push(var(
+            format!("{g}.axial"),
+            format!("axial strain at tibia gauge {g} (bending of the leg's beam)"),
+            Role::Output,
+            "ustrain",
+            None,
+            None,
+        ));
     }
     for s in &res.sensors {
         v.push(var(
@@ -336,8 +343,11 @@ impl LegSlave {
     }
 
     pub fn reset(&mut self) -> Result<(), SlaveError> {
-        self.params = params_to_vec(&self.res.defaults);
-        self.ss = None;
+        let defaults = params_to_vec(&self.res.defaults);
+        if defaults != self.params {
+            self.params = defaults;
+            self.ss = None;
+        }
         self.x.fill(0.0);
         self.inputs.fill(0.0);
         self.slopes.fill(0.0);
@@ -353,7 +363,9 @@ impl LegSlave {
         b.extend_from_slice(&SNAPSHOT_VERSION.to_le_bytes());
         b.extend_from_slice(&(self.inputs.len() as u32).to_le_bytes());
         b.extend_from_slice(&(self.x.len() as u32).to_le_bytes());
-        for v in std::iter::once(&self.time).chain(self.inputs.iter()).chain(self.slopes.iter()).chain(self.params.iter()).chain(self.x.iter()) {
+        for v in
+            std::iter::once(&self.time).chain(self.inputs.iter()).chain(self.slopes.iter()).chain(self.params.iter()).chain(self.x.iter())
+        {
             b.extend_from_slice(&v.to_le_bytes());
         }
         b
@@ -370,7 +382,11 @@ impl LegSlave {
         }
         let (ni, nx) = (word(12) as usize, word(16) as usize);
         if ni != self.inputs.len() || nx != self.x.len() {
-            return Err(err(format!("state is for {ni} inputs and {nx} states, this model has {} and {}", self.inputs.len(), self.x.len())));
+            return Err(err(format!(
+                "state is for {ni} inputs and {nx} states, this model has {} and {}",
+                self.inputs.len(),
+                self.x.len()
+            )));
         }
         let need = 20 + 8 * (1 + 2 * ni + PARAMETERS.len() + nx);
         if b.len() != need {

@@ -722,8 +722,14 @@ fn run(cli: Cli) -> Result<()> {
         }
         Command::Package { model: args, which, leg_mesh, leg_training_step, leg_tolerance, output, library, .. } if which == "leg" => {
             let subject = load_subject(&args.subject)?;
-            let d: Vec<usize> = leg_mesh.split(',').map(|x| x.trim().parse()).collect::<Result<_, _>>().context("--leg-mesh must be STATIONS,AROUND,LAYERS")?;
-            let [stations, around, layers] = d[..] else { anyhow::bail!("--leg-mesh must be three numbers STATIONS,AROUND,LAYERS, found `{leg_mesh}`") };
+            let d: Vec<usize> = leg_mesh
+                .split(',')
+                .map(|x| x.trim().parse())
+                .collect::<Result<_, _>>()
+                .context("--leg-mesh must be STATIONS,AROUND,LAYERS")?;
+            let [stations, around, layers] = d[..] else {
+                anyhow::bail!("--leg-mesh must be three numbers STATIONS,AROUND,LAYERS, found `{leg_mesh}`")
+            };
             if !(leg_training_step.is_finite() && leg_training_step > 0.0) {
                 anyhow::bail!("--leg-training-step must be a positive number of Hz, found {leg_training_step}");
             }
@@ -752,7 +758,12 @@ fn run(cli: Cli) -> Result<()> {
             } else {
                 println!(
                     "wrote {} (leg, GUID {}, {} inputs, {} outputs, {} parameters, {} reduced coordinates)",
-                    output.display(), md.guid, summary["inputs"], summary["outputs"], summary["parameters"], res.size
+                    output.display(),
+                    md.guid,
+                    summary["inputs"],
+                    summary["outputs"],
+                    summary["parameters"],
+                    res.size
                 );
             }
         }

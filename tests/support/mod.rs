@@ -28,6 +28,7 @@ pub fn fmu_library() -> PathBuf {
 }
 
 /// The default subject packaged as an FMU (once per test binary).
+#[allow(dead_code)]
 pub fn default_fmu() -> PathBuf {
     static FMU: OnceLock<PathBuf> = OnceLock::new();
     FMU.get_or_init(|| {
@@ -38,6 +39,28 @@ pub fn default_fmu() -> PathBuf {
         let out = dir.join(format!("default-{}.fmu", std::process::id()));
         tibiafmu::package::package(&rm, &fmu_library(), &out).unwrap();
         out
+    })
+    .clone()
+}
+
+/// The training settings of the test leg FMU: every 50 Hz to 1.2 kHz, singular values to
+/// 1e-3 (the CLI's defaults; 140 coordinates on the seed mesh).
+pub fn leg_settings() -> tibiafmu::leg_reduction::ReductionSettings {
+    tibiafmu::leg_reduction::ReductionSettings { frequencies: (0..=24).map(|i| 50.0 * i as f64).collect(), tolerance: 1e-3 }
+}
+
+/// The default subject's viscoelastic leg packaged as an FMU (once per test binary).
+#[allow(dead_code)]
+pub fn leg_fmu() -> (PathBuf, tibiafmu::leg_fmu::LegResource) {
+    static FMU: OnceLock<(PathBuf, tibiafmu::leg_fmu::LegResource)> = OnceLock::new();
+    FMU.get_or_init(|| {
+        let s = tibiafmu::default_subject::subject();
+        let res = tibiafmu::leg_fmu::LegResource::build(&s, tibiafmu::leg_mesh::MeshDensity::SEED, &leg_settings()).unwrap();
+        let dir = target_dir().join("test-fmus");
+        std::fs::create_dir_all(&dir).unwrap();
+        let out = dir.join(format!("leg-{}.fmu", std::process::id()));
+        tibiafmu::package::package_leg(&res, &fmu_library(), &out).unwrap();
+        (out, res)
     })
     .clone()
 }

@@ -1,0 +1,151 @@
+//! The leg variant of the FMU through its C ABI (the libloading driver as master): the
+//! time-domain response reproduces the frequency-domain FRF of the same reduced leg, tunable
+//! parameters change the response as the FRF says, invalid laws are refused with fmi2Error.
+
+mod support;
+
+use nalgebra::{Complex, DMatrix};
+use tibiafmu::driver::{Instance, LoadedFmu};
+use tibiafmu::johnson_runs::LegRun;
+use tibiafmu::leg_fmu::LegResource;
+use tibiafmu::leg_model::coefficients;
+
+type C = Complex<f64>;
+
+/// Drive-point accelerance of the resource's reduced arrays, solved in the frequency domain
+/// (`−ω² s·D(jω)⁻¹ b`, `D = Σ c_g(jω) A_g`): independent of the FMU's state space.
+fn frf(res: &LegResource, run: &LegRun, f_hz: &[f64]) -> Vec<f64> {
+    let a = res.array_matrices();
+    let k = res.inputs.iter().position(|n| n == "shaker.force").unwrap();
+    let b = DMatrix::from_fn(res.size, 1, |i, _| C::new(res.input_columns[k][i], 0.0));
+    let s = &res.sensor_rows[0];
+    f_hz.iter()
+        .map(|&f| {
+            let w = std::f64::consts::TAU * f;
+            let c = coefficients(run, C::new(0.0, w));
+            let d = DMatrix::from_fn(res.size, res.size, |i, j| (0..8).map(|g| c[g] * a[g][(i, j)]).sum::<C>());
+            let u = d.lu().solve(&b).unwrap();
+            ((0..res.size).map(|i| u[(i, 0)] * s[i]).sum::<C>() * (-(w * w))).norm()
+        })
+        .collect()
+}
+
+/// Steady-state amplitude of `drive_point.acceleration` under a unit sine of `f` on
+/// `shaker.force`, through the ABI (h = 20 µs, input slopes so the sine is linear between
+/// samples, exactly integrated): least-squares fit over the last 50 ms of 150 ms.
+fn stepped_sine(fmu: &LoadedFmu, inst: &Instance, f: f64) -> f64 {
+    let (u, y, h) = (fmu.vr("shaker.force").unwrap(), fmu.vr("drive_point.acceleration").unwrap(), 2e-5);
+    let w = std::f64::consts::TAU * f;
+    let (mut ss, mut sc, mut cc, mut ys, mut yc) = (0.0, 0.0, 0.0, 0.0, 0.0);
+    let t0 = inst.last_successful_time().unwrap_or(0.0);
+    let mut v = [0.0];
+    for k in 0..7500 {
+        let t = t0 + k as f64 * h;
+        inst.set_real(&[u], &[(w * (t - t0)).sin()]).unwrap();
+        inst.set_real_input_derivatives(&[u], &[1], &[((w * (t + h - t0)).sin() - (w * (t - t0)).sin()) / h]).unwrap();
+        inst.do_step(t, h).unwrap();
+        if k as f64 * h > 0.1 {
+            inst.get_real(&[y], &mut v).unwrap();
+            let (s, c) = (w * (t + h - t0)).sin_cos();
+            ss += s * s;
+            sc += s * c;
+            cc += c * c;
+            ys += v[0] * s;
+            yc += v[0] * c;
+        }
+    }
+    let det = ss * cc - sc * sc;
+    let (p, q) = ((ys * cc - yc * sc) / det, (yc * ss - ys * sc) / det);
+    (p * p + q * q).sqrt()
+}
+
+#[test]
+fn time_domain_through_the_abi_reproduces_the_frf_and_parameters_retune_it() {
+    // Tolerances from the issue: peak frequency within 1 %, amplitudes (and so the peak's)
+    // within 3 %. The FMU steps its state space exactly, so the only differences are the
+    // 50 ms fit window and a transient not fully decayed after 100 ms.
+    let (path, res) = support::leg_fmu();
+    let fmu = LoadedFmu::open(&path).unwrap();
+    let run = res.defaults.run().unwrap();
+    let fine: Vec<f64> = (20..=1000).map(|f| f as f64).collect();
+    let a = frf(&res, &run, &fine);
+    let i = (0..a.len()).max_by(|&x, &y| a[x].total_cmp(&a[y])).unwrap();
+    // refine the FRF peak on a 0.01 Hz grid
+    let local: Vec<f64> = (-100..=100).map(|k| fine[i] + 0.01 * k as f64).collect();
+    let al = frf(&res, &run, &local);
+    let j = (0..al.len()).max_by(|&x, &y| al[x].total_cmp(&al[y])).unwrap();
+    let (top, peak) = (local[j], al[j]);
+    let inst = fmu.instantiate("leg", false).unwrap();
+    inst.setup_experiment(0.0, None).unwrap();
+    inst.enter_initialization_mode().unwrap();
+    inst.exit_initialization_mode().unwrap();
+    let rest = inst.get_state().unwrap();
+    let d = 0.02 * top;
+    let freqs: Vec<f64> = (-2..=2).map(|k| top + d * k as f64).collect();
+    let mut amp = Vec::new();
+    for &f in &freqs {
+        inst.set_state(&rest).unwrap();
+        amp.push(stepped_sine(&fmu, &inst, f));
+    }
+    let amp_fd = frf(&res, &run, &freqs);
+    for k in 0..freqs.len() {
+        eprintln!("{:.2} Hz: FMU {:.5} FRF {:.5} ({:+.3} %)", freqs[k], amp[k], amp_fd[k], 100.0 * (amp[k] / amp_fd[k] - 1.0));
+        assert!((amp[k] / amp_fd[k] - 1.0).abs() < 0.03, "{} Hz: FMU {} vs FRF {}", freqs[k], amp[k], amp_fd[k]);
+    }
+    // peak of the parabola through the three middle amplitudes
+    let (y0, y1, y2) = (amp[1], amp[2], amp[3]);
+    let dv = 0.5 * (y0 - y2) / (y0 - 2.0 * y1 + y2);
+    let f_peak = top + d * dv;
+    let a_peak = y1 - 0.25 * (y0 - y2) * dv;
+    eprintln!("peak: FMU {f_peak:.2} Hz {a_peak:.5}, FRF {top:.2} Hz {peak:.5}");
+    assert!((f_peak / top - 1.0).abs() < 0.01, "peak frequency {f_peak} vs {top} Hz");
+    assert!((a_peak / peak - 1.0).abs() < 0.03, "peak amplitude {a_peak} vs {peak}");
+
+    // a tunable parameter set after initialization: the support springs four times stiffer
+    // change the response at the old peak, and the FMU follows the FRF of the new parameters
+    let mut p = res.defaults;
+    p.supports.translational *= 4.0;
+    p.flesh.b1 *= 2.0;
+    inst.set_state(&rest).unwrap();
+    inst.set_real(&[fmu.vr("support.translational_stiffness").unwrap()], &[p.supports.translational]).unwrap();
+    inst.set_real(&[fmu.vr("flesh.B1").unwrap()], &[p.flesh.b1]).unwrap();
+    let retuned = stepped_sine(&fmu, &inst, top);
+    let want = frf(&res, &p.run().unwrap(), &[top])[0];
+    eprintln!("retuned at {top:.2} Hz: FMU {retuned:.5} FRF {want:.5} (was {peak:.5})");
+    assert!((want / peak - 1.0).abs() > 0.05, "the retune should move the response: {want} vs {peak}");
+    assert!((retuned / want - 1.0).abs() < 0.03, "retuned: FMU {retuned} vs FRF {want}");
+    inst.free_state(rest).unwrap();
+}
+
+#[test]
+fn invalid_laws_and_values_are_refused_with_fmi2_error() {
+    let (path, res) = support::leg_fmu();
+    let fmu = LoadedFmu::open(&path).unwrap();
+    assert_eq!(fmu.md.variables.iter().filter(|v| v.name.starts_with("support.")).count(), 4);
+    // B1 below B2: the law is refused when initialization ends, naming the tissue
+    let inst = fmu.instantiate("bad", true).unwrap();
+    inst.enter_initialization_mode().unwrap();
+    inst.set_real(&[fmu.vr("flesh.B1").unwrap()], &[0.5 * res.defaults.flesh.b2]).unwrap();
+    assert!(inst.exit_initialization_mode().is_err());
+    assert!(inst.messages().iter().any(|m| m.contains("flesh") && m.contains("B1")), "{:?}", inst.messages());
+    // once in the error state, steps keep failing until reset
+    assert!(inst.do_step(0.0, 1e-3).is_err());
+    inst.reset().unwrap();
+    inst.enter_initialization_mode().unwrap();
+    // negative and non-finite values refused at once
+    assert!(inst.set_real(&[fmu.vr("support.translational_damping").unwrap()], &[-1.0]).is_err());
+    inst.reset().unwrap();
+    inst.enter_initialization_mode().unwrap();
+    assert!(inst.set_real(&[fmu.vr("knee.force.x").unwrap()], &[f64::NAN]).is_err());
+    inst.reset().unwrap();
+    inst.enter_initialization_mode().unwrap();
+    inst.exit_initialization_mode().unwrap();
+    // a knee force bends the tibia: nonzero gauge strain after a few steps
+    inst.set_real(&[fmu.vr("knee.force.x").unwrap()], &[100.0]).unwrap();
+    for k in 0..20 {
+        inst.do_step(k as f64 * 1e-4, 1e-4).unwrap();
+    }
+    let mut v = [0.0];
+    inst.get_real(&[fmu.vr("anteromedial_midshaft.axial").unwrap()], &mut v).unwrap();
+    assert!(v[0].is_finite() && v[0].abs() > 1e-3, "{}", v[0]);
+}
