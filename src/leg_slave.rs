@@ -285,7 +285,11 @@ impl LegSlave {
     /// Exact step of h: inputs held, or linear with the set slopes (first-order hold).
     pub fn do_step(&mut self, h: f64) -> Result<(), SlaveError> {
         self.rebuild()?;
-        if self.step.as_ref().map(|s| s.h) != Some(h) {
+        // masters compute h as a difference of times, which wobbles in the last bits from step
+        // to step: a step within 1e-10 relative of the cached one reuses its exponential
+        // (the state error is below 1e-10 ωh, far under any output's resolution)
+        let same = |s: &LtiStep| (s.h - h).abs() <= 1e-10 * h;
+        if !self.step.as_ref().is_some_and(same) {
             let st = self.ss.as_ref().expect("built").lti.discretise(h).map_err(SlaveError::Invalid)?;
             self.step = Some(st);
         }

@@ -31,15 +31,15 @@ fn frf(res: &LegResource, run: &LegRun, f_hz: &[f64]) -> Vec<f64> {
 }
 
 /// Steady-state amplitude of `drive_point.acceleration` under a unit sine of `f` on
-/// `shaker.force`, through the ABI (h = 20 µs, input slopes so the sine is linear between
+/// `shaker.force`, through the ABI (h = 50 µs, input slopes so the sine is linear between
 /// samples, exactly integrated): least-squares fit over the last 50 ms of 150 ms.
 fn stepped_sine(fmu: &LoadedFmu, inst: &Instance, f: f64) -> f64 {
-    let (u, y, h) = (fmu.vr("shaker.force").unwrap(), fmu.vr("drive_point.acceleration").unwrap(), 2e-5);
+    let (u, y, h) = (fmu.vr("shaker.force").unwrap(), fmu.vr("drive_point.acceleration").unwrap(), 5e-5);
     let w = std::f64::consts::TAU * f;
     let (mut ss, mut sc, mut cc, mut ys, mut yc) = (0.0, 0.0, 0.0, 0.0, 0.0);
     let t0 = inst.last_successful_time().unwrap_or(0.0);
     let mut v = [0.0];
-    for k in 0..7500 {
+    for k in 0..3000 {
         let t = t0 + k as f64 * h;
         inst.set_real(&[u], &[(w * (t - t0)).sin()]).unwrap();
         inst.set_real_input_derivatives(&[u], &[1], &[((w * (t + h - t0)).sin() - (w * (t - t0)).sin()) / h]).unwrap();

@@ -43,6 +43,7 @@ fn fmpy_and_libcosim_run_the_fmu_like_the_in_process_simulation() {
             .arg("-o")
             .arg(out));
     }
+    let (leg_fmu, leg_inputs, leg_ref) = leg_references(&target.join("test-fmus"));
     let out = Command::new(&python)
         .args(["-m", "pytest", "-q", "-p", "no:cacheprovider"])
         .arg(root.join("tests/python"))
@@ -50,9 +51,49 @@ fn fmpy_and_libcosim_run_the_fmu_like_the_in_process_simulation() {
         .env("TIBIAFMU_LOADS", &loads)
         .env("TIBIAFMU_REF_FOH", &foh)
         .env("TIBIAFMU_REF_ZOH", &zoh)
+        .env("TIBIAFMU_LEG_FMU", &leg_fmu)
+        .env("TIBIAFMU_LEG_INPUTS", &leg_inputs)
+        .env("TIBIAFMU_LEG_REF", &leg_ref)
         .output()
         .unwrap();
     let text = format!("{}\n{}", String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr));
     println!("{text}");
     assert!(out.status.success(), "pytest failed:\n{text}");
+}
+
+/// The leg FMU, an input table (a 300 Hz shaker sine of 10 N and a 50 N knee force from
+/// 20 ms, rows at every 0.2 ms step) and the in-process leg slave's gauge strains under it
+/// with the inputs held over each step (what fmpy and libcosim do without derivatives).
+fn leg_references(dir: &Path) -> (std::path::PathBuf, std::path::PathBuf, std::path::PathBuf) {
+    let (fmu, res) = support::leg_fmu();
+    let mut slave = tibiafmu::leg_slave::LegSlave::new(res.clone()).unwrap();
+    let vars = slave.variables().to_vec();
+    let vr = |n: &str| vars.iter().position(|v| v.name == n).unwrap();
+    let outs: Vec<usize> = (0..vars.len()).filter(|&i| vars[i].name.ends_with(".axial")).collect();
+    let (h, n) = (2e-4, 500);
+    let u = |t: f64| [10.0 * (std::f64::consts::TAU * 300.0 * t).sin(), if t >= 0.02 { 50.0 } else { 0.0 }];
+    let mut inputs = String::from("time,shaker.force,knee.force.x\n");
+    let mut reference = format!("t,{}\n", outs.iter().map(|&i| vars[i].name.clone()).collect::<Vec<_>>().join(","));
+    slave.initialize().unwrap();
+    let mut row = |slave: &mut tibiafmu::leg_slave::LegSlave, t: f64| {
+        let vals: Vec<String> = outs.iter().map(|&i| format!("{:e}", slave.get(i).unwrap())).collect();
+        format!("{t:e},{}\n", vals.join(","))
+    };
+    reference.push_str(&row(&mut slave, 0.0));
+    for k in 0..=n {
+        let t = k as f64 * h;
+        let [a, b] = u(t);
+        inputs.push_str(&format!("{t:e},{a:e},{b:e}\n"));
+        if k < n {
+            slave.set(vr("shaker.force"), a).unwrap();
+            slave.set(vr("knee.force.x"), b).unwrap();
+            slave.do_step(h).unwrap();
+            reference.push_str(&row(&mut slave, (k + 1) as f64 * h));
+        }
+    }
+    let (pi, pr) = (dir.join("leg_inputs.csv"), dir.join("leg_ref.csv"));
+    std::fs::create_dir_all(dir).unwrap();
+    std::fs::write(&pi, inputs).unwrap();
+    std::fs::write(&pr, reference).unwrap();
+    (fmu, pi, pr)
 }
