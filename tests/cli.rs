@@ -1,6 +1,8 @@
 //! The `tibiafmu` command line as users call it: one JSON document on stdout with `--json`,
 //! clear errors (exit code 1, no panic) on bad input.
 
+mod support;
+
 use std::process::Command;
 
 fn tibiafmu(args: &[&str]) -> (i32, String, String) {
@@ -123,4 +125,26 @@ fn frf_json_tibia_and_leg_runs() {
     let (code, _, err) = tibiafmu(&["frf", "--run", "4", "--mesh", "11,3,2", "--json"]);
     assert_eq!(code, 1);
     assert!(err.contains("around >= 6"), "{err}");
+}
+
+#[test]
+fn package_the_leg_variant() {
+    // the command; the JSON summary counts 9 inputs, 16 parameters and the outputs
+    // (one axial strain per gauge, two accelerometers), and a bad --model is a clear error
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("leg.fmu");
+    let lib = support::fmu_library();
+    let (o, l) = (out.to_str().unwrap(), lib.to_str().unwrap());
+    let v = json(&["package", "--subject", "default", "--model", "leg", "-o", o, "--library", l, "--json"]);
+    assert_eq!(v["model"], "leg");
+    assert_eq!(v["inputs"], 9);
+    assert_eq!(v["parameters"], 16);
+    let gauges = tibiafmu::default_subject::subject().gauges.len() as u64;
+    assert_eq!(v["outputs"].as_u64().unwrap(), gauges + 2);
+    assert!(out.is_file());
+    let fmu = tibiafmu::driver::LoadedFmu::open(&out).unwrap();
+    assert_eq!(fmu.md.guid, v["guid"].as_str().unwrap());
+    let (code, _, err) = tibiafmu(&["package", "--model", "knee", "-o", o, "--library", l]);
+    assert_eq!(code, 1);
+    assert!(err.contains("--model must be `tibia` or `leg`"), "{err}");
 }
