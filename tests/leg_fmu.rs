@@ -149,3 +149,23 @@ fn invalid_laws_and_values_are_refused_with_fmi2_error() {
     inst.get_real(&[fmu.vr("anteromedial_midshaft.axial").unwrap()], &mut v).unwrap();
     assert!(v[0].is_finite() && v[0].abs() > 1e-3, "{}", v[0]);
 }
+
+#[test]
+fn the_fmu_resource_matches_the_unreduced_leg() {
+    // The FMU's reduced arrays (basis trained on runs 6 and 8 for all nine inputs) against
+    // the unreduced banded solve of run 8 (the FMU's defaults), drive-point accelerance every
+    // 5 Hz to 1 kHz: within 1 % of the peak (the reduced-vs-unreduced tolerance).
+    // Measured: 0.002 %. With the time-domain test above this ties the FMU's stepped response
+    // to the unreduced FRF.
+    let (_, res) = support::leg_fmu();
+    let s = tibiafmu::default_subject::subject();
+    let t = tibiafmu::leg_frf::LegTest::new(&s, tibiafmu::leg_mesh::MeshDensity::SEED, false, "anteromedial_midshaft").unwrap();
+    let run = res.defaults.run().unwrap();
+    let f: Vec<f64> = (1..=200).map(|i| 5.0 * i as f64).collect();
+    let full = t.model.full_frf(&run, &t.drive, &t.drive, None, &f).unwrap();
+    let red = frf(&res, &run, &f);
+    let amax = full.accelerance.iter().cloned().fold(0.0, f64::max);
+    let worst = (0..f.len()).map(|i| (red[i] - full.accelerance[i]).abs()).fold(0.0, f64::max) / amax;
+    eprintln!("{} coordinates: max |reduced| - |unreduced| {:.4} % of the peak", res.size, 100.0 * worst);
+    assert!(worst < 0.01, "{worst}");
+}
