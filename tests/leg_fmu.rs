@@ -32,19 +32,20 @@ fn frf(res: &LegResource, run: &LegRun, f_hz: &[f64]) -> Vec<f64> {
 
 /// Steady-state amplitude of `drive_point.acceleration` under a unit sine of `f` on
 /// `shaker.force`, through the ABI (h = 50 µs, input slopes so the sine is linear between
-/// samples, exactly integrated): least-squares fit over the last 50 ms of 150 ms.
-fn stepped_sine(fmu: &LoadedFmu, inst: &Instance, f: f64) -> f64 {
+/// samples, exactly integrated): least-squares fit over the last 50 ms after `settle` s.
+fn stepped_sine(fmu: &LoadedFmu, inst: &Instance, f: f64, settle: f64) -> f64 {
     let (u, y, h) = (fmu.vr("shaker.force").unwrap(), fmu.vr("drive_point.acceleration").unwrap(), 5e-5);
     let w = std::f64::consts::TAU * f;
     let (mut ss, mut sc, mut cc, mut ys, mut yc) = (0.0, 0.0, 0.0, 0.0, 0.0);
     let t0 = inst.last_successful_time().unwrap_or(0.0);
     let mut v = [0.0];
-    for k in 0..3000 {
+    let steps = ((settle + 0.05) / h).round() as usize;
+    for k in 0..steps {
         let t = t0 + k as f64 * h;
         inst.set_real(&[u], &[(w * (t - t0)).sin()]).unwrap();
         inst.set_real_input_derivatives(&[u], &[1], &[((w * (t + h - t0)).sin() - (w * (t - t0)).sin()) / h]).unwrap();
         inst.do_step(t, h).unwrap();
-        if k as f64 * h > 0.1 {
+        if k as f64 * h > settle {
             inst.get_real(&[y], &mut v).unwrap();
             let (s, c) = (w * (t + h - t0)).sin_cos();
             ss += s * s;
@@ -69,37 +70,52 @@ fn time_domain_through_the_abi_reproduces_the_frf_and_parameters_retune_it() {
     let run = res.defaults.run().unwrap();
     let fine: Vec<f64> = (20..=1000).map(|f| f as f64).collect();
     let a = frf(&res, &run, &fine);
-    let i = (0..a.len()).max_by(|&x, &y| a[x].total_cmp(&a[y])).unwrap();
-    // refine the FRF peak on a 0.01 Hz grid
-    let local: Vec<f64> = (-100..=100).map(|k| fine[i] + 0.01 * k as f64).collect();
-    let al = frf(&res, &run, &local);
-    let j = (0..al.len()).max_by(|&x, &y| al[x].total_cmp(&al[y])).unwrap();
-    let (top, peak) = (local[j], al[j]);
+    let amax = a.iter().cloned().fold(0.0, f64::max);
+    // every peak above 20 % of the largest (run 8: A, B, C), refined on a 0.01 Hz grid
+    let tops: Vec<(f64, f64)> = (1..a.len() - 1)
+        .filter(|&i| a[i] > a[i - 1] && a[i] >= a[i + 1] && a[i] > 0.2 * amax)
+        .map(|i| {
+            let local: Vec<f64> = (-100..=100).map(|k| fine[i] + 0.01 * k as f64).collect();
+            let al = frf(&res, &run, &local);
+            let j = (0..al.len()).max_by(|&x, &y| al[x].total_cmp(&al[y])).unwrap();
+            (local[j], al[j])
+        })
+        .collect();
+    assert!(tops.len() >= 3, "run 8 shows peaks A, B, C: {tops:?}");
     let inst = fmu.instantiate("leg", false).unwrap();
     inst.setup_experiment(0.0, None).unwrap();
     inst.enter_initialization_mode().unwrap();
     inst.exit_initialization_mode().unwrap();
     let rest = inst.get_state().unwrap();
-    let d = 0.02 * top;
-    let freqs: Vec<f64> = (-2..=2).map(|k| top + d * k as f64).collect();
-    let mut amp = Vec::new();
-    for &f in &freqs {
-        inst.set_state(&rest).unwrap();
-        amp.push(stepped_sine(&fmu, &inst, f));
+    for &(top, peak) in &tops {
+        // 25 periods or 100 ms to settle; points 2 % apart across the peak
+        let settle = (25.0 / top).max(0.1);
+        let d = 0.02 * top;
+        let freqs: Vec<f64> = (-2..=2).map(|k| top + d * k as f64).collect();
+        let mut amp = Vec::new();
+        for &f in &freqs {
+            inst.set_state(&rest).unwrap();
+            amp.push(stepped_sine(&fmu, &inst, f, settle));
+        }
+        let amp_fd = frf(&res, &run, &freqs);
+        for k in 0..freqs.len() {
+            eprintln!("{:.2} Hz: FMU {:.5} FRF {:.5} ({:+.3} %)", freqs[k], amp[k], amp_fd[k], 100.0 * (amp[k] / amp_fd[k] - 1.0));
+            assert!((amp[k] / amp_fd[k] - 1.0).abs() < 0.03, "{} Hz: FMU {} vs FRF {}", freqs[k], amp[k], amp_fd[k]);
+        }
+        // peak of the parabola through the three middle amplitudes
+        let (y0, y1, y2) = (amp[1], amp[2], amp[3]);
+        let dv = 0.5 * (y0 - y2) / (y0 - 2.0 * y1 + y2);
+        let f_peak = top + d * dv;
+        let a_peak = y1 - 0.25 * (y0 - y2) * dv;
+        eprintln!(
+            "peak: FMU {f_peak:.2} Hz {a_peak:.5}, FRF {top:.2} Hz {peak:.5} ({:+.3} %, {:+.3} %)",
+            100.0 * (f_peak / top - 1.0),
+            100.0 * (a_peak / peak - 1.0)
+        );
+        assert!((f_peak / top - 1.0).abs() < 0.01, "peak frequency {f_peak} vs {top} Hz");
+        assert!((a_peak / peak - 1.0).abs() < 0.03, "peak amplitude {a_peak} vs {peak}");
     }
-    let amp_fd = frf(&res, &run, &freqs);
-    for k in 0..freqs.len() {
-        eprintln!("{:.2} Hz: FMU {:.5} FRF {:.5} ({:+.3} %)", freqs[k], amp[k], amp_fd[k], 100.0 * (amp[k] / amp_fd[k] - 1.0));
-        assert!((amp[k] / amp_fd[k] - 1.0).abs() < 0.03, "{} Hz: FMU {} vs FRF {}", freqs[k], amp[k], amp_fd[k]);
-    }
-    // peak of the parabola through the three middle amplitudes
-    let (y0, y1, y2) = (amp[1], amp[2], amp[3]);
-    let dv = 0.5 * (y0 - y2) / (y0 - 2.0 * y1 + y2);
-    let f_peak = top + d * dv;
-    let a_peak = y1 - 0.25 * (y0 - y2) * dv;
-    eprintln!("peak: FMU {f_peak:.2} Hz {a_peak:.5}, FRF {top:.2} Hz {peak:.5}");
-    assert!((f_peak / top - 1.0).abs() < 0.01, "peak frequency {f_peak} vs {top} Hz");
-    assert!((a_peak / peak - 1.0).abs() < 0.03, "peak amplitude {a_peak} vs {peak}");
+    let (top, peak) = *tops.iter().max_by(|x, y| x.1.total_cmp(&y.1)).unwrap();
 
     // a tunable parameter set after initialization: the support springs four times stiffer
     // change the response at the old peak, and the FMU follows the FRF of the new parameters
@@ -109,7 +125,7 @@ fn time_domain_through_the_abi_reproduces_the_frf_and_parameters_retune_it() {
     inst.set_state(&rest).unwrap();
     inst.set_real(&[fmu.vr("support.translational_stiffness").unwrap()], &[p.supports.translational]).unwrap();
     inst.set_real(&[fmu.vr("flesh.B1").unwrap()], &[p.flesh.b1]).unwrap();
-    let retuned = stepped_sine(&fmu, &inst, top);
+    let retuned = stepped_sine(&fmu, &inst, top, 0.1);
     let want = frf(&res, &p.run().unwrap(), &[top])[0];
     eprintln!("retuned at {top:.2} Hz: FMU {retuned:.5} FRF {want:.5} (was {peak:.5})");
     assert!((want / peak - 1.0).abs() > 0.05, "the retune should move the response: {want} vs {peak}");
