@@ -185,3 +185,26 @@ fn the_fmu_resource_matches_the_unreduced_leg() {
     eprintln!("{} coordinates: max |reduced| - |unreduced| {:.4} % of the peak", res.size, 100.0 * worst);
     assert!(worst < 0.01, "{worst}");
 }
+
+#[test]
+fn corrupt_leg_resources_are_refused_naming_the_field() {
+    let (_, res) = support::leg_fmu();
+    let good = res.to_json();
+    assert_eq!(LegResource::from_json(&good).unwrap(), res);
+    let (slave, hash) = tibiafmu::cosim::Slave::from_resource(&good).unwrap();
+    assert!(matches!(slave, tibiafmu::cosim::Slave::Leg(_)) && hash == res.content_hash);
+    let edit = |f: &dyn Fn(&mut serde_json::Value)| {
+        let mut v: serde_json::Value = serde_json::from_str(&good).unwrap();
+        f(&mut v);
+        LegResource::from_json(&v.to_string()).unwrap_err()
+    };
+    let e = edit(&|v| v["version"] = 7.into());
+    assert!(e.starts_with("version"), "{e}");
+    let e = edit(&|v| v["gauge_rows"][0].as_array_mut().unwrap().truncate(3));
+    assert!(e.starts_with("gauge_rows[0]"), "{e}");
+    let e = edit(&|v| v["arrays"][2][5] = 1.5.into());
+    assert!(e.starts_with("content_hash"), "{e}");
+    let e = edit(&|v| v["defaults"]["flesh"]["b1"] = serde_json::Value::String("x".into()));
+    assert!(e.contains("defaults.flesh.b1"), "{e}");
+    assert!(tibiafmu::cosim::Slave::from_resource("{}").is_err());
+}

@@ -75,7 +75,7 @@ fn leg_references(dir: &Path) -> (std::path::PathBuf, std::path::PathBuf, std::p
     let mut inputs = String::from("time,shaker.force,knee.force.x\n");
     let mut reference = format!("t,{}\n", outs.iter().map(|&i| vars[i].name.clone()).collect::<Vec<_>>().join(","));
     slave.initialize().unwrap();
-    let mut row = |slave: &mut tibiafmu::leg_slave::LegSlave, t: f64| {
+    let row = |slave: &mut tibiafmu::leg_slave::LegSlave, t: f64| {
         let vals: Vec<String> = outs.iter().map(|&i| format!("{:e}", slave.get(i).unwrap())).collect();
         format!("{t:e},{}\n", vals.join(","))
     };
