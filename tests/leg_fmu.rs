@@ -208,3 +208,45 @@ fn corrupt_leg_resources_are_refused_naming_the_field() {
     assert!(e.contains("defaults.flesh.b1"), "{e}");
     assert!(tibiafmu::cosim::Slave::from_resource("{}").is_err());
 }
+
+#[test]
+fn leg_state_serialises_and_replays_bit_identically_and_sequences_are_checked() {
+    let (path, _) = support::leg_fmu();
+    let fmu = LoadedFmu::open(&path).unwrap();
+    // the shim's state machine holds for the leg too: a step before initialization is refused
+    let early = fmu.instantiate("early", false).unwrap();
+    assert!(early.do_step(0.0, 1e-4).is_err());
+    let inst = fmu.instantiate("replay", false).unwrap();
+    inst.enter_initialization_mode().unwrap();
+    inst.exit_initialization_mode().unwrap();
+    let (u, y) = (fmu.vr("shaker.force").unwrap(), fmu.vr("skin.acceleration").unwrap());
+    let g = fmu.vr("anteromedial_midshaft.axial").unwrap();
+    let run = |inst: &Instance, t0: f64| -> Vec<f64> {
+        let mut out = Vec::new();
+        let mut v = [0.0, 0.0];
+        for k in 0..50 {
+            let t = t0 + k as f64 * 1e-4;
+            inst.set_real(&[u], &[(t * 2000.0).sin()]).unwrap();
+            inst.do_step(t, 1e-4).unwrap();
+            inst.get_real(&[y, g], &mut v).unwrap();
+            out.extend_from_slice(&v);
+        }
+        out
+    };
+    run(&inst, 0.0);
+    // a retuned parameter travels with the state
+    inst.set_real(&[fmu.vr("ligament.B3").unwrap()], &[5e3]).unwrap();
+    let st = inst.get_state().unwrap();
+    let bytes = inst.serialize_state(&st).unwrap();
+    let a = run(&inst, 5e-3);
+    let other = fmu.instantiate("other", false).unwrap();
+    other.enter_initialization_mode().unwrap();
+    other.exit_initialization_mode().unwrap();
+    let st2 = other.deserialize_state(&bytes).unwrap();
+    other.set_state(&st2).unwrap();
+    let b = run(&other, 5e-3);
+    assert!(a.iter().any(|x| *x != 0.0));
+    assert_eq!(a, b, "replay from the serialised state must be bit-identical");
+    inst.free_state(st).unwrap();
+    other.free_state(st2).unwrap();
+}
