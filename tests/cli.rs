@@ -1,6 +1,8 @@
 //! The `tibiafmu` command line as users call it: one JSON document on stdout with `--json`,
 //! clear errors (exit code 1, no panic) on bad input.
 
+mod support;
+
 use std::process::Command;
 
 fn tibiafmu(args: &[&str]) -> (i32, String, String) {
@@ -95,7 +97,7 @@ fn bad_input_is_a_clear_error_not_a_panic() {
 }
 
 #[test]
-fn frf_json_and_the_runs_not_built_yet() {
+fn frf_json_tibia_and_leg_runs() {
     let v = json(&["frf", "--subject", "default", "--model", "leg", "--run", "2", "--json"]);
     let f = v["f_hz"].as_array().unwrap();
     let a = v["accelerance"].as_array().unwrap();
@@ -106,9 +108,45 @@ fn frf_json_and_the_runs_not_built_yet() {
     for p in v["peaks"].as_array().unwrap() {
         assert!(p["f_hz"].is_number() && p["amplitude"].is_number());
     }
-    let (code, out, err) = tibiafmu(&["frf", "--run", "5", "--json"]);
+    // a leg run (unreduced, to keep it quick) with more points
+    let v = json(&["frf", "--subject", "default", "--model", "leg", "--run", "5", "--method", "full", "--points", "60", "--json"]);
+    assert_eq!(v["f_hz"].as_array().unwrap().len(), 60);
+    assert!(v["model"].as_str().unwrap().starts_with("leg (full, 542 DOF)"), "{}", v["model"]);
+    assert!(v["peaks"].as_array().unwrap().len() >= 2);
+    let (code, out, err) = tibiafmu(&["frf", "--model", "tibia", "--run", "5", "--json"]);
     assert_eq!(code, 1);
-    assert!(out.is_empty() && err.contains("run 5 needs the viscoelastic leg"), "{err}");
+    assert!(out.is_empty() && err.contains("use --model leg"), "{err}");
+    // --png: all eight runs side by side
+    let dir = tempfile::tempdir().unwrap();
+    let png = dir.path().join("runs.png");
+    json(&["frf", "--run", "4", "--method", "full", "--png", png.to_str().unwrap(), "--json"]);
+    let bytes = std::fs::read(&png).unwrap();
+    assert!(bytes.starts_with(b"\x89PNG\r\n\x1a\n") && bytes.len() > 10_000, "{} bytes", bytes.len());
+    let (code, _, err) = tibiafmu(&["frf", "--run", "4", "--mesh", "11,3,2", "--json"]);
+    assert_eq!(code, 1);
+    assert!(err.contains("around >= 6"), "{err}");
+}
+
+#[test]
+fn package_the_leg_variant() {
+    // the command; the JSON summary counts 9 inputs, 16 parameters and the outputs
+    // (one axial strain per gauge, two accelerometers), and a bad --model is a clear error
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("leg.fmu");
+    let lib = support::fmu_library();
+    let (o, l) = (out.to_str().unwrap(), lib.to_str().unwrap());
+    let v = json(&["package", "--subject", "default", "--model", "leg", "-o", o, "--library", l, "--json"]);
+    assert_eq!(v["model"], "leg");
+    assert_eq!(v["inputs"], 9);
+    assert_eq!(v["parameters"], 16);
+    let gauges = tibiafmu::default_subject::subject().gauges.len() as u64;
+    assert_eq!(v["outputs"].as_u64().unwrap(), gauges + 2);
+    assert!(out.is_file());
+    let fmu = tibiafmu::driver::LoadedFmu::open(&out).unwrap();
+    assert_eq!(fmu.md.guid, v["guid"].as_str().unwrap());
+    let (code, _, err) = tibiafmu(&["package", "--model", "knee", "-o", o, "--library", l]);
+    assert_eq!(code, 1);
+    assert!(err.contains("--model must be `tibia` or `leg`"), "{err}");
 }
 
 #[test]
