@@ -867,7 +867,9 @@ fn run(cli: Cli) -> Result<()> {
                 println!("wrote {} ({} nodes, {} tets)", output.display(), m.nodes.len(), m.tets.len());
             }
         }
-        Command::Package { model: args, solid, leg_mesh, leg_training_step, leg_tolerance, output, library, .. } if solid.body == BodyKind::Leg => {
+        Command::Package { model: args, solid, leg_mesh, leg_training_step, leg_tolerance, output, library, .. }
+            if solid.body == BodyKind::Leg =>
+        {
             let subject = load_subject(&args.subject)?;
             let d: Vec<usize> = leg_mesh
                 .split(',')

@@ -4,6 +4,7 @@ use plotters::prelude::*;
 
 /// Plots `series` (name, values) against `t` into an SVG file.
 pub fn strains_svg(path: &std::path::Path, title: &str, t: &[f64], series: &[(String, Vec<f64>)]) -> Result<(), String> {
+    bitmap_font(); // ab_glyph lays out even SVG text with a registered font
     let root = SVGBackend::new(path, (960, 540)).into_drawing_area();
     root.fill(&WHITE).map_err(|e| e.to_string())?;
     let (lo, hi) =
@@ -39,36 +40,41 @@ pub fn bars_svg(
     categories: &[String],
     series: &[(String, Vec<f64>)],
 ) -> Result<(), String> {
+    // ab_glyph lays text out with a registered font; without one the bars are drawn unlabelled
+    let text = bitmap_font();
     let root = SVGBackend::new(path, (960, 540)).into_drawing_area();
     root.fill(&WHITE).map_err(|e| e.to_string())?;
     let vals = series.iter().flat_map(|(_, v)| v.iter().copied()).filter(|v| v.is_finite());
     let (lo, hi) = vals.fold((0.0f64, 0.0f64), |(a, b), x| (a.min(x), b.max(x)));
     let pad = 0.08 * (hi - lo).max(1e-9);
     let n = categories.len().max(1);
-    let mut chart = ChartBuilder::on(&root)
-        .caption(title, ("sans-serif", 22))
-        .margin(12)
-        .x_label_area_size(110)
-        .y_label_area_size(70)
-        .build_cartesian_2d(-0.5f64..(n as f64 - 0.5), (lo - pad)..(hi + pad))
-        .map_err(|e| e.to_string())?;
+    let mut builder = ChartBuilder::on(&root);
+    builder.margin(12);
+    if text {
+        builder.caption(title, ("sans-serif", 22)).x_label_area_size(110).y_label_area_size(70);
+    }
+    let mut chart = builder.build_cartesian_2d(-0.5f64..(n as f64 - 0.5), (lo - pad)..(hi + pad)).map_err(|e| e.to_string())?;
     let cats = categories.to_vec();
-    chart
-        .configure_mesh()
-        .disable_x_mesh()
-        .x_labels(n)
-        .x_label_formatter(&move |x| {
-            let i = x.round();
-            if (x - i).abs() < 1e-6 && i >= 0.0 {
-                cats.get(i as usize).cloned().unwrap_or_default()
-            } else {
-                String::new()
-            }
-        })
-        .x_label_style(("sans-serif", 13).into_font().transform(FontTransform::Rotate90))
-        .y_desc(y_desc)
-        .draw()
-        .map_err(|e| e.to_string())?;
+    if !text {
+        chart.configure_mesh().disable_x_mesh().x_labels(0).y_labels(0).draw().map_err(|e| e.to_string())?;
+    } else {
+        chart
+            .configure_mesh()
+            .disable_x_mesh()
+            .x_labels(n)
+            .x_label_formatter(&move |x| {
+                let i = x.round();
+                if (x - i).abs() < 1e-6 && i >= 0.0 {
+                    cats.get(i as usize).cloned().unwrap_or_default()
+                } else {
+                    String::new()
+                }
+            })
+            .x_label_style(("sans-serif", 13).into_font().transform(FontTransform::Rotate90))
+            .y_desc(y_desc)
+            .draw()
+            .map_err(|e| e.to_string())?;
+    }
     let colours = [BLUE, RED, GREEN, MAGENTA, CYAN, BLACK];
     let width = 0.8 / series.len().max(1) as f64;
     for (k, (name, v)) in series.iter().enumerate() {
@@ -85,7 +91,9 @@ pub fn bars_svg(
             .label(name.as_str())
             .legend(move |(x, y)| Rectangle::new([(x, y - 5), (x + 15, y + 5)], c.mix(0.7).filled()));
     }
-    chart.configure_series_labels().background_style(WHITE.mix(0.8)).border_style(BLACK).draw().map_err(|e| e.to_string())?;
+    if text {
+        chart.configure_series_labels().background_style(WHITE.mix(0.8)).border_style(BLACK).draw().map_err(|e| e.to_string())?;
+    }
     root.present().map_err(|e| e.to_string())
 }
 

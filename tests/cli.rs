@@ -145,8 +145,8 @@ fn package_the_leg_variant() {
     let fmu = tibiafmu::driver::LoadedFmu::open(&out).unwrap();
     assert_eq!(fmu.md.guid, v["guid"].as_str().unwrap());
     let (code, _, err) = tibiafmu(&["package", "--model", "knee", "-o", o, "--library", l]);
-    assert_eq!(code, 1);
-    assert!(err.contains("--model must be `tibia` or `leg`"), "{err}");
+    assert_eq!(code, 2, "a usage error");
+    assert!(err.contains("invalid value 'knee'") && err.contains("leg"), "{err}");
 }
 
 #[test]

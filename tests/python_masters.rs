@@ -52,7 +52,12 @@ fn fmpy_and_libcosim_run_the_fmu_like_the_in_process_simulation() {
 
 /// fmpy validation and simulation, libcosim, against `tibiafmu simulate` in process; with
 /// `leg` (FMU, inputs, reference) the leg FMU's tests run too.
-fn check_with_masters(python: &Path, fmu: &Path, reduced: Option<&Path>, leg: Option<&(std::path::PathBuf, std::path::PathBuf, std::path::PathBuf)>) {
+fn check_with_masters(
+    python: &Path,
+    fmu: &Path,
+    reduced: Option<&Path>,
+    leg: Option<&(std::path::PathBuf, std::path::PathBuf, std::path::PathBuf)>,
+) {
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
     let loads = root.join("examples/data/gait2392_walk_tibia_r_joint_loads.csv");
     let dir = tempfile::tempdir().unwrap();
