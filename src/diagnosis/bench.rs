@@ -369,51 +369,49 @@ fn score(
     mut confounded_pairs: Vec<[String; 3]>,
     trial: impl Fn(usize, usize) -> Result<Trial, String> + Sync,
 ) -> BenchReport {
-    {
-        let jobs: Vec<(usize, usize)> = (0..truths.len()).flat_map(|t| (0..settings.replicates).map(move |r| (t, r))).collect();
-        let outcomes: Vec<Result<Trial, String>> = jobs.par_iter().map(|&(ti, rep)| trial(ti, rep)).collect();
-        let skipped: Vec<String> = outcomes.iter().filter_map(|o| o.as_ref().err().cloned()).collect();
-        let trials: Vec<Trial> = outcomes.into_iter().filter_map(Result::ok).collect();
-        let mut confusion: BTreeMap<String, BTreeMap<String, usize>> = BTreeMap::new();
-        for t in &trials {
-            *confusion.entry(t.truth.clone()).or_default().entry(t.top1.clone()).or_default() += 1;
-        }
-        // Pairs the runs themselves confuse in at least a third of a truth's replicates.
-        for (truth, named) in &confusion {
-            let total: usize = named.values().sum();
-            for (n, &c) in named {
-                if n != truth
-                    && 3 * c >= total
-                    && total > 0
-                    && !confounded_pairs.iter().any(|p| (&p[0] == truth && &p[1] == n) || (&p[1] == truth && &p[0] == n))
-                {
-                    confounded_pairs.push([truth.clone(), n.clone(), format!("named instead in {c} of {total} replicates")]);
-                }
+    let jobs: Vec<(usize, usize)> = (0..truths.len()).flat_map(|t| (0..settings.replicates).map(move |r| (t, r))).collect();
+    let outcomes: Vec<Result<Trial, String>> = jobs.par_iter().map(|&(ti, rep)| trial(ti, rep)).collect();
+    let skipped: Vec<String> = outcomes.iter().filter_map(|o| o.as_ref().err().cloned()).collect();
+    let trials: Vec<Trial> = outcomes.into_iter().filter_map(Result::ok).collect();
+    let mut confusion: BTreeMap<String, BTreeMap<String, usize>> = BTreeMap::new();
+    for t in &trials {
+        *confusion.entry(t.truth.clone()).or_default().entry(t.top1.clone()).or_default() += 1;
+    }
+    // Pairs the runs themselves confuse in at least a third of a truth's replicates.
+    for (truth, named) in &confusion {
+        let total: usize = named.values().sum();
+        for (n, &c) in named {
+            if n != truth
+                && 3 * c >= total
+                && total > 0
+                && !confounded_pairs.iter().any(|p| (&p[0] == truth && &p[1] == n) || (&p[1] == truth && &p[0] == n))
+            {
+                confounded_pairs.push([truth.clone(), n.clone(), format!("named instead in {c} of {total} replicates")]);
             }
         }
-        let sep: Vec<&Trial> = trials.iter().filter(|t| separable.contains(&t.truth)).collect();
-        let frac = |num: usize, den: usize| if den == 0 { f64::NAN } else { num as f64 / den as f64 };
-        let top1 = frac(sep.iter().filter(|t| t.top1 == t.truth).count(), sep.len());
-        let coverage = frac(trials.iter().filter(|t| t.ambiguity_set.contains(&t.truth)).count(), trials.len());
-        let nones: Vec<&Trial> = trials.iter().filter(|t| t.truth == "none").collect();
-        let fp = frac(nones.iter().filter(|t| t.verdict != "none" && t.verdict != "unexplained").count(), nones.len());
-        let mut shrink: Vec<f64> = sep.iter().filter_map(|t| t.heldout_shrink).collect();
-        shrink.sort_by(f64::total_cmp);
-        let median = if shrink.is_empty() { f64::NAN } else { shrink[shrink.len() / 2] };
-        BenchReport {
-            data,
-            noise,
-            replicates: settings.replicates,
-            top1_accuracy_separable: top1,
-            ambiguity_coverage: coverage,
-            false_positive_none: fp,
-            median_heldout_shrink: median,
-            separable: separable.clone(),
-            confounded_pairs,
-            confusion,
-            skipped,
-            trials,
-        }
+    }
+    let sep: Vec<&Trial> = trials.iter().filter(|t| separable.contains(&t.truth)).collect();
+    let frac = |num: usize, den: usize| if den == 0 { f64::NAN } else { num as f64 / den as f64 };
+    let top1 = frac(sep.iter().filter(|t| t.top1 == t.truth).count(), sep.len());
+    let coverage = frac(trials.iter().filter(|t| t.ambiguity_set.contains(&t.truth)).count(), trials.len());
+    let nones: Vec<&Trial> = trials.iter().filter(|t| t.truth == "none").collect();
+    let fp = frac(nones.iter().filter(|t| t.verdict != "none" && t.verdict != "unexplained").count(), nones.len());
+    let mut shrink: Vec<f64> = sep.iter().filter_map(|t| t.heldout_shrink).collect();
+    shrink.sort_by(f64::total_cmp);
+    let median = if shrink.is_empty() { f64::NAN } else { shrink[shrink.len() / 2] };
+    BenchReport {
+        data,
+        noise,
+        replicates: settings.replicates,
+        top1_accuracy_separable: top1,
+        ambiguity_coverage: coverage,
+        false_positive_none: fp,
+        median_heldout_shrink: median,
+        separable: separable.clone(),
+        confounded_pairs,
+        confusion,
+        skipped,
+        trials,
     }
 }
 

@@ -76,7 +76,7 @@ pub fn extract(f: &[f64], mag: &[f64], sd_ln: &[f64]) -> Vec<Peak> {
         }
         // half-power points, linear in ln|A| between grid points
         let level = yv - std::f64::consts::LN_2 / 2.0;
-        let crossing = |range: &mut dyn Iterator<Item = usize>, step: isize| -> Option<(f64, f64)> {
+        let crossing = |range: &mut dyn Iterator<Item = usize>| -> Option<(f64, f64)> {
             let mut prev = i;
             for k in range {
                 if y[k] > y[prev] + 3.0 * sd_ln[k] {
@@ -90,11 +90,10 @@ pub fn extract(f: &[f64], mag: &[f64], sd_ln: &[f64]) -> Vec<Peak> {
                 }
                 prev = k;
             }
-            let _ = step;
             None
         };
-        let lo = crossing(&mut (0..i).rev(), -1);
-        let hi = crossing(&mut (i + 1..n), 1);
+        let lo = crossing(&mut (0..i).rev());
+        let hi = crossing(&mut (i + 1..n));
         let (f_hz, sd_hz, damping) = match (lo, hi) {
             (Some((fl, sl)), Some((fh, sh))) => {
                 let bw = fh - fl;
