@@ -1102,6 +1102,12 @@ fn run(cli: Cli) -> Result<()> {
             use tibiafmu::diagnosis::bench;
             let (subject, model) = build(&args, None)?;
             let started = std::time::Instant::now();
+            if replicates == 0 {
+                anyhow::bail!("--replicates must be at least 1");
+            }
+            if let Some(n) = noise.iter().find(|n| !(n.is_finite() && **n > 0.0)) {
+                anyhow::bail!("--noise levels must be positive multiples of the seed's sd, found {n}");
+            }
             let effects = tibiafmu::diagnosis::select_effects(effects.as_deref())?;
             let settings = bench::BenchSettings { replicates, noise_levels: noise, seed, effects, data, ..bench::BenchSettings::default() };
             let reports = bench::run(&subject, &model.sections, &settings)?;

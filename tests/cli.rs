@@ -183,4 +183,10 @@ fn diagnose_json_and_report() {
     let (code, _, err) = tibiafmu(&["diagnose", "--data", "thomsen1990", "--effects", "gravity"]);
     assert_eq!(code, 1);
     assert!(err.contains("unknown effect \"gravity\""), "{err}");
+    let (code, _, err) = tibiafmu(&["diagnose-bench", "--noise", "0"]);
+    assert_eq!(code, 1);
+    assert!(err.contains("--noise"), "{err}");
+    let (code, _, err) = tibiafmu(&["diagnose-bench", "--replicates", "0"]);
+    assert_eq!(code, 1);
+    assert!(err.contains("--replicates"), "{err}");
 }

@@ -377,6 +377,12 @@ impl Default for DiagnoseOptions {
     }
 }
 
+/// How far up the spectrum modes are labelled when the highest observed mode is at `top_hz`:
+/// far enough that an effect moving it up by tens of percent keeps its label.
+fn labelling_limit_hz(top_hz: f64) -> f64 {
+    1.6 * top_hz + 500.0
+}
+
 /// Resolves effect names (`None`: the whole library).
 pub fn select_effects(names: Option<&[String]>) -> Result<Vec<&'static Effect>, DiagnosisError> {
     match names {
@@ -407,7 +413,7 @@ pub fn observations(problem: &Problem, data: &Measurements) -> Result<(Vec<Obser
     let top_hz = data.frequencies.iter().map(|f| f.f_hz).chain(data.frfs.iter().flat_map(|r| r.f_hz.last().copied())).fold(0.0, f64::max);
     let base_modes = if needs_pairing {
         let b = problem.subject.materials.priors().map(|p| p.mean);
-        problem.model.assemble(b, &problem.base)?.modes(1.6 * top_hz + 500.0)?
+        problem.model.assemble(b, &problem.base)?.modes(labelling_limit_hz(top_hz))?
     } else {
         Vec::new()
     };
@@ -590,7 +596,7 @@ fn candidate<'a>(
             params.push(Parameter { name: ep.name.into(), unit: ep.unit, mean, sd: ep.prior_sd * width, lo: ep.lo, hi: ep.hi });
         }
     }
-    let f_max_hz = 1.6 * obs.iter().map(|o| o.mode_hz).fold(0.0, f64::max) + 500.0;
+    let f_max_hz = labelling_limit_hz(obs.iter().map(|o| o.mode_hz).fold(0.0, f64::max));
     CandidateForward {
         problem,
         effect,
@@ -726,7 +732,7 @@ fn gap(obs: &[&Observation], before: &[f64], after: &[f64]) -> Gap {
 /// be judged wrong for its mesh, not its physics.
 fn add_discretisation_error(problem: &Problem, obs: &mut [Observation]) -> Result<(), DiagnosisError> {
     let b = problem.subject.materials.priors().map(|p| p.mean);
-    let f_max = 1.6 * obs.iter().map(|o| o.mode_hz).fold(0.0, f64::max) + 500.0;
+    let f_max = labelling_limit_hz(obs.iter().map(|o| o.mode_hz).fold(0.0, f64::max));
     let coarse = problem.model.assemble(b, &problem.base)?.modes(f_max)?;
     let finer = TibiaModel::new(problem.subject, problem.model.sections.clone(), 2 * problem.model.elements_per_segment);
     let fine = finer.assemble(b, &problem.base)?.modes(f_max)?;
