@@ -111,9 +111,10 @@ struct CandidateForward<'a> {
 }
 
 struct Evaluation {
+    /// Every observation's prediction; NaN for a held-out one whose mode lost its label.
     f: DVector<f64>,
-    /// The mode paired with each label.
-    modes: Vec<tibia_model::LabelledMode>,
+    /// The mode paired with each label (None: a held-out label the model does not show).
+    modes: Vec<Option<tibia_model::LabelledMode>>,
 }
 
 impl CandidateForward<'_> {
@@ -144,12 +145,17 @@ impl CandidateForward<'_> {
         let (b, kn) = self.split(theta);
         let sys = self.problem.model.assemble(b, &kn)?;
         let all = sys.modes(self.f_max_hz)?;
-        let modes = self
-            .targets
-            .iter()
-            .map(|(l, _)| all.iter().find(|m| &m.label == l).cloned().ok_or_else(|| TibiaModelError::MissingMode(l.clone())))
-            .collect::<Result<Vec<_>, _>>()?;
-        let f = DVector::from_iterator(modes.len(), modes.iter().zip(&self.targets).map(|(m, (_, q))| observe(*q, m.f_hz, &kn)));
+        // A fitted label must exist; a held-out one may vanish (e.g. T-2 mixing with FAP-3 as
+        // it crosses it) without blocking the fit, which never sees it.
+        let modes: Vec<Option<tibia_model::LabelledMode>> =
+            self.targets.iter().map(|(l, _)| all.iter().find(|m| &m.label == l).cloned()).collect();
+        if let Some(&r) = self.rows.iter().find(|&&r| modes[r].is_none()) {
+            return Err(TibiaModelError::MissingMode(self.targets[r].0.clone()));
+        }
+        let f = DVector::from_iterator(
+            modes.len(),
+            modes.iter().zip(&self.targets).map(|(m, (_, q))| m.as_ref().map_or(f64::NAN, |m| observe(*q, m.f_hz, &kn))),
+        );
         let ev = std::rc::Rc::new(Evaluation { f, modes });
         *self.cache.borrow_mut() = Some((theta.to_vec(), ev.clone()));
         Ok(ev)
@@ -159,12 +165,12 @@ impl CandidateForward<'_> {
     fn full_jacobian(&self, theta: &[f64]) -> Result<DMatrix<f64>, TibiaModelError> {
         let ev = self.evaluate(theta)?;
         let (_, kn0) = self.split(theta);
-        let n = ev.modes[0].shape.len();
+        let n = ev.modes.iter().flatten().next().map_or(0, |m| m.shape.len());
         let mut j = DMatrix::zeros(self.targets.len(), theta.len());
         let (b0, _) = self.split(theta);
         let sys0 = self.problem.model.assemble(b0, &kn0)?;
         for (c, &mat) in self.free_materials.iter().enumerate() {
-            for (i, m) in ev.modes.iter().enumerate() {
+            for (i, m) in ev.modes.iter().enumerate().filter_map(|(i, m)| Some((i, m.as_ref()?))) {
                 let (qk, qm) = sys0.material_quadratic(self.problem.model, &kn0, mat, &m.shape);
                 let df = (qk - m.omega2 * qm) / (8.0 * std::f64::consts::PI.powi(2) * m.f_hz);
                 j[(i, c)] = observe_df(self.targets[i].1, m.f_hz, &kn0) * df;
@@ -199,7 +205,7 @@ impl CandidateForward<'_> {
                 v
             };
             let (ek, em) = (entries(&dk), entries(&dm));
-            for (i, m) in ev.modes.iter().enumerate() {
+            for (i, m) in ev.modes.iter().enumerate().filter_map(|(i, m)| Some((i, m.as_ref()?))) {
                 let phi = &m.shape;
                 let quad = |e: &[(usize, usize, f64)]| e.iter().map(|&(r, c, x)| phi[r] * x * phi[c]).sum::<f64>();
                 let dl = quad(&ek) - m.omega2 * quad(&em);
@@ -649,17 +655,30 @@ fn fit_candidate(
         },
         fit: None,
     };
-    let start: Option<Vec<f64>> =
+    // Two starts, the better posterior kept: the prior means (as the calibration) and the base
+    // model's posterior materials. Neither alone is safe: a strong effect leaves the base
+    // materials far off, and from there G/E has been seen to climb into a local optimum
+    // (lnZ −164 against −34 from the prior), while near a bound the warm start saves the fit.
+    let warm_start: Option<Vec<f64>> =
         warm.map(|w| cf.params.iter().enumerate().map(|(k, p)| if k < w.len() { w[k] } else { p.mean.clamp(p.lo, p.hi) }).collect());
-    let f = match fit(&cf, &cf.params, &y, &sd, start.as_deref(), opts.max_iterations) {
-        Ok(f) => f,
-        Err(e) => return failed(e.to_string()),
-    };
+    let mut best: Option<Fit> = None;
+    let mut error = None;
+    let starts: Vec<Option<&[f64]>> = std::iter::once(None).chain(warm_start.as_deref().map(Some)).collect();
+    for start in starts {
+        match fit(&cf, &cf.params, &y, &sd, start, opts.max_iterations) {
+            Ok(f) if best.as_ref().is_none_or(|b| f.objective < b.objective) => best = Some(f),
+            Ok(_) => {}
+            Err(e) => error = Some(e.to_string()),
+        }
+    }
+    let Some(f) = best else { return failed(error.unwrap_or_default()) };
     // Predictions and predictive check for every observation at the posterior mode.
     let (pred, jac) = match (cf.evaluate(&f.theta), cf.full_jacobian(&f.theta)) {
         (Ok(p), Ok(j)) => (p.f.clone(), j),
         (Err(e), _) | (_, Err(e)) => return failed(e.to_string()),
     };
+    // Held-out labels the posterior model does not show cannot be checked; the rest are.
+    let hi: Vec<usize> = hi.into_iter().filter(|&i| pred[i].is_finite()).collect();
     let (chi2_h, p_h) = if hi.is_empty() {
         (None, None)
     } else {
@@ -707,6 +726,12 @@ fn fit_candidate(
 }
 
 fn gap(obs: &[&Observation], before: &[f64], after: &[f64]) -> Gap {
+    // only observations both models predict
+    let keep: Vec<usize> = (0..obs.len()).filter(|&i| before[i].is_finite() && after[i].is_finite()).collect();
+    let obs: Vec<&Observation> = keep.iter().map(|&i| obs[i]).collect();
+    let before: Vec<f64> = keep.iter().map(|&i| before[i]).collect();
+    let after: Vec<f64> = keep.iter().map(|&i| after[i]).collect();
+    let (before, after) = (&before[..], &after[..]);
     let n = obs.len();
     let chi = |p: &[f64]| obs.iter().zip(p).map(|(o, p)| ((o.value - p) / o.sd).powi(2)).sum::<f64>() / n as f64;
     // relative error over the frequencies only (a damping ratio's relative error is another scale)
@@ -872,6 +897,7 @@ fn where_report(problem: &Problem, obs: &[Observation], pred: &[f64], base: &Fit
         .collect();
     let mut groups = Vec::new();
     let mut push = |name: String, members: Vec<&ResidualEntry>| {
+        let members: Vec<&ResidualEntry> = members.into_iter().filter(|r| r.z.is_finite()).collect();
         if members.is_empty() {
             return;
         }
@@ -908,7 +934,7 @@ fn where_report(problem: &Problem, obs: &[Observation], pred: &[f64], base: &Fit
     let (b, kn) = cf.split(&base.theta);
     let sys = problem.model.assemble(b, &kn)?;
     let ev = cf.evaluate(&base.theta)?;
-    let paired: Vec<&tibia_model::LabelledMode> = ev.modes.iter().collect();
+    let paired: Vec<&tibia_model::LabelledMode> = ev.modes.iter().flatten().collect();
     let (sk, sm) = region_sensitivities(&sys, &paired);
     let jac = cf.full_jacobian(&base.theta)?;
     let n = fitted.len();
