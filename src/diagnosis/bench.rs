@@ -11,9 +11,10 @@
 //!   the seed saw as uncertain peaks (T-2, L-1, FML-4, FAP-4) at 1 % sd, held out;
 //! - `frf`: the free-free tibia's accelerance driven obliquely at the anteromedial mid-shaft
 //!   gauge and read at two accelerometers (as seed 000's hammer tests), 1 Hz resolution with
-//!   2 % log-magnitude noise at 1×, 100–2800 Hz fitted and 2800–4500 Hz held out; the truth's
-//!   modal damping is drawn in seed 000's 1.7–2.5 %. The diagnosis sees only the FRFs and
-//!   extracts their peaks' frequencies and damping ratios itself.
+//!   2 % log-magnitude noise at 1×, 100–2800 Hz fitted and 2600–4500 Hz held out (the bands
+//!   overlap so a mode near 2.8 kHz is read whole); the truth's modal damping is drawn in seed
+//!   000's 1.7–2.5 %. The diagnosis sees only the FRFs and extracts their peaks' frequencies and
+//!   damping ratios itself.
 
 use std::collections::BTreeMap;
 
@@ -40,7 +41,7 @@ pub const HELD_OUT: [&str; 4] = ["T-2", "L-1", "FML-4", "FAP-4"];
 const HELD_OUT_SD_FRACTION: f64 = 0.01;
 /// FRF bands [Hz]: fitted, held out; resolution; log-magnitude noise at 1×.
 const FRF_FITTED_HZ: (f64, f64) = (100.0, 2800.0);
-const FRF_HELD_OUT_HZ: (f64, f64) = (2800.0, 4500.0);
+const FRF_HELD_OUT_HZ: (f64, f64) = (2600.0, 4500.0);
 const FRF_STEP_HZ: f64 = 1.0;
 const FRF_SD_REL: f64 = 0.02;
 

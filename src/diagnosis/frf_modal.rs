@@ -110,114 +110,154 @@ pub fn extract(f: &[f64], mag: &[f64], sd_ln: &[f64]) -> Vec<Peak> {
     peaks
 }
 
-/// Refines peaks of a complex FRF by a local single-mode fit with a linear complex background,
-/// `A(ω) ≈ r·(−ω²)/(ω_r² − ω² + 2iζω_rω) + c₀ + c₁ω`, over ±3 half-power bandwidths (clipped
-/// halfway to the neighbouring peaks), weighted by the multiplicative noise `sd_rel·|A|`.
-/// The background absorbs the neighbouring modes that bias a bare half-power reading; ω_r and
-/// ζ come with the Gauss–Newton covariance scaled by the fit's own residual variance, so
-/// misfit shows in the sd. Peaks whose fit fails or is implausible are dropped.
+/// Refines peaks of a complex FRF by a multi-mode fit: the peaks whose ±3 half-power
+/// bandwidths overlap form a cluster, fitted together as
+/// `A(ω) ≈ Σ_k r_k·(−ω²)/(ω_k² − ω² + 2iζ_kω_kω) + c₀ + c₁ω` over the union of their windows,
+/// weighted by the multiplicative noise `sd_rel·|A|`. Fitting neighbours jointly keeps a weak
+/// mode beside a strong one from being pulled onto it (a single-mode fit with a linear
+/// background was: 3116 → 2972 Hz beside a 2961 Hz peak twice its height). The residues and
+/// background are linear (variable projection); `(ω_k, ζ_k)` come with the Gauss–Newton
+/// covariance scaled by the fit's own residual variance, so misfit shows in the sd. A mode
+/// whose half-power band is cut by the FRF's edge helps the fit but is not reported; modes
+/// whose fit fails or drifts out of their own window are dropped.
 pub fn refine(f: &[f64], a: &[[f64; 2]], sd_rel: f64, peaks: &[Peak]) -> Vec<Peak> {
-    let two_pi = 2.0 * std::f64::consts::PI;
-    let mut centres: Vec<f64> = peaks.iter().map(|p| p.f_hz).collect();
-    centres.sort_by(f64::total_cmp);
+    let (f_lo, f_hi) = (f[0], f[f.len() - 1]);
+    let mut sorted: Vec<&Peak> = peaks.iter().collect();
+    sorted.sort_by(|x, y| x.f_hz.total_cmp(&y.f_hz));
+    let z0 = |p: &Peak| p.damping.map_or(0.02, |d| d.0).clamp(0.002, 0.2);
+    let window = |p: &Peak| (p.f_hz * (1.0 - 3.0 * z0(p)), p.f_hz * (1.0 + 3.0 * z0(p)));
+    let mut clusters: Vec<Vec<&Peak>> = Vec::new();
+    for p in sorted {
+        match clusters.last_mut() {
+            Some(c) if window(c[c.len() - 1]).1 >= window(p).0 => c.push(p),
+            _ => clusters.push(vec![p]),
+        }
+    }
     let mut out = Vec::new();
-    for p in peaks {
-        let z0 = p.damping.map_or(0.02, |d| d.0).clamp(0.002, 0.2);
-        let idx = centres.iter().position(|&c| c == p.f_hz).unwrap();
-        let lo_lim = if idx > 0 { 0.5 * (centres[idx - 1] + p.f_hz) } else { f64::NEG_INFINITY };
-        let hi_lim = if idx + 1 < centres.len() { 0.5 * (centres[idx + 1] + p.f_hz) } else { f64::INFINITY };
-        let (lo, hi) = (p.f_hz * (1.0 - 3.0 * z0), p.f_hz * (1.0 + 3.0 * z0));
-        if lo < f[0] || hi > f[f.len() - 1] {
-            continue; // a resonance cut by the band edge cannot be read
-        }
-        let (lo, hi) = (lo.max(lo_lim), hi.min(hi_lim));
+    for c in clusters {
+        let (lo, hi) = (window(c[0]).0.max(f_lo), window(c[c.len() - 1]).1.min(f_hi));
         let pts: Vec<usize> = (0..f.len()).filter(|&i| f[i] >= lo && f[i] <= hi).collect();
-        if pts.len() < 8 {
-            continue;
+        let Some(fit) = fit_cluster(f, a, sd_rel, &pts, &c.iter().map(|p| (p.f_hz, z0(p))).collect::<Vec<_>>()) else { continue };
+        for (k, p) in c.iter().enumerate() {
+            let (fr, z) = fit.modes[k];
+            let (wl, wh) = window(p);
+            // readable only if its half-power band (±1.5ζ around it) lies inside the FRF
+            let inside = p.f_hz * (1.0 - 1.5 * z0(p)) >= f_lo && p.f_hz * (1.0 + 1.5 * z0(p)) <= f_hi;
+            let (var_f, var_z) = (fit.covariance[(2 * k, 2 * k)], fit.covariance[(2 * k + 1, 2 * k + 1)]);
+            if !inside || !(0.001..0.3).contains(&z) || !(wl..=wh).contains(&fr) || !var_f.is_finite() || !var_z.is_finite() {
+                continue;
+            }
+            let fd = fr * (1.0 - z * z).sqrt();
+            let sd_f = var_f.sqrt().max(F_FLOOR_OF_BANDWIDTH * 2.0 * z * fr);
+            let sd_z = var_z.sqrt().max(ZETA_FLOOR * z);
+            out.push(Peak { f_hz: fd, sd_hz: sd_f, damping: Some((z, sd_z)), magnitude: p.magnitude });
         }
-        let w: Vec<f64> = pts.iter().map(|&i| 1.0 / (sd_rel * a[i][0].hypot(a[i][1]).max(1e-300))).collect();
-        // weighted residual (re, im stacked) after the best linear coefficients for (ω_r, ζ)
-        let residual = |x: [f64; 2]| -> Option<DVector<f64>> {
-            let (wr, z) = (two_pi * x[0], x[1]);
-            let n = pts.len();
-            let mut basis = DMatrix::zeros(2 * n, 6);
-            let mut rhs = DVector::zeros(2 * n);
-            for (k, &i) in pts.iter().enumerate() {
-                let om = two_pi * f[i];
-                let (dr, di) = (wr * wr - om * om, 2.0 * z * wr * om);
-                let den = dr * dr + di * di;
-                let (br, bi) = (-om * om * dr / den, om * om * di / den);
-                // complex coefficient (u + iv) times complex basis (br + i bi), and c0, c1·ω
-                let cols = [(br, bi), (1.0, 0.0), (om / wr, 0.0)];
-                for (c, &(xr, xi)) in cols.iter().enumerate() {
-                    basis[(2 * k, 2 * c)] = xr * w[k];
-                    basis[(2 * k, 2 * c + 1)] = -xi * w[k];
-                    basis[(2 * k + 1, 2 * c)] = xi * w[k];
-                    basis[(2 * k + 1, 2 * c + 1)] = xr * w[k];
-                }
-                rhs[2 * k] = a[i][0] * w[k];
-                rhs[2 * k + 1] = a[i][1] * w[k];
-            }
-            let coef = basis.clone().svd(true, true).solve(&rhs, 1e-12).ok()?;
-            Some(rhs - basis * coef)
-        };
-        let mut x = [p.f_hz / (1.0 - z0 * z0).sqrt(), z0];
-        let mut r = match residual(x) {
-            Some(r) => r,
-            None => continue,
-        };
-        let mut ok = false;
-        let mut cov = DMatrix::zeros(2, 2);
-        for _ in 0..30 {
-            let h = [1e-6 * x[0], 1e-6 * x[1].max(1e-4)];
-            let mut j = DMatrix::zeros(r.len(), 2);
-            for c in 0..2 {
-                let (mut xu, mut xd) = (x, x);
-                xu[c] += h[c];
-                xd[c] -= h[c];
-                let (Some(ru), Some(rd)) = (residual(xu), residual(xd)) else { break };
-                j.set_column(c, &((ru - rd) / (2.0 * h[c])));
-            }
-            let jtj = j.transpose() * &j;
-            let Some(ch) = jtj.clone().cholesky() else { break };
-            let step = ch.solve(&(-(j.transpose() * &r)));
-            let mut t = 1.0;
-            let mut accepted = false;
-            while t > 1e-3 {
-                let xn = [x[0] + t * step[0], (x[1] + t * step[1]).max(1e-4)];
-                if let Some(rn) = residual(xn) {
-                    if rn.norm_squared() <= r.norm_squared() {
-                        let small = (xn[0] - x[0]).abs() < 1e-9 * x[0] && (xn[1] - x[1]).abs() < 1e-9;
-                        x = xn;
-                        r = rn;
-                        accepted = true;
-                        if small {
-                            ok = true;
-                        }
-                        break;
-                    }
-                }
-                t *= 0.5;
-            }
-            let dof = (r.len() as f64 - 8.0).max(1.0);
-            let s2 = (r.norm_squared() / dof).max(1.0);
-            cov = jtj.try_inverse().unwrap_or_else(|| DMatrix::from_element(2, 2, f64::INFINITY)) * s2;
-            if !accepted || ok {
-                ok = true;
-                break;
-            }
-        }
-        let (fr, z) = (x[0], x[1]);
-        if !ok || !(0.001..0.3).contains(&z) || !(lo..=hi).contains(&fr) || !cov[(0, 0)].is_finite() {
-            continue;
-        }
-        // damped natural frequency and its sd
-        let fd = fr * (1.0 - z * z).sqrt();
-        let sd_f = cov[(0, 0)].sqrt().max(F_FLOOR_OF_BANDWIDTH * 2.0 * z * fr);
-        let sd_z = cov[(1, 1)].sqrt().max(ZETA_FLOOR * z);
-        out.push(Peak { f_hz: fd, sd_hz: sd_f, damping: Some((z, sd_z)), magnitude: p.magnitude });
     }
     out
+}
+
+struct ClusterFit {
+    /// Undamped natural frequency [Hz] and damping ratio of each mode.
+    modes: Vec<(f64, f64)>,
+    /// Covariance of `(f_1, ζ_1, f_2, ζ_2, ...)`.
+    covariance: DMatrix<f64>,
+}
+
+/// Gauss–Newton on the modes' `(f, ζ)` with the linear coefficients eliminated; `start` gives
+/// each mode's starting (peak frequency, ζ).
+fn fit_cluster(f: &[f64], a: &[[f64; 2]], sd_rel: f64, pts: &[usize], start: &[(f64, f64)]) -> Option<ClusterFit> {
+    let two_pi = 2.0 * std::f64::consts::PI;
+    let nm = start.len();
+    let ncols = 2 * (nm + 2);
+    if pts.len() < 4 * nm + 4 {
+        return None;
+    }
+    let w: Vec<f64> = pts.iter().map(|&i| 1.0 / (sd_rel * a[i][0].hypot(a[i][1]).max(1e-300))).collect();
+    let om_c = two_pi * 0.5 * (f[pts[0]] + f[pts[pts.len() - 1]]);
+    // weighted residual (re, im stacked) after the best linear coefficients for x
+    let residual = |x: &[f64]| -> Option<DVector<f64>> {
+        let n = pts.len();
+        let mut basis = DMatrix::zeros(2 * n, ncols);
+        let mut rhs = DVector::zeros(2 * n);
+        for (k, &i) in pts.iter().enumerate() {
+            let om = two_pi * f[i];
+            let mut cols: Vec<(f64, f64)> = (0..nm)
+                .map(|m| {
+                    let (wr, z) = (two_pi * x[2 * m], x[2 * m + 1]);
+                    let (dr, di) = (wr * wr - om * om, 2.0 * z * wr * om);
+                    let den = dr * dr + di * di;
+                    (-om * om * dr / den, om * om * di / den)
+                })
+                .collect();
+            cols.push((1.0, 0.0));
+            cols.push((om / om_c, 0.0));
+            // complex coefficient (u + iv) times complex basis (xr + i xi)
+            for (c, &(xr, xi)) in cols.iter().enumerate() {
+                basis[(2 * k, 2 * c)] = xr * w[k];
+                basis[(2 * k, 2 * c + 1)] = -xi * w[k];
+                basis[(2 * k + 1, 2 * c)] = xi * w[k];
+                basis[(2 * k + 1, 2 * c + 1)] = xr * w[k];
+            }
+            rhs[2 * k] = a[i][0] * w[k];
+            rhs[2 * k + 1] = a[i][1] * w[k];
+        }
+        // normal equations on unit-scaled columns (well conditioned for distinct modes)
+        let scale: Vec<f64> = (0..ncols).map(|c| basis.column(c).norm().max(1e-300)).collect();
+        for (c, s) in scale.iter().enumerate() {
+            basis.column_mut(c).scale_mut(1.0 / s);
+        }
+        let coef = (basis.transpose() * &basis).cholesky()?.solve(&(basis.transpose() * &rhs));
+        Some(rhs - basis * coef)
+    };
+    let mut x: Vec<f64> = start.iter().flat_map(|&(fp, z)| [fp / (1.0 - z * z).sqrt(), z]).collect();
+    let mut r = residual(&x)?;
+    let np = 2 * nm;
+    let rows = r.len();
+    let jacobian = |x: &[f64]| -> Option<DMatrix<f64>> {
+        let mut j = DMatrix::zeros(rows, np);
+        for c in 0..np {
+            let h = if c % 2 == 0 { 1e-6 * x[c] } else { 1e-6 * x[c].max(1e-4) };
+            let (mut xu, mut xd) = (x.to_vec(), x.to_vec());
+            xu[c] += h;
+            xd[c] -= h;
+            j.set_column(c, &((residual(&xu)? - residual(&xd)?) / (2.0 * h)));
+        }
+        Some(j)
+    };
+    let mut converged = false;
+    for _ in 0..40 {
+        let j = jacobian(&x)?;
+        let jtj = j.transpose() * &j;
+        let step = jtj.cholesky()?.solve(&(-(j.transpose() * &r)));
+        let mut t = 1.0;
+        let mut accepted = false;
+        while t > 1e-3 {
+            let xn: Vec<f64> = (0..np).map(|c| if c % 2 == 0 { x[c] + t * step[c] } else { (x[c] + t * step[c]).max(1e-4) }).collect();
+            if let Some(rn) = residual(&xn) {
+                if rn.norm_squared() <= r.norm_squared() {
+                    let small = (0..nm).all(|m| (xn[2 * m] - x[2 * m]).abs() < 1e-9 * x[2 * m] && (xn[2 * m + 1] - x[2 * m + 1]).abs() < 1e-9);
+                    x = xn;
+                    r = rn;
+                    accepted = true;
+                    converged = small;
+                    break;
+                }
+            }
+            t *= 0.5;
+        }
+        if !accepted || converged {
+            converged = true;
+            break;
+        }
+    }
+    if !converged {
+        return None;
+    }
+    let j = jacobian(&x)?;
+    let dof = (r.len() as f64 - (ncols + np) as f64).max(1.0);
+    let s2 = (r.norm_squared() / dof).max(1.0);
+    let covariance = (j.transpose() * &j).try_inverse()? * s2;
+    Some(ClusterFit { modes: (0..nm).map(|m| (x[2 * m], x[2 * m + 1])).collect(), covariance })
 }
 
 /// A point load or reading on the beam: weights on the 6 DOFs of one node, so that

@@ -66,6 +66,9 @@ pub struct Observation {
     pub holdout: bool,
     /// The base model's discretisation error, included in `sd` ([`add_discretisation_error`]).
     pub model_sd: f64,
+    /// The label was found by pairing with a model's modes (FRF peaks, unlabelled
+    /// frequencies), so each candidate may re-pair it with its own modes.
+    pub paired: bool,
 }
 
 impl Observation {
@@ -447,6 +450,7 @@ pub fn observations(problem: &Problem, data: &Measurements) -> Result<(Vec<Obser
             mode_hz: f.f_hz,
             holdout: f.holdout.unwrap_or(false),
             model_sd: 0.0,
+            paired: f.label.is_none(),
         });
     }
     // FRF peaks, each FRF's holdout flag carried along.
@@ -526,11 +530,21 @@ pub fn observations(problem: &Problem, data: &Measurements) -> Result<(Vec<Obser
                 mode_hz: f,
                 holdout,
                 model_sd: 0.0,
+                paired: true,
             });
             let z: Vec<(f64, f64)> = views.iter().filter_map(|v| v.0.damping).collect();
             if !z.is_empty() {
                 let (z, sz) = mean(z);
-                obs.push(Observation { label, quantity: Quantity::Damping, value: z, sd: sz, mode_hz: f, holdout, model_sd: 0.0 });
+                obs.push(Observation {
+                    label,
+                    quantity: Quantity::Damping,
+                    value: z,
+                    sd: sz,
+                    mode_hz: f,
+                    holdout,
+                    model_sd: 0.0,
+                    paired: true,
+                });
             }
         }
     }
@@ -620,11 +634,94 @@ fn candidate<'a>(
 struct Fitted {
     result: CandidateResult,
     fit: Option<Fit>,
+    /// The observations as this candidate labelled them.
+    obs: Vec<Observation>,
 }
 
-/// Fits one candidate; `warm` is the base model's posterior mode for the materials, where the
-/// effect's own parameters start at their prior means.
+/// Fits one candidate and, where labels came from pairing, re-pairs the observed modes with
+/// the candidate's own posterior modes and refits until the labels settle (at most 3 times).
+/// An effect that shifts one family more than another (flesh mass lowers bending, not
+/// torsion) otherwise keeps the base model's pairing, which can be wrong in a dense band.
 fn fit_candidate(
+    problem: &Problem,
+    effect: Option<&'static Effect>,
+    obs: &[Observation],
+    width: f64,
+    warm: Option<&[f64]>,
+    opts: &DiagnoseOptions,
+) -> Fitted {
+    let mut fitted = fit_once(problem, effect, obs, width, warm, opts);
+    if !obs.iter().any(|o| o.paired) {
+        return fitted;
+    }
+    for _ in 0..3 {
+        let Some(theta) = fitted.fit.as_ref().map(|f| f.theta.clone()) else { break };
+        let Some(relabelled) = repair(problem, effect, &fitted.obs, width, &theta) else { break };
+        let again = fit_once(problem, effect, &relabelled, width, Some(&theta), opts);
+        if again.fit.is_none() {
+            break;
+        }
+        fitted = again;
+    }
+    fitted
+}
+
+/// Re-pairs the paired observations with the modes of `effect`'s model at `theta`: greedy
+/// nearest-first assignment in log frequency within [`PAIRING_TOLERANCE`], labels given by
+/// the data left alone. None when no label changes.
+fn repair(problem: &Problem, effect: Option<&'static Effect>, obs: &[Observation], width: f64, theta: &[f64]) -> Option<Vec<Observation>> {
+    let cf = candidate(problem, effect, obs, Vec::new(), width);
+    let (b, kn) = cf.split(theta);
+    let modes = problem.model.assemble(b, &kn).ok()?.modes(cf.f_max_hz).ok()?;
+    let fixed: Vec<&str> = obs.iter().filter(|o| !o.paired).map(|o| o.label.as_str()).collect();
+    let peaks: Vec<(&str, f64)> =
+        obs.iter().filter(|o| o.paired && o.quantity == Quantity::Frequency).map(|o| (o.label.as_str(), o.value)).collect();
+    let mut pairs: Vec<(f64, usize, usize)> = Vec::new();
+    for (i, &(_, f)) in peaks.iter().enumerate() {
+        for (k, m) in modes.iter().enumerate() {
+            let d = (f / observe(Quantity::Frequency, m.f_hz, &kn)).ln().abs();
+            if d <= PAIRING_TOLERANCE && !fixed.contains(&m.label.as_str()) {
+                pairs.push((d, i, k));
+            }
+        }
+    }
+    pairs.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let mut new_label: Vec<Option<&str>> = vec![None; peaks.len()];
+    let mut used = vec![false; modes.len()];
+    for (_, i, k) in pairs {
+        if new_label[i].is_none() && !used[k] {
+            new_label[i] = Some(&modes[k].label);
+            used[k] = true;
+        }
+    }
+    // a peak left without a mode keeps its label unless another peak took it
+    let taken: Vec<&str> = new_label.iter().flatten().copied().collect();
+    let map: Vec<(&str, &str)> = peaks
+        .iter()
+        .zip(&new_label)
+        .filter_map(|(&(old, _), new)| match new {
+            Some(n) => Some((old, *n)),
+            None => (!taken.contains(&old)).then_some((old, old)),
+        })
+        .collect();
+    if map.iter().all(|(o, n)| o == n) && map.len() == peaks.len() {
+        return None;
+    }
+    let out: Vec<Observation> = obs
+        .iter()
+        .filter_map(|o| {
+            if !o.paired {
+                return Some(o.clone());
+            }
+            map.iter().find(|(old, _)| *old == o.label).map(|(_, new)| Observation { label: new.to_string(), ..o.clone() })
+        })
+        .collect();
+    (out.len() == obs.len()).then_some(out)
+}
+
+/// Fits one candidate once; `warm` is the base model's posterior mode for the materials (or a
+/// whole θ), where missing parameters start at their prior means.
+fn fit_once(
     problem: &Problem,
     effect: Option<&'static Effect>,
     obs: &[Observation],
@@ -654,6 +751,7 @@ fn fit_candidate(
             predicted: Vec::new(),
         },
         fit: None,
+        obs: obs.to_vec(),
     };
     // Two starts, the better posterior kept: the prior means (as the calibration) and the base
     // model's posterior materials. Neither alone is safe: a strong effect leaves the base
@@ -722,6 +820,7 @@ fn fit_candidate(
             predicted: pred.iter().copied().collect(),
         },
         fit: Some(f),
+        obs: obs.to_vec(),
     }
 }
 
@@ -864,7 +963,7 @@ pub fn diagnose(
     let (fo, fb, fa) = split(false);
     let (ho, hb, ha) = split(true);
     let how_far = HowFar { effect: chosen, fitted: gap(&fo, &fb, &fa), heldout: (!ho.is_empty()).then(|| gap(&ho, &hb, &ha)) };
-    let where_ = where_report(problem, &obs, &base_pred, &base)?;
+    let where_ = where_report(problem, &fits[0].obs, &base_pred, &fits[0].fit.clone().unwrap_or(base))?;
     let data_kind = match (obs.iter().any(|o| o.quantity == Quantity::Damping) || !data.frfs.is_empty(), !data.frequencies.is_empty()) {
         (true, true) => "frequencies+frf",
         (true, false) => "frf",
@@ -1007,6 +1106,7 @@ mod tests {
                 mode_hz: 3000.0,
                 holdout: false,
                 model_sd: 0.0,
+                paired: false,
             })
             .collect();
         for e in effects::LIBRARY {
