@@ -4,6 +4,7 @@
 //! from the Prandtl stress function solved by FE on the actual contour ([`torsion`]); the
 //! Timoshenko shear coefficient follows Cowper's hollow-circle formula as in seed 000 eq. 7.
 
+pub mod shear;
 pub mod torsion;
 
 use serde::{Deserialize, Serialize};

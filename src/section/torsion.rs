@@ -28,10 +28,10 @@ use crate::geometry::{AreaMoments, Polygon, PolygonError};
 
 /// Minimum triangle angle asked of the refinement: 25° keeps linear elements accurate and the
 /// refinement terminates reliably (limits above ~30° may not).
-const MIN_ANGLE_DEG: f64 = 25.0;
+pub(super) const MIN_ANGLE_DEG: f64 = 25.0;
 
 /// Refuse meshes beyond this many triangles (a target edge far too small for the section).
-const MAX_TRIANGLES: f64 = 2.0e6;
+pub(super) const MAX_TRIANGLES: f64 = 2.0e6;
 
 /// A triangulated section region and its Prandtl stress function.
 #[derive(Clone, Debug)]
@@ -364,7 +364,7 @@ fn solve(mesh: Mesh, outer: &Polygon, hole: Option<&Polygon>) -> Result<TorsionS
 }
 
 /// In-place Cholesky L Lᵀ of a symmetric positive definite profile matrix (lower rows).
-fn skyline_cholesky(l: &mut [f64], start: &[usize], first: &[usize]) -> Result<(), TorsionError> {
+pub(super) fn skyline_cholesky(l: &mut [f64], start: &[usize], first: &[usize]) -> Result<(), TorsionError> {
     for i in 0..first.len() {
         let fi = first[i];
         for j in fi..=i {
@@ -387,7 +387,7 @@ fn skyline_cholesky(l: &mut [f64], start: &[usize], first: &[usize]) -> Result<(
 }
 
 /// Solves L Lᵀ u = f with the factor from `skyline_cholesky`.
-fn skyline_solve(l: &[f64], start: &[usize], first: &[usize], f: &[f64]) -> Vec<f64> {
+pub(super) fn skyline_solve(l: &[f64], start: &[usize], first: &[usize], f: &[f64]) -> Vec<f64> {
     let m = first.len();
     let mut u = f.to_vec();
     for i in 0..m {
@@ -421,7 +421,7 @@ fn dot(a: &[f64], b: &[f64]) -> f64 {
 
 /// Linear-triangle shape function gradients: ∂N_i/∂x = b_i / 2A, ∂N_i/∂z = c_i / 2A, with the
 /// signed doubled area 2A (positive counter-clockwise).
-fn shape_gradients(p: [[f64; 2]; 3]) -> ([f64; 3], [f64; 3], f64) {
+pub(super) fn shape_gradients(p: [[f64; 2]; 3]) -> ([f64; 3], [f64; 3], f64) {
     let b = [p[1][1] - p[2][1], p[2][1] - p[0][1], p[0][1] - p[1][1]];
     let c = [p[2][0] - p[1][0], p[0][0] - p[2][0], p[1][0] - p[0][0]];
     (b, c, b[0] * c[1] - b[1] * c[0])
