@@ -44,7 +44,7 @@ fn main() {
         black_box(Subject::from_json(&json).unwrap());
     });
     let sections = median(budget, || {
-        black_box(section::analyse_stations(&s.stations, [0.3, 0.3], &Default::default()).unwrap());
+        black_box(section::analyse_stations(&s.stations, &section::SectionMaterials::of(&s.materials), &Default::default()).unwrap());
     });
     let modes = median(budget, || {
         black_box(free_free(&model, &v).unwrap());

@@ -1,21 +1,26 @@
 //! Solid vs beam twin of the default subject: free-free frequencies per mesh level.
-//! `cargo run --release --example solid_twin -- [levels...]`
+//! `cargo run --release --example solid_twin -- [levels...]` (no level: the beam only, with each
+//! shear method; the solid's numbers do not depend on it).
 use std::time::Instant;
-use tibiafmu::beam_model::BeamModel;
+use tibiafmu::beam_model::{BeamModel, ModelOptions};
 use tibiafmu::modes::free_free;
+use tibiafmu::section::{SectionOptions, ShearMethod};
 use tibiafmu::solid_mesh::LoftOptions;
 use tibiafmu::solid_model::SolidModel;
 use tibiafmu::solid_modes::{family_of, lowest_modes};
 
 fn main() {
     let levels: Vec<usize> = std::env::args().skip(1).map(|a| a.parse().unwrap()).collect();
-    let levels = if levels.is_empty() { vec![0] } else { levels };
     let s = tibiafmu::default_subject::subject();
-    let beam = BeamModel::build(&s, Default::default()).unwrap();
-    let bm = free_free(&beam, &s.materials.values()).unwrap();
-    let bf: Vec<String> = bm.modes.iter().take(8).map(|m| format!("{} {:.1}", m.label(), m.f_hz)).collect();
-    println!("beam: {bf:?}");
-    println!("beam mass {:.4}", beam.total_mass(&s.materials.values()));
+    for shear in [ShearMethod::Cowper, ShearMethod::SectionFe, ShearMethod::SectionFeEnergy, ShearMethod::CompositeFe] {
+        let t0 = Instant::now();
+        let options = ModelOptions { section: SectionOptions { shear, ..Default::default() }, ..Default::default() };
+        let beam = BeamModel::build(&s, options).unwrap();
+        let t1 = t0.elapsed();
+        let bm = free_free(&beam, &s.materials.values()).unwrap();
+        let bf: Vec<String> = bm.modes.iter().take(8).map(|m| format!("{} {:.1}", m.label(), m.f_hz)).collect();
+        println!("beam, shear {shear:?} (sections {t1:.2?}): {bf:?}");
+    }
     for l in levels {
         let t0 = Instant::now();
         let sm = SolidModel::from_subject(&s, &LoftOptions::level(l)).unwrap();

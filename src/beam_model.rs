@@ -14,7 +14,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::element::{local_mass, local_stiffness, Inertias, Mat12, Rigidities, StiffnessParts};
 use crate::material::{MaterialId, MaterialValues};
-use crate::section::{analyse_stations, SectionError, SectionOptions, StationSection};
+use crate::section::{analyse_stations, SectionError, SectionMaterials, SectionOptions, StationSection};
 use crate::subject::{MaterialSection, Subject};
 
 /// The simplifications of seed 000 section 5, each switched on alone.
@@ -235,11 +235,15 @@ fn average_pair(a: Option<&MaterialSection>, b: Option<&MaterialSection>) -> Opt
 
 type ElementSections = [Option<MaterialSection>; 3];
 
+/// k·(G/E)·A per principal direction (e2, e3) at unit E, divided by the shear-compliance scale.
+fn shear_rigidity(s: &MaterialSection, g_over_e: f64, compliance_scale: f64) -> [f64; 2] {
+    s.shear_coefficients.unwrap_or([s.shear_coefficient; 2]).map(|k| k * g_over_e * s.area / compliance_scale.max(f64::MIN_POSITIVE))
+}
+
 impl BeamModel {
     /// Builds the model of a subject.
     pub fn build(subject: &Subject, options: ModelOptions) -> Result<BeamModel, ModelError> {
-        let nu = [subject.materials.compact.poisson, subject.materials.cancellous.poisson];
-        let sections = analyse_stations(&subject.stations, nu, &options.section)?;
+        let sections = analyse_stations(&subject.stations, &SectionMaterials::of(&subject.materials), &options.section)?;
         let g_over_e = [subject.materials.compact.g_over_e, subject.materials.cancellous.g_over_e];
         Self::from_sections(sections, g_over_e, options)
     }
@@ -323,8 +327,8 @@ impl BeamModel {
             let compact = s[0].as_ref().unwrap();
             let frame = scaled_angle(compact.principal().angle);
             let (c33, c22) = moments_in_frame(compact, frame);
-            let kga_c = compact.shear_coefficient * g_over_e[0] * compact.area / shear.max(f64::MIN_POSITIVE);
-            let shape_c = if no_shear { [0.0, 0.0] } else { [6.0 * c33 / kga_c, 6.0 * c22 / kga_c] };
+            let kga_c = shear_rigidity(compact, g_over_e[0], shear);
+            let shape_c = if no_shear { [0.0, 0.0] } else { [6.0 * c33 / kga_c[0], 6.0 * c22 / kga_c[1]] };
             for e in 0..sub {
                 let n0 = i * sub + e;
                 let l = node_y[n0 + 1] - node_y[n0];
@@ -338,12 +342,11 @@ impl BeamModel {
                     let p = sec.principal();
                     let angle = scaled_angle(p.angle);
                     let (i33, i22) = moments_in_frame(sec, angle);
-                    let kga = sec.shear_coefficient * g_over_e[q] * sec.area / shear.max(f64::MIN_POSITIVE);
                     let r = Rigidities {
                         ea: sec.area,
                         gk: g_over_e[q] * sec.torsion_constant,
                         ei: [i33, i22],
-                        kga: (!no_shear).then_some([kga, kga]),
+                        kga: (!no_shear).then_some(shear_rigidity(sec, g_over_e[q], shear)),
                     };
                     let parts_l = local_stiffness(l, &r);
                     let t = transform(&local_axes(angle));

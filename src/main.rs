@@ -14,7 +14,7 @@ use tibiafmu::material::MaterialValues;
 use tibiafmu::modal_stepper::Hold;
 use tibiafmu::modes::free_free;
 use tibiafmu::reduced_model::{ModeSpec, ReducedModel, ReductionSettings};
-use tibiafmu::section::{SectionOptions, TorsionMethod};
+use tibiafmu::section::{SectionOptions, ShearMethod, TorsionMethod};
 use tibiafmu::simulation::{Outputs, Simulation};
 use tibiafmu::subject::Subject;
 use tibiafmu::{default_subject, reductions};
@@ -41,6 +41,9 @@ struct ModelArgs {
     /// How the torsion constant is computed from the contours.
     #[arg(long, value_enum, default_value_t = TorsionMethod::PrandtlFe)]
     torsion: TorsionMethod,
+    /// How the Timoshenko shear coefficients are computed from the contours.
+    #[arg(long, value_enum, default_value_t = ShearMethod::Cowper)]
+    shear: ShearMethod,
     /// Print one JSON document on stdout.
     #[arg(long)]
     json: bool,
@@ -376,6 +379,7 @@ fn reduction_settings(args: &ModelArgs, r: &ReductionArgs, subject: &Subject, mo
     s.damping_ratio = r.damping;
     s.elements_per_segment = args.elements_per_segment;
     s.torsion = args.torsion;
+    s.shear = args.shear;
     if let Some(d) = &r.data {
         s.materials = run_calibration(subject, model, d)?.values.to_vec();
     }
@@ -493,7 +497,7 @@ fn build(args: &ModelArgs, variant: Option<Variant>) -> Result<(Subject, BeamMod
     let subject = load_subject(&args.subject)?;
     let options = ModelOptions {
         elements_per_segment: args.elements_per_segment,
-        section: SectionOptions { torsion: args.torsion, ..Default::default() },
+        section: SectionOptions { torsion: args.torsion, shear: args.shear, ..Default::default() },
         ..Default::default()
     }
     .with_variant(variant);
@@ -730,7 +734,7 @@ fn run(cli: Cli) -> Result<()> {
                             json!({"area_mm2": m.area * 1e6, "i22_mm4": p.i22 * 1e12, "i33_mm4": p.i33 * 1e12,
                                    "angle_deg": p.angle.to_degrees(), "torsion_constant_mm4": m.torsion_constant * 1e12,
                                    "k_over_j": if m.polar() > 0.0 { m.torsion_constant / m.polar() } else { 0.0 },
-                                   "shear_coefficient": m.shear_coefficient})
+                                   "shear_coefficient": m.shear_coefficient, "shear_coefficients": m.shear_coefficients})
                         })
                     };
                     json!({"y_mm": s.y * 1e3, "compact": mat(0), "cancellous": mat(1), "marrow": mat(2)})

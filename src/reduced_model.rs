@@ -14,7 +14,7 @@ use crate::craig_bampton::{reduce, reduced_mass_properties, MassProperties, Mode
 use crate::interface::{joint_ports, Port};
 use crate::material::MaterialValues;
 use crate::recovery::{gauge_rows, modal_rows, sensor_rows, RecoveryError};
-use crate::section::{SectionOptions, TorsionMethod};
+use crate::section::{SectionOptions, ShearMethod, TorsionMethod};
 use crate::subject::{GaugeKind, Subject};
 
 pub const FORMAT: &str = "tibiafmu-reduced";
@@ -45,6 +45,9 @@ pub struct ReductionSettings {
     pub inertia_relief_vectors: bool,
     pub elements_per_segment: usize,
     pub torsion: TorsionMethod,
+    /// How the shear coefficients are computed; absent (Cowper, the default) in older files.
+    #[serde(default, skip_serializing_if = "ShearMethod::is_cowper")]
+    pub shear: ShearMethod,
     /// Material values used (E1, E2, rho1, rho2, rho3), e.g. the calibrated ones.
     pub materials: [f64; 5],
     /// Reduce the subject's solid (tetrahedral) twin instead of the beam
@@ -71,6 +74,7 @@ impl ReductionSettings {
             inertia_relief_vectors: true,
             elements_per_segment: 1,
             torsion: TorsionMethod::PrandtlFe,
+            shear: ShearMethod::Cowper,
             materials: subject.materials.values().to_vec(),
             solid: None,
         }
@@ -175,7 +179,7 @@ impl ReducedModel {
         }
         let options = ModelOptions {
             elements_per_segment: settings.elements_per_segment,
-            section: SectionOptions { torsion: settings.torsion, ..Default::default() },
+            section: SectionOptions { torsion: settings.torsion, shear: settings.shear, ..Default::default() },
             ..Default::default()
         };
         let model = BeamModel::build(subject, options)?;

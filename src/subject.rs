@@ -119,6 +119,10 @@ pub struct MaterialSection {
     /// Timoshenko shear coefficient (same in both principal directions, as Cowper's formula).
     #[serde(default)]
     pub shear_coefficient: f64,
+    /// Shear coefficients per principal direction [e2, e3] when the section analysis gives
+    /// them (section FE); absent: `shear_coefficient` in both.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub shear_coefficients: Option<[f64; 2]>,
 }
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -372,6 +376,11 @@ fn validate_precomputed(p: &PrecomputedSection, f: &str) -> Result<(), SubjectEr
             }
             if !(s.shear_coefficient > 0.0 && s.shear_coefficient <= 1.0) {
                 return Err(field_err(format!("{g}.shear_coefficient"), "must lie in (0, 1]"));
+            }
+            if let Some(k) = s.shear_coefficients {
+                if !k.iter().all(|k| k.is_finite() && *k > 0.0 && *k <= 1.0) {
+                    return Err(field_err(format!("{g}.shear_coefficients"), "both must lie in (0, 1]"));
+                }
             }
         }
         Ok(())

@@ -25,6 +25,7 @@ fn uniform(a: f64, b: f64, k_shear: f64, n: usize) -> Vec<StationSection> {
         ixz: 0.0,
         torsion_constant: PI * a.powi(3) * b.powi(3) / (a * a + b * b),
         shear_coefficient: k_shear,
+        shear_coefficients: None,
     };
     (0..n).map(|i| StationSection { y: L * i as f64 / (n - 1) as f64, materials: [Some(sec), None, None] }).collect()
 }

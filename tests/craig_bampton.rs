@@ -149,8 +149,16 @@ fn tube(r_out: f64, r_in: f64, stations: usize) -> Subject {
     use std::f64::consts::PI;
     let area = PI * (r_out * r_out - r_in * r_in);
     let i = PI * (r_out.powi(4) - r_in.powi(4)) / 4.0;
-    let compact =
-        MaterialSection { area, centroid: [0.0, 0.0], ixx: i, izz: i, ixz: 0.0, torsion_constant: 2.0 * i, shear_coefficient: 0.6 };
+    let compact = MaterialSection {
+        area,
+        centroid: [0.0, 0.0],
+        ixx: i,
+        izz: i,
+        ixz: 0.0,
+        torsion_constant: 2.0 * i,
+        shear_coefficient: 0.6,
+        shear_coefficients: None,
+    };
     let circle = ellipse(r_out, r_out, [0.0, 0.0], 256);
     let st: Vec<Station> = (0..stations)
         .map(|k| Station {

@@ -412,6 +412,53 @@ fn solid_twin_matches_the_beam_in_bending_and_midshaft_strains() {
 }
 
 #[test]
+fn solid_twin_matches_the_section_fe_beam_in_the_first_six_modes() {
+    // The criterion on the converged solid: free-free frequencies of the first six
+    // elastic modes within 5 % of the beam. The solid converges from above, so it is
+    // Richardson-extrapolated from levels 0 and 1 (h ratio 2, O(h²): f1 + (f1 − f0)/3), which
+    // the CI can afford; the level 1-2 extrapolation of the README agrees with it to 1 %.
+    // With the section-FE shear coefficients (Cowper's definition on the actual contours) every
+    // mode is within 5 % (measured 1.7-4.3 %). With Cowper's hollow-circle formula the beam is
+    // too stiff in ML bending: FML-3 misses by more than 5 % (measured 8.0 %), which is what the
+    // section analysis changes.
+    use tibiafmu::beam_model::ModelOptions;
+    use tibiafmu::section::{SectionOptions, ShearMethod};
+    let s = tibiafmu::default_subject::subject();
+    let v = s.materials.values();
+    let beam = |shear| {
+        let options = ModelOptions { section: SectionOptions { shear, ..Default::default() }, ..Default::default() };
+        tibiafmu::modes::free_free(&BeamModel::build(&s, options).unwrap(), &v).unwrap()
+    };
+    let (fe, cowper) = (beam(ShearMethod::SectionFe), beam(ShearMethod::Cowper));
+    let solid = |level: usize| {
+        let sm = SolidModel::from_subject(&s, &LoftOptions::level(level)).unwrap();
+        let modes = lowest_modes(&sm.k, &sm.m, 12, -1e4, 1e-9).unwrap();
+        let mut counts = std::collections::HashMap::new();
+        (6..12)
+            .map(|i| {
+                let shape: Vec<f64> = modes.vectors.column(i).iter().copied().collect();
+                let fam = family_of(&sm, &shape);
+                let c = counts.entry(fam).and_modify(|c| *c += 1).or_insert(1);
+                (format!("{}-{c}", fam.name()), modes.omega2[i].sqrt() / (2.0 * std::f64::consts::PI))
+            })
+            .collect::<Vec<(String, f64)>>()
+    };
+    let (f0, f1) = (solid(0), solid(1));
+    let get = |f: &[(String, f64)], l: &str| f.iter().find(|(n, _)| n == l).unwrap_or_else(|| panic!("{l} missing in {f:?}")).1;
+    for label in ["FML-1", "FAP-1", "T-1", "FML-2", "FAP-2", "FML-3"] {
+        let (a, b) = (get(&f0, label), get(&f1, label));
+        let extrapolated = b + (b - a) / 3.0;
+        let (fb, fc) = (fe.by_label(label).unwrap().f_hz, cowper.by_label(label).unwrap().f_hz);
+        let (e, ec) = ((extrapolated - fb) / fb, (extrapolated - fc) / fc);
+        println!("{label}: solid L0 {a:.1} L1 {b:.1} extrapolated {extrapolated:.1}; beam section-fe {fb:.1} ({:+.1} %), Cowper {fc:.1} ({:+.1} %)", 100.0 * e, 100.0 * ec);
+        assert!(e.abs() < 0.05, "{label}: extrapolated solid {extrapolated:.1} vs section-fe beam {fb:.1}");
+        if label == "FML-3" {
+            assert!(ec < -0.05, "FML-3: the Cowper beam was expected to miss by more than 5 %, got {:.1} %", 100.0 * ec);
+        }
+    }
+}
+
+#[test]
 fn solid_reduced_model_matches_the_full_solid() {
     // The solid FMU's reduced model (coarse mesh, rigid spiders, cutoff 3 kHz → fixed-interface
     // modes to 12 kHz): free-free elastic frequencies below 3 kHz within 0.5 % of the full solid

@@ -103,6 +103,7 @@ impl TibiaModel {
             ixz: 0.0,
             torsion_constant: 2.0 * i,
             shear_coefficient: cowper_shear_coefficient(area, 2.0 * i, poisson),
+            shear_coefficients: None,
         };
         let fib_sections: Vec<StationSection> = (0..FIBULA_NODES)
             .map(|k| StationSection { y: y0 + (y1 - y0) * k as f64 / (FIBULA_NODES - 1) as f64, materials: [Some(tube), None, None] })

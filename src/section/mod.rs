@@ -10,7 +10,7 @@ pub mod torsion;
 use serde::{Deserialize, Serialize};
 
 use crate::geometry::{AreaMoments, Polygon};
-use crate::material::MaterialId;
+use crate::material::{MaterialId, Materials};
 use crate::subject::{Contours, MaterialSection, Station};
 
 /// How the torsion constant of a material region is obtained.
@@ -27,17 +27,70 @@ pub enum TorsionMethod {
     EquivalentEllipse,
 }
 
+/// How the Timoshenko shear coefficients of the material regions are obtained.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "kebab-case")]
+pub enum ShearMethod {
+    /// Cowper's hollow-circle formula with the circle of equal area and polar moment (seed 000
+    /// eq. 7), the same k in both directions (the default).
+    #[default]
+    Cowper,
+    /// Cowper's definition of k, from the flexure problem solved by FE on each region's own
+    /// contours: one k per principal direction.
+    SectionFe,
+    /// The energy definition of k on each region's own contours, one per principal direction.
+    SectionFeEnergy,
+    /// The energy definition on the composite cortical + cancellous section at the subject's
+    /// prior-mean moduli: the composite shear stiffness S shared by both regions in proportion
+    /// to their G·A (k = S / Σ G·A, the same for both). Stations without cancellous bone get the
+    /// region value (section-fe-energy).
+    CompositeFe,
+}
+
+impl ShearMethod {
+    /// The default, which reduced-model files leave out.
+    pub fn is_cowper(&self) -> bool {
+        *self == ShearMethod::Cowper
+    }
+}
+
 /// Settings of the section analysis.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct SectionOptions {
     pub torsion: TorsionMethod,
+    pub shear: ShearMethod,
     /// Triangulation edge length as a fraction of the region's size (sqrt of its outer area).
     pub mesh_fraction: f64,
 }
 
 impl Default for SectionOptions {
     fn default() -> Self {
-        SectionOptions { torsion: TorsionMethod::PrandtlFe, mesh_fraction: 1.0 / 40.0 }
+        SectionOptions { torsion: TorsionMethod::PrandtlFe, shear: ShearMethod::Cowper, mesh_fraction: 1.0 / 40.0 }
+    }
+}
+
+/// What the section analysis needs of the two elastic materials (compact, cancellous).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SectionMaterials {
+    pub poisson: [f64; 2],
+    /// G/E (longitudinal shear modulus over longitudinal Young's modulus).
+    pub g_over_e: [f64; 2],
+    /// Young's moduli [Pa]; only the composite shear analysis uses them (their ratio).
+    pub youngs: [f64; 2],
+}
+
+impl SectionMaterials {
+    /// A subject's materials at their prior means.
+    pub fn of(m: &Materials) -> Self {
+        SectionMaterials {
+            poisson: [m.compact.poisson, m.cancellous.poisson],
+            g_over_e: [m.compact.g_over_e, m.cancellous.g_over_e],
+            youngs: [m.compact.youngs_modulus.mean, m.cancellous.youngs_modulus.mean],
+        }
+    }
+
+    fn elastic(&self, q: usize, e: f64) -> shear::Elastic {
+        shear::Elastic { e, g: self.g_over_e[q] * e, nu: self.poisson[q] }
     }
 }
 
@@ -100,6 +153,15 @@ impl MaterialSection {
     pub fn weighted_mean(parts: &[(f64, &MaterialSection)]) -> MaterialSection {
         let w: f64 = parts.iter().map(|p| p.0).sum();
         let mut m = MaterialSection::default();
+        if parts.iter().any(|(_, s)| s.shear_coefficients.is_some()) {
+            let mut k = [0.0; 2];
+            for (wi, s) in parts {
+                let ks = s.shear_coefficients.unwrap_or([s.shear_coefficient; 2]);
+                k[0] += wi / w * ks[0];
+                k[1] += wi / w * ks[1];
+            }
+            m.shear_coefficients = Some(k);
+        }
         for (wi, s) in parts {
             let f = wi / w;
             m.area += f * s.area;
@@ -143,10 +205,19 @@ fn perimeter(p: &Polygon) -> f64 {
         .sum()
 }
 
+/// Edge length of the section meshes: a fraction of the section size, and at most half the mean
+/// wall thickness so thin cortices get at least two elements across.
+fn target_edge(outer: &Polygon, hole: Option<&Polygon>, area: f64, opts: &SectionOptions) -> f64 {
+    let size = outer.moments().a.sqrt();
+    let wall = hole.map_or(f64::INFINITY, |h| 2.0 * area / (perimeter(outer) + perimeter(h)));
+    (size * opts.mesh_fraction).min(0.5 * wall)
+}
+
+/// `elastic`: (material index, materials) for the elastic regions, None for marrow.
 fn region_section(
     outer: &Polygon,
     hole: Option<&Polygon>,
-    elastic: Option<f64>,
+    elastic: Option<(usize, &SectionMaterials)>,
     opts: &SectionOptions,
 ) -> Result<Option<MaterialSection>, String> {
     let mut m: AreaMoments = outer.moments();
@@ -159,17 +230,19 @@ fn region_section(
     }
     let (ixx, izz, ixz) = m.central();
     let mut s = MaterialSection { area: m.a, centroid: m.centroid(), ixx, izz, ixz, ..Default::default() };
-    if let Some(nu) = elastic {
-        s.shear_coefficient = cowper_shear_coefficient(s.area, s.polar(), nu);
+    if let Some((q, mats)) = elastic {
+        let h = target_edge(outer, hole, s.area, opts);
+        s.shear_coefficient = cowper_shear_coefficient(s.area, s.polar(), mats.poisson[q]);
+        if matches!(opts.shear, ShearMethod::SectionFe | ShearMethod::SectionFeEnergy | ShearMethod::CompositeFe) {
+            let r = shear::region_shear(outer, hole, mats.elastic(q, 1.0), s.principal().angle, h)
+                .map_err(|e| format!("shear analysis failed: {e}"))?;
+            let k = if opts.shear == ShearMethod::SectionFe { r.cowper } else { r.energy };
+            s.shear_coefficient = 0.5 * (k[0] + k[1]);
+            s.shear_coefficients = Some(k);
+        }
         s.torsion_constant = match opts.torsion {
             TorsionMethod::PrandtlFe => {
-                // Edge length: a fraction of the section size, and at most half the mean wall
-                // thickness so thin cortices get at least two elements across.
-                let size = outer.moments().a.sqrt();
-                let wall = hole.map_or(f64::INFINITY, |h| 2.0 * s.area / (perimeter(outer) + perimeter(h)));
-                torsion::prandtl_torsion(outer, hole, (size * opts.mesh_fraction).min(0.5 * wall))
-                    .map_err(|e| format!("torsion analysis failed: {e}"))?
-                    .torsion_constant
+                torsion::prandtl_torsion(outer, hole, h).map_err(|e| format!("torsion analysis failed: {e}"))?.torsion_constant
             }
             TorsionMethod::PolarMoment => torsion::polar_moment_approximation(outer, hole),
             TorsionMethod::EquivalentEllipse => torsion::equivalent_ellipse_approximation(outer, hole),
@@ -179,24 +252,43 @@ fn region_section(
 }
 
 /// Properties of compact, cancellous and marrow regions of one contour set.
-pub fn from_contours(c: &Contours, nu: [f64; 2], opts: &SectionOptions) -> Result<[Option<MaterialSection>; 3], (MaterialId, String)> {
-    let compact = region_section(&c.periosteal, c.endosteal.as_ref(), Some(nu[0]), opts).map_err(|e| (MaterialId::Compact, e))?;
-    let (cancellous, marrow) = match (&c.endosteal, &c.marrow) {
+pub fn from_contours(
+    c: &Contours,
+    mats: &SectionMaterials,
+    opts: &SectionOptions,
+) -> Result<[Option<MaterialSection>; 3], (MaterialId, String)> {
+    let mut compact = region_section(&c.periosteal, c.endosteal.as_ref(), Some((0, mats)), opts).map_err(|e| (MaterialId::Compact, e))?;
+    let (mut cancellous, marrow) = match (&c.endosteal, &c.marrow) {
         (None, _) => (None, None),
-        (Some(e), None) => (region_section(e, None, Some(nu[1]), opts).map_err(|r| (MaterialId::Cancellous, r))?, None),
+        (Some(e), None) => (region_section(e, None, Some((1, mats)), opts).map_err(|r| (MaterialId::Cancellous, r))?, None),
         (Some(e), Some(mw)) => {
             let canc =
-                if e == mw { None } else { region_section(e, Some(mw), Some(nu[1]), opts).map_err(|r| (MaterialId::Cancellous, r))? };
+                if e == mw { None } else { region_section(e, Some(mw), Some((1, mats)), opts).map_err(|r| (MaterialId::Cancellous, r))? };
             (canc, region_section(mw, None, None, opts).map_err(|r| (MaterialId::Marrow, r))?)
         }
     };
+    if let (ShearMethod::CompositeFe, Some(canc), Some(comp), Some(endo)) =
+        (opts.shear, cancellous.as_mut(), compact.as_mut(), &c.endosteal)
+    {
+        let hole = c.marrow.as_ref();
+        let h = target_edge(&c.periosteal, Some(endo), comp.area, opts);
+        let materials = [mats.elastic(0, mats.youngs[0]), mats.elastic(1, mats.youngs[1])];
+        let f = shear::composite_flexure(&c.periosteal, endo, hole, materials, h)
+            .map_err(|e| (MaterialId::Compact, format!("composite shear analysis failed: {e}")))?;
+        for s in [comp, canc] {
+            let [e2, e3] = shear::principal_directions(s.principal().angle);
+            let k = [f.energy_coefficient(e2), f.energy_coefficient(e3)];
+            s.shear_coefficient = 0.5 * (k[0] + k[1]);
+            s.shear_coefficients = Some(k);
+        }
+    }
     Ok([compact, cancellous, marrow])
 }
 
 /// Section properties at every station of a subject.
 ///
 /// Stations are independent, so they are analysed in parallel.
-pub fn analyse_stations(stations: &[Station], nu: [f64; 2], opts: &SectionOptions) -> Result<Vec<StationSection>, SectionError> {
+pub fn analyse_stations(stations: &[Station], mats: &SectionMaterials, opts: &SectionOptions) -> Result<Vec<StationSection>, SectionError> {
     use rayon::prelude::*;
     stations
         .par_iter()
@@ -204,7 +296,7 @@ pub fn analyse_stations(stations: &[Station], nu: [f64; 2], opts: &SectionOption
         .map(|(i, st)| {
             let materials = match (&st.contours, &st.properties) {
                 (Some(c), _) => {
-                    from_contours(c, nu, opts).map_err(|(m, reason)| SectionError { station: i, material: m.name(), reason })?
+                    from_contours(c, mats, opts).map_err(|(m, reason)| SectionError { station: i, material: m.name(), reason })?
                 }
                 (None, Some(p)) => [Some(p.compact), p.cancellous, p.marrow],
                 (None, None) => return Err(SectionError { station: i, material: "contours", reason: "station has no geometry".into() }),
@@ -230,6 +322,42 @@ mod tests {
         let j = std::f64::consts::PI * (ro.powi(4) - ri.powi(4)) / 2.0;
         let thin = cowper_shear_coefficient(a, j, 0.3);
         assert!((thin - 2.6 / 4.9).abs() < 1e-4, "{thin}"); // m = 0.999, not exactly 1
+    }
+
+    #[test]
+    fn section_fe_shear_reduces_to_cowper_on_a_circular_tube() {
+        // Concentric circular tube with an isotropic G/E: the section FE under Cowper's
+        // definition is the default's closed form (1e-3, the FE and 256-gon error); the energy
+        // definition gives less for a tube (Cowper 0.58, energy 0.55 at m = 0.6, measured in
+        // shear.rs). A flattened tube (2:1 ellipses) gets a lower k for shear along its short
+        // axis than along its long one, which the equal-area-and-J circle cannot tell apart.
+        use crate::subject::Contours;
+        let nu = 0.3;
+        let mats = SectionMaterials { poisson: [nu; 2], g_over_e: [1.0 / (2.0 * (1.0 + nu)); 2], youngs: [20e9, 0.27e9] };
+        let (ro, ri) = (0.012, 0.0072);
+        let c = Contours { periosteal: ellipse(ro, ro, [0.0, 0.0], 256), endosteal: Some(ellipse(ri, ri, [0.0, 0.0], 256)), marrow: None };
+        let run = |c: &Contours, shear| from_contours(c, &mats, &SectionOptions { shear, ..Default::default() }).unwrap();
+        let cowper = run(&c, ShearMethod::Cowper)[0].unwrap();
+        let fe = run(&c, ShearMethod::SectionFe)[0].unwrap();
+        assert!(cowper.shear_coefficients.is_none());
+        for k in fe.shear_coefficients.unwrap() {
+            assert!((k / cowper.shear_coefficient - 1.0).abs() < 1e-3, "{k} vs {}", cowper.shear_coefficient);
+        }
+        let flat = Contours {
+            periosteal: ellipse(0.5 * ro, ro, [0.0, 0.0], 256),
+            endosteal: Some(ellipse(0.5 * ri, ri, [0.0, 0.0], 256)),
+            marrow: None,
+        };
+        let f = run(&flat, ShearMethod::SectionFe)[0].unwrap();
+        let p = f.principal();
+        let k = f.shear_coefficients.unwrap();
+        // e2 is the z axis here (angle 0), the long axis: shear along it is the stiffer
+        assert!(p.angle.abs() < 1e-9 && k[0] > 1.2 * k[1], "{k:?}");
+        // the composite section with the cancellous core: both regions get one k, S / Σ G·A, read
+        // in each region's principal frame (arbitrary for circles, where S is isotropic to 1e-5)
+        let comp = run(&c, ShearMethod::CompositeFe);
+        let (kc, kk) = (comp[0].unwrap().shear_coefficients.unwrap(), comp[1].unwrap().shear_coefficients.unwrap());
+        assert!((kc[0] / kk[0] - 1.0).abs() < 1e-4 && kc[0] > 0.0 && kc[0] < 1.0, "{kc:?} {kk:?}");
     }
 
     #[test]

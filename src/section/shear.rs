@@ -295,7 +295,7 @@ pub fn solve_flexure(mesh: &SectionMesh, materials: &[Elastic]) -> Result<Flexur
     let (ca, sa) = (angle.cos(), angle.sin());
     let mut order: Vec<usize> = (0..n).collect();
     order.sort_by(|&a, &b| (rel[a][0] * ca + rel[a][1] * sa).total_cmp(&(rel[b][0] * ca + rel[b][1] * sa)));
-    let pinned = order[0];
+    // order[0] is pinned (W = 0 there)
     let mut dof: Vec<Option<usize>> = vec![None; n];
     for (k, &i) in order.iter().skip(1).enumerate() {
         dof[i] = Some(k);
