@@ -10,7 +10,7 @@ fn main() {
     let methods = [ShearMethod::Cowper, ShearMethod::SectionFe, ShearMethod::SectionFeEnergy, ShearMethod::CompositeFe];
     let all: Vec<_> = methods.iter().map(|&m| run(m)).collect();
     println!("k per principal direction [e2 (≈ML), e3 (≈AP)]; compact | cancellous");
-    println!("  y[mm]  wall  | Cowper        | section-fe     | section-fe-energy | composite-fe");
+    println!("  y[mm] A_c[mm²] | Cowper        | section-fe     | section-fe-energy | composite-fe");
     for (i, st) in all[0].iter().enumerate() {
         let k = |m: usize, q: usize| {
             all[m][i].materials[q].map_or("      -      ".to_string(), |x| {
