@@ -109,6 +109,38 @@ fn precomputed_properties_reproduce_the_contour_model() {
 }
 
 #[test]
+fn precomputed_per_direction_shear_coefficients_round_trip_and_are_checked() {
+    // Properties from the section-FE shear analysis carry one k per principal direction: the
+    // file keeps them (the model built from the file has the same frequencies to 1e-12), and a
+    // k outside (0, 1] is refused with its field named.
+    use tibiafmu::section::{SectionOptions, ShearMethod};
+    let s = default_subject::subject();
+    let options = ModelOptions { section: SectionOptions { shear: ShearMethod::SectionFe, ..Default::default() }, ..Default::default() };
+    let m = BeamModel::build(&s, options).unwrap();
+    let mut p = s.clone();
+    for (st, sec) in p.stations.iter_mut().zip(&m.sections) {
+        let periosteal = st.contours.take().map(|c| c.periosteal);
+        st.properties = Some(PrecomputedSection {
+            compact: sec.materials[0].unwrap(),
+            cancellous: sec.materials[1],
+            marrow: sec.materials[2],
+            periosteal,
+        });
+    }
+    let json = p.to_json();
+    let mp = BeamModel::build(&Subject::from_json(&json).unwrap(), ModelOptions::default()).unwrap();
+    let v = s.materials.values();
+    let (a, b) = (free_free(&m, &v).unwrap(), free_free(&mp, &v).unwrap());
+    for (x, y) in a.modes.iter().zip(&b.modes).take(10) {
+        assert!((x.f_hz / y.f_hz - 1.0).abs() < 1e-12, "{} {} vs {}", x.label(), x.f_hz, y.f_hz);
+    }
+    let mut bad: serde_json::Value = serde_json::from_str(&json).unwrap();
+    bad["stations"][7]["properties"]["compact"]["shear_coefficients"] = serde_json::json!([0.5, 1.5]);
+    let e = Subject::from_json(&bad.to_string()).unwrap_err().to_string();
+    assert!(e.contains("stations[7].properties.compact.shear_coefficients"), "{e}");
+}
+
+#[test]
 fn default_sections_are_in_the_seeds_ranges() {
     // Seed 000 Fig. 4: K/J of compact bone 0.6-1.2 along the bone; Fig. 5: Cowper k of compact
     // bone between the thin-tube limit 0.53 and the solid limit 0.89, mean ~0.56; cancellous k
