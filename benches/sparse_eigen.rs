@@ -6,10 +6,15 @@
 //! `cargo bench --bench sparse_eigen -- fill`    factor size with AMD vs nested dissection.
 //! `cargo bench --bench sparse_eigen -- million` Craig–Bampton of a 1M-DOF tube: time, memory.
 //!
-//! The mesh: a hollow cylinder of bone-like proportions (length 360 mm, radii 12 / 7 mm — a
-//! tibial shaft), structured hexahedra in (r, θ, z) split into 5 linear tetrahedra each,
-//! isotropic E = 17 GPa, ν = 0.3, ρ = 1900 kg/m³, consistent mass. Fixed interface: both end
-//! faces clamped.
+//! Two kinds of problem, each at ~17k and ~200k unknowns (`-- eigen tibia 200k` etc. selects):
+//! - **tibia**: the default subject's lofted solid twin (`solid_mesh::loft`, transversely
+//!   isotropic cortical and cancellous tets, marrow as rigid slab masses), knee and ankle
+//!   ports tied by rigid spiders and held: the interior block K_II, M_II of the Craig–Bampton
+//!   fixed-interface problem, exactly as `solid_reduction::build` forms it.
+//! - **tube**: a hollow cylinder of bone-like proportions (length 360 mm, radii 12 / 7 mm — a
+//!   tibial shaft), structured hexahedra in (r, θ, z) split into 5 linear tetrahedra each,
+//!   isotropic E = 17 GPa, ν = 0.3, ρ = 1900 kg/m³, consistent mass. Fixed interface: both end
+//!   faces clamped.
 
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -17,10 +22,13 @@ use std::process::Command;
 use std::time::Instant;
 
 use faer::sparse::{SparseColMat, SymbolicSparseColMat};
+use tibiafmu::solid_mesh::LoftOptions;
+use tibiafmu::solid_model::SolidModel;
 use tibiafmu::sparse_craig_bampton::reduce;
 use tibiafmu::sparse_eigen::{lowest_modes, peak_rss_bytes, EigenOptions, ModeRequest};
 use tibiafmu::sparse_factor::{submatrix, Analysis, PencilPattern};
 use tibiafmu::sparse_ordering::Ordering;
+use tibiafmu::spider::{Coupling, Tied};
 use tibiafmu::tetrahedron::{hex_to_tets, tetrahedron};
 
 const LENGTH: f64 = 0.36;
@@ -159,15 +167,27 @@ fn write_npy(path: &Path, dtype: &str, len: usize, bytes: &mut dyn Iterator<Item
     f.write_all(&buf).unwrap();
 }
 
-/// K and M as CSC arrays for scipy.
+/// K and M as CSC arrays for scipy, each on its own pattern with explicit zeros dropped (the
+/// solid's K carries structural zeros where M couples marrow-slab nodes; scipy should not
+/// factorise them).
 fn export(dir: &Path, k: &SparseColMat<usize, f64>, m: &SparseColMat<usize, f64>) {
     std::fs::create_dir_all(dir).unwrap();
-    let (kr, mr) = (k.as_ref(), m.as_ref());
-    write_npy_i64(&dir.join("indptr.npy"), kr.symbolic().col_ptr());
-    write_npy_i64(&dir.join("indices.npy"), kr.symbolic().row_idx());
-    write_npy_f64(&dir.join("k.npy"), kr.val());
-    assert_eq!(mr.symbolic().row_idx(), kr.symbolic().row_idx(), "K and M share their pattern");
-    write_npy_f64(&dir.join("m.npy"), mr.val());
+    for (name, a) in [("k", k), ("m", m)] {
+        let a = a.as_ref();
+        let (mut ptr, mut idx, mut val) = (vec![0usize], Vec::new(), Vec::new());
+        for j in 0..a.ncols() {
+            for (&i, &v) in a.row_idx_of_col_raw(j).iter().zip(a.val_of_col(j)) {
+                if v != 0.0 {
+                    idx.push(i);
+                    val.push(v);
+                }
+            }
+            ptr.push(idx.len());
+        }
+        write_npy_i64(&dir.join(format!("{name}_indptr.npy")), &ptr);
+        write_npy_i64(&dir.join(format!("{name}_indices.npy")), &idx);
+        write_npy_f64(&dir.join(format!("{name}.npy")), &val);
+    }
 }
 
 fn target_dir() -> PathBuf {
@@ -210,6 +230,55 @@ fn sizes() -> Vec<(&'static str, usize, usize, usize)> {
     vec![("17k", 2, 24, 79), ("200k", 4, 48, 277), ("1M", 8, 96, 385)]
 }
 
+/// Lofting densities of the tibia for about 17k (seed 002's 16 719) and 200k unknowns; the
+/// README's mesh levels 0–2 are 4k, 25k and 76k.
+fn tibia_sizes() -> Vec<(&'static str, LoftOptions)> {
+    vec![
+        ("17k", LoftOptions { sectors: 20, cortex_layers: 2, interior_layers: 2, axial_divisions: 2 }),
+        ("200k", LoftOptions { sectors: 44, cortex_layers: 4, interior_layers: 5, axial_divisions: 5 }),
+    ]
+}
+
+/// The tibia's fixed-interface problem: the solid twin of the default subject, knee and ankle
+/// ports tied by rigid spiders (as `solid_reduction::build`), ports held: K_II, M_II, and one
+/// point per row (the node, for the geometric ordering).
+fn tibia_fixed_interface(o: &LoftOptions) -> (SparseColMat<usize, f64>, SparseColMat<usize, f64>, Vec<[f64; 3]>) {
+    let s = tibiafmu::default_subject::subject();
+    let model = SolidModel::from_subject(&s, o).unwrap();
+    let spiders = tibiafmu::solid_recovery::joint_spiders(&s, &model, Coupling::Rigid).unwrap();
+    let tied = Tied::new(&model.mesh.nodes, &spiders).unwrap();
+    let (kw, mw) = (tied.congruence(&model.k), tied.congruence(&model.m));
+    let nb = tied.n_boundary;
+    let mut xyz = vec![[0.0; 3]; tied.n_w];
+    for (d, row) in tied.rows.iter().enumerate() {
+        if let [(c, v)] = row.as_slice() {
+            if *v == 1.0 && *c >= nb {
+                xyz[*c] = model.mesh.nodes[d / 3];
+            }
+        }
+    }
+    let interior: Vec<usize> = (nb..tied.n_w).collect();
+    (submatrix(&kw, &interior), submatrix(&mw, &interior), xyz[nb..].to_vec())
+}
+
+/// The problems of the eigen bench, selected by the words `tube`/`tibia` and `17k`/`200k`.
+fn problems(kinds: &[&str], which: &[&str]) -> Vec<(String, Box<dyn Fn() -> Fixed>)> {
+    let mut out: Vec<(String, Box<dyn Fn() -> Fixed>)> = Vec::new();
+    if kinds.contains(&"tibia") {
+        for (name, o) in tibia_sizes().into_iter().filter(|s| which.contains(&s.0)) {
+            out.push((format!("tibia {name}"), Box::new(move || tibia_fixed_interface(&o))));
+        }
+    }
+    if kinds.contains(&"tube") {
+        for (name, nr, nt, nz) in sizes().into_iter().filter(|s| which.contains(&s.0)) {
+            out.push((format!("tube {name}"), Box::new(move || fixed_interface(nr, nt, nz))));
+        }
+    }
+    out
+}
+
+type Fixed = (SparseColMat<usize, f64>, SparseColMat<usize, f64>, Vec<[f64; 3]>);
+
 fn fixed_interface(nr: usize, nt: usize, nz: usize) -> (SparseColMat<usize, f64>, SparseColMat<usize, f64>, Vec<[f64; 3]>) {
     let t = tube(nr, nt, nz);
     let (k, m) = assemble(&t);
@@ -217,15 +286,27 @@ fn fixed_interface(nr: usize, nt: usize, nz: usize) -> (SparseColMat<usize, f64>
     (submatrix(&k, &keep), submatrix(&m, &keep), xyz)
 }
 
-fn eigen_bench(which: &[&str], variants: &[&str]) {
-    println!("Fixed-interface modes of a clamped tube, faer (this crate) vs scipy eigsh(K, k, M, sigma=0); one run each.");
+fn load_average() -> String {
+    std::fs::read_to_string("/proc/loadavg").map(|s| s.split_whitespace().take(3).collect::<Vec<_>>().join(" ")).unwrap_or_default()
+}
+
+fn eigen_bench(kinds: &[&str], which: &[&str], variants: &[&str]) {
+    println!("Fixed-interface modes, faer (this crate) vs scipy eigsh(K, k, M, sigma=0); one run each.");
     println!("Machine: 2 cores shared with other jobs; faer uses both (rayon), scipy's SuperLU + ARPACK one.");
-    for (name, nr, nt, nz) in sizes().into_iter().filter(|s| which.contains(&s.0)) {
+    let mut rows = Vec::new();
+    for (name, build) in problems(kinds, which) {
         let t0 = Instant::now();
-        let (k, m, xyz) = fixed_interface(nr, nt, nz);
-        let dir = target_dir().join("sparse-bench").join(name);
+        let (k, m, xyz) = build();
+        let dir = target_dir().join("sparse-bench").join(name.replace(' ', "-"));
         export(&dir, &k, &m);
-        println!("\n{name}: n = {}, nnz(K) = {}, assembled and written in {:.1} s", k.nrows(), k.compute_nnz(), t0.elapsed().as_secs_f64());
+        println!(
+            "\n{name}: n = {}, nnz(K) = {}, nnz(M) = {}, assembled and written in {:.1} s; load average {}",
+            k.nrows(),
+            k.compute_nnz(),
+            m.compute_nnz(),
+            t0.elapsed().as_secs_f64(),
+            load_average()
+        );
         for nev in [10usize, 30] {
             let orderings = if has_arg("nd") {
                 vec![("AMD", Ordering::Amd), ("ND", Ordering::Coordinates(xyz.clone()))]
@@ -233,17 +314,29 @@ fn eigen_bench(which: &[&str], variants: &[&str]) {
                 vec![("AMD", Ordering::Amd)]
             };
             for (oname, ordering) in orderings {
-                let t1 = Instant::now();
                 let block_size = if has_arg("b12") { 12 } else { EigenOptions::default().block_size };
-                let modes =
-                    lowest_modes(&k, &m, ModeRequest::Count(nev), &EigenOptions { ordering, block_size, ..Default::default() }).unwrap();
-                let ours = t1.elapsed().as_secs_f64();
-                let r = &modes.report;
-                println!(
-                    "  k={nev:>2} faer {oname:>3}: {ours:>7.2} s (analysis {:.2}, Cholesky {:.2}, Lanczos {:.2} [{} solves {:.2} s, orthogonalisation {:.2} s, {} restarts], verify {:.2}); L entries {:.1}M; orth {:.1e}, resid {:.1e}, Sturm {} below {:.4e}",
-                    r.analysis_s, r.factor_s, r.lanczos_s, r.solves, r.solve_s, r.orthogonalise_s, r.restarts, r.verify_s, r.nnz_factor as f64 / 1e6,
-                    r.max_orthonormality_error, r.max_relative_residual, r.sturm_count, r.sturm_shift
-                );
+                let opts = EigenOptions { ordering, block_size, ..Default::default() };
+                let describe = |label: &str, secs: f64, r: &tibiafmu::sparse_eigen::SolveReport| {
+                    println!(
+                        "  k={nev:>2} faer {oname:>3} {label}: {secs:>7.2} s (analysis {:.2}, Cholesky {:.2}, Lanczos {:.2} [{} solves {:.2} s, orthogonalisation {:.2} s, {} restarts], verify {:.2}, Sturm LDLT {:.2} s{}); L entries {:.1}M; orth {:.1e}, resid {:.1e}, Sturm {} below {:.4e}; load {}",
+                        r.analysis_s, r.factor_s, r.lanczos_s, r.solves, r.solve_s, r.orthogonalise_s, r.restarts, r.verify_s, r.sturm_factor_s,
+                        if r.sturm_overlapped { " beside the Lanczos" } else { "" }, r.nnz_factor as f64 / 1e6,
+                        r.max_orthonormality_error, r.max_relative_residual, r.sturm_count, r.sturm_shift, load_average()
+                    );
+                };
+                // whole call as a user makes it (the Sturm factorisation overlapping the Lanczos)
+                let t1 = Instant::now();
+                let modes = lowest_modes(&k, &m, ModeRequest::Count(nev), &opts).unwrap();
+                let whole = t1.elapsed().as_secs_f64();
+                describe("whole", whole, &modes.report);
+                // solve-only: the same call with the verification after the Lanczos, minus it
+                let t2 = Instant::now();
+                let seq = lowest_modes(&k, &m, ModeRequest::Count(nev), &EigenOptions { overlap_sturm: false, ..opts.clone() }).unwrap();
+                let whole_seq = t2.elapsed().as_secs_f64();
+                describe("sequential", whole_seq, &seq.report);
+                let r = &seq.report;
+                let solve_only = r.analysis_s + r.factor_s + r.lanczos_s;
+                assert!(seq.omega2.iter().zip(&modes.omega2).all(|(a, b)| (a / b - 1.0).abs() < 1e-12), "the two runs differ");
                 if oname != "AMD" {
                     continue;
                 }
@@ -253,11 +346,81 @@ fn eigen_bench(which: &[&str], variants: &[&str]) {
                     // the reference check of issue 7: scipy's shift-invert ARPACK on the same matrices
                     assert!(dev < 1e-8, "faer and scipy eigenvalues differ by {dev:e}");
                     println!(
-                        "  k={nev:>2} scipy {variant}: {ts:>7.2} s   ratio scipy/faer = {:.1}x; max |Δω²|/ω² vs faer = {dev:.1e}; f1 = {:.1} Hz",
-                        ts / ours,
+                        "  k={nev:>2} scipy {variant}: {ts:>7.2} s   ratio scipy/faer whole = {:.1}x, solve-only = {:.1}x; max |Δω²|/ω² vs faer = {dev:.1e}; f1 = {:.1} Hz",
+                        ts / whole,
+                        ts / solve_only,
                         modes.hz()[0]
                     );
+                    rows.push(format!(
+                        "| {name} (n = {}) | {nev} | {whole:.2} s | {solve_only:.2} s | {ts:.2} s ({variant}) | **{:.1}×** | {:.1}× | {dev:.0e} | {} |",
+                        k.nrows(),
+                        ts / whole,
+                        ts / solve_only,
+                        load_average()
+                    ));
                 }
+            }
+        }
+    }
+    println!("\n| problem | k | faer whole call | faer solve-only | scipy eigsh | ratio whole | ratio solve-only | max rel. Δω² | load average (1, 5, 15 min) |");
+    println!("|---|---|---|---|---|---|---|---|---|");
+    for r in rows {
+        println!("{r}");
+    }
+}
+
+/// Triangular solves with the Cholesky factor: block widths and faer's parallelism.
+fn solve_bench(kinds: &[&str], which: &[&str]) {
+    for (name, build) in problems(kinds, which) {
+        let (k, m, _) = build();
+        let p = PencilPattern::new(k.as_ref(), m.as_ref()).unwrap();
+        let t = Instant::now();
+        let a = Analysis::new(&p, &Ordering::Amd, faer::Par::rayon(0)).unwrap();
+        let ta = t.elapsed().as_secs_f64();
+        let t = Instant::now();
+        let c = a.cholesky(p.stiffness().as_ref()).unwrap();
+        let tc = t.elapsed().as_secs_f64();
+        let t = Instant::now();
+        let _ = a.negative_pivots(p.shifted(1e8).as_ref(), 1e8).unwrap();
+        let tl = t.elapsed().as_secs_f64();
+        println!(
+            "{name}: n = {}, L entries {:.1}M, analysis {ta:.2} s, Cholesky {tc:.2} s, LDLT {tl:.2} s; load {}",
+            k.nrows(),
+            a.factor_nnz() as f64 / 1e6,
+            load_average()
+        );
+        {
+            let n = k.nrows();
+            let v = faer::Mat::<f64>::from_fn(n, 48, |i, j| ((i * 7 + j * 3) % 13) as f64 - 6.0);
+            let mut w = faer::Mat::<f64>::from_fn(n, 6, |i, j| ((i * 5 + j * 3) % 11) as f64 - 5.0);
+            let time = |f: &mut dyn FnMut()| {
+                let t = Instant::now();
+                for _ in 0..5 {
+                    f();
+                }
+                1e3 * t.elapsed().as_secs_f64() / 5.0
+            };
+            let ti = time(&mut || {
+                std::hint::black_box(tibiafmu::sparse_factor::inner(v.as_ref(), w.as_ref()));
+            });
+            let c = faer::Mat::<f64>::from_fn(48, 6, |i, j| 1e-3 * (i + j) as f64);
+            let tt = time(&mut || tibiafmu::sparse_factor::tall_times(w.as_mut(), faer::Accum::Add, v.as_ref(), c.as_ref(), -1.0));
+            let tm = time(&mut || {
+                std::hint::black_box(p.mass_times(w.as_ref()));
+            });
+            let tseq =
+                time(&mut || faer::linalg::matmul::matmul(w.as_mut(), faer::Accum::Add, v.as_ref(), c.as_ref(), -1.0, faer::Par::Seq));
+            println!("  V 48 cols, W 6: inner {ti:.1} ms, tall_times {tt:.1} ms (seq {tseq:.1} ms), M W {tm:.1} ms");
+        }
+        for b in [1usize, 6, 12, 24] {
+            for (pname, par) in [("seq", faer::Par::Seq), ("rayon", faer::Par::rayon(0))] {
+                let mut x = faer::Mat::<f64>::from_fn(k.nrows(), b, |i, j| ((i * 7 + j * 3) % 13) as f64 - 6.0);
+                let t = Instant::now();
+                for _ in 0..3 {
+                    c.solve_in_place_with(x.as_mut(), par);
+                }
+                let dt = t.elapsed().as_secs_f64() / 3.0;
+                println!("  b = {b:>2} {pname:>5}: {:.1} ms per block solve, {:.2} ms per column", 1e3 * dt, 1e3 * dt / b as f64);
             }
         }
     }
@@ -342,6 +505,12 @@ fn main() {
     if has("fill") {
         fill_bench();
     }
+    if has("solve") {
+        let which: Vec<&str> = if has("17k") { vec!["17k"] } else { vec!["200k"] };
+        let kinds: Vec<&str> = if has("tibia") { vec!["tibia"] } else { vec!["tube"] };
+        solve_bench(&kinds, &which);
+        return;
+    }
     if has("million") {
         million_bench();
     }
@@ -351,6 +520,11 @@ fn main() {
             (false, true) => vec!["200k"],
             _ => vec!["17k", "200k"],
         };
+        let kinds: Vec<&str> = match (has("tibia"), has("tube")) {
+            (true, false) => vec!["tibia"],
+            (false, true) => vec!["tube"],
+            _ => vec!["tibia", "tube"],
+        };
         let variants: Vec<&str> = if has("noscipy") {
             vec![]
         } else if has("mmd") {
@@ -358,6 +532,6 @@ fn main() {
         } else {
             vec!["default"]
         };
-        eigen_bench(&which, &variants);
+        eigen_bench(&kinds, &which, &variants);
     }
 }

@@ -191,11 +191,9 @@ pub fn reduce(
 
     stage("fixed-interface modes (block Lanczos)");
     let t3 = Instant::now();
-    let candidates = plan.iterate(&pattern, &chol, opts, &mut eigen_report)?;
-    // the Sturm check needs a second factor of the same size: free this one first
-    drop(chol);
-    stage("Sturm check and residuals");
-    let modes = plan.verify(&pattern, &analysis, candidates, opts, eigen_report)?;
+    // the Sturm check needs a second factor of the same size: beside this one while small
+    // enough, else after freeing it
+    let modes = plan.solve(&pattern, &analysis, chol, opts, eigen_report)?;
     let nm = modes.len();
     let mut padded = Mat::zeros(n, nm);
     for c in 0..nm {

@@ -18,13 +18,12 @@
 
 use std::time::Instant;
 
-use faer::linalg::matmul::matmul;
 use faer::reborrow::{Reborrow, ReborrowMut};
 use faer::sparse::SparseColMat;
 use faer::{Accum, Mat, MatMut, MatRef, Par};
 use nalgebra::{DMatrix, SymmetricEigen};
 
-use crate::sparse_factor::{inner, Analysis, Cholesky, FactorError, PencilPattern};
+use crate::sparse_factor::{inner, tall_times, Analysis, Cholesky, FactorError, PencilPattern};
 use crate::sparse_ordering::Ordering;
 
 /// Which modes to compute.
@@ -53,7 +52,14 @@ pub struct EigenOptions {
     pub threads: usize,
     /// Seed of the random starting block (results are reproducible).
     pub seed: u64,
+    /// Factorise the Sturm check's `K − σM` on a second thread while the Lanczos finishes,
+    /// once the wanted modes are known to 1e-6 (then both factors are in memory at once, so
+    /// only while the factor is below [`OVERLAP_LIMIT_ENTRIES`]); false: one after the other.
+    pub overlap_sturm: bool,
 }
+
+/// Largest factor (entries) for which the Sturm factorisation overlaps the Lanczos: 2 × 3 GB.
+pub const OVERLAP_LIMIT_ENTRIES: usize = 375_000_000;
 
 impl Default for EigenOptions {
     fn default() -> Self {
@@ -65,6 +71,7 @@ impl Default for EigenOptions {
             progress: false,
             threads: 0,
             seed: 0x5eed,
+            overlap_sturm: true,
         }
     }
 }
@@ -119,6 +126,10 @@ pub struct SolveReport {
     /// Shift of the Sturm check and the number of eigenvalues below it.
     pub sturm_shift: f64,
     pub sturm_count: usize,
+    /// Time of the Sturm check's LDLᵀ factorisation, and whether it ran beside the Lanczos
+    /// (then its time is hidden in `lanczos_s`, not in `verify_s`).
+    pub sturm_factor_s: f64,
+    pub sturm_overlapped: bool,
     pub max_orthonormality_error: f64,
     pub max_relative_residual: f64,
     /// Peak resident memory of the process so far (VmHWM) [bytes], if known.
@@ -169,10 +180,13 @@ pub fn lowest_modes(
     let t1 = Instant::now();
     let chol = analysis.cholesky(pattern.stiffness().as_ref())?;
     report.factor_s = t1.elapsed().as_secs_f64();
-    let candidates = plan.iterate(&pattern, &chol, opts, &mut report)?;
-    // the Sturm check factorises K − σM: free the Cholesky first (at 1M DOFs each is ~8 GB)
-    drop(chol);
-    plan.verify(&pattern, &analysis, candidates, opts, report)
+    plan.solve(&pattern, &analysis, chol, opts, report)
+}
+
+/// The Sturm check's factorisation started early, on its own thread.
+struct EarlySturm<'s> {
+    sigma: f64,
+    handle: std::thread::ScopedJoinHandle<'s, (Result<usize, FactorError>, f64)>,
 }
 
 /// What a request asks for, settled before any numeric factorisation (a cutoff is turned
@@ -189,6 +203,56 @@ pub(crate) struct Candidates {
 }
 
 impl Plan {
+    /// Lanczos on `chol`, then verification. The Sturm factorisation overlaps the end of the
+    /// Lanczos when allowed (see [`EigenOptions::overlap_sturm`]); otherwise the Cholesky is
+    /// freed first (at 1M DOFs each factor is ~8 GB).
+    pub(crate) fn solve(
+        &self,
+        pattern: &PencilPattern,
+        analysis: &Analysis,
+        chol: Cholesky<'_>,
+        opts: &EigenOptions,
+        mut report: SolveReport,
+    ) -> Result<GeneralizedModes, SparseEigenError> {
+        let overlap = opts.overlap_sturm && self.cutoff.is_none() && analysis.factor_nnz() <= OVERLAP_LIMIT_ENTRIES;
+        let (candidates, early) = std::thread::scope(|scope| {
+            let mut early: Option<EarlySturm<'_>> = None;
+            let mut on_estimates = |omega2: &[f64]| {
+                if !overlap || early.is_some() {
+                    return;
+                }
+                if let Some((sigma, _)) = self.sturm_gap(omega2) {
+                    let handle = scope.spawn(move || {
+                        let t = Instant::now();
+                        let r = analysis.negative_pivots_with(pattern.shifted(sigma).as_ref(), sigma, Par::Seq);
+                        (r, t.elapsed().as_secs_f64())
+                    });
+                    early = Some(EarlySturm { sigma, handle });
+                }
+            };
+            let candidates = self.iterate(pattern, &chol, opts, &mut report, &mut on_estimates);
+            let early = early.map(|e| {
+                let (r, s) = e.handle.join().expect("the Sturm factorisation thread panicked");
+                (e.sigma, r, s)
+            });
+            (candidates, early)
+        });
+        drop(chol);
+        self.verify(pattern, analysis, candidates?, early, opts, report)
+    }
+
+    /// A Sturm shift for a count request: the midpoint of the widest relative gap between
+    /// `omega2[j]` and `omega2[j + 1]` (ascending) for j ≥ wanted − 1, and the count expected
+    /// below it.
+    fn sturm_gap(&self, omega2: &[f64]) -> Option<(f64, usize)> {
+        let wanted = self.wanted;
+        if wanted == 0 || omega2.len() <= wanted {
+            return None;
+        }
+        let j = (wanted - 1..omega2.len() - 1).max_by(|&a, &b| (omega2[a + 1] / omega2[a]).total_cmp(&(omega2[b + 1] / omega2[b])))?;
+        Some((0.5 * (omega2[j] + omega2[j + 1]), j + 1))
+    }
+
     pub(crate) fn new(
         pattern: &PencilPattern,
         analysis: &Analysis,
@@ -225,12 +289,13 @@ impl Plan {
     }
 
     /// Block Lanczos on the Cholesky factor of K.
-    pub(crate) fn iterate(
+    fn iterate(
         &self,
         pattern: &PencilPattern,
         chol: &Cholesky<'_>,
         opts: &EigenOptions,
         report: &mut SolveReport,
+        on_estimates: &mut dyn FnMut(&[f64]),
     ) -> Result<Candidates, SparseEigenError> {
         let n = pattern.n;
         if self.wanted == 0 {
@@ -243,18 +308,19 @@ impl Plan {
         // count is known and the wanted ones suffice)
         let nev = (self.wanted + b).min(n / 2);
         let need = if self.cutoff.is_some() { self.wanted } else { (self.wanted + 2).min(nev) };
-        let (theta, vectors) = BlockLanczos::run(chol, pattern, n, nev, need, b, opts, report)?;
+        let (theta, vectors) = BlockLanczos::run(chol, pattern, n, nev, need, b, opts, report, on_estimates)?;
         report.lanczos_s = t.elapsed().as_secs_f64();
         // θ descending ↔ ω² ascending
         Ok(Candidates { omega2: theta.iter().map(|t| 1.0 / t).collect(), vectors })
     }
 
     /// Sturm count, M-orthonormality and residuals; the modes are returned only if all pass.
-    pub(crate) fn verify(
+    fn verify(
         &self,
         pattern: &PencilPattern,
         analysis: &Analysis,
         cand: Candidates,
+        early: Option<(f64, Result<usize, FactorError>, f64)>,
         opts: &EigenOptions,
         mut report: SolveReport,
     ) -> Result<GeneralizedModes, SparseEigenError> {
@@ -266,24 +332,34 @@ impl Plan {
             return Ok(GeneralizedModes { omega2: vec![], vectors: Mat::zeros(n, 0), report });
         }
         let omega2 = cand.omega2;
-        let (sigma_c, expect_below) = match self.cutoff {
-            Some(w) => (w, wanted),
-            None => {
-                if omega2.len() <= wanted {
+        // The early shift (chosen from Ritz values converged to 1e-6) serves if, on the final
+        // values, it still lies in a gap (1e-4 relative clear of every converged ω²), above
+        // the wanted modes and below the last converged one; else a fresh factorisation at
+        // the final widest gap. Either way the inertia is compared with the final modes.
+        let early_ok = early.and_then(|(sigma, r, secs)| {
+            let below = r.ok()?;
+            let found = omega2.iter().filter(|&&w| w < sigma).count();
+            let clear = omega2.iter().all(|&w| (w / sigma - 1.0).abs() > 1e-4);
+            (found >= wanted && found < omega2.len() && clear).then_some((sigma, found, below, secs))
+        });
+        let (sigma_c, expect_below, below) = match (self.cutoff, early_ok) {
+            (Some(w), _) => (w, wanted, report.sturm_count),
+            (None, Some((sigma, found, below, secs))) => {
+                report.sturm_overlapped = true;
+                report.sturm_factor_s = secs;
+                (sigma, found, below)
+            }
+            (None, None) => {
+                let Some((sigma, expect)) = self.sturm_gap(&omega2) else {
                     return Err(SparseEigenError::NotConverged { converged: omega2.len(), wanted: wanted + 1, restarts: report.restarts });
-                }
-                // widest relative gap between converged ω²_j and ω²_{j+1}, j ≥ wanted − 1
-                let j = (wanted - 1..omega2.len() - 1)
-                    .max_by(|&a, &b| (omega2[a + 1] / omega2[a]).total_cmp(&(omega2[b + 1] / omega2[b])))
-                    .unwrap();
-                (0.5 * (omega2[j] + omega2[j + 1]), j + 1)
+                };
+                let t = Instant::now();
+                let below = analysis.negative_pivots(pattern.shifted(sigma).as_ref(), sigma)?;
+                report.sturm_factor_s = t.elapsed().as_secs_f64();
+                (sigma, expect, below)
             }
         };
         let found_below = omega2.iter().filter(|&&w| w < sigma_c).count();
-        let below = match self.cutoff {
-            Some(_) => report.sturm_count,
-            None => analysis.negative_pivots(pattern.shifted(sigma_c).as_ref(), sigma_c)?,
-        };
         report.sturm_shift = sigma_c;
         report.sturm_count = below;
         if below != found_below || found_below != expect_below {
@@ -346,6 +422,7 @@ impl BlockLanczos {
         b: usize,
         opts: &EigenOptions,
         report: &mut SolveReport,
+        on_estimates: &mut dyn FnMut(&[f64]),
     ) -> Result<(Vec<f64>, Mat<f64>), SparseEigenError> {
         let par = opts.par();
         // basis size: about twice the wanted count, in whole blocks, below n
@@ -361,7 +438,7 @@ impl BlockLanczos {
         let mut t = DMatrix::<f64>::zeros(max_cols, max_cols);
         let mut rng = SplitMix(opts.seed);
         let mut start = Mat::from_fn(n, b, |_, _| rng.next() - 0.5);
-        let mstart = orthonormalise_block(m, v.get(.., ..0), mv.get(.., ..0), start.as_mut(), &mut rng, par);
+        let mstart = orthonormalise_block(m, v.get(.., ..0), mv.get(.., ..0), start.as_mut(), 0, &mut rng, par);
         v.get_mut(.., 0..b).copy_from(&start);
         mv.get_mut(.., 0..b).copy_from(&mstart);
         // columns before `active` are complete: their Op images are in T
@@ -385,9 +462,9 @@ impl BlockLanczos {
                     t[(active + j, i)] = coef[(i, j)];
                 }
             }
-            matmul(w.as_mut(), Accum::Add, v.get(.., ..end), coef.as_ref(), -1.0, par);
+            tall_times(w.as_mut(), Accum::Add, v.get(.., ..end), coef.as_ref(), -1.0);
             let w_saved = w.clone();
-            let mw = orthonormalise_block(m, v.get(.., ..end), mv.get(.., ..end), w.as_mut(), &mut rng, par);
+            let mw = orthonormalise_block(m, v.get(.., ..end), mv.get(.., ..end), w.as_mut(), 1, &mut rng, par);
             // coupling of the new block: Op V_active = V T + V_new R
             let r = inner(mw.as_ref(), w_saved.as_ref());
             v.get_mut(.., end..end + b).copy_from(&w);
@@ -414,6 +491,13 @@ impl BlockLanczos {
                 acc.sqrt() / eig.eigenvalues[order[k]].abs()
             };
             let converged = (0..nev).take_while(|&k| residual(k) <= opts.tolerance).count();
+            // eigenvalue estimates good to ~1e-12 (the error is of the order of the squared
+            // residual): enough to place the Sturm shift in a gap
+            let settled = (0..nev).take_while(|&k| residual(k) <= 1e-6).count();
+            if settled >= need {
+                let w: Vec<f64> = (0..settled).map(|k| 1.0 / eig.eigenvalues[order[k]]).collect();
+                on_estimates(&w);
+            }
             if let Some(bar) = &bar {
                 bar.set_message(format!("{converged}/{need} modes converged, basis {end}, {} solves", report.solves));
             }
@@ -433,7 +517,7 @@ impl BlockLanczos {
             let s = Mat::<f64>::from_fn(end, keep, |r, c| eig.eigenvectors[(r, order[c])]);
             let theta: Vec<f64> = (0..keep).map(|c| eig.eigenvalues[order[c]]).collect();
             let mut y = Mat::<f64>::zeros(n, keep);
-            matmul(y.as_mut(), Accum::Replace, v.get(.., ..end), s.as_ref(), 1.0, par);
+            tall_times(y.as_mut(), Accum::Replace, v.get(.., ..end), s.as_ref(), 1.0);
             if done {
                 report.restarts = restarts;
                 if let Some(bar) = bar {
@@ -454,7 +538,7 @@ impl BlockLanczos {
             // thick restart: V = [Y | V_new], T = diag(Θ) (its coupling to V_new is filled
             // by symmetry when Op V_new is projected)
             let mut my = Mat::<f64>::zeros(n, keep);
-            matmul(my.as_mut(), Accum::Replace, mv.get(.., ..end), s.as_ref(), 1.0, par);
+            tall_times(my.as_mut(), Accum::Replace, mv.get(.., ..end), s.as_ref(), 1.0);
             let next = v.get(.., end..end + b).to_owned();
             let mnext = mv.get(.., end..end + b).to_owned();
             v.get_mut(.., ..keep).copy_from(&y);
@@ -543,29 +627,44 @@ fn m_inner(m: &PencilPattern, a: MatRef<'_, f64>, bm: MatRef<'_, f64>, _par: Par
 }
 
 /// Makes the columns of `w` M-orthonormal to `basis` (whose M image is `mbasis`) and to each
-/// other, and returns `M w`: block Gram–Schmidt twice, then Cholesky QR twice; if the block
-/// is ill-conditioned, Gram–Schmidt column by column, where a column that vanishes (the
-/// Krylov space became invariant in that direction) is replaced by a fresh random vector,
-/// which keeps the block size.
+/// other, and returns `M w`. `done_passes` block Gram–Schmidt passes against the basis were
+/// already made by the caller (the Lanczos step's first pass gives T's coefficients); passes
+/// are added until two are done ("twice is enough", Giraud et al. 2005), and a third whenever
+/// the last one still removed more than 1e-6 of a column (M-norms: the basis is M-orthonormal,
+/// so ‖w_before‖² = ‖w_after‖² + ‖c‖²). Then Cholesky QR twice; if the block is
+/// ill-conditioned, Gram–Schmidt column by column, where a column that vanishes (the Krylov
+/// space became invariant in that direction) is replaced by a fresh random vector, which keeps
+/// the block size.
 fn orthonormalise_block(
     m: &PencilPattern,
     basis: MatRef<'_, f64>,
     mbasis: MatRef<'_, f64>,
     mut w: MatMut<'_, f64>,
+    done_passes: usize,
     rng: &mut SplitMix,
     par: Par,
 ) -> Mat<f64> {
     let n = w.nrows();
     let b = w.ncols();
-    for _pass in 0..2 {
-        if basis.ncols() > 0 {
+    let mut passes = done_passes;
+    let mut last_removed: Option<Vec<f64>> = None;
+    while basis.ncols() > 0 && passes < 2 {
+        let c = inner(mbasis, w.rb());
+        tall_times(w.rb_mut(), Accum::Add, basis, c.as_ref(), -1.0);
+        last_removed = Some((0..b).map(|j| (0..c.nrows()).map(|i| c[(i, j)] * c[(i, j)]).sum()).collect());
+        passes += 1;
+    }
+    let mut mw = m.mass_times(w.rb());
+    if let Some(removed) = last_removed {
+        let g = inner(w.rb(), mw.as_ref());
+        if (0..b).any(|j| removed[j] > 1e-12 * g[(j, j)]) {
             let c = inner(mbasis, w.rb());
-            matmul(w.rb_mut(), Accum::Add, basis, c.as_ref(), -1.0, par);
+            tall_times(w.rb_mut(), Accum::Add, basis, c.as_ref(), -1.0);
+            mw = m.mass_times(w.rb());
         }
     }
     // fast path, Cholesky QR twice: W ← W R⁻¹ with RᵀR = WᵀMW, while the block is well
     // conditioned (a linear combination of W stays M-orthogonal to the basis)
-    let mut mw = m.mass_times(w.rb());
     let mut fast = true;
     for _pass in 0..2 {
         let g = inner(w.rb(), mw.as_ref());
@@ -583,9 +682,9 @@ fn orthonormalise_block(
         let rinv = l.transpose().try_inverse().expect("positive diagonal");
         let rinv = Mat::from_fn(b, b, |i, j| rinv[(i, j)]);
         let mut x = Mat::zeros(n, b);
-        matmul(x.as_mut(), Accum::Replace, w.rb(), rinv.as_ref(), 1.0, par);
+        tall_times(x.as_mut(), Accum::Replace, w.rb(), rinv.as_ref(), 1.0);
         w.copy_from(&x);
-        matmul(x.as_mut(), Accum::Replace, mw.as_ref(), rinv.as_ref(), 1.0, par);
+        tall_times(x.as_mut(), Accum::Replace, mw.as_ref(), rinv.as_ref(), 1.0);
         mw = x;
     }
     if fast {
@@ -598,12 +697,12 @@ fn orthonormalise_block(
             for _pass in 0..2 {
                 if basis.ncols() > 0 {
                     let c = m_inner(m, basis, w.rb().get(.., j..j + 1), par);
-                    matmul(w.rb_mut().get_mut(.., j..j + 1), Accum::Add, basis, c.as_ref(), -1.0, par);
+                    tall_times(w.rb_mut().get_mut(.., j..j + 1), Accum::Add, basis, c.as_ref(), -1.0);
                 }
                 if j > 0 {
                     let c = m_inner(m, w.rb().get(.., ..j), w.rb().get(.., j..j + 1), par);
                     let (prev, mut cur) = w.rb_mut().split_at_col_mut(j);
-                    matmul(cur.rb_mut().get_mut(.., 0..1), Accum::Add, prev.rb(), c.as_ref(), -1.0, par);
+                    tall_times(cur.rb_mut().get_mut(.., 0..1), Accum::Add, prev.rb(), c.as_ref(), -1.0);
                 }
             }
             let norm = m_norm(m, w.rb().get(.., j..j + 1), par);

@@ -55,47 +55,48 @@ impl PencilPattern {
         // slot[i] = position of row i in the current column's output, usize::MAX if absent
         let mut slot = vec![usize::MAX; n];
         let mut col_ptr = Vec::with_capacity(n + 1);
-        let (mut row_idx, mut kv, mut mv) = (Vec::new(), Vec::new(), Vec::new());
+        let cap = k.compute_nnz().max(m.compute_nnz());
+        let (mut row_idx, mut kv, mut mv) = (Vec::with_capacity(cap), Vec::with_capacity(cap), Vec::with_capacity(cap));
+        let mut entries: Vec<(usize, f64, f64)> = Vec::new();
         col_ptr.push(0);
         for j in 0..n {
-            let start = row_idx.len();
-            for (name, a, is_k) in [("K", k, true), ("M", m, false)] {
+            for (name, a) in [("K", k), ("M", m)] {
+                if let Some(p) = a.val_of_col(j).iter().position(|v| !v.is_finite()) {
+                    return Err(FactorError::NotFinite(name, a.row_idx_of_col_raw(j)[p], j));
+                }
+            }
+            let (kr, mr) = (k.row_idx_of_col_raw(j), m.row_idx_of_col_raw(j));
+            // fast path: K and M assembled on one pattern, rows sorted (the FE case)
+            if kr == mr && kr.windows(2).all(|w| w[0] < w[1]) {
+                row_idx.extend_from_slice(kr);
+                kv.extend_from_slice(k.val_of_col(j));
+                mv.extend_from_slice(m.val_of_col(j));
+                col_ptr.push(row_idx.len());
+                continue;
+            }
+            entries.clear();
+            for (a, is_k) in [(k, true), (m, false)] {
                 for (&i, &v) in a.row_idx_of_col_raw(j).iter().zip(a.val_of_col(j)) {
-                    if !v.is_finite() {
-                        return Err(FactorError::NotFinite(name, i, j));
-                    }
                     if slot[i] == usize::MAX {
-                        slot[i] = row_idx.len();
-                        row_idx.push(i);
-                        kv.push(0.0);
-                        mv.push(0.0);
+                        slot[i] = entries.len();
+                        entries.push((i, 0.0, 0.0));
                     }
+                    let e = &mut entries[slot[i]];
                     if is_k {
-                        kv[slot[i]] += v;
+                        e.1 += v;
                     } else {
-                        mv[slot[i]] += v;
+                        e.2 += v;
                     }
                 }
             }
             // sorted rows within each column: faer's symbolic analysis expects them
-            let mut order: Vec<usize> = (start..row_idx.len()).collect();
-            order.sort_unstable_by_key(|&p| row_idx[p]);
-            let (r, a, b): (Vec<usize>, Vec<f64>, Vec<f64>) =
-                order.iter().map(|&p| (row_idx[p], kv[p], mv[p])).fold((vec![], vec![], vec![]), |mut acc, (r, a, b)| {
-                    acc.0.push(r);
-                    acc.1.push(a);
-                    acc.2.push(b);
-                    acc
-                });
-            for &i in &r {
+            entries.sort_unstable_by_key(|e| e.0);
+            for &(i, a, b) in &entries {
                 slot[i] = usize::MAX;
+                row_idx.push(i);
+                kv.push(a);
+                mv.push(b);
             }
-            row_idx.truncate(start);
-            kv.truncate(start);
-            mv.truncate(start);
-            row_idx.extend(r);
-            kv.extend(a);
-            mv.extend(b);
             col_ptr.push(row_idx.len());
         }
         Ok(PencilPattern { n, col_ptr, row_idx, k: kv, m: mv })
@@ -178,8 +179,14 @@ impl Analysis {
     /// Number of negative pivots of an LDLᵀ of `a` = number of eigenvalues of the pencil
     /// below the shift (Sylvester's law of inertia; the Sturm sequence property).
     pub fn negative_pivots(&self, a: SparseColMatRef<'_, usize, f64>, sigma: f64) -> Result<usize, FactorError> {
+        self.negative_pivots_with(a, sigma, self.par)
+    }
+
+    /// As [`Analysis::negative_pivots`] with the parallelism given (sequential when it runs
+    /// beside the Lanczos).
+    pub fn negative_pivots_with(&self, a: SparseColMatRef<'_, usize, f64>, sigma: f64, par: Par) -> Result<usize, FactorError> {
         let mut values = try_zeroed(self.symbolic.len_val())?;
-        let req = self.symbolic.factorize_numeric_ldlt_scratch::<f64>(self.par, Default::default());
+        let req = self.symbolic.factorize_numeric_ldlt_scratch::<f64>(par, Default::default());
         let mut mem = MemBuffer::try_new(req).map_err(|_| FactorError::Faer("out of memory for the LDLT workspace".into()))?;
         self.symbolic
             .factorize_numeric_ldlt(
@@ -187,7 +194,7 @@ impl Analysis {
                 a,
                 Side::Lower,
                 LdltRegularization::default(),
-                self.par,
+                par,
                 MemStack::new(&mut mem),
                 Default::default(),
             )
@@ -234,10 +241,18 @@ pub struct Cholesky<'a> {
 
 impl Cholesky<'_> {
     /// Solves `A X = B` in place for all columns of `rhs` at once (the supernodal solve works
-    /// on blocks of right-hand sides, far faster than one column at a time).
+    /// on blocks of right-hand sides, far faster than one column at a time). Sequential: see
+    /// [`Cholesky::solve_in_place_with`].
     pub fn solve_in_place(&self, rhs: MatMut<'_, f64>) {
+        self.solve_in_place_with(rhs, Par::Seq)
+    }
+
+    /// As [`Cholesky::solve_in_place`], with the parallelism of the dense kernels given.
+    /// (Measured on the 200k tube: `Par::Seq` is 3–25 % faster than faer's rayon kernels for
+    /// 1–24 right-hand sides, whose supernode products are too small to split; splitting the
+    /// columns over two threads was 50 % slower — the solve is bound by reading L.)
+    pub fn solve_in_place_with(&self, rhs: MatMut<'_, f64>, par: Par) {
         let sym = &self.analysis.symbolic;
-        let par = self.analysis.par;
         let mut mem = MemBuffer::new(sym.solve_in_place_scratch::<f64>(rhs.ncols(), par));
         LltRef::new(sym, &self.values).solve_in_place_with_conj(Conj::No, rhs, par, MemStack::new(&mut mem));
     }
@@ -299,33 +314,77 @@ pub fn inner(a: MatRef<'_, f64>, b: MatRef<'_, f64>) -> Mat<f64> {
         .reduce(|| Mat::zeros(p, q), |x, y| x + y)
 }
 
+/// `C = α A B (+ C)` for tall A (n × p) and small B (p × q): row chunks in parallel, each a
+/// sequential faer product (its parallel product of this shape is slow, see [`inner`]).
+pub fn tall_times(c: MatMut<'_, f64>, accum: faer::Accum, a: MatRef<'_, f64>, b: MatRef<'_, f64>, alpha: f64) {
+    use rayon::prelude::*;
+    const CHUNK: usize = 8192;
+    assert_eq!(c.nrows(), a.nrows());
+    c.par_row_chunks_mut(CHUNK).enumerate().for_each(|(i, ci)| {
+        let s = i * CHUNK;
+        let e = s + ci.nrows();
+        faer::linalg::matmul::matmul(ci, accum, a.get(s..e, ..), b, alpha, Par::Seq);
+    });
+}
+
 /// `A X` for a symmetric sparse A (both triangles stored) and a dense block X (n × b), in the
 /// gather form `y_i = Σ_j A_ji x_j` over column i (= row i by symmetry), rows in parallel and
 /// all b columns per entry at once. faer's general sparse × dense product walks the matrix
 /// once per column of X (measured ~5× slower for b = 6 on an FE pattern).
 pub fn symmetric_times(col_ptr: &[usize], row_idx: &[usize], val: &[f64], x: MatRef<'_, f64>) -> Mat<f64> {
-    use rayon::prelude::*;
-    let (n, b) = (x.nrows(), x.ncols());
-    // X row-major, so the b entries of one row are contiguous
-    let mut xt = vec![0.0; n * b];
-    for c in 0..b {
-        for i in 0..n {
-            xt[i * b + c] = x[(i, c)];
-        }
+    let b = x.ncols();
+    // a fixed width lets the compiler keep the b sums in registers (measured 3× faster at b = 6)
+    macro_rules! fixed {
+        ($($w:literal)*) => {
+            match b {
+                $($w => return gather::<$w>(col_ptr, row_idx, val, x),)*
+                _ => {}
+            }
+        };
     }
-    let mut yt = vec![0.0; n * b];
-    yt.par_chunks_mut(b * 1024).enumerate().for_each(|(chunk, out)| {
-        let i0 = chunk * 1024;
-        for (r, y) in out.chunks_mut(b).enumerate() {
-            let i = i0 + r;
-            for p in col_ptr[i]..col_ptr[i + 1] {
-                let (j, a) = (row_idx[p], val[p]);
-                let xj = &xt[j * b..j * b + b];
-                for c in 0..b {
-                    y[c] += a * xj[c];
-                }
+    fixed!(1 2 3 4 5 6 7 8 9 10 11 12 16 24);
+    // wider blocks: in slices of 8 columns
+    let mut y = Mat::zeros(x.nrows(), b);
+    let mut c0 = 0;
+    while c0 < b {
+        let w = (b - c0).min(8);
+        let part = symmetric_times(col_ptr, row_idx, val, x.get(.., c0..c0 + w));
+        y.get_mut(.., c0..c0 + w).copy_from(&part);
+        c0 += w;
+    }
+    y
+}
+
+fn gather<const B: usize>(col_ptr: &[usize], row_idx: &[usize], val: &[f64], x: MatRef<'_, f64>) -> Mat<f64> {
+    use rayon::prelude::*;
+    const ROWS: usize = 2048;
+    let n = x.nrows();
+    // X row-major, so the B entries of one row are contiguous
+    let mut xt = vec![[0.0f64; B]; n];
+    xt.par_chunks_mut(ROWS).enumerate().for_each(|(chunk, out)| {
+        for (r, row) in out.iter_mut().enumerate() {
+            for (c, v) in row.iter_mut().enumerate() {
+                *v = x[(chunk * ROWS + r, c)];
             }
         }
     });
-    Mat::from_fn(n, b, |i, c| yt[i * b + c])
+    let mut y = Mat::<f64>::zeros(n, B);
+    y.as_mut().par_row_chunks_mut(ROWS).enumerate().for_each(|(chunk, mut out)| {
+        let i0 = chunk * ROWS;
+        for r in 0..out.nrows() {
+            let i = i0 + r;
+            let mut acc = [0.0f64; B];
+            let (s, e) = (col_ptr[i], col_ptr[i + 1]);
+            for (&j, &a) in row_idx[s..e].iter().zip(&val[s..e]) {
+                let xj = &xt[j];
+                for c in 0..B {
+                    acc[c] += a * xj[c];
+                }
+            }
+            for c in 0..B {
+                out[(r, c)] = acc[c];
+            }
+        }
+    });
+    y
 }

@@ -138,6 +138,29 @@ fn lowest_modes_match_the_dense_generalized_solver() {
 }
 
 #[test]
+fn the_overlapped_sturm_check_counts_the_same_as_the_sequential_one() {
+    // The Sturm LDLᵀ started beside the Lanczos (shift from Ritz values settled to 1e-6) and
+    // the one after it: each reported count must equal the dense spectrum's count below the
+    // reported shift (an exact integer), the shift must lie above the wanted modes, and the
+    // modes of the two paths agree to 1e-12 (same iteration, only the check's timing differs).
+    let (x, y, z) = (nodes(6, 1.0, 0.3), nodes(7, 1.3, -0.2), nodes(5, 0.7, 0.1));
+    let b = box3([(&x, 0.0), (&y, 0.0), (&z, 0.0)]);
+    let full = generalized_symmetric(&dense(&b.k), &dense(&b.m)).unwrap().values;
+    let over = lowest_modes(&b.k, &b.m, ModeRequest::Count(12), &EigenOptions::default()).unwrap();
+    let seq = lowest_modes(&b.k, &b.m, ModeRequest::Count(12), &EigenOptions { overlap_sturm: false, ..Default::default() }).unwrap();
+    assert!(over.report.sturm_overlapped, "a 120-unknown factor is far below the overlap limit");
+    assert!(!seq.report.sturm_overlapped);
+    for r in [&over.report, &seq.report] {
+        let dense_count = full.iter().filter(|&&w| w < r.sturm_shift).count();
+        assert_eq!(r.sturm_count, dense_count, "σ = {:e}", r.sturm_shift);
+        assert!(r.sturm_shift > full[11]);
+    }
+    for i in 0..12 {
+        assert!((over.omega2[i] / seq.omega2[i] - 1.0).abs() < 1e-12);
+    }
+}
+
+#[test]
 fn near_repeated_pairs_of_a_square_bar_are_all_found_once() {
     // A bar 16×4×4 elements (135 unknowns) with a square section: every transverse
     // mode is an exact pair (y ↔ z). Then the section made 1e-7 rectangular: near pairs,
