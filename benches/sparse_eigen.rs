@@ -318,9 +318,9 @@ fn eigen_bench(kinds: &[&str], which: &[&str], variants: &[&str]) {
                 let opts = EigenOptions { ordering, block_size, ..Default::default() };
                 let describe = |label: &str, secs: f64, r: &tibiafmu::sparse_eigen::SolveReport| {
                     println!(
-                        "  k={nev:>2} faer {oname:>3} {label}: {secs:>7.2} s (analysis {:.2}, Cholesky {:.2}, Lanczos {:.2} [{} solves {:.2} s, orthogonalisation {:.2} s, {} restarts], verify {:.2}, Sturm LDLT {:.2} s{}); L entries {:.1}M; orth {:.1e}, resid {:.1e}, Sturm {} below {:.4e}; load {}",
+                        "  k={nev:>2} faer {oname:>3} {label}: {secs:>7.2} s (analysis {:.2}, Cholesky {:.2}, Lanczos {:.2} [{} solves {:.2} s, orthogonalisation {:.2} s, {} restarts], verify {:.2}, Sturm LDLT {:.2} s{}); L entries {:.1}M (LDLT {:.1}M); orth {:.1e}, resid {:.1e}, Sturm {} below {:.4e}; load {}",
                         r.analysis_s, r.factor_s, r.lanczos_s, r.solves, r.solve_s, r.orthogonalise_s, r.restarts, r.verify_s, r.sturm_factor_s,
-                        if r.sturm_overlapped { " beside the Lanczos" } else { "" }, r.nnz_factor as f64 / 1e6,
+                        if r.sturm_overlapped { " beside the Lanczos" } else { "" }, r.nnz_cholesky as f64 / 1e6, r.nnz_factor as f64 / 1e6,
                         r.max_orthonormality_error, r.max_relative_residual, r.sturm_count, r.sturm_shift, load_average()
                     );
                 };

@@ -19,7 +19,7 @@ use faer::{Accum, Mat};
 use nalgebra::DMatrix;
 
 use crate::eigen::{generalized_symmetric, EigenError};
-use crate::sparse_eigen::{peak_rss_bytes, EigenOptions, GeneralizedModes, ModeRequest, Plan, SolveReport, SparseEigenError};
+use crate::sparse_eigen::{cholesky_of_k, peak_rss_bytes, stiffness_analysis, EigenOptions, GeneralizedModes, ModeRequest, Plan, SolveReport, SparseEigenError};
 use crate::sparse_factor::{inner, submatrix, symmetric_times, Analysis, FactorError, PencilPattern};
 
 #[derive(Debug, thiserror::Error)]
@@ -163,13 +163,14 @@ pub fn reduce(
     let pattern = PencilPattern::new(kii.as_ref(), mii.as_ref())?;
     drop((kii, mii));
     let analysis = Analysis::new(&pattern, &ordering, opts.par())?;
+    let own = stiffness_analysis(&pattern, &ordering, opts.par())?;
     let analysis_s = t0.elapsed().as_secs_f64();
     let mut eigen_report = SolveReport { analysis_s, ..Default::default() };
     let plan = Plan::new(&pattern, &analysis, request, opts, &mut eigen_report)?;
 
     stage("Cholesky of K_II");
     let t1 = Instant::now();
-    let chol = analysis.cholesky(pattern.stiffness().as_ref())?;
+    let chol = cholesky_of_k(&pattern, &analysis, own.as_ref(), &mut eigen_report)?;
     let factor_s = t1.elapsed().as_secs_f64();
     eigen_report.factor_s = factor_s;
 

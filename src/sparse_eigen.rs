@@ -110,8 +110,10 @@ pub enum SparseEigenError {
 pub struct SolveReport {
     pub n: usize,
     pub nnz_matrix: usize,
-    /// Entries of the Cholesky factor.
+    /// Entries of the factor of `K − σM` (the Sturm check's LDLᵀ, on the pencil's pattern).
     pub nnz_factor: usize,
+    /// Entries of the Cholesky factor of K (on K's own pattern when sparser).
+    pub nnz_cholesky: usize,
     pub analysis_s: f64,
     pub factor_s: f64,
     pub lanczos_s: f64,
@@ -176,11 +178,40 @@ pub fn lowest_modes(
     let pattern = PencilPattern::new(k.as_ref(), m.as_ref())?;
     let analysis = Analysis::new(&pattern, &opts.ordering, opts.par())?;
     let mut report = SolveReport { analysis_s: t0.elapsed().as_secs_f64(), ..Default::default() };
+    let own = stiffness_analysis(&pattern, &opts.ordering, opts.par())?;
+    report.analysis_s = t0.elapsed().as_secs_f64();
     let plan = Plan::new(&pattern, &analysis, request, opts, &mut report)?;
     let t1 = Instant::now();
-    let chol = analysis.cholesky(pattern.stiffness().as_ref())?;
+    let chol = cholesky_of_k(&pattern, &analysis, own.as_ref(), &mut report)?;
     report.factor_s = t1.elapsed().as_secs_f64();
     plan.solve(&pattern, &analysis, chol, opts, report)
+}
+
+/// A symbolic analysis of K on its own pattern, when sparser than the pencil's.
+pub(crate) fn stiffness_analysis(
+    pattern: &PencilPattern,
+    ordering: &Ordering,
+    par: Par,
+) -> Result<Option<(PencilPattern, Analysis)>, FactorError> {
+    match pattern.stiffness_part() {
+        Some(p) => {
+            let a = Analysis::new(&p, ordering, par)?;
+            Ok(Some((p, a)))
+        }
+        None => Ok(None),
+    }
+}
+
+/// The Cholesky of K, on K's own analysis if there is one.
+pub(crate) fn cholesky_of_k<'a>(
+    pattern: &'a PencilPattern,
+    analysis: &'a Analysis,
+    own: Option<&'a (PencilPattern, Analysis)>,
+    report: &mut SolveReport,
+) -> Result<Cholesky<'a>, FactorError> {
+    let (p, a) = own.map(|(p, a)| (p, a)).unwrap_or((pattern, analysis));
+    report.nnz_cholesky = a.factor_nnz();
+    a.cholesky(p.stiffness().as_ref())
 }
 
 /// The Sturm check's factorisation started early, on its own thread.

@@ -106,6 +106,29 @@ impl PencilPattern {
         self.row_idx.len()
     }
 
+    /// K alone on its own nonzero pattern, when that is at least 5 % sparser than the pencil's
+    /// (the solid's M couples every node around a marrow slab, K does not): its Cholesky then
+    /// fills less (tibia at 200k DOF: 203M instead of 243M entries). `m` is zero there.
+    pub fn stiffness_part(&self) -> Option<PencilPattern> {
+        let nnz_k = self.k.iter().filter(|&&v| v != 0.0).count();
+        if nnz_k as f64 > 0.95 * self.nnz() as f64 {
+            return None;
+        }
+        let mut col_ptr = Vec::with_capacity(self.n + 1);
+        let (mut row_idx, mut k) = (Vec::with_capacity(nnz_k), Vec::with_capacity(nnz_k));
+        col_ptr.push(0);
+        for j in 0..self.n {
+            for p in self.col_ptr[j]..self.col_ptr[j + 1] {
+                if self.k[p] != 0.0 {
+                    row_idx.push(self.row_idx[p]);
+                    k.push(self.k[p]);
+                }
+            }
+            col_ptr.push(row_idx.len());
+        }
+        Some(PencilPattern { n: self.n, col_ptr, row_idx, m: vec![0.0; nnz_k], k })
+    }
+
     /// `M X` (the pencil's mass on a block).
     pub fn mass_times(&self, x: MatRef<'_, f64>) -> Mat<f64> {
         symmetric_times(&self.col_ptr, &self.row_idx, &self.m, x)
