@@ -486,10 +486,6 @@ mod tests {
         Polygon(vec![[-h + 0.001, -w], [h + 0.001, -w], [h + 0.001, w], [-h + 0.001, w]])
     }
 
-    fn iso() -> Elastic {
-        Elastic::isotropic(1.0, NU)
-    }
-
     fn circle_k(nu: f64) -> (f64, f64) {
         (6.0 * (1.0 + nu) / (7.0 + 6.0 * nu), 6.0 * (1.0 + nu).powi(2) / (7.0 + 14.0 * nu + 8.0 * nu * nu))
     }
