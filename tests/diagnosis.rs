@@ -217,3 +217,27 @@ fn frf_damping_trend_separates_flesh_from_bone_damping() {
     let d = run(Knobs { base_damping: 0.019, ..Default::default() }, &mut rng);
     assert_eq!(d.which.verdict, "none", "{}", tibiafmu::diagnosis::report::summary(&d));
 }
+
+#[test]
+fn an_frf_peak_the_base_model_lacks_is_paired_by_the_support_that_makes_it() {
+    // An ankle support of 3e5 N/m turns the free-free bone's rigid-body motion into resonances
+    // in the fitted band, which no mode of the base model is near. Such a peak is kept: the
+    // support candidate pairs it with its own support mode (S-k) and fits it, every other
+    // candidate scores it as a peak that could be anywhere in the band. The support must win
+    // and its posterior stiffness lie within 3 sd (+10 %, the finer truth mesh) of the truth.
+    use rand::SeedableRng;
+    let (s, sections) = setup();
+    let truth = TibiaModel::new(&s, sections.clone(), 2);
+    let model = TibiaModel::new(&s, sections, 1);
+    let problem = Problem { model: &model, subject: &s, base: Knobs::default() };
+    let effects = select_effects(Some(&names(&["ankle_support_stiffness", "anisotropic_shear_modulus", "flesh_added_mass"]))).unwrap();
+    let b = s.materials.priors().map(|p| p.mean);
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
+    let kn = Knobs { base_damping: 0.02, ankle_support: 3e5, ..Default::default() };
+    let data = bench::measure(&s, &truth, b, &kn, bench::DataKind::Frf, 1.0, &mut rng).unwrap();
+    let d = diagnose(&problem, &data, &effects, &FAST).unwrap();
+    assert!(!d.holdout.unpaired_peaks_hz.is_empty(), "the support resonance was not seen as extra");
+    assert_eq!(d.which.ranking[0].effect, "ankle_support_stiffness", "{}", tibiafmu::diagnosis::report::summary(&d));
+    let k = d.which.ranking[0].parameters.last().unwrap();
+    assert!((k.value - 3e5).abs() < 3.0 * k.sd + 3e4, "{k:?}");
+}

@@ -26,6 +26,7 @@ use effects::{Effect, Knobs};
 use estimator::{chi2_survival, fit, predictive_check, Fit, Forward, Parameter};
 use measurements::Measurements;
 pub use tibia_model::Quantity;
+use tibia_model::SUPPORT_PREFIX;
 use tibia_model::{observe, observe_df, region_sensitivities, TibiaModel, TibiaModelError, REGIONS};
 
 /// Posterior-predictive p-value below which a candidate fails the held-out check.
@@ -35,6 +36,16 @@ pub const PPC_ALPHA: f64 = 0.01;
 pub const STRONG_LOG_BAYES_FACTOR: f64 = 2.995_732_273_553_991;
 /// Largest |ln(f_peak / (scale·f_model))| at which an FRF peak is paired with a model mode (6 %).
 pub const PAIRING_TOLERANCE: f64 = 0.06;
+/// Log-frequency distance within which an extra FRF peak pairs with a candidate's support or
+/// fibula mode (`S-k`): wide, since such a mode moves as the square root of an uncertain
+/// stiffness and the refit that follows the pairing pulls it onto the peak.
+pub const EXTRA_PAIRING_TOLERANCE: f64 = 0.4;
+/// Label of an extra peak while no mode is paired with it.
+const UNMATCHED_PREFIX: &str = "peak at ";
+
+fn unmatched_label(f_hz: f64) -> String {
+    format!("{UNMATCHED_PREFIX}{f_hz:.1} Hz")
+}
 /// Cumulative posterior probability of the ambiguity set.
 pub const AMBIGUITY_MASS: f64 = 0.95;
 /// Fraction of the (unflagged) frequencies held out automatically: the highest ones.
@@ -69,6 +80,11 @@ pub struct Observation {
     /// The label was found by pairing with a model's modes (FRF peaks, unlabelled
     /// frequencies), so each candidate may re-pair it with its own modes.
     pub paired: bool,
+    /// For an FRF peak no base-model mode explains (a support or fibula resonance), the width
+    /// [Hz] of the band it was found in: a candidate with no mode for it scores it as a peak
+    /// that could have been anywhere in that band (density 1/W) instead of by the Gaussian
+    /// likelihood of a predicted one, so models are compared on the same data.
+    pub extra_band_hz: Option<f64>,
 }
 
 impl Observation {
@@ -80,8 +96,13 @@ impl Observation {
         }
     }
 
-    fn family(&self) -> Family {
-        parse_label(&self.label).map(|(f, _)| f).unwrap_or(Family::FML)
+    fn family(&self) -> Option<Family> {
+        parse_label(&self.label).map(|(f, _)| f)
+    }
+
+    /// An extra peak that the current labelling leaves without a mode.
+    fn unmatched(&self) -> bool {
+        self.extra_band_hz.is_some() && self.label.starts_with(UNMATCHED_PREFIX)
     }
 }
 
@@ -357,7 +378,8 @@ pub struct Holdout {
     pub chosen_by: &'static str,
     pub observations: Vec<String>,
     /// FRF peaks with no base-model mode within [`PAIRING_TOLERANCE`]: resonances the model
-    /// lacks (supports, fibula, sensor), left out of the fits.
+    /// lacks (supports, fibula, sensor). Each stays an observation that a candidate with such a
+    /// mode pairs and fits (see [`Observation::extra_band_hz`]).
     pub unpaired_peaks_hz: Vec<f64>,
 }
 
@@ -422,7 +444,9 @@ pub fn observations(problem: &Problem, data: &Measurements) -> Result<(Vec<Obser
     let top_hz = data.frequencies.iter().map(|f| f.f_hz).chain(data.frfs.iter().flat_map(|r| r.f_hz.last().copied())).fold(0.0, f64::max);
     let base_modes = if needs_pairing {
         let b = problem.subject.materials.priors().map(|p| p.mean);
-        problem.model.assemble(b, &problem.base)?.modes(labelling_limit_hz(top_hz))?
+        let mut m = problem.model.assemble(b, &problem.base)?.modes(labelling_limit_hz(top_hz))?;
+        m.retain(|m| !m.label.starts_with(SUPPORT_PREFIX));
+        m
     } else {
         Vec::new()
     };
@@ -451,11 +475,13 @@ pub fn observations(problem: &Problem, data: &Measurements) -> Result<(Vec<Obser
             holdout: f.holdout.unwrap_or(false),
             model_sd: 0.0,
             paired: f.label.is_none(),
+            extra_band_hz: None,
         });
     }
     // FRF peaks, each FRF's holdout flag carried along.
-    let mut peaks: Vec<(frf_modal::Peak, bool)> = Vec::new();
+    let mut peaks: Vec<(frf_modal::Peak, bool, f64)> = Vec::new();
     let mut unpaired_peaks = Vec::new();
+    let mut extra: Vec<Observation> = Vec::new();
     for r in &data.frfs {
         let mag: Vec<f64> = match (&r.accelerance, &r.magnitude) {
             (Some(a), _) => a.iter().map(|c| c[0].hypot(c[1])).collect(),
@@ -468,7 +494,8 @@ pub fn observations(problem: &Problem, data: &Measurements) -> Result<(Vec<Obser
         if let Some(a) = &r.accelerance {
             found = frf_modal::refine(&r.f_hz, a, r.sd_rel, &found);
         }
-        peaks.extend(found.into_iter().map(|p| (p, r.holdout.unwrap_or(false))));
+        let band = r.f_hz[r.f_hz.len() - 1] - r.f_hz[0];
+        peaks.extend(found.into_iter().map(|p| (p, r.holdout.unwrap_or(false), band)));
     }
     if !peaks.is_empty() {
         // Global scale: median ratio of the strongest peaks to their nearest modes, twice.
@@ -476,7 +503,7 @@ pub fn observations(problem: &Problem, data: &Measurements) -> Result<(Vec<Obser
         for _ in 0..2 {
             let mut ratios: Vec<f64> = peaks
                 .iter()
-                .filter_map(|(p, _)| {
+                .filter_map(|(p, _, _)| {
                     base_modes
                         .iter()
                         .map(|m| p.f_hz / (m.f_hz * scale))
@@ -492,14 +519,28 @@ pub fn observations(problem: &Problem, data: &Measurements) -> Result<(Vec<Obser
         // Merge the same mode seen in several FRFs by inverse-variance weighting.
         let mut by_label: Vec<(String, Vec<(frf_modal::Peak, bool)>)> = Vec::new();
         let mut unpaired = Vec::new();
-        let mut order: Vec<&(frf_modal::Peak, bool)> = peaks.iter().collect();
+        let mut unpaired_obs = Vec::new();
+        let mut order: Vec<&(frf_modal::Peak, bool, f64)> = peaks.iter().collect();
         order.sort_by(|a, b| b.0.magnitude.total_cmp(&a.0.magnitude));
-        for (p, h) in order {
+        for (p, h, band) in order {
             let nearest = base_modes.iter().min_by(|a, b| (a.f_hz * scale - p.f_hz).abs().total_cmp(&(b.f_hz * scale - p.f_hz).abs()));
             // A peak far from every model mode (a support or fibula resonance the base model
-            // lacks) is reported, not paired.
+            // lacks) is reported, and kept as an extra peak that candidates may pair.
             let Some(l) = nearest.filter(|m| (p.f_hz / (m.f_hz * scale)).ln().abs() <= PAIRING_TOLERANCE).map(|m| m.label.clone()) else {
                 unpaired.push(p.f_hz);
+                if !unpaired_obs.iter().any(|o: &Observation| (o.value - p.f_hz).abs() <= 3.0 * o.sd.hypot(p.sd_hz)) {
+                    unpaired_obs.push(Observation {
+                        label: unmatched_label(p.f_hz),
+                        quantity: Quantity::Frequency,
+                        value: p.f_hz,
+                        sd: p.sd_hz,
+                        mode_hz: p.f_hz,
+                        holdout: *h,
+                        model_sd: 0.0,
+                        paired: true,
+                        extra_band_hz: Some(*band),
+                    });
+                }
                 continue;
             };
 
@@ -515,6 +556,7 @@ pub fn observations(problem: &Problem, data: &Measurements) -> Result<(Vec<Obser
         }
         unpaired.sort_by(f64::total_cmp);
         unpaired_peaks = unpaired;
+        extra = unpaired_obs;
         for (label, views) in by_label {
             let mean = |vals: Vec<(f64, f64)>| -> (f64, f64) {
                 let w: f64 = vals.iter().map(|(_, s)| 1.0 / (s * s)).sum();
@@ -531,6 +573,7 @@ pub fn observations(problem: &Problem, data: &Measurements) -> Result<(Vec<Obser
                 holdout,
                 model_sd: 0.0,
                 paired: true,
+                extra_band_hz: None,
             });
             let z: Vec<(f64, f64)> = views.iter().filter_map(|v| v.0.damping).collect();
             if !z.is_empty() {
@@ -544,6 +587,7 @@ pub fn observations(problem: &Problem, data: &Measurements) -> Result<(Vec<Obser
                     holdout,
                     model_sd: 0.0,
                     paired: true,
+                    extra_band_hz: None,
                 });
             }
         }
@@ -575,6 +619,8 @@ pub fn observations(problem: &Problem, data: &Measurements) -> Result<(Vec<Obser
     if obs.iter().filter(|o| !o.holdout).count() < 2 {
         return Err(DiagnosisError::Data("fewer than 2 observations left to fit".into()));
     }
+    // extra peaks last: never part of the automatic split, held out only by their FRF's flag
+    obs.extend(extra);
     let holdout = Holdout {
         chosen_by,
         observations: obs.iter().filter(|o| o.holdout).map(|o| o.name()).collect(),
@@ -654,6 +700,28 @@ fn fit_candidate(
     if !obs.iter().any(|o| o.paired) {
         return fitted;
     }
+    // Extra peaks can only be paired once the effect makes a mode near them; at its prior mean
+    // (a support at zero stiffness) it makes none, and the local gradient may hold it there.
+    // So also start with the effect's parameters one prior sd above their means, paired there.
+    if effect.is_some() && obs.iter().any(|o| o.unmatched()) {
+        let cf = candidate(problem, effect, obs, Vec::new(), width);
+        let theta0: Vec<f64> = cf
+            .params
+            .iter()
+            .enumerate()
+            .map(|(k, p)| match warm {
+                Some(w) if k < w.len() => w[k],
+                _ if k < cf.n_materials + usize::from(cf.damping) => p.mean.clamp(p.lo, p.hi),
+                _ => (p.mean + p.sd).clamp(p.lo, p.hi),
+            })
+            .collect();
+        if let Some(relabelled) = repair(problem, effect, obs, width, &theta0) {
+            let alt = fit_once(problem, effect, &relabelled, width, Some(&theta0), opts);
+            if alt.result.log_evidence > fitted.result.log_evidence {
+                fitted = alt;
+            }
+        }
+    }
     for _ in 0..3 {
         let Some(theta) = fitted.fit.as_ref().map(|f| f.theta.clone()) else { break };
         let Some(relabelled) = repair(problem, effect, &fitted.obs, width, &theta) else { break };
@@ -667,20 +735,30 @@ fn fit_candidate(
 }
 
 /// Re-pairs the paired observations with the modes of `effect`'s model at `theta`: greedy
-/// nearest-first assignment in log frequency within [`PAIRING_TOLERANCE`], labels given by
-/// the data left alone. None when no label changes.
+/// nearest-first assignment in log frequency within [`PAIRING_TOLERANCE`] (an extra peak may
+/// also take a support or fibula mode `S-k` within [`EXTRA_PAIRING_TOLERANCE`]), labels given
+/// by the data left alone. None when no label changes.
 fn repair(problem: &Problem, effect: Option<&'static Effect>, obs: &[Observation], width: f64, theta: &[f64]) -> Option<Vec<Observation>> {
     let cf = candidate(problem, effect, obs, Vec::new(), width);
     let (b, kn) = cf.split(theta);
     let modes = problem.model.assemble(b, &kn).ok()?.modes(cf.f_max_hz).ok()?;
     let fixed: Vec<&str> = obs.iter().filter(|o| !o.paired).map(|o| o.label.as_str()).collect();
-    let peaks: Vec<(&str, f64)> =
-        obs.iter().filter(|o| o.paired && o.quantity == Quantity::Frequency).map(|o| (o.label.as_str(), o.value)).collect();
+    let peaks: Vec<(&str, f64, bool)> = obs
+        .iter()
+        .filter(|o| o.paired && o.quantity == Quantity::Frequency)
+        .map(|o| (o.label.as_str(), o.value, o.extra_band_hz.is_some()))
+        .collect();
     let mut pairs: Vec<(f64, usize, usize)> = Vec::new();
-    for (i, &(_, f)) in peaks.iter().enumerate() {
+    for (i, &(_, f, extra)) in peaks.iter().enumerate() {
         for (k, m) in modes.iter().enumerate() {
+            let support = m.label.starts_with(SUPPORT_PREFIX);
+            let tolerance = match (extra, support) {
+                (false, true) => continue,
+                (true, true) => EXTRA_PAIRING_TOLERANCE,
+                _ => PAIRING_TOLERANCE,
+            };
             let d = (f / observe(Quantity::Frequency, m.f_hz, &kn)).ln().abs();
-            if d <= PAIRING_TOLERANCE && !fixed.contains(&m.label.as_str()) {
+            if d <= tolerance && !fixed.contains(&m.label.as_str()) {
                 pairs.push((d, i, k));
             }
         }
@@ -694,14 +772,16 @@ fn repair(problem: &Problem, effect: Option<&'static Effect>, obs: &[Observation
             used[k] = true;
         }
     }
-    // a peak left without a mode keeps its label unless another peak took it
+    // a peak left without a mode keeps its label unless another peak took it; an extra one
+    // goes back to being unmatched
     let taken: Vec<&str> = new_label.iter().flatten().copied().collect();
-    let map: Vec<(&str, &str)> = peaks
+    let map: Vec<(&str, String)> = peaks
         .iter()
         .zip(&new_label)
-        .filter_map(|(&(old, _), new)| match new {
-            Some(n) => Some((old, *n)),
-            None => (!taken.contains(&old)).then_some((old, old)),
+        .filter_map(|(&(old, f, extra), new)| match new {
+            Some(n) => Some((old, n.to_string())),
+            None if extra => Some((old, unmatched_label(f))),
+            None => (!taken.contains(&old)).then(|| (old, old.to_string())),
         })
         .collect();
     if map.iter().all(|(o, n)| o == n) && map.len() == peaks.len() {
@@ -713,7 +793,7 @@ fn repair(problem: &Problem, effect: Option<&'static Effect>, obs: &[Observation
             if !o.paired {
                 return Some(o.clone());
             }
-            map.iter().find(|(old, _)| *old == o.label).map(|(_, new)| Observation { label: new.to_string(), ..o.clone() })
+            map.iter().find(|(old, _)| *old == o.label).map(|(_, new)| Observation { label: new.clone(), ..o.clone() })
         })
         .collect();
     (out.len() == obs.len()).then_some(out)
@@ -729,8 +809,10 @@ fn fit_once(
     warm: Option<&[f64]>,
     opts: &DiagnoseOptions,
 ) -> Fitted {
-    let rows: Vec<usize> = (0..obs.len()).filter(|&i| !obs[i].holdout).collect();
-    let hi: Vec<usize> = (0..obs.len()).filter(|&i| obs[i].holdout).collect();
+    let rows: Vec<usize> = (0..obs.len()).filter(|&i| !obs[i].holdout && !obs[i].unmatched()).collect();
+    let hi: Vec<usize> = (0..obs.len()).filter(|&i| obs[i].holdout && !obs[i].unmatched()).collect();
+    // fitted extra peaks this candidate has no mode for: density 1/W each
+    let unmatched_ln_density: f64 = obs.iter().filter(|o| !o.holdout && o.unmatched()).filter_map(|o| o.extra_band_hz).map(|w| -w.ln()).sum();
     let name = effect.map_or("none", |e| e.name).to_string();
     let cf = candidate(problem, effect, obs, rows.clone(), width);
     let y = DVector::from_iterator(rows.len(), rows.iter().map(|&i| obs[i].value));
@@ -807,7 +889,7 @@ fn fit_once(
     Fitted {
         result: CandidateResult {
             effect: name,
-            log_evidence: f.log_evidence,
+            log_evidence: f.log_evidence + unmatched_ln_density,
             probability: 0.0,
             parameters,
             chi2_per_obs_fitted: f.chi2 / rows.len() as f64,
@@ -1011,7 +1093,7 @@ fn where_report(problem: &Problem, obs: &[Observation], pred: &[f64], base: &Fit
         });
     };
     for fam in [Family::FML, Family::FAP, Family::T, Family::L] {
-        push(format!("family {}", fam.name()), residuals.iter().zip(obs).filter(|(_, o)| o.family() == fam).map(|(r, _)| r).collect());
+        push(format!("family {}", fam.name()), residuals.iter().zip(obs).filter(|(_, o)| o.family() == Some(fam)).map(|(r, _)| r).collect());
     }
     for (lo, hi) in BANDS {
         let name = if hi.is_finite() { format!("band {lo:.0}-{hi:.0} Hz") } else { format!("band above {lo:.0} Hz") };
@@ -1027,7 +1109,7 @@ fn where_report(problem: &Problem, obs: &[Observation], pred: &[f64], base: &Fit
     // Region map on the fitted observations: the change of one region's bone stiffness (or
     // mass) that best explains the base model's residual, with the global material parameters
     // refitted under their priors (linearised at the posterior mode), and the χ² it removes.
-    let rows: Vec<usize> = (0..obs.len()).filter(|&i| !obs[i].holdout).collect();
+    let rows: Vec<usize> = (0..obs.len()).filter(|&i| !obs[i].holdout && !obs[i].unmatched()).collect();
     let fitted: Vec<Observation> = rows.iter().map(|&i| obs[i].clone()).collect();
     let cf = candidate(problem, None, &fitted, (0..fitted.len()).collect(), 1.0);
     let (b, kn) = cf.split(&base.theta);
@@ -1107,6 +1189,7 @@ mod tests {
                 holdout: false,
                 model_sd: 0.0,
                 paired: false,
+                extra_band_hz: None,
             })
             .collect();
         for e in effects::LIBRARY {

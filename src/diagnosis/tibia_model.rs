@@ -4,7 +4,8 @@
 //! DOF layout: the tibia's `6N`, then (when the interosseous-ligament effect is in play) a
 //! fibula beam's `6N_f`, then (with a sensor) the sensor's 3 translations. Modes are paired with
 //! measurements by label; a mode whose strain energy is mostly outside the tibia (a support,
-//! fibula or sensor mode) gets no label.
+//! fibula or sensor mode) is labelled `S-k`, and only FRF peaks the base model lacks pair with
+//! it.
 //!
 //! Sensitivities use `∂ω²/∂θ = φᵀ(∂K/∂θ − ω² ∂M/∂θ)φ` with mass-normalised φ (seed 000's
 //! appendix generalised), the matrix derivatives by central differences of the assembly —
@@ -266,13 +267,15 @@ impl System {
         }
     }
 
-    /// Solves the eigenproblem and labels the tibia's elastic modes (FML-1, T-1, ...) up to
-    /// `f_max_hz` (labelling is by order within a family, so every lower mode is labelled).
+    /// Solves the eigenproblem and labels the elastic modes up to `f_max_hz`: the tibia's by
+    /// family and order (FML-1, T-1, ...; every lower mode is labelled), those with most of
+    /// their strain energy elsewhere (supports, fibula, sensor) `S-1`, `S-2`, ... by frequency.
     pub fn modes(&self, f_max_hz: f64) -> Result<Vec<LabelledMode>, TibiaModelError> {
         let eig = generalized_symmetric(&self.k, &self.m)?;
         let nt = self.tibia.ndof();
         let lmax = eig.values.last().copied().unwrap_or(1.0).abs().max(1.0);
         let mut counts = std::collections::HashMap::new();
+        let mut supports = 0;
         let mut out = Vec::new();
         for (i, &l) in eig.values.iter().enumerate() {
             if l < 1e-9 * lmax {
@@ -284,14 +287,18 @@ impl System {
             let phi = eig.vectors.column(i);
             let pt = phi.rows(0, nt).into_owned();
             let bone = pt.dot(&(&self.k_bone * &pt));
-            if bone < 0.5 * l {
-                continue;
-            }
             let fr = energy_fractions(&self.tibia, &self.values, pt.as_slice());
             let family = fr.dominant();
-            let order = counts.entry(family).and_modify(|c| *c += 1).or_insert(1usize);
+            // most strain energy outside the tibia: a support, fibula or sensor resonance
+            let label = if bone < 0.5 * l {
+                supports += 1;
+                format!("{SUPPORT_PREFIX}{supports}")
+            } else {
+                let order = counts.entry(family).and_modify(|c| *c += 1).or_insert(1usize);
+                format!("{}-{}", family.name(), order)
+            };
             out.push(LabelledMode {
-                label: format!("{}-{}", family.name(), order),
+                label,
                 family,
                 omega2: l,
                 f_hz: l.sqrt() / (2.0 * std::f64::consts::PI),
@@ -301,6 +308,9 @@ impl System {
         Ok(out)
     }
 }
+
+/// Label prefix of modes whose strain energy is mostly outside the tibia (`S-1`, ...).
+pub const SUPPORT_PREFIX: &str = "S-";
 
 /// Which modal quantity an observation measures.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
