@@ -190,32 +190,37 @@ fn small_bench_identifies_separable_effects_and_reports_confounding() {
     assert_eq!(total, 4 * 3);
 }
 
+/// Diagnoses of seed-000-style FRFs (1× noise) of the finer truth with each of `truths`, in
+/// order from one random stream, offering `effects`.
+fn frf_diagnoses<const N: usize>(effects: &[&str], seed: u64, truths: [Knobs; N]) -> [tibiafmu::diagnosis::Diagnosis; N] {
+    use rand::SeedableRng;
+    let (s, sections) = setup();
+    let truth = TibiaModel::new(&s, sections.clone(), 2);
+    let model = TibiaModel::new(&s, sections, 1);
+    let problem = Problem { model: &model, subject: &s, base: Knobs::default() };
+    let effects = select_effects(Some(&names(effects))).unwrap();
+    let b = s.materials.priors().map(|p| p.mean);
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+    truths.map(|kn| {
+        let data = bench::measure(&s, &truth, b, &kn, bench::DataKind::Frf, 1.0, &mut rng).unwrap();
+        diagnose(&problem, &data, &effects, &FAST).unwrap()
+    })
+}
+
 #[test]
 fn frf_damping_trend_separates_flesh_from_bone_damping() {
     // Frequency data cannot see damping at all; FRFs can. Truth: viscous flesh damping of
     // 1.2 % at 1 kHz (ζ ∝ 1/f) on a 1.9 % base, measured as seed 000's hammer FRFs with 2 %
     // noise. The diagnosis, given only the FRFs, must extract the peaks, name flesh damping
     // over hysteretic bone damping (constant ζ plus dispersion) and the base model.
-    use rand::SeedableRng;
-    let (s, sections) = setup();
-    let truth = TibiaModel::new(&s, sections.clone(), 2);
-    let model = TibiaModel::new(&s, sections, 1);
-    let problem = Problem { model: &model, subject: &s, base: Knobs::default() };
-    let effects = select_effects(Some(&names(&["flesh_damping", "bone_viscoelastic_damping", "knee_support_stiffness"]))).unwrap();
-    let b = s.materials.priors().map(|p| p.mean);
-    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
-    let run = |kn: Knobs, rng: &mut rand_chacha::ChaCha8Rng| {
-        let data = bench::measure(&s, &truth, b, &kn, bench::DataKind::Frf, 1.0, rng).unwrap();
-        diagnose(&problem, &data, &effects, &FAST).unwrap()
-    };
-    let d = run(Knobs { base_damping: 0.019, flesh_damping: 0.012, ..Default::default() }, &mut rng);
+    let truths = [Knobs { base_damping: 0.019, flesh_damping: 0.012, ..Default::default() }, Knobs { base_damping: 0.019, ..Default::default() }];
+    let [d, base] = frf_diagnoses(&["flesh_damping", "bone_viscoelastic_damping", "knee_support_stiffness"], 7, truths);
     assert_eq!(d.data, "frf");
     assert!(d.where_.residuals.iter().any(|r| r.quantity == tibiafmu::diagnosis::Quantity::Damping), "no damping extracted");
     assert_eq!(d.which.verdict, "flesh_damping", "{}", tibiafmu::diagnosis::report::summary(&d));
     let z = d.which.ranking[0].parameters.last().unwrap();
     assert!((z.value - 0.012).abs() < 3.0 * z.sd + 0.002, "{z:?}");
-    let d = run(Knobs { base_damping: 0.019, ..Default::default() }, &mut rng);
-    assert_eq!(d.which.verdict, "none", "{}", tibiafmu::diagnosis::report::summary(&d));
+    assert_eq!(base.which.verdict, "none", "{}", tibiafmu::diagnosis::report::summary(&base));
 }
 
 #[test]
@@ -225,17 +230,8 @@ fn an_frf_peak_the_base_model_lacks_is_paired_by_the_support_that_makes_it() {
     // support candidate pairs it with its own support mode (S-k) and fits it, every other
     // candidate scores it as a peak that could be anywhere in the band. The support must win
     // and its posterior stiffness lie within 3 sd (+10 %, the finer truth mesh) of the truth.
-    use rand::SeedableRng;
-    let (s, sections) = setup();
-    let truth = TibiaModel::new(&s, sections.clone(), 2);
-    let model = TibiaModel::new(&s, sections, 1);
-    let problem = Problem { model: &model, subject: &s, base: Knobs::default() };
-    let effects = select_effects(Some(&names(&["ankle_support_stiffness", "anisotropic_shear_modulus", "flesh_added_mass"]))).unwrap();
-    let b = s.materials.priors().map(|p| p.mean);
-    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
-    let kn = Knobs { base_damping: 0.02, ankle_support: 3e5, ..Default::default() };
-    let data = bench::measure(&s, &truth, b, &kn, bench::DataKind::Frf, 1.0, &mut rng).unwrap();
-    let d = diagnose(&problem, &data, &effects, &FAST).unwrap();
+    let truth = Knobs { base_damping: 0.02, ankle_support: 3e5, ..Default::default() };
+    let [d] = frf_diagnoses(&["ankle_support_stiffness", "anisotropic_shear_modulus", "flesh_added_mass"], 11, [truth]);
     assert!(!d.holdout.unpaired_peaks_hz.is_empty(), "the support resonance was not seen as extra");
     assert_eq!(d.which.ranking[0].effect, "ankle_support_stiffness", "{}", tibiafmu::diagnosis::report::summary(&d));
     let k = d.which.ranking[0].parameters.last().unwrap();
