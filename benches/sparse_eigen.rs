@@ -3,8 +3,10 @@
 //! `cargo bench --bench sparse_eigen -- eigen`   17k and 200k DOF: faer Cholesky + block
 //!     Lanczos vs scipy `eigsh(K, k, M, sigma=0)` on the same matrices (k = 10, 30), one run
 //!     each; scipy runs in `target/bench-venv` (created with scipy from PyPI on first use).
-//! `cargo bench --bench sparse_eigen -- fill`    factor size with AMD vs nested dissection.
-//! `cargo bench --bench sparse_eigen -- million` Craig–Bampton of a 1M-DOF tube: time, memory.
+//! `cargo bench --bench sparse_eigen -- fill`    factor size with AMD, the geometric nested
+//!     dissection and METIS (the default ordering).
+//! `cargo bench --bench sparse_eigen -- million [amd|nd]` Craig–Bampton of a 1M-DOF tube: time,
+//!     memory (METIS ordering unless asked).
 //!
 //! Two kinds of problem, each at ~17k and ~200k unknowns (`-- eigen tibia 200k` etc. selects):
 //! - **tibia**: the default subject's lofted solid twin (`solid_mesh::loft`, transversely
@@ -308,10 +310,12 @@ fn eigen_bench(kinds: &[&str], which: &[&str], variants: &[&str]) {
             load_average()
         );
         for nev in [10usize, 30] {
-            let orderings = if has_arg("nd") {
-                vec![("AMD", Ordering::Amd), ("ND", Ordering::Coordinates(xyz.clone()))]
-            } else {
+            let orderings = if has_arg("amd") {
                 vec![("AMD", Ordering::Amd)]
+            } else if has_arg("nd") {
+                vec![("METIS", Ordering::Metis), ("ND", Ordering::Coordinates(xyz.clone()))]
+            } else {
+                vec![("METIS", Ordering::Metis)]
             };
             for (oname, ordering) in orderings {
                 let block_size = if has_arg("b12") { 12 } else { EigenOptions::default().block_size };
@@ -324,20 +328,22 @@ fn eigen_bench(kinds: &[&str], which: &[&str], variants: &[&str]) {
                         r.max_orthonormality_error, r.max_relative_residual, r.sturm_count, r.sturm_shift, load_average()
                     );
                 };
-                // whole call as a user makes it (the Sturm factorisation overlapping the Lanczos)
+                // whole call as a user makes it (on this machine's 2 cores: the Sturm
+                // factorisation after the Lanczos; the other schedule is timed for comparison)
                 let t1 = Instant::now();
                 let modes = lowest_modes(&k, &m, ModeRequest::Count(nev), &opts).unwrap();
                 let whole = t1.elapsed().as_secs_f64();
                 describe("whole", whole, &modes.report);
-                // solve-only: the same call with the verification after the Lanczos, minus it
+                let other = EigenOptions { overlap_sturm: !opts.overlap_sturm, ..opts.clone() };
                 let t2 = Instant::now();
-                let seq = lowest_modes(&k, &m, ModeRequest::Count(nev), &EigenOptions { overlap_sturm: false, ..opts.clone() }).unwrap();
-                let whole_seq = t2.elapsed().as_secs_f64();
-                describe("sequential", whole_seq, &seq.report);
+                let alt = lowest_modes(&k, &m, ModeRequest::Count(nev), &other).unwrap();
+                describe(if other.overlap_sturm { "overlapped" } else { "sequential" }, t2.elapsed().as_secs_f64(), &alt.report);
+                // solve-only: the sequential call minus its verification
+                let seq = if opts.overlap_sturm { &alt } else { &modes };
                 let r = &seq.report;
                 let solve_only = r.analysis_s + r.factor_s + r.lanczos_s;
-                assert!(seq.omega2.iter().zip(&modes.omega2).all(|(a, b)| (a / b - 1.0).abs() < 1e-12), "the two runs differ");
-                if oname != "AMD" {
+                assert!(alt.omega2.iter().zip(&modes.omega2).all(|(a, b)| (a / b - 1.0).abs() < 1e-12), "the two runs differ");
+                if oname == "ND" {
                     continue;
                 }
                 for variant in variants {
@@ -375,7 +381,7 @@ fn solve_bench(kinds: &[&str], which: &[&str]) {
         let (k, m, _) = build();
         let p = PencilPattern::new(k.as_ref(), m.as_ref()).unwrap();
         let t = Instant::now();
-        let a = Analysis::new(&p, &Ordering::Amd, faer::Par::rayon(0)).unwrap();
+        let a = Analysis::new(&p, &Ordering::default(), faer::Par::rayon(0)).unwrap();
         let ta = t.elapsed().as_secs_f64();
         let t = Instant::now();
         let c = a.cholesky(p.stiffness().as_ref()).unwrap();
@@ -426,12 +432,13 @@ fn solve_bench(kinds: &[&str], which: &[&str]) {
     }
 }
 
-fn fill_bench() {
-    println!("Cholesky factor entries of the clamped tube's K, AMD vs geometric nested dissection (symbolic only)");
-    for (name, nr, nt, nz) in sizes() {
-        let (k, m, xyz) = fixed_interface(nr, nt, nz);
+fn fill_bench(kinds: &[&str], which: &[&str]) {
+    println!("Cholesky factor entries of K, AMD vs geometric nested dissection vs METIS (symbolic only)");
+    for (name, build) in problems(kinds, which) {
+        let (k, m, xyz) = build();
         let p = PencilPattern::new(k.as_ref(), m.as_ref()).unwrap();
-        for (oname, o) in [("AMD", Ordering::Amd), ("ND", Ordering::Coordinates(xyz.clone()))] {
+        let p = p.stiffness_part().unwrap_or(p);
+        for (oname, o) in [("AMD", Ordering::Amd), ("ND", Ordering::Coordinates(xyz.clone())), ("METIS", Ordering::Metis)] {
             let t = Instant::now();
             let a = Analysis::new(&p, &o, faer::Par::rayon(0)).unwrap();
             println!(
@@ -467,7 +474,13 @@ fn million_bench() {
     drop(t);
     let assembly = t0.elapsed().as_secs_f64();
     println!("tube: n = {n}, nnz(K) = {}, assembled in {assembly:.1} s, peak RSS {}", k.compute_nnz(), gb(peak_rss_bytes()));
-    let ordering = if has_arg("amd") { Ordering::Amd } else { Ordering::Coordinates(xyz) };
+    let ordering = if has_arg("amd") {
+        Ordering::Amd
+    } else if has_arg("nd") {
+        Ordering::Coordinates(xyz)
+    } else {
+        Ordering::Metis
+    };
     let opts = EigenOptions { ordering, progress: true, ..Default::default() };
     // `direct`: the fixed-interface solve alone, plus a check of the Cholesky solve
     if has_arg("direct") {
@@ -502,12 +515,20 @@ fn million_bench() {
 fn main() {
     let args: Vec<String> = std::env::args().skip(1).filter(|a| !a.starts_with("--")).collect();
     let has = |s: &str| args.iter().any(|a| a == s);
+    let which: Vec<&str> = match (has("17k"), has("200k")) {
+        (true, false) => vec!["17k"],
+        (false, true) => vec!["200k"],
+        _ => vec!["17k", "200k"],
+    };
+    let kinds: Vec<&str> = match (has("tibia"), has("tube")) {
+        (true, false) => vec!["tibia"],
+        (false, true) => vec!["tube"],
+        _ => vec!["tibia", "tube"],
+    };
     if has("fill") {
-        fill_bench();
+        fill_bench(&kinds, &which);
     }
     if has("solve") {
-        let which: Vec<&str> = if has("17k") { vec!["17k"] } else { vec!["200k"] };
-        let kinds: Vec<&str> = if has("tibia") { vec!["tibia"] } else { vec!["tube"] };
         solve_bench(&kinds, &which);
         return;
     }
@@ -515,16 +536,6 @@ fn main() {
         million_bench();
     }
     if has("eigen") || args.is_empty() {
-        let which: Vec<&str> = match (has("17k"), has("200k")) {
-            (true, false) => vec!["17k"],
-            (false, true) => vec!["200k"],
-            _ => vec!["17k", "200k"],
-        };
-        let kinds: Vec<&str> = match (has("tibia"), has("tube")) {
-            (true, false) => vec!["tibia"],
-            (false, true) => vec!["tube"],
-            _ => vec!["tibia", "tube"],
-        };
         let variants: Vec<&str> = if has("noscipy") {
             vec![]
         } else if has("mmd") {

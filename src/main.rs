@@ -95,6 +95,8 @@ enum Command {
         model: ModelArgs,
         #[command(flatten)]
         reduction: ReductionArgs,
+        #[command(flatten)]
+        solid: SolidArgs,
         /// Where to write the reduced model (JSON).
         #[arg(short = 'o', long)]
         output: Option<PathBuf>,
@@ -106,6 +108,8 @@ enum Command {
         model: ModelArgs,
         #[command(flatten)]
         reduction: ReductionArgs,
+        #[command(flatten)]
+        solid: SolidArgs,
         /// Use this reduced model file instead of reducing the subject.
         #[arg(long)]
         reduced: Option<PathBuf>,
@@ -287,8 +291,8 @@ enum HoldArg {
 /// Which body to reduce: the beam, or the subject's lofted solid (tetrahedral) twin.
 #[derive(Args, Clone)]
 struct SolidArgs {
-    /// `tibia` (Timoshenko beam), `solid` (lofted tetrahedral twin, sparse Craig–Bampton) or,
-    /// for `package`, `leg` (seed 001's viscoelastic leg on elastic supports, parameters the B
+    /// `tibia` (Timoshenko beam), `solid` (lofted tetrahedral twin, or `--mesh`, sparse
+    /// Craig–Bampton) or, for `package`, `leg` (seed 001's viscoelastic leg on elastic supports, parameters the B
     /// values and the supports).
     #[arg(long = "model", value_enum, default_value_t = BodyKind::Tibia)]
     body: BodyKind,
@@ -325,6 +329,9 @@ enum CouplingArg {
 impl SolidArgs {
     /// Switches the settings to the solid twin when asked.
     fn apply(&self, s: &mut ReductionSettings) -> Result<()> {
+        if self.body == BodyKind::Leg {
+            anyhow::bail!("--model leg: this command reduces the tibia (beam or solid); the leg is packaged by `package --model leg`");
+        }
         if self.body == BodyKind::Solid {
             if self.mesh_level > 2 {
                 anyhow::bail!("--mesh-level must be 0, 1 or 2, found {}", self.mesh_level);
@@ -350,6 +357,21 @@ impl SolidArgs {
         }
         Ok(())
     }
+}
+
+/// The subject's reduced model, the beam's or the solid twin's. The solid's reduction can take
+/// minutes: progress on stderr, its time and memory returned.
+fn reduce_body(
+    subject: &Subject,
+    settings: &ReductionSettings,
+) -> Result<(ReducedModel, Option<tibiafmu::sparse_craig_bampton::ReductionReport>)> {
+    Ok(match &settings.solid {
+        Some(sol) => {
+            let (rm, r) = tibiafmu::solid_reduction::build_reporting(subject, settings, sol, true).context("reducing the solid model")?;
+            (rm, Some(r))
+        }
+        None => (ReducedModel::build(subject, settings).context("reducing the model")?, None),
+    })
 }
 
 #[derive(Args, Clone)]
@@ -763,34 +785,40 @@ fn run(cli: Cli) -> Result<()> {
                 }
             }
         }
-        Command::Reduce { model: args, reduction, output } => {
+        Command::Reduce { model: args, reduction, solid, output } => {
             let (subject, model) = build(&args, None)?;
-            let settings = reduction_settings(&args, &reduction, &subject, &model)?;
-            let rm = ReducedModel::build(&subject, &settings).context("reducing the model")?;
+            let mut settings = reduction_settings(&args, &reduction, &subject, &model)?;
+            solid.apply(&mut settings)?;
+            let (rm, report) = reduce_body(&subject, &settings)?;
             if let Some(path) = &output {
                 write_atomic(path, rm.to_json().as_bytes())?;
                 eprintln!("wrote {} ({} modes)", path.display(), rm.n_modes());
             }
-            // free-free elastic modes of the full model vs the reduced one
+            // free-free elastic modes of the full model (beam or solid FE) vs the reduced one
             let values = tibiafmu::material::MaterialValues::from_vec(settings.materials);
-            let full = free_free(&model, &values)?;
             let cutoff = match settings.modes {
                 ModeSpec::CutoffHz(f) => Some(f),
                 ModeSpec::Count(_) => None,
             };
             let reduced: Vec<_> = rm.modes.iter().filter(|m| !m.rigid).collect();
+            let full: Vec<(String, f64)> = match &settings.solid {
+                Some(sol) => tibiafmu::solid_reduction::free_free(&subject, sol, &values, reduced.len())
+                    .context("free-free modes of the full solid")?,
+                None => free_free(&model, &values)?.modes.iter().map(|m| (m.label(), m.f_hz)).collect(),
+            };
             let rows: Vec<_> = reduced
                 .iter()
-                .zip(&full.modes)
-                .filter(|(_, f)| cutoff.is_none_or(|c| f.f_hz <= c))
+                .zip(&full)
+                .filter(|(_, f)| cutoff.is_none_or(|c| f.1 <= c))
                 .enumerate()
-                .map(|(i, (r, f))| json!({"index": i + 1, "type": f.label(), "full_hz": f.f_hz, "reduced_hz": r.f_hz, "error_pct": 100.0 * (r.f_hz / f.f_hz - 1.0)}))
+                .map(|(i, (r, f))| json!({"index": i + 1, "type": f.0, "full_hz": f.1, "reduced_hz": r.f_hz, "error_pct": 100.0 * (r.f_hz / f.1 - 1.0)}))
                 .collect();
             let summary = json!({
                 "subject": rm.subject_id, "content_hash": rm.content_hash,
                 "rigid_body_modes": rm.modes.iter().filter(|m| m.rigid).count(),
                 "cutoff_hz": cutoff, "fixed_interface_modes": rm.fixed_interface_hz.len(),
                 "modal_coordinates": rm.n_modes(), "mass_properties": rm.mass_properties, "modes": rows,
+                "solid_reduction": report,
             });
             if args.json {
                 print_json(&summary);
@@ -816,14 +844,15 @@ fn run(cli: Cli) -> Result<()> {
                 }
             }
         }
-        Command::Simulate { model: args, reduction, reduced, loads, frame, step, hold, start_in_equilibrium, output } => {
+        Command::Simulate { model: args, reduction, solid, reduced, loads, frame, step, hold, start_in_equilibrium, output } => {
             let rm = match &reduced {
                 Some(p) => ReducedModel::from_json(&std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?)
                     .with_context(|| format!("reduced model {}", p.display()))?,
                 None => {
                     let (subject, model) = build(&args, None)?;
-                    let settings = reduction_settings(&args, &reduction, &subject, &model)?;
-                    ReducedModel::build(&subject, &settings).context("reducing the model")?
+                    let mut settings = reduction_settings(&args, &reduction, &subject, &model)?;
+                    solid.apply(&mut settings)?;
+                    reduce_body(&subject, &settings)?.0
                 }
             };
             let table = LoadTable::from_file(&loads, frame, &rm.inputs).with_context(|| format!("load table {}", loads.display()))?;
@@ -924,15 +953,7 @@ fn run(cli: Cli) -> Result<()> {
             let (subject, model) = build(&args, None)?;
             let mut settings = reduction_settings(&args, &reduction, &subject, &model)?;
             solid.apply(&mut settings)?;
-            // the solid's reduction can take minutes: progress on stderr, time and memory reported
-            let (rm, report) = match &settings.solid {
-                Some(sol) => {
-                    let (rm, r) =
-                        tibiafmu::solid_reduction::build_reporting(&subject, &settings, sol, true).context("reducing the solid model")?;
-                    (rm, Some(r))
-                }
-                None => (ReducedModel::build(&subject, &settings).context("reducing the model")?, None),
-            };
+            let (rm, report) = reduce_body(&subject, &settings)?;
             let library = match library {
                 Some(l) => l,
                 None => tibiafmu::package::find_library()?,

@@ -24,7 +24,6 @@ use crate::solid_model::{SolidMaterial, SolidModel};
 use crate::solid_recovery::{gauge_rows, joint_spiders};
 use crate::sparse_craig_bampton::reduce;
 use crate::sparse_eigen::{EigenOptions, ModeRequest};
-use crate::sparse_ordering::Ordering;
 use crate::spider::{Coupling, Tied};
 use crate::subject::Subject;
 
@@ -141,6 +140,32 @@ pub fn solid_model(subject: &Subject, mesh: &LoftOptions, values: &MaterialValue
         .map_err(|e| invalid("solid", e.to_string()))
 }
 
+/// The lowest `count` free-free elastic modes of the full solid with its knee and ankle
+/// spiders (what the reduction approximates; without them the end faces are freer), labelled
+/// by family and order as the beam's (`FML-1`, ...).
+pub fn free_free(subject: &Subject, solid: &SolidSettings, values: &MaterialValues, count: usize) -> Result<Vec<(String, f64)>, ReducedModelError> {
+    let model = match &solid.mesh_file {
+        Some(file) => imported_model(subject, file, values)?,
+        None => solid_model(subject, &solid.mesh, values)?,
+    };
+    let spiders = joint_spiders(subject, &model, solid.coupling).map_err(|e| invalid("solid.coupling", e.to_string()))?;
+    let tied = Tied::new(&model.mesh.nodes, &spiders).map_err(|e| invalid("solid.coupling", e.to_string()))?;
+    // σ below zero: the free-free K is singular (six rigid-body modes)
+    let modes = crate::solid_modes::lowest_modes(&tied.congruence(&model.k), &tied.congruence(&model.m), count + RIGID_MODES, -1e4, 1e-9)
+        .map_err(|e| invalid("solid", e.to_string()))?;
+    let mut order = std::collections::HashMap::new();
+    Ok((RIGID_MODES..modes.omega2.len())
+        .map(|j| {
+            let w: Vec<f64> = modes.vectors.column(j).iter().copied().collect();
+            let shape = tied.expand(&w);
+            let family = crate::solid_modes::family_of(&model, &shape).name();
+            let k = order.entry(family).or_insert(0);
+            *k += 1;
+            (format!("{family}-{k}"), modes.omega2[j].max(0.0).sqrt() / (2.0 * std::f64::consts::PI))
+        })
+        .collect())
+}
+
 /// Reduces the solid twin of a subject.
 pub fn build(subject: &Subject, settings: &ReductionSettings, solid: &SolidSettings) -> Result<ReducedModel, ReducedModelError> {
     build_reporting(subject, settings, solid, false).map(|(rm, _)| rm)
@@ -172,19 +197,8 @@ pub fn build_reporting(
         ModeSpec::Count(n) => ModeRequest::Count(n),
         ModeSpec::CutoffHz(f) => ModeRequest::BelowOmega2((2.0 * std::f64::consts::PI * crate::craig_bampton::CUTOFF_FACTOR * f).powi(2)),
     };
-    // Nested ordering along the bone: one coordinate per row of Kw (ports at their centres).
-    let mut coords = vec![[0.0; 3]; tied.n_w];
-    for (k, p) in tied.ports.iter().enumerate() {
-        coords[6 * k..6 * k + 6].fill(p.position);
-    }
-    for (d, row) in tied.rows.iter().enumerate() {
-        if let [(c, v)] = row.as_slice() {
-            if *v == 1.0 && *c >= nb {
-                coords[*c] = model.mesh.nodes[d / 3];
-            }
-        }
-    }
-    let opts = EigenOptions { ordering: Ordering::Coordinates(coords), progress, ..Default::default() };
+    // METIS ordering (the default): on the tibia it fills 37 % less than AMD or the axial dissection
+    let opts = EigenOptions { progress, ..Default::default() };
     let boundary: Vec<usize> = (0..nb).collect();
     let cb = reduce(&kw, &mw, &boundary, request, &opts).map_err(|e| invalid("modes", e.to_string()))?;
     let orth = cb.orthonormalise(RIGID_MODES).map_err(|e| invalid("modes", e.to_string()))?;

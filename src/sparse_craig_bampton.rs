@@ -19,8 +19,8 @@ use faer::{Accum, Mat};
 use nalgebra::DMatrix;
 
 use crate::eigen::{generalized_symmetric, EigenError};
-use crate::sparse_eigen::{cholesky_of_k, peak_rss_bytes, stiffness_analysis, EigenOptions, GeneralizedModes, ModeRequest, Plan, SolveReport, SparseEigenError};
-use crate::sparse_factor::{inner, submatrix, symmetric_times, Analysis, FactorError, PencilPattern};
+use crate::sparse_eigen::{cholesky_of_k, analyses, peak_rss_bytes, EigenOptions, GeneralizedModes, ModeRequest, Plan, SolveReport, SparseEigenError};
+use crate::sparse_factor::{inner, submatrix, symmetric_times, FactorError, PencilPattern};
 
 #[derive(Debug, thiserror::Error)]
 pub enum SparseReductionError {
@@ -162,8 +162,7 @@ pub fn reduce(
     let ordering = opts.ordering.restricted(&interior, n).ok_or(SparseReductionError::Ordering(n))?;
     let pattern = PencilPattern::new(kii.as_ref(), mii.as_ref())?;
     drop((kii, mii));
-    let analysis = Analysis::new(&pattern, &ordering, opts.par())?;
-    let own = stiffness_analysis(&pattern, &ordering, opts.par())?;
+    let (analysis, own) = analyses(&pattern, &ordering, opts.par())?;
     let analysis_s = t0.elapsed().as_secs_f64();
     let mut eigen_report = SolveReport { analysis_s, ..Default::default() };
     let plan = Plan::new(&pattern, &analysis, request, opts, &mut eigen_report)?;

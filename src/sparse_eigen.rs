@@ -55,6 +55,7 @@ pub struct EigenOptions {
     /// Factorise the Sturm check's `K − σM` on a second thread while the Lanczos finishes,
     /// once the wanted modes are known to 1e-6 (then both factors are in memory at once, so
     /// only while the factor is below [`OVERLAP_LIMIT_ENTRIES`]); false: one after the other.
+    /// Default: overlap on machines with more than two hardware threads.
     pub overlap_sturm: bool,
 }
 
@@ -67,11 +68,13 @@ impl Default for EigenOptions {
             block_size: 6,
             tolerance: 1e-10,
             max_restarts: 50,
-            ordering: Ordering::Amd,
+            ordering: Ordering::Metis,
             progress: false,
             threads: 0,
             seed: 0x5eed,
-            overlap_sturm: true,
+            // beside faer's threads on two cores the LDLᵀ slows the Lanczos more than it hides
+            // (tibia 200k, k = 10: 36.6 s overlapped, 30.6 s one after the other)
+            overlap_sturm: std::thread::available_parallelism().is_ok_and(|n| n.get() > 2),
         }
     }
 }
@@ -176,10 +179,8 @@ pub fn lowest_modes(
 ) -> Result<GeneralizedModes, SparseEigenError> {
     let t0 = Instant::now();
     let pattern = PencilPattern::new(k.as_ref(), m.as_ref())?;
-    let analysis = Analysis::new(&pattern, &opts.ordering, opts.par())?;
+    let (analysis, own) = analyses(&pattern, &opts.ordering, opts.par())?;
     let mut report = SolveReport { analysis_s: t0.elapsed().as_secs_f64(), ..Default::default() };
-    let own = stiffness_analysis(&pattern, &opts.ordering, opts.par())?;
-    report.analysis_s = t0.elapsed().as_secs_f64();
     let plan = Plan::new(&pattern, &analysis, request, opts, &mut report)?;
     let t1 = Instant::now();
     let chol = cholesky_of_k(&pattern, &analysis, own.as_ref(), &mut report)?;
@@ -187,8 +188,19 @@ pub fn lowest_modes(
     plan.solve(&pattern, &analysis, chol, opts, report)
 }
 
-/// A symbolic analysis of K on its own pattern, when sparser than the pencil's.
-pub(crate) fn stiffness_analysis(
+/// The pencil's symbolic analysis and K's own (see [`stiffness_analysis`]). One after the
+/// other: METIS keeps its random state in globals, so two orderings must not run at once.
+pub(crate) fn analyses(
+    pattern: &PencilPattern,
+    ordering: &Ordering,
+    par: Par,
+) -> Result<(Analysis, Option<(PencilPattern, Analysis)>), FactorError> {
+    Ok((Analysis::new(pattern, ordering, par)?, stiffness_analysis(pattern, ordering, par)?))
+}
+
+/// A symbolic analysis of K on its own pattern, when sparser than the pencil's (with its own
+/// ordering: the pencil's METIS order on K's pattern fills 170M entries at 200k, K's own 128M).
+fn stiffness_analysis(
     pattern: &PencilPattern,
     ordering: &Ordering,
     par: Par,

@@ -28,6 +28,8 @@ pub enum FactorError {
     SingularShift(f64),
     #[error("the ordering has {0} entries for a matrix with {1} rows, or is not a permutation")]
     BadOrdering(usize, usize),
+    #[error("METIS could not order the {0}-row matrix (out of memory, or more than 2^31 graph edges)")]
+    MetisFailed(usize),
     #[error("sparse factorisation ran out of memory or overflowed its indices: {0}")]
     Faer(String),
 }
@@ -173,6 +175,7 @@ impl Analysis {
                 Some(crate::sparse_ordering::permutation(p, pattern.n).ok_or(FactorError::BadOrdering(p.len(), pattern.n))?)
             }
             Ordering::Coordinates(_) => Some(ordering.permutation(pattern).ok_or(FactorError::BadOrdering(0, pattern.n))?),
+            Ordering::Metis => Some(ordering.permutation(pattern).ok_or(FactorError::MetisFailed(pattern.n))?),
         };
         let ord = match &perm {
             None => SymmetricOrdering::Amd,

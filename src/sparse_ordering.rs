@@ -1,6 +1,7 @@
 //! Fill-reducing orderings for the sparse Cholesky of a solid bone.
 //!
-//! faer's default is approximate minimum degree (AMD). For a long slender body a geometric
+//! The default is METIS's multilevel nested dissection; faer's own approximate minimum degree
+//! (AMD) is kept as an option. For a long slender body a geometric
 //! nested dissection is natural: cut the mesh across its longest extent (for a tibia, across
 //! the shaft, where a cut costs one cross-section of DOFs), order both halves first and the
 //! separator last, and recurse — the halves become stubby and are then cut along their own
@@ -14,13 +15,17 @@ use crate::sparse_factor::PencilPattern;
 #[derive(Clone, Debug, Default, PartialEq)]
 pub enum Ordering {
     /// faer's approximate minimum degree.
-    #[default]
     Amd,
     /// Geometric nested dissection from the position of each unknown (its node's coordinates;
     /// one entry per matrix row, in row order).
     Coordinates(Vec<[f64; 3]>),
     /// A given elimination order: `order[k]` is the row eliminated k-th.
     Custom(Vec<usize>),
+    /// METIS multilevel nested dissection (`METIS_NodeND`) of the matrix graph: vertex
+    /// separators found by graph coarsening, which follow the mesh's narrow places without
+    /// coordinates (for the tibia, fewer factor entries than AMD — see the README).
+    #[default]
+    Metis,
 }
 
 /// Sets at or below this size are not dissected further but ordered by AMD.
@@ -32,6 +37,7 @@ impl Ordering {
     pub fn restricted(&self, keep: &[usize], n_full: usize) -> Option<Ordering> {
         match self {
             Ordering::Amd => Some(Ordering::Amd),
+            Ordering::Metis => Some(Ordering::Metis),
             Ordering::Coordinates(c) => {
                 if c.len() != n_full {
                     return None;
@@ -55,6 +61,7 @@ impl Ordering {
     pub fn permutation(&self, pattern: &PencilPattern) -> Option<(Vec<usize>, Vec<usize>)> {
         match self {
             Ordering::Amd => None,
+            Ordering::Metis => permutation(&metis_nested_dissection(pattern)?, pattern.n),
             Ordering::Custom(order) => permutation(order, pattern.n),
             Ordering::Coordinates(c) => {
                 if c.len() != pattern.n || c.iter().flatten().any(|v| !v.is_finite()) {
@@ -79,6 +86,46 @@ pub fn permutation(order: &[usize], n: usize) -> Option<(Vec<usize>, Vec<usize>)
         inv[i] = k;
     }
     Some((order.to_vec(), inv))
+}
+
+/// METIS nested dissection of the pattern's graph (diagonal dropped): the elimination order,
+/// or `None` if the graph is too large for METIS's 32-bit indices or METIS fails.
+pub fn metis_nested_dissection(p: &PencilPattern) -> Option<Vec<usize>> {
+    let n = p.n;
+    let mut xadj: Vec<metis_sys::idx_t> = Vec::with_capacity(n + 1);
+    let mut adjncy: Vec<metis_sys::idx_t> = Vec::with_capacity(p.nnz().saturating_sub(n));
+    xadj.push(0);
+    for j in 0..n {
+        for &i in &p.row_idx[p.col_ptr[j]..p.col_ptr[j + 1]] {
+            if i != j {
+                adjncy.push(metis_sys::idx_t::try_from(i).ok()?);
+            }
+        }
+        xadj.push(metis_sys::idx_t::try_from(adjncy.len()).ok()?);
+    }
+    let mut nvtxs = metis_sys::idx_t::try_from(n).ok()?;
+    if n == 0 {
+        return Some(Vec::new());
+    }
+    let (mut perm, mut iperm) = (vec![0 as metis_sys::idx_t; n], vec![0 as metis_sys::idx_t; n]);
+    // METIS keeps its random-number state in globals: one call at a time in the process
+    static METIS: std::sync::Mutex<()> = std::sync::Mutex::new(());
+    let _one_at_a_time = METIS.lock().unwrap_or_else(|e| e.into_inner());
+    // SAFETY: xadj/adjncy form a valid CSR graph of nvtxs vertices without self loops (the
+    // pattern stores both triangles, so it is symmetric); perm and iperm hold nvtxs entries;
+    // null vertex weights and options select METIS's defaults.
+    let status = unsafe {
+        metis_sys::METIS_NodeND(
+            &mut nvtxs,
+            xadj.as_mut_ptr(),
+            adjncy.as_mut_ptr(),
+            std::ptr::null_mut(),
+            std::ptr::null_mut(),
+            perm.as_mut_ptr(),
+            iperm.as_mut_ptr(),
+        )
+    };
+    (status == metis_sys::rstatus_et_METIS_OK).then(|| perm.iter().map(|&i| i as usize).collect())
 }
 
 /// Geometric nested dissection of the pattern's graph: elimination order (row eliminated k-th).

@@ -653,3 +653,44 @@ fn cli_writes_the_lofted_mesh_and_refuses_a_mesh_without_the_solid_model() {
     assert!(String::from_utf8_lossy(&out.stderr).contains("--mesh needs --model solid"));
     assert!(!dir.path().join("x.fmu").exists());
 }
+
+#[test]
+fn cli_reduces_and_simulates_the_solid_twin() {
+    // `reduce --model solid` checks its own reduction against the full solid FE: every
+    // free-free mode below the cutoff within 0.5 % (the beam reduction's bound; Craig–Bampton
+    // with fixed-interface modes to 4x the cutoff errs far less). `simulate` runs from that
+    // file and from the subject alike (the same reduction, so the same peaks to 1e-9);
+    // `--model leg` is refused by name.
+    let dir = tempfile::tempdir().unwrap();
+    let file = dir.path().join("solid.json");
+    let run = |args: &[&str]| {
+        let out = std::process::Command::new(env!("CARGO_BIN_EXE_tibiafmu")).args(args).output().unwrap();
+        assert!(out.status.success(), "{args:?}: {}", String::from_utf8_lossy(&out.stderr));
+        serde_json::from_slice::<serde_json::Value>(&out.stdout).unwrap()
+    };
+    let f = file.to_str().unwrap();
+    let v = run(&["reduce", "--subject", "default", "--model", "solid", "--mesh-level", "0", "--json", "-o", f]);
+    let rows = v["modes"].as_array().unwrap();
+    assert!(rows.len() >= 6, "{v}");
+    for r in rows {
+        assert!(r["error_pct"].as_f64().unwrap().abs() < 0.5, "{r}");
+    }
+    // the lowest elastic mode of a tibia is a bending mode, labelled as the beam's
+    assert!(rows[0]["type"].as_str().unwrap().starts_with('F'), "{}", rows[0]);
+    assert!(v["solid_reduction"]["n"].as_u64().unwrap() > 1000, "{v}");
+    let loads = concat!(env!("CARGO_MANIFEST_DIR"), "/examples/data/gait2392_walk_tibia_r_joint_loads.csv");
+    let common = ["--loads", loads, "--frame", "opensim-tibia", "--json"];
+    let from_file = run(&[&["simulate", "--reduced", f][..], &common].concat());
+    let from_subject = run(&[&["simulate", "--subject", "default", "--model", "solid", "--mesh-level", "0"][..], &common].concat());
+    let (a, b) = (&from_file["gauges"], &from_subject["gauges"]);
+    assert!(!a.as_object().unwrap().is_empty());
+    for (gauge, p) in a.as_object().unwrap() {
+        for q in ["principal_max", "principal_min", "shear_max"] {
+            let (x, y) = (p[q].as_f64().unwrap(), b[gauge][q].as_f64().unwrap());
+            assert!((x - y).abs() <= 1e-9 * x.abs().max(1.0), "{gauge} {q}: {x} vs {y}");
+        }
+    }
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_tibiafmu")).args(["reduce", "--subject", "default", "--model", "leg"]).output().unwrap();
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("--model leg"));
+}

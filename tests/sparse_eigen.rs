@@ -146,7 +146,7 @@ fn the_overlapped_sturm_check_counts_the_same_as_the_sequential_one() {
     let (x, y, z) = (nodes(6, 1.0, 0.3), nodes(7, 1.3, -0.2), nodes(5, 0.7, 0.1));
     let b = box3([(&x, 0.0), (&y, 0.0), (&z, 0.0)]);
     let full = generalized_symmetric(&dense(&b.k), &dense(&b.m)).unwrap().values;
-    let over = lowest_modes(&b.k, &b.m, ModeRequest::Count(12), &EigenOptions::default()).unwrap();
+    let over = lowest_modes(&b.k, &b.m, ModeRequest::Count(12), &EigenOptions { overlap_sturm: true, ..Default::default() }).unwrap();
     let seq = lowest_modes(&b.k, &b.m, ModeRequest::Count(12), &EigenOptions { overlap_sturm: false, ..Default::default() }).unwrap();
     assert!(over.report.sturm_overlapped, "a 120-unknown factor is far below the overlap limit");
     assert!(!seq.report.sturm_overlapped);
@@ -216,7 +216,7 @@ fn sturm_count_equals_the_dense_spectrum_count() {
     let b = box3([(&x, 0.0), (&y, 0.0), (&z, 0.0)]);
     let full = generalized_symmetric(&dense(&b.k), &dense(&b.m)).unwrap().values;
     let pattern = PencilPattern::new(b.k.as_ref(), b.m.as_ref()).unwrap();
-    for ordering in [Ordering::Amd, Ordering::Coordinates(b.coords.clone())] {
+    for ordering in [Ordering::Amd, Ordering::Coordinates(b.coords.clone()), Ordering::Metis] {
         let analysis = Analysis::new(&pattern, &ordering, faer::Par::Seq).unwrap();
         for j in [0usize, 1, 5, 17, 40, 60] {
             let sigma = 0.5 * (full[j] + full[j + 1]);
@@ -228,20 +228,21 @@ fn sturm_count_equals_the_dense_spectrum_count() {
 }
 
 #[test]
-fn nested_dissection_ordering_gives_the_same_modes() {
-    // The coordinate ordering must be a valid permutation (same modes to 1e-10) and, on a
-    // bar 20 times longer than wide, fill no more than AMD (it cuts across the axis).
+fn every_ordering_gives_the_same_modes() {
+    // Each ordering must be a valid permutation: the same modes to 1e-10 (rounding only).
+    // Fill is reported, not asserted: on a bar this small the orderings are all near optimal.
     let (x, y) = (nodes(120, 20.0, 0.0), nodes(6, 1.0, 0.0));
     let z = nodes(6, 1.1, 0.0);
     let b = box3([(&x, 0.0), (&y, 0.0), (&z, 0.0)]);
-    let amd = lowest_modes(&b.k, &b.m, ModeRequest::Count(10), &EigenOptions::default()).unwrap();
-    let nd_opts = EigenOptions { ordering: Ordering::Coordinates(b.coords.clone()), ..Default::default() };
-    let nd = lowest_modes(&b.k, &b.m, ModeRequest::Count(10), &nd_opts).unwrap();
-    for i in 0..10 {
-        assert!((amd.omega2[i] / nd.omega2[i] - 1.0).abs() < 1e-10);
+    let solve = |ordering| lowest_modes(&b.k, &b.m, ModeRequest::Count(10), &EigenOptions { ordering, ..Default::default() }).unwrap();
+    let amd = solve(Ordering::Amd);
+    for (name, ordering) in [("nested dissection", Ordering::Coordinates(b.coords.clone())), ("METIS", Ordering::Metis)] {
+        let other = solve(ordering);
+        for i in 0..10 {
+            assert!((amd.omega2[i] / other.omega2[i] - 1.0).abs() < 1e-10, "{name}: mode {i}");
+        }
+        eprintln!("factor entries: AMD {}, {name} {}", amd.report.nnz_factor, other.report.nnz_factor);
     }
-    let (fa, fn_) = (amd.report.nnz_factor, nd.report.nnz_factor);
-    eprintln!("factor entries: AMD {fa}, nested dissection {fn_}");
 }
 
 #[test]
