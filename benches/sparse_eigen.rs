@@ -30,6 +30,7 @@ use tibiafmu::sparse_craig_bampton::reduce;
 use tibiafmu::sparse_eigen::{lowest_modes, peak_rss_bytes, EigenOptions, ModeRequest};
 use tibiafmu::sparse_factor::{submatrix, Analysis, PencilPattern};
 use tibiafmu::sparse_ordering::Ordering;
+use tibiafmu::sturm::LowRankMass;
 use tibiafmu::spider::{Coupling, Tied};
 use tibiafmu::tetrahedron::{hex_to_tets, tetrahedron};
 
@@ -244,7 +245,7 @@ fn tibia_sizes() -> Vec<(&'static str, LoftOptions)> {
 /// The tibia's fixed-interface problem: the solid twin of the default subject, knee and ankle
 /// ports tied by rigid spiders (as `solid_reduction::build`), ports held: K_II, M_II, and one
 /// point per row (the node, for the geometric ordering).
-fn tibia_fixed_interface(o: &LoftOptions) -> (SparseColMat<usize, f64>, SparseColMat<usize, f64>, Vec<[f64; 3]>) {
+fn tibia_fixed_interface(o: &LoftOptions) -> Fixed {
     let s = tibiafmu::default_subject::subject();
     let model = SolidModel::from_subject(&s, o).unwrap();
     let spiders = tibiafmu::solid_recovery::joint_spiders(&s, &model, Coupling::Rigid).unwrap();
@@ -260,7 +261,11 @@ fn tibia_fixed_interface(o: &LoftOptions) -> (SparseColMat<usize, f64>, SparseCo
         }
     }
     let interior: Vec<usize> = (nb..tied.n_w).collect();
-    (submatrix(&kw, &interior), submatrix(&mw, &interior), xyz[nb..].to_vec())
+    // the marrow slabs' mass terms on the interior unknowns (for the bordered Sturm check)
+    let new_index: Vec<usize> = (0..tied.n_w).map(|c| if c >= nb { c - nb } else { usize::MAX }).collect();
+    let terms = tibiafmu::solid_reduction::tied_terms(&model.marrow_terms().unwrap(), &tied);
+    let terms = terms.iter().filter_map(|t| t.restricted(&new_index)).collect();
+    (submatrix(&kw, &interior), submatrix(&mw, &interior), xyz[nb..].to_vec(), terms)
 }
 
 /// The problems of the eigen bench, selected by the words `tube`/`tibia` and `17k`/`200k`.
@@ -279,13 +284,14 @@ fn problems(kinds: &[&str], which: &[&str]) -> Vec<(String, Box<dyn Fn() -> Fixe
     out
 }
 
-type Fixed = (SparseColMat<usize, f64>, SparseColMat<usize, f64>, Vec<[f64; 3]>);
+/// K_II, M_II, a point per row, and M's low-rank terms (the tibia's marrow slabs).
+type Fixed = (SparseColMat<usize, f64>, SparseColMat<usize, f64>, Vec<[f64; 3]>, Vec<LowRankMass>);
 
-fn fixed_interface(nr: usize, nt: usize, nz: usize) -> (SparseColMat<usize, f64>, SparseColMat<usize, f64>, Vec<[f64; 3]>) {
+fn fixed_interface(nr: usize, nt: usize, nz: usize) -> Fixed {
     let t = tube(nr, nt, nz);
     let (k, m) = assemble(&t);
     let (keep, xyz) = free_dofs(&t);
-    (submatrix(&k, &keep), submatrix(&m, &keep), xyz)
+    (submatrix(&k, &keep), submatrix(&m, &keep), xyz, Vec::new())
 }
 
 fn load_average() -> String {
@@ -298,7 +304,7 @@ fn eigen_bench(kinds: &[&str], which: &[&str], variants: &[&str]) {
     let mut rows = Vec::new();
     for (name, build) in problems(kinds, which) {
         let t0 = Instant::now();
-        let (k, m, xyz) = build();
+        let (k, m, xyz, terms) = build();
         let dir = target_dir().join("sparse-bench").join(name.replace(' ', "-"));
         export(&dir, &k, &m);
         println!(
@@ -319,7 +325,7 @@ fn eigen_bench(kinds: &[&str], which: &[&str], variants: &[&str]) {
             };
             for (oname, ordering) in orderings {
                 let block_size = if has_arg("b12") { 12 } else { EigenOptions::default().block_size };
-                let opts = EigenOptions { ordering, block_size, ..Default::default() };
+                let opts = EigenOptions { ordering, block_size, mass_terms: terms.clone(), ..Default::default() };
                 let describe = |label: &str, secs: f64, r: &tibiafmu::sparse_eigen::SolveReport| {
                     println!(
                         "  k={nev:>2} faer {oname:>3} {label}: {secs:>7.2} s (analysis {:.2}, Cholesky {:.2}, Lanczos {:.2} [{} solves {:.2} s, orthogonalisation {:.2} s, {} restarts], verify {:.2}, Sturm LDLT {:.2} s{}); L entries {:.1}M (LDLT {:.1}M); orth {:.1e}, resid {:.1e}, Sturm {} below {:.4e}; load {}",
@@ -378,7 +384,7 @@ fn eigen_bench(kinds: &[&str], which: &[&str], variants: &[&str]) {
 /// Triangular solves with the Cholesky factor: block widths and faer's parallelism.
 fn solve_bench(kinds: &[&str], which: &[&str]) {
     for (name, build) in problems(kinds, which) {
-        let (k, m, _) = build();
+        let (k, m, _, _) = build();
         let p = PencilPattern::new(k.as_ref(), m.as_ref()).unwrap();
         let t = Instant::now();
         let a = Analysis::new(&p, &Ordering::default(), faer::Par::rayon(0)).unwrap();
@@ -435,7 +441,7 @@ fn solve_bench(kinds: &[&str], which: &[&str]) {
 fn fill_bench(kinds: &[&str], which: &[&str]) {
     println!("Cholesky factor entries of K, AMD vs geometric nested dissection vs METIS (symbolic only)");
     for (name, build) in problems(kinds, which) {
-        let (k, m, xyz) = build();
+        let (k, m, xyz, _) = build();
         let p = PencilPattern::new(k.as_ref(), m.as_ref()).unwrap();
         let p = p.stiffness_part().unwrap_or(p);
         for (oname, o) in [("AMD", Ordering::Amd), ("ND", Ordering::Coordinates(xyz.clone())), ("METIS", Ordering::Metis)] {

@@ -50,6 +50,7 @@ pub mod sparse_craig_bampton;
 pub mod sparse_eigen;
 pub mod sparse_factor;
 pub mod sparse_ordering;
+pub mod sturm;
 pub mod spider;
 pub mod subject;
 pub mod tetrahedron;

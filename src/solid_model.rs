@@ -221,6 +221,17 @@ impl SolidModel {
         Ok(SolidModel { mesh, axis, materials, marrow, marrow_density, k, m })
     }
 
+    /// The marrow slabs' part of M as low-rank terms (M = M₀ + Σ GᵀG).
+    pub fn marrow_terms(&self) -> Result<Vec<crate::sturm::LowRankMass>, SolidError> {
+        let mut out = Vec::new();
+        for s in &self.marrow {
+            let term = marrow_term(&self.mesh.nodes, s, self.marrow_density)
+                .ok_or_else(|| SolidError::Other("marrow slab bordered by collinear nodes".into()))?;
+            out.extend(term);
+        }
+        Ok(out)
+    }
+
     pub fn ndof(&self) -> usize {
         3 * self.mesh.nodes.len()
     }
@@ -306,6 +317,28 @@ pub fn rigid_body_modes(nodes: &[[f64; 3]]) -> DMatrix<f64> {
 /// Mass matrix (3n × 3n over the slab's nodes) of a marrow slab moving as the rigid body
 /// that best fits its bordering nodes: `Pᵀ M_rb P`.
 pub fn marrow_mass(nodes: &[[f64; 3]], s: &MarrowSlab, rho: f64) -> Option<DMatrix<f64>> {
+    let (p, mrb) = marrow_rigid_body(nodes, s, rho)?;
+    Some(p.transpose() * mrb * p)
+}
+
+/// The same mass as `Gᵀ G` (G = Λ^½ Vᵀ P with `M_rb = V Λ Vᵀ`, rank ≤ 6, × 3n), on the slab's
+/// node DOFs: the form the Sturm check uses to keep the slab's all-to-all coupling out of its
+/// factor. `Some(None)` for a massless slab (marrow density 0).
+pub fn marrow_term(nodes: &[[f64; 3]], s: &MarrowSlab, rho: f64) -> Option<Option<crate::sturm::LowRankMass>> {
+    let (p, mrb) = marrow_rigid_body(nodes, s, rho)?;
+    let e = nalgebra::SymmetricEigen::new(mrb);
+    let top = e.eigenvalues.iter().fold(0.0f64, |a, &v| a.max(v));
+    let keep: Vec<usize> = (0..6).filter(|&i| e.eigenvalues[i] > 1e-14 * top).collect();
+    if keep.is_empty() {
+        return Some(None);
+    }
+    let root = DMatrix::from_fn(keep.len(), 6, |r, c| e.eigenvalues[keep[r]].sqrt() * e.eigenvectors[(c, keep[r])]);
+    let dofs = s.nodes.iter().flat_map(|&i| [3 * i, 3 * i + 1, 3 * i + 2]).collect();
+    Some(Some(crate::sturm::LowRankMass { dofs, g: root * p }))
+}
+
+/// The slab's rigid-fit map P (6 × 3n) and its rigid-body mass M_rb (6 × 6).
+fn marrow_rigid_body(nodes: &[[f64; 3]], s: &MarrowSlab, rho: f64) -> Option<(DMatrix<f64>, DMatrix<f64>)> {
     let pts: Vec<[f64; 3]> = s.nodes.iter().map(|&i| nodes[i]).collect();
     let (c, p) = rigid_fit(&pts, None)?;
     let m = rho * s.volume;
@@ -326,7 +359,7 @@ pub fn marrow_mass(nodes: &[[f64; 3]], s: &MarrowSlab, rho: f64) -> Option<DMatr
             mrb[(3 + a, 3 + b)] = jc[(a, b)];
         }
     }
-    Some(p.transpose() * mrb * p)
+    Some((p, mrb))
 }
 
 /// `y = A x` for a column-compressed matrix.

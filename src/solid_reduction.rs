@@ -25,6 +25,7 @@ use crate::solid_recovery::{gauge_rows, joint_spiders};
 use crate::sparse_craig_bampton::reduce;
 use crate::sparse_eigen::{EigenOptions, ModeRequest};
 use crate::spider::{Coupling, Tied};
+use crate::sturm::LowRankMass;
 use crate::subject::Subject;
 
 /// How the solid twin is meshed and tied (stored in the reduced model's settings).
@@ -166,6 +167,27 @@ pub fn free_free(subject: &Subject, solid: &SolidSettings, values: &MaterialValu
         .collect())
 }
 
+/// Mass terms `Gᵀ G` on the mesh's DOFs carried to the tied unknowns (u = T w): `G T`.
+pub fn tied_terms(terms: &[LowRankMass], tied: &Tied) -> Vec<LowRankMass> {
+    terms
+        .iter()
+        .map(|t| {
+            let mut cols: std::collections::BTreeMap<usize, Vec<f64>> = Default::default();
+            for (a, &d) in t.dofs.iter().enumerate() {
+                for &(c, v) in &tied.rows[d] {
+                    let col = cols.entry(c).or_insert_with(|| vec![0.0; t.g.nrows()]);
+                    for (r, x) in col.iter_mut().enumerate() {
+                        *x += v * t.g[(r, a)];
+                    }
+                }
+            }
+            let dofs: Vec<usize> = cols.keys().copied().collect();
+            let g = DMatrix::from_fn(t.g.nrows(), dofs.len(), |r, c| cols[&dofs[c]][r]);
+            LowRankMass { dofs, g }
+        })
+        .collect()
+}
+
 /// Reduces the solid twin of a subject.
 pub fn build(subject: &Subject, settings: &ReductionSettings, solid: &SolidSettings) -> Result<ReducedModel, ReducedModelError> {
     build_reporting(subject, settings, solid, false).map(|(rm, _)| rm)
@@ -197,8 +219,10 @@ pub fn build_reporting(
         ModeSpec::Count(n) => ModeRequest::Count(n),
         ModeSpec::CutoffHz(f) => ModeRequest::BelowOmega2((2.0 * std::f64::consts::PI * crate::craig_bampton::CUTOFF_FACTOR * f).powi(2)),
     };
-    // METIS ordering (the default): on the tibia it fills 37 % less than AMD or the axial dissection
-    let opts = EigenOptions { progress, ..Default::default() };
+    // METIS ordering (the default): on the tibia it fills 37 % less than AMD or the axial
+    // dissection; the marrow slabs apart, so the Sturm check factors K's pattern plus a border
+    let marrow = model.marrow_terms().map_err(|e| invalid("solid", e.to_string()))?;
+    let opts = EigenOptions { progress, mass_terms: tied_terms(&marrow, &tied), ..Default::default() };
     let boundary: Vec<usize> = (0..nb).collect();
     let cb = reduce(&kw, &mw, &boundary, request, &opts).map_err(|e| invalid("modes", e.to_string()))?;
     let orth = cb.orthonormalise(RIGID_MODES).map_err(|e| invalid("modes", e.to_string()))?;

@@ -162,14 +162,23 @@ pub fn reduce(
     let ordering = opts.ordering.restricted(&interior, n).ok_or(SparseReductionError::Ordering(n))?;
     let pattern = PencilPattern::new(kii.as_ref(), mii.as_ref())?;
     drop((kii, mii));
-    let (analysis, own) = analyses(&pattern, &ordering, opts.par())?;
+    // the mass terms on the interior unknowns
+    let mut new_index = vec![usize::MAX; n];
+    for (r, &i) in interior.iter().enumerate() {
+        new_index[i] = r;
+    }
+    if opts.mass_terms.iter().flat_map(|t| &t.dofs).any(|&d| d >= n) {
+        return Err(FactorError::BadMassTerm(0).into());
+    }
+    let terms: Vec<_> = opts.mass_terms.iter().filter_map(|t| t.restricted(&new_index)).collect();
+    let (sturm, own) = analyses(&pattern, &terms, &ordering, opts.par())?;
     let analysis_s = t0.elapsed().as_secs_f64();
     let mut eigen_report = SolveReport { analysis_s, ..Default::default() };
-    let plan = Plan::new(&pattern, &analysis, request, opts, &mut eigen_report)?;
+    let plan = Plan::new(&pattern, &sturm, request, opts, &mut eigen_report)?;
 
     stage("Cholesky of K_II");
     let t1 = Instant::now();
-    let chol = cholesky_of_k(&pattern, &analysis, own.as_ref(), &mut eigen_report)?;
+    let chol = cholesky_of_k(&pattern, &sturm, own.as_ref(), &mut eigen_report)?;
     let factor_s = t1.elapsed().as_secs_f64();
     eigen_report.factor_s = factor_s;
 
@@ -193,7 +202,7 @@ pub fn reduce(
     let t3 = Instant::now();
     // the Sturm check needs a second factor of the same size: beside this one while small
     // enough, else after freeing it
-    let modes = plan.solve(&pattern, &analysis, chol, opts, eigen_report)?;
+    let modes = plan.solve(&pattern, &sturm, chol, opts, eigen_report)?;
     let nm = modes.len();
     let mut padded = Mat::zeros(n, nm);
     for c in 0..nm {
@@ -240,7 +249,7 @@ pub fn reduce(
         n,
         n_boundary: nb,
         n_modes: nm,
-        nnz_factor: analysis.factor_nnz(),
+        nnz_factor: sturm.factor_nnz(),
         analysis_s,
         factor_s,
         constraint_modes_s,

@@ -25,6 +25,7 @@ use nalgebra::{DMatrix, SymmetricEigen};
 
 use crate::sparse_factor::{inner, tall_times, Analysis, Cholesky, FactorError, PencilPattern};
 use crate::sparse_ordering::Ordering;
+use crate::sturm::{LowRankMass, Sturm};
 
 /// Which modes to compute.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -57,6 +58,10 @@ pub struct EigenOptions {
     /// only while the factor is below [`OVERLAP_LIMIT_ENTRIES`]); false: one after the other.
     /// Default: overlap on machines with more than two hardware threads.
     pub overlap_sturm: bool,
+    /// Low-rank parts of M (`M = M₀ + Σ GᵀG`, e.g. the solid's marrow slabs), so the Sturm
+    /// check factors K's pattern plus a border instead of M's all-to-all slab couplings (see
+    /// [`crate::sturm`]). M itself must include them. Empty: the count is taken on `K − σM`.
+    pub mass_terms: Vec<LowRankMass>,
 }
 
 /// Largest factor (entries) for which the Sturm factorisation overlaps the Lanczos: 2 × 3 GB.
@@ -75,6 +80,7 @@ impl Default for EigenOptions {
             // beside faer's threads on two cores the LDLᵀ slows the Lanczos more than it hides
             // (tibia 200k, k = 10: 36.6 s overlapped, 30.6 s one after the other)
             overlap_sturm: std::thread::available_parallelism().is_ok_and(|n| n.get() > 2),
+            mass_terms: Vec::new(),
         }
     }
 }
@@ -179,23 +185,34 @@ pub fn lowest_modes(
 ) -> Result<GeneralizedModes, SparseEigenError> {
     let t0 = Instant::now();
     let pattern = PencilPattern::new(k.as_ref(), m.as_ref())?;
-    let (analysis, own) = analyses(&pattern, &opts.ordering, opts.par())?;
+    let (sturm, own) = analyses(&pattern, &opts.mass_terms, &opts.ordering, opts.par())?;
     let mut report = SolveReport { analysis_s: t0.elapsed().as_secs_f64(), ..Default::default() };
-    let plan = Plan::new(&pattern, &analysis, request, opts, &mut report)?;
+    let plan = Plan::new(&pattern, &sturm, request, opts, &mut report)?;
     let t1 = Instant::now();
-    let chol = cholesky_of_k(&pattern, &analysis, own.as_ref(), &mut report)?;
+    let chol = cholesky_of_k(&pattern, &sturm, own.as_ref(), &mut report)?;
     report.factor_s = t1.elapsed().as_secs_f64();
-    plan.solve(&pattern, &analysis, chol, opts, report)
+    plan.solve(&pattern, &sturm, chol, opts, report)
 }
 
-/// The pencil's symbolic analysis and K's own (see [`stiffness_analysis`]). One after the
-/// other: METIS keeps its random state in globals, so two orderings must not run at once.
+/// The Sturm check's symbolic analysis and K's own (see [`stiffness_analysis`]; always
+/// when the mass terms are split off, since the Sturm check then has no pencil analysis to
+/// share). One after the other: METIS keeps its random state in globals.
 pub(crate) fn analyses(
     pattern: &PencilPattern,
+    terms: &[LowRankMass],
     ordering: &Ordering,
     par: Par,
-) -> Result<(Analysis, Option<(PencilPattern, Analysis)>), FactorError> {
-    Ok((Analysis::new(pattern, ordering, par)?, stiffness_analysis(pattern, ordering, par)?))
+) -> Result<(Sturm, Option<(PencilPattern, Analysis)>), FactorError> {
+    let sturm = Sturm::new(pattern, terms, ordering, par)?;
+    let own = match sturm.pencil_analysis() {
+        Some(_) => stiffness_analysis(pattern, ordering, par)?,
+        None => {
+            let p = pattern.stiffness_part().unwrap_or_else(|| pattern.clone());
+            let a = Analysis::new(&p, ordering, par)?;
+            Some((p, a))
+        }
+    };
+    Ok((sturm, own))
 }
 
 /// A symbolic analysis of K on its own pattern, when sparser than the pencil's (with its own
@@ -217,11 +234,15 @@ fn stiffness_analysis(
 /// The Cholesky of K, on K's own analysis if there is one.
 pub(crate) fn cholesky_of_k<'a>(
     pattern: &'a PencilPattern,
-    analysis: &'a Analysis,
+    sturm: &'a Sturm,
     own: Option<&'a (PencilPattern, Analysis)>,
     report: &mut SolveReport,
 ) -> Result<Cholesky<'a>, FactorError> {
-    let (p, a) = own.map(|(p, a)| (p, a)).unwrap_or((pattern, analysis));
+    let (p, a) = match (own, sturm.pencil_analysis()) {
+        (Some((p, a)), _) => (p, a),
+        (None, Some(a)) => (pattern, a),
+        (None, None) => unreachable!("analyses() gives K its own analysis when the Sturm check has none"),
+    };
     report.nnz_cholesky = a.factor_nnz();
     a.cholesky(p.stiffness().as_ref())
 }
@@ -252,12 +273,12 @@ impl Plan {
     pub(crate) fn solve(
         &self,
         pattern: &PencilPattern,
-        analysis: &Analysis,
+        sturm: &Sturm,
         chol: Cholesky<'_>,
         opts: &EigenOptions,
         mut report: SolveReport,
     ) -> Result<GeneralizedModes, SparseEigenError> {
-        let overlap = opts.overlap_sturm && self.cutoff.is_none() && analysis.factor_nnz() <= OVERLAP_LIMIT_ENTRIES;
+        let overlap = opts.overlap_sturm && self.cutoff.is_none() && sturm.factor_nnz() <= OVERLAP_LIMIT_ENTRIES;
         let (candidates, early) = std::thread::scope(|scope| {
             let mut early: Option<EarlySturm<'_>> = None;
             let mut on_estimates = |omega2: &[f64]| {
@@ -267,7 +288,7 @@ impl Plan {
                 if let Some((sigma, _)) = self.sturm_gap(omega2) {
                     let handle = scope.spawn(move || {
                         let t = Instant::now();
-                        let r = analysis.negative_pivots_with(pattern.shifted(sigma).as_ref(), sigma, Par::Seq);
+                        let r = sturm.count(pattern, sigma, Par::Seq);
                         (r, t.elapsed().as_secs_f64())
                     });
                     early = Some(EarlySturm { sigma, handle });
@@ -281,7 +302,7 @@ impl Plan {
             (candidates, early)
         });
         drop(chol);
-        self.verify(pattern, analysis, candidates?, early, opts, report)
+        self.verify(pattern, sturm, candidates?, early, opts, report)
     }
 
     /// A Sturm shift for a count request: the midpoint of the widest relative gap between
@@ -298,7 +319,7 @@ impl Plan {
 
     pub(crate) fn new(
         pattern: &PencilPattern,
-        analysis: &Analysis,
+        sturm: &Sturm,
         request: ModeRequest,
         opts: &EigenOptions,
         report: &mut SolveReport,
@@ -312,14 +333,14 @@ impl Plan {
         }
         report.n = n;
         report.nnz_matrix = pattern.nnz();
-        report.nnz_factor = analysis.factor_nnz();
+        report.nnz_factor = sturm.factor_nnz();
         let plan = match request {
             ModeRequest::Count(c) => Plan { wanted: c, cutoff: None },
             ModeRequest::BelowOmega2(w) => {
                 if !(w.is_finite() && w > 0.0) {
                     return Err(SparseEigenError::BadRequest(format!("BelowOmega2({w}) must be finite and positive")));
                 }
-                let c = analysis.negative_pivots(pattern.shifted(w).as_ref(), w)?;
+                let c = sturm.count(pattern, w, opts.par())?;
                 report.sturm_shift = w;
                 report.sturm_count = c;
                 Plan { wanted: c, cutoff: Some(w) }
@@ -361,7 +382,7 @@ impl Plan {
     fn verify(
         &self,
         pattern: &PencilPattern,
-        analysis: &Analysis,
+        sturm: &Sturm,
         cand: Candidates,
         early: Option<(f64, Result<usize, FactorError>, f64)>,
         opts: &EigenOptions,
@@ -397,7 +418,7 @@ impl Plan {
                     return Err(SparseEigenError::NotConverged { converged: omega2.len(), wanted: wanted + 1, restarts: report.restarts });
                 };
                 let t = Instant::now();
-                let below = analysis.negative_pivots(pattern.shifted(sigma).as_ref(), sigma)?;
+                let below = sturm.count(pattern, sigma, opts.par())?;
                 report.sturm_factor_s = t.elapsed().as_secs_f64();
                 (sigma, expect, below)
             }

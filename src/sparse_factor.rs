@@ -28,6 +28,8 @@ pub enum FactorError {
     SingularShift(f64),
     #[error("the ordering has {0} entries for a matrix with {1} rows, or is not a permutation")]
     BadOrdering(usize, usize),
+    #[error("mass term starting at border row {0}: its G is not rank × dofs, names an unknown out of range, is not finite, or reaches outside M's pattern")]
+    BadMassTerm(usize),
     #[error("METIS could not order the {0}-row matrix (out of memory, or more than 2^31 graph edges)")]
     MetisFailed(usize),
     #[error("sparse factorisation ran out of memory or overflowed its indices: {0}")]
@@ -36,6 +38,7 @@ pub enum FactorError {
 
 /// K and M on one sparsity pattern (the union of theirs), so `K − σM` is a value-wise sum
 /// and one symbolic analysis serves every shift.
+#[derive(Clone)]
 pub struct PencilPattern {
     pub n: usize,
     pub col_ptr: Vec<usize>,

@@ -316,3 +316,46 @@ fn sparse_craig_bampton_equals_the_dense_reduction_of_the_beam_model() {
         assert_eq!(cb.constraint_modes[(bd, c)], 1.0);
     }
 }
+
+#[test]
+fn split_off_mass_terms_give_the_same_counts_and_modes() {
+    // M' = M + GᵀG with G (rank 6) over a cluster of unknowns, as a marrow slab adds to a
+    // solid's mass. The bordered Sturm check (K − σM₀ bordered by G, see `sturm`) must count
+    // exactly the dense spectrum's eigenvalues below each shift (integers), and the modes
+    // with the term split off must equal those without to 1e-10 (only the check differs).
+    let (x, y, z) = (nodes(6, 1.0, 0.2), nodes(5, 0.8, 0.0), nodes(4, 0.6, -0.1));
+    let b = box3([(&x, 0.0), (&y, 0.0), (&z, 0.0)]);
+    let n = b.k.nrows();
+    let dofs: Vec<usize> = (0..n).filter(|i| i % 3 == 1).take(16).collect();
+    let g = DMatrix::from_fn(6, dofs.len(), |r, c| 0.02 * (((r * 5 + c * 3) % 11) as f64 - 4.0));
+    let mut m = dense(&b.m);
+    let gtg = g.transpose() * &g;
+    for (a, &da) in dofs.iter().enumerate() {
+        for (c, &dc) in dofs.iter().enumerate() {
+            m[(da, dc)] += gtg[(a, c)];
+        }
+    }
+    let m_sparse = sparse_from_dense(&m);
+    let terms = vec![tibiafmu::sturm::LowRankMass { dofs, g }];
+    let full = generalized_symmetric(&dense(&b.k), &m).unwrap().values;
+    // the term matters (else a wrong border would pass unseen)
+    let base = generalized_symmetric(&dense(&b.k), &dense(&b.m)).unwrap().values;
+    let moved = (0..20).map(|i| (base[i] / full[i] - 1.0).abs()).fold(0.0, f64::max);
+    assert!(moved > 0.05, "the mass term moves the spectrum by {moved}");
+    let pencil = PencilPattern::new(b.k.as_ref(), m_sparse.as_ref()).unwrap();
+    for ordering in [Ordering::Amd, Ordering::Coordinates(b.coords.clone()), Ordering::Metis] {
+        let sturm = tibiafmu::sturm::Sturm::new(&pencil, &terms, &ordering, faer::Par::Seq).unwrap();
+        assert!(matches!(sturm, tibiafmu::sturm::Sturm::Bordered(..)));
+        for j in [0usize, 1, 5, 17, 40, 57] {
+            let sigma = 0.5 * (full[j] + full[j + 1]);
+            assert_eq!(sturm.count(&pencil, sigma, faer::Par::Seq).unwrap(), j + 1, "σ between eigenvalues {j} and {}", j + 1);
+        }
+    }
+    let plain = lowest_modes(&b.k, &m_sparse, ModeRequest::Count(12), &EigenOptions::default()).unwrap();
+    let split = lowest_modes(&b.k, &m_sparse, ModeRequest::Count(12), &EigenOptions { mass_terms: terms, ..Default::default() }).unwrap();
+    for i in 0..12 {
+        assert!((plain.omega2[i] / split.omega2[i] - 1.0).abs() < 1e-10, "mode {i}");
+        assert!((split.omega2[i] / full[i] - 1.0).abs() < 1e-8, "mode {i} vs dense");
+    }
+    assert_eq!(split.report.sturm_count, full.iter().filter(|&&w| w < split.report.sturm_shift).count());
+}
