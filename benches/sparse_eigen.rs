@@ -5,8 +5,8 @@
 //!     each; scipy runs in `target/bench-venv` (created with scipy from PyPI on first use).
 //! `cargo bench --bench sparse_eigen -- fill`    factor size with AMD, the geometric nested
 //!     dissection and METIS (the default ordering).
-//! `cargo bench --bench sparse_eigen -- million [amd|nd]` Craig–Bampton of a 1M-DOF tube: time,
-//!     memory (METIS ordering unless asked).
+//! `cargo bench --bench sparse_eigen -- million [amd]` Craig–Bampton of a 1M-DOF tube: time,
+//!     memory (geometric nested dissection unless `amd`; METIS is not used above 500k).
 //!
 //! Two kinds of problem, each at ~17k and ~200k unknowns (`-- eigen tibia 200k` etc. selects):
 //! - **tibia**: the default subject's lofted solid twin (`solid_mesh::loft`, transversely
@@ -480,13 +480,7 @@ fn million_bench() {
     drop(t);
     let assembly = t0.elapsed().as_secs_f64();
     println!("tube: n = {n}, nnz(K) = {}, assembled in {assembly:.1} s, peak RSS {}", k.compute_nnz(), gb(peak_rss_bytes()));
-    let ordering = if has_arg("amd") {
-        Ordering::Amd
-    } else if has_arg("nd") {
-        Ordering::Coordinates(xyz)
-    } else {
-        Ordering::Metis
-    };
+    let ordering = if has_arg("amd") { Ordering::Amd } else { Ordering::Coordinates(xyz) };
     let opts = EigenOptions { ordering, progress: true, ..Default::default() };
     // `direct`: the fixed-interface solve alone, plus a check of the Cholesky solve
     if has_arg("direct") {

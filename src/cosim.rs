@@ -323,16 +323,7 @@ impl TibiaSlave {
 
     /// Sets dⁿu/dtⁿ of an input for the next step (order 1: a linearly varying input).
     pub fn set_input_derivative(&mut self, vr: usize, order: i32, value: f64) -> Result<(), SlaveError> {
-        let var = self.vars.get(vr).ok_or(SlaveError::UnknownVariable(vr))?;
-        if var.role != Role::Input {
-            return Err(SlaveError::NotAnInput(var.name.clone()));
-        }
-        if order != 1 {
-            return Err(SlaveError::DerivativeOrder(order));
-        }
-        if !value.is_finite() {
-            return Err(SlaveError::NotFinite(var.name.clone(), value));
-        }
+        check_input_derivative(&self.vars, vr, order, value)?;
         self.slopes[vr] = value;
         Ok(())
     }
@@ -588,4 +579,19 @@ impl Slave {
     pub fn restore(&mut self, b: &[u8]) -> Result<(), SlaveError> {
         each!(self, s => s.restore(b))
     }
+}
+
+/// Checks a `set_input_derivative` call (both slaves): an input, order 1, a finite value.
+pub(crate) fn check_input_derivative(vars: &[Variable], vr: usize, order: i32, value: f64) -> Result<(), SlaveError> {
+    let var = vars.get(vr).ok_or(SlaveError::UnknownVariable(vr))?;
+    if var.role != Role::Input {
+        return Err(SlaveError::NotAnInput(var.name.clone()));
+    }
+    if order != 1 {
+        return Err(SlaveError::DerivativeOrder(order));
+    }
+    if !value.is_finite() {
+        return Err(SlaveError::NotFinite(var.name.clone(), value));
+    }
+    Ok(())
 }

@@ -268,16 +268,7 @@ impl LegSlave {
     }
 
     pub fn set_input_derivative(&mut self, vr: usize, order: i32, value: f64) -> Result<(), SlaveError> {
-        let var = self.vars.get(vr).ok_or(SlaveError::UnknownVariable(vr))?;
-        if var.role != Role::Input {
-            return Err(SlaveError::NotAnInput(var.name.clone()));
-        }
-        if order != 1 {
-            return Err(SlaveError::DerivativeOrder(order));
-        }
-        if !value.is_finite() {
-            return Err(SlaveError::NotFinite(var.name.clone(), value));
-        }
+        crate::cosim::check_input_derivative(&self.vars, vr, order, value)?;
         self.slopes[vr] = value;
         Ok(())
     }

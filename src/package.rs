@@ -189,18 +189,8 @@ pub fn find_library() -> Result<PathBuf, PackageError> {
 }
 
 fn documentation(rm: &ReducedModel, md: &ModelDescription) -> String {
-    let esc = |s: &str| s.replace('&', "&amp;").replace('<', "&lt;").replace('>', "&gt;");
-    let mut rows = String::new();
-    for v in &md.variables {
-        rows.push_str(&format!(
-            "<tr><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td></tr>\n",
-            v.value_reference,
-            esc(&v.name),
-            format!("{:?}", v.causality).to_lowercase(),
-            v.declared_type.as_deref().unwrap_or(""),
-            esc(&v.description)
-        ));
-    }
+    let rows = variable_rows(md);
+    let esc = html_escape;
     let mp = &rm.mass_properties;
     format!(
         "<!DOCTYPE html>\n<html><head><meta charset=\"utf-8\"><title>{name}</title></head><body>\n<h1>{name}</h1>\n<p>{desc}.</p>\n\
@@ -239,8 +229,12 @@ fn now() -> u64 {
     std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map(|d| d.as_secs()).unwrap_or(0)
 }
 
+fn html_escape(s: &str) -> String {
+    s.replace('&', "&amp;").replace('<', "&lt;").replace('>', "&gt;")
+}
+
 fn variable_rows(md: &ModelDescription) -> String {
-    let esc = |s: &str| s.replace('&', "&amp;").replace('<', "&lt;").replace('>', "&gt;");
+    let esc = html_escape;
     let mut rows = String::new();
     for v in &md.variables {
         rows.push_str(&format!(

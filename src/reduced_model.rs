@@ -155,6 +155,35 @@ pub enum ReducedModelError {
     Parse(String),
 }
 
+/// The modes of a reduced model (ω² ascending, the first six rigid) with the settings'
+/// damping ratios, overrides checked.
+pub(crate) fn mode_table(omega2: &[f64], settings: &ReductionSettings) -> Result<Vec<ModeInfo>, ReducedModelError> {
+    let n = omega2.len();
+    let mut modes: Vec<ModeInfo> = (0..n)
+        .map(|i| {
+            let rigid = i < RIGID_MODES;
+            let omega = omega2[i].max(0.0).sqrt();
+            ModeInfo {
+                index: i,
+                rigid,
+                f_hz: omega / (2.0 * std::f64::consts::PI),
+                omega,
+                damping_ratio: if rigid { 0.0 } else { settings.damping_ratio },
+            }
+        })
+        .collect();
+    for &(i, z) in &settings.damping_overrides {
+        let Some(m) = modes.get_mut(i) else {
+            return Err(invalid("damping_overrides", format!("mode {i} does not exist ({n} modes)")));
+        };
+        if m.rigid || !(z.is_finite() && (0.0..1.0).contains(&z)) {
+            return Err(invalid("damping_overrides", format!("mode {i}: ratio {z} (rigid-body modes take none; elastic in [0, 1))")));
+        }
+        m.damping_ratio = z;
+    }
+    Ok(modes)
+}
+
 fn invalid(field: impl Into<String>, reason: impl Into<String>) -> ReducedModelError {
     ReducedModelError::Invalid { field: field.into(), reason: reason.into() }
 }
@@ -191,28 +220,7 @@ impl ReducedModel {
         };
         let cb = reduce(&model, &values, &ports, selection, settings.inertia_relief_vectors)?;
         let n = cb.n_modes();
-        let mut modes: Vec<ModeInfo> = (0..n)
-            .map(|i| {
-                let rigid = i < RIGID_MODES;
-                let omega = cb.omega2[i].max(0.0).sqrt();
-                ModeInfo {
-                    index: i,
-                    rigid,
-                    f_hz: omega / (2.0 * std::f64::consts::PI),
-                    omega,
-                    damping_ratio: if rigid { 0.0 } else { settings.damping_ratio },
-                }
-            })
-            .collect();
-        for &(i, z) in &settings.damping_overrides {
-            let Some(m) = modes.get_mut(i) else {
-                return Err(invalid("damping_overrides", format!("mode {i} does not exist ({n} modes)")));
-            };
-            if m.rigid || !zeta_ok(z) {
-                return Err(invalid("damping_overrides", format!("mode {i}: ratio {z} (rigid-body modes take none; elastic in [0, 1))")));
-            }
-            m.damping_ratio = z;
-        }
+        let modes = mode_table(&cb.omega2[..n], settings)?;
         let gauges = gauge_rows(subject, &model)?
             .into_iter()
             .map(|g| GaugeModal {

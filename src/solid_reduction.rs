@@ -15,7 +15,7 @@ use crate::craig_bampton::{MassProperties, RIGID_MODES};
 use crate::interface::joint_ports;
 use crate::material::MaterialValues;
 use crate::reduced_model::{
-    content_hash, input_names, GaugeModal, ModeInfo, ModeSpec, PortInfo, ReducedModel, ReducedModelError, ReductionSettings, SensorModal,
+    content_hash, input_names, GaugeModal, ModeSpec, PortInfo, ReducedModel, ReducedModelError, ReductionSettings, SensorModal,
     FORMAT, VERSION,
 };
 use crate::solid_material::TransverselyIsotropic;
@@ -266,29 +266,7 @@ pub fn build_reporting(
             std::array::from_fn(|k| project(&t.iter().zip(bary).map(|(&node, w)| (3 * node + k, w)).collect::<Vec<_>>()));
         sensors.push(SensorModal { name: a.name.clone(), rows });
     }
-    let modes: Vec<ModeInfo> = (0..n)
-        .map(|i| {
-            let rigid = i < RIGID_MODES;
-            let omega = orth.omega2[i].max(0.0).sqrt();
-            ModeInfo {
-                index: i,
-                rigid,
-                f_hz: omega / (2.0 * std::f64::consts::PI),
-                omega,
-                damping_ratio: if rigid { 0.0 } else { settings.damping_ratio },
-            }
-        })
-        .collect();
-    let mut modes = modes;
-    for &(i, z) in &settings.damping_overrides {
-        let Some(m) = modes.get_mut(i) else {
-            return Err(invalid("damping_overrides", format!("mode {i} does not exist ({n} modes)")));
-        };
-        if m.rigid || !(z.is_finite() && (0.0..1.0).contains(&z)) {
-            return Err(invalid("damping_overrides", format!("mode {i}: ratio {z} (rigid-body modes take none; elastic in [0, 1))")));
-        }
-        m.damping_ratio = z;
-    }
+    let modes = crate::reduced_model::mode_table(&orth.omega2[..n], settings)?;
     // Mass properties of the full solid (the Craig–Bampton basis holds the rigid-body modes
     // exactly, so the reduced model's are the same).
     let r = model.rigid_body_modes();

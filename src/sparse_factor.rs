@@ -178,6 +178,7 @@ impl Analysis {
                 Some(crate::sparse_ordering::permutation(p, pattern.n).ok_or(FactorError::BadOrdering(p.len(), pattern.n))?)
             }
             Ordering::Coordinates(_) => Some(ordering.permutation(pattern).ok_or(FactorError::BadOrdering(0, pattern.n))?),
+            Ordering::Metis if pattern.n > crate::sparse_ordering::METIS_LIMIT => None,
             Ordering::Metis => Some(ordering.permutation(pattern).ok_or(FactorError::MetisFailed(pattern.n))?),
         };
         let ord = match &perm {

@@ -23,10 +23,16 @@ pub enum Ordering {
     Custom(Vec<usize>),
     /// METIS multilevel nested dissection (`METIS_NodeND`) of the matrix graph: vertex
     /// separators found by graph coarsening, which follow the mesh's narrow places without
-    /// coordinates (for the tibia, fewer factor entries than AMD — see the README).
+    /// coordinates (for the tibia, fewer factor entries than AMD — see the README). AMD above
+    /// [`METIS_LIMIT`] unknowns.
     #[default]
     Metis,
 }
+
+/// Above this many unknowns [`Ordering::Metis`] means AMD: on the 1M-DOF tube METIS spent
+/// over ten minutes in its minimum-degree leaves (AMD and the geometric dissection take
+/// seconds there and fill alike, 975M / 972M entries).
+pub const METIS_LIMIT: usize = 500_000;
 
 /// Sets at or below this size are not dissected further but ordered by AMD.
 const LEAF: usize = 20000;
@@ -61,6 +67,7 @@ impl Ordering {
     pub fn permutation(&self, pattern: &PencilPattern) -> Option<(Vec<usize>, Vec<usize>)> {
         match self {
             Ordering::Amd => None,
+            Ordering::Metis if pattern.n > METIS_LIMIT => None,
             Ordering::Metis => permutation(&metis_nested_dissection(pattern)?, pattern.n),
             Ordering::Custom(order) => permutation(order, pattern.n),
             Ordering::Coordinates(c) => {
