@@ -2,7 +2,7 @@
 //!
 //! `cargo bench --bench sparse_eigen -- eigen`   17k and 200k DOF: faer Cholesky + block
 //!     Lanczos vs scipy `eigsh(K, k, M, sigma=0)` on the same matrices (k = 10, 30), one run
-//!     each; scipy runs in `target/bench-venv` (created with scipy from PyPI on first use).
+//!     each; scipy runs in `target/scipy-venv` (created with scipy from PyPI on first use).
 //! `cargo bench --bench sparse_eigen -- fill`    factor size with AMD, the geometric nested
 //!     dissection and METIS (the default ordering).
 //! `cargo bench --bench sparse_eigen -- million [amd]` Craig–Bampton of a 1M-DOF tube: time,
@@ -18,20 +18,17 @@
 //!   isotropic E = 17 GPa, ν = 0.3, ρ = 1900 kg/m³, consistent mass. Fixed interface: both end
 //!   faces clamped.
 
-use std::io::Write;
-use std::path::{Path, PathBuf};
-use std::process::Command;
 use std::time::Instant;
+
+mod scipy_reference;
+use scipy_reference::{export, scipy, target_dir, tibia_fixed_interface, Fixed};
 
 use faer::sparse::{SparseColMat, SymbolicSparseColMat};
 use tibiafmu::solid_mesh::LoftOptions;
-use tibiafmu::solid_model::SolidModel;
 use tibiafmu::sparse_craig_bampton::reduce;
 use tibiafmu::sparse_eigen::{lowest_modes, peak_rss_bytes, EigenOptions, ModeRequest};
 use tibiafmu::sparse_factor::{submatrix, Analysis, PencilPattern};
 use tibiafmu::sparse_ordering::Ordering;
-use tibiafmu::sturm::LowRankMass;
-use tibiafmu::spider::{Coupling, Tied};
 use tibiafmu::tetrahedron::{hex_to_tets, tetrahedron};
 
 const LENGTH: f64 = 0.36;
@@ -150,76 +147,6 @@ fn free_dofs(t: &Tube) -> (Vec<usize>, Vec<[f64; 3]>) {
     (keep, xyz)
 }
 
-fn write_npy_f64(path: &Path, v: &[f64]) {
-    write_npy(path, "<f8", v.len(), &mut v.iter().flat_map(|x| x.to_le_bytes()));
-}
-fn write_npy_i64(path: &Path, v: &[usize]) {
-    write_npy(path, "<i8", v.len(), &mut v.iter().flat_map(|&x| (x as i64).to_le_bytes()));
-}
-fn write_npy(path: &Path, dtype: &str, len: usize, bytes: &mut dyn Iterator<Item = u8>) {
-    let mut header = format!("{{'descr': '{dtype}', 'fortran_order': False, 'shape': ({len},), }}");
-    while (10 + header.len() + 1) % 64 != 0 {
-        header.push(' ');
-    }
-    header.push('\n');
-    let mut f = std::io::BufWriter::new(std::fs::File::create(path).unwrap());
-    f.write_all(b"\x93NUMPY\x01\x00").unwrap();
-    f.write_all(&(header.len() as u16).to_le_bytes()).unwrap();
-    f.write_all(header.as_bytes()).unwrap();
-    let buf: Vec<u8> = bytes.collect();
-    f.write_all(&buf).unwrap();
-}
-
-/// K and M as CSC arrays for scipy, each on its own pattern with explicit zeros dropped (the
-/// solid's K carries structural zeros where M couples marrow-slab nodes; scipy should not
-/// factorise them).
-fn export(dir: &Path, k: &SparseColMat<usize, f64>, m: &SparseColMat<usize, f64>) {
-    std::fs::create_dir_all(dir).unwrap();
-    for (name, a) in [("k", k), ("m", m)] {
-        let a = a.as_ref();
-        let (mut ptr, mut idx, mut val) = (vec![0usize], Vec::new(), Vec::new());
-        for j in 0..a.ncols() {
-            for (&i, &v) in a.row_idx_of_col_raw(j).iter().zip(a.val_of_col(j)) {
-                if v != 0.0 {
-                    idx.push(i);
-                    val.push(v);
-                }
-            }
-            ptr.push(idx.len());
-        }
-        write_npy_i64(&dir.join(format!("{name}_indptr.npy")), &ptr);
-        write_npy_i64(&dir.join(format!("{name}_indices.npy")), &idx);
-        write_npy_f64(&dir.join(format!("{name}.npy")), &val);
-    }
-}
-
-fn target_dir() -> PathBuf {
-    std::env::var_os("CARGO_TARGET_DIR").map(PathBuf::from).unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("target"))
-}
-
-fn venv_python() -> PathBuf {
-    let venv = target_dir().join("bench-venv");
-    let python = venv.join("bin/python");
-    if !python.exists() {
-        let ok = Command::new("python3").args(["-m", "venv"]).arg(&venv).status().unwrap().success();
-        assert!(ok, "python3 -m venv failed");
-        let ok = Command::new(&python).args(["-m", "pip", "install", "-q", "scipy==1.17.1", "numpy"]).status().unwrap().success();
-        assert!(ok, "pip install scipy failed");
-    }
-    python
-}
-
-fn scipy(dir: &Path, k: usize, variant: &str) -> (f64, Vec<f64>) {
-    let script = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("benches/scipy_eigsh.py");
-    let out = Command::new(venv_python()).arg(script).arg(dir).arg(k.to_string()).arg(variant).output().unwrap();
-    assert!(out.status.success(), "scipy failed: {}", String::from_utf8_lossy(&out.stderr));
-    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
-    let t = v["seconds"].as_f64().unwrap();
-    let mut w: Vec<f64> = v["omega2"].as_array().unwrap().iter().map(|x| x.as_f64().unwrap()).collect();
-    w.sort_by(f64::total_cmp);
-    (t, w)
-}
-
 fn has_arg(s: &str) -> bool {
     std::env::args().any(|a| a == s)
 }
@@ -242,32 +169,6 @@ fn tibia_sizes() -> Vec<(&'static str, LoftOptions)> {
     ]
 }
 
-/// The tibia's fixed-interface problem: the solid twin of the default subject, knee and ankle
-/// ports tied by rigid spiders (as `solid_reduction::build`), ports held: K_II, M_II, and one
-/// point per row (the node, for the geometric ordering).
-fn tibia_fixed_interface(o: &LoftOptions) -> Fixed {
-    let s = tibiafmu::default_subject::subject();
-    let model = SolidModel::from_subject(&s, o).unwrap();
-    let spiders = tibiafmu::solid_recovery::joint_spiders(&s, &model, Coupling::Rigid).unwrap();
-    let tied = Tied::new(&model.mesh.nodes, &spiders).unwrap();
-    let (kw, mw) = (tied.congruence(&model.k), tied.congruence(&model.m));
-    let nb = tied.n_boundary;
-    let mut xyz = vec![[0.0; 3]; tied.n_w];
-    for (d, row) in tied.rows.iter().enumerate() {
-        if let [(c, v)] = row.as_slice() {
-            if *v == 1.0 && *c >= nb {
-                xyz[*c] = model.mesh.nodes[d / 3];
-            }
-        }
-    }
-    let interior: Vec<usize> = (nb..tied.n_w).collect();
-    // the marrow slabs' mass terms on the interior unknowns (for the bordered Sturm check)
-    let new_index: Vec<usize> = (0..tied.n_w).map(|c| if c >= nb { c - nb } else { usize::MAX }).collect();
-    let terms = tibiafmu::solid_reduction::tied_terms(&model.marrow_terms().unwrap(), &tied);
-    let terms = terms.iter().filter_map(|t| t.restricted(&new_index)).collect();
-    (submatrix(&kw, &interior), submatrix(&mw, &interior), xyz[nb..].to_vec(), terms)
-}
-
 /// The problems of the eigen bench, selected by the words `tube`/`tibia` and `17k`/`200k`.
 fn problems(kinds: &[&str], which: &[&str]) -> Vec<(String, Box<dyn Fn() -> Fixed>)> {
     let mut out: Vec<(String, Box<dyn Fn() -> Fixed>)> = Vec::new();
@@ -283,9 +184,6 @@ fn problems(kinds: &[&str], which: &[&str]) -> Vec<(String, Box<dyn Fn() -> Fixe
     }
     out
 }
-
-/// K_II, M_II, a point per row, and M's low-rank terms (the tibia's marrow slabs).
-type Fixed = (SparseColMat<usize, f64>, SparseColMat<usize, f64>, Vec<[f64; 3]>, Vec<LowRankMass>);
 
 fn fixed_interface(nr: usize, nt: usize, nz: usize) -> Fixed {
     let t = tube(nr, nt, nz);

@@ -12,6 +12,9 @@ use tibiafmu::sparse_eigen::{lowest_modes, EigenOptions, ModeRequest, SparseEige
 use tibiafmu::sparse_factor::{Analysis, PencilPattern};
 use tibiafmu::sparse_ordering::Ordering;
 
+#[path = "../benches/scipy_reference.rs"]
+mod scipy_reference;
+
 /// 1D linear FE on nodes `x` (both ends fixed): interior stiffness and consistent mass.
 fn fe_1d(x: &[f64]) -> (DMatrix<f64>, DMatrix<f64>) {
     let n = x.len() - 2;
@@ -358,4 +361,25 @@ fn split_off_mass_terms_give_the_same_counts_and_modes() {
         assert!((split.omega2[i] / full[i] - 1.0).abs() < 1e-8, "mode {i} vs dense");
     }
     assert_eq!(split.report.sturm_count, full.iter().filter(|&&w| w < split.report.sturm_shift).count());
+}
+
+#[test]
+fn the_17k_dof_tibia_matches_scipy_eigsh() {
+    // Issue 7's reference check: the fixed-interface block of the default subject's lofted
+    // solid twin at seed 002's size (17 553 unknowns; marrow slabs split off for the Sturm
+    // check, as the solid reduction does), lowest 10 modes, against scipy's shift-invert
+    // ARPACK `eigsh(K, 10, M, sigma=0)` on the same matrices. Both converge to ~1e-12; 1e-8
+    // is the issue's bound for the dense comparison.
+    let o = tibiafmu::solid_mesh::LoftOptions { sectors: 20, cortex_layers: 2, interior_layers: 2, axial_divisions: 2 };
+    let (k, m, _, terms) = scipy_reference::tibia_fixed_interface(&o);
+    assert_eq!(k.nrows(), 17553);
+    let ours = lowest_modes(&k, &m, ModeRequest::Count(10), &EigenOptions { mass_terms: terms, ..Default::default() }).unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    scipy_reference::export(dir.path(), &k, &m);
+    let (_, theirs) = scipy_reference::scipy(dir.path(), 10, "default");
+    assert_eq!(theirs.len(), 10);
+    for i in 0..10 {
+        let e = (ours.omega2[i] / theirs[i] - 1.0).abs();
+        assert!(e < 1e-8, "mode {i}: faer {} scipy {} ({e:e})", ours.omega2[i], theirs[i]);
+    }
 }
