@@ -241,12 +241,14 @@ pub fn measure(
 /// typical magnitude (plus material scatter and noise), the expected log Bayes factor of a over
 /// b is computed in closed form; a pair is confounded when it falls below ln 3 ("not worth
 /// more than a bare mention", Kass & Raftery 1995). b = "none" means a is too small to see.
-fn confounding(
+pub(super) fn confounding(
     problem: &Problem,
     template: &[Observation],
     effects: &[&'static Effect],
 ) -> Result<(Vec<String>, Vec<[String; 3]>), DiagnosisError> {
-    let obs: Vec<Observation> = template.iter().filter(|o| !o.holdout).cloned().collect();
+    // fitted observations the base model pairs: an unmatched extra peak (noise can make one)
+    // has no mode, hence no signature
+    let obs: Vec<Observation> = template.iter().filter(|o| !o.holdout && !o.unmatched()).cloned().collect();
     let rows: Vec<usize> = (0..obs.len()).collect();
     let base = candidate(problem, None, &obs, rows.clone(), 1.0);
     let theta0: Vec<f64> = base.params.iter().map(|p| p.mean).collect();

@@ -1230,6 +1230,34 @@ mod tests {
     }
 
     #[test]
+    fn the_bench_separability_analysis_skips_an_unmatched_extra_peak() {
+        // At 2x noise a no-effect FRF template once carried an extra peak the base model has
+        // no mode for (at 173.1 Hz); the a-priori analysis must leave it out, not fail.
+        let s = crate::default_subject::subject();
+        let bm = BeamModel::build(&s, Default::default()).unwrap();
+        let model = TibiaModel::new(&s, bm.sections, 1);
+        let problem = Problem { model: &model, subject: &s, base: Knobs::default() };
+        let obs = |label: String, value: f64, extra: Option<f64>| Observation {
+            label,
+            quantity: Quantity::Frequency,
+            value,
+            sd: 5.0,
+            mode_hz: value,
+            holdout: false,
+            model_sd: 0.0,
+            paired: true,
+            extra_band_hz: extra,
+        };
+        let mut template: Vec<Observation> =
+            [("FML-1", 420.0), ("FAP-1", 520.0), ("FML-2", 1150.0), ("FAP-2", 1400.0)].iter().map(|&(l, f)| obs(l.into(), f, None)).collect();
+        template.push(obs(unmatched_label(173.1), 173.1, Some(3000.0)));
+        assert!(template[4].unmatched());
+        let effects: Vec<&'static Effect> = effects::LIBRARY.iter().take(3).collect();
+        let (separable, _) = bench::confounding(&problem, &template, &effects).unwrap();
+        assert!(separable.iter().all(|e| effects.iter().any(|x| x.name == e) || e == "none"));
+    }
+
+    #[test]
     fn dispersion_and_damping_closed_forms() {
         use tibia_model::{damping_ratio, dispersed};
         // E is quoted at 1 kHz: a 1 kHz mode keeps its frequency; others satisfy the
