@@ -96,7 +96,11 @@ fn venv_python() -> PathBuf {
     if !python.exists() {
         let ok = Command::new("python3").args(["-m", "venv"]).arg(&venv).status().unwrap().success();
         assert!(ok, "python3 -m venv failed");
-        let ok = Command::new(&python).args(["-m", "pip", "install", "-q", "--disable-pip-version-check", "scipy==1.17.1", "numpy<3"]).status().unwrap().success();
+        let ok = Command::new(&python)
+            .args(["-m", "pip", "install", "-q", "--disable-pip-version-check", "scipy==1.17.1", "numpy<3"])
+            .status()
+            .unwrap()
+            .success();
         assert!(ok, "pip install scipy failed");
     }
     python
@@ -112,4 +116,3 @@ pub fn scipy(dir: &Path, k: usize, variant: &str) -> (f64, Vec<f64>) {
     w.sort_by(f64::total_cmp);
     (t, w)
 }
-

@@ -15,8 +15,8 @@ use crate::craig_bampton::{MassProperties, RIGID_MODES};
 use crate::interface::joint_ports;
 use crate::material::MaterialValues;
 use crate::reduced_model::{
-    content_hash, input_names, GaugeModal, ModeSpec, PortInfo, ReducedModel, ReducedModelError, ReductionSettings, SensorModal,
-    FORMAT, VERSION,
+    content_hash, input_names, GaugeModal, ModeSpec, PortInfo, ReducedModel, ReducedModelError, ReductionSettings, SensorModal, FORMAT,
+    VERSION,
 };
 use crate::solid_material::TransverselyIsotropic;
 use crate::solid_mesh::{loft, LoftOptions, CANCELLOUS, CORTICAL};
@@ -144,7 +144,12 @@ pub fn solid_model(subject: &Subject, mesh: &LoftOptions, values: &MaterialValue
 /// The lowest `count` free-free elastic modes of the full solid with its knee and ankle
 /// spiders (what the reduction approximates; without them the end faces are freer), labelled
 /// by family and order as the beam's (`FML-1`, ...).
-pub fn free_free(subject: &Subject, solid: &SolidSettings, values: &MaterialValues, count: usize) -> Result<Vec<(String, f64)>, ReducedModelError> {
+pub fn free_free(
+    subject: &Subject,
+    solid: &SolidSettings,
+    values: &MaterialValues,
+    count: usize,
+) -> Result<Vec<(String, f64)>, ReducedModelError> {
     let model = match &solid.mesh_file {
         Some(file) => imported_model(subject, file, values)?,
         None => solid_model(subject, &solid.mesh, values)?,

@@ -19,7 +19,9 @@ use faer::{Accum, Mat};
 use nalgebra::DMatrix;
 
 use crate::eigen::{generalized_symmetric, EigenError};
-use crate::sparse_eigen::{cholesky_of_k, analyses, peak_rss_bytes, EigenOptions, GeneralizedModes, ModeRequest, Plan, SolveReport, SparseEigenError};
+use crate::sparse_eigen::{
+    analyses, cholesky_of_k, peak_rss_bytes, EigenOptions, GeneralizedModes, ModeRequest, Plan, SolveReport, SparseEigenError,
+};
 use crate::sparse_factor::{inner, submatrix, symmetric_times, FactorError, PencilPattern};
 
 #[derive(Debug, thiserror::Error)]

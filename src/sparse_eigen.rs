@@ -119,7 +119,8 @@ pub enum SparseEigenError {
 pub struct SolveReport {
     pub n: usize,
     pub nnz_matrix: usize,
-    /// Entries of the factor of `K − σM` (the Sturm check's LDLᵀ, on the pencil's pattern).
+    /// Entries of the Sturm check's LDLᵀ factor (of `K − σM`, or of the bordered matrix when
+    /// mass terms are split off, see [`crate::sturm`]).
     pub nnz_factor: usize,
     /// Entries of the Cholesky factor of K (on K's own pattern when sparser).
     pub nnz_cholesky: usize,
@@ -217,11 +218,7 @@ pub(crate) fn analyses(
 
 /// A symbolic analysis of K on its own pattern, when sparser than the pencil's (with its own
 /// ordering: the pencil's METIS order on K's pattern fills 170M entries at 200k, K's own 128M).
-fn stiffness_analysis(
-    pattern: &PencilPattern,
-    ordering: &Ordering,
-    par: Par,
-) -> Result<Option<(PencilPattern, Analysis)>, FactorError> {
+fn stiffness_analysis(pattern: &PencilPattern, ordering: &Ordering, par: Par) -> Result<Option<(PencilPattern, Analysis)>, FactorError> {
     match pattern.stiffness_part() {
         Some(p) => {
             let a = Analysis::new(&p, ordering, par)?;

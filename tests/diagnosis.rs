@@ -213,7 +213,8 @@ fn frf_damping_trend_separates_flesh_from_bone_damping() {
     // 1.2 % at 1 kHz (ζ ∝ 1/f) on a 1.9 % base, measured as seed 000's hammer FRFs with 2 %
     // noise. The diagnosis, given only the FRFs, must extract the peaks, name flesh damping
     // over hysteretic bone damping (constant ζ plus dispersion) and the base model.
-    let truths = [Knobs { base_damping: 0.019, flesh_damping: 0.012, ..Default::default() }, Knobs { base_damping: 0.019, ..Default::default() }];
+    let truths =
+        [Knobs { base_damping: 0.019, flesh_damping: 0.012, ..Default::default() }, Knobs { base_damping: 0.019, ..Default::default() }];
     let [d, base] = frf_diagnoses(&["flesh_damping", "bone_viscoelastic_damping", "knee_support_stiffness"], 7, truths);
     assert_eq!(d.data, "frf");
     assert!(d.where_.residuals.iter().any(|r| r.quantity == tibiafmu::diagnosis::Quantity::Damping), "no damping extracted");

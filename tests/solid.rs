@@ -690,7 +690,10 @@ fn cli_reduces_and_simulates_the_solid_twin() {
             assert!((x - y).abs() <= 1e-9 * x.abs().max(1.0), "{gauge} {q}: {x} vs {y}");
         }
     }
-    let out = std::process::Command::new(env!("CARGO_BIN_EXE_tibiafmu")).args(["reduce", "--subject", "default", "--model", "leg"]).output().unwrap();
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_tibiafmu"))
+        .args(["reduce", "--subject", "default", "--model", "leg"])
+        .output()
+        .unwrap();
     assert!(!out.status.success());
     assert!(String::from_utf8_lossy(&out.stderr).contains("--model leg"));
 }

@@ -235,7 +235,8 @@ fn fit_cluster(f: &[f64], a: &[[f64; 2]], sd_rel: f64, pts: &[usize], start: &[(
             let xn: Vec<f64> = (0..np).map(|c| if c % 2 == 0 { x[c] + t * step[c] } else { (x[c] + t * step[c]).max(1e-4) }).collect();
             if let Some(rn) = residual(&xn) {
                 if rn.norm_squared() <= r.norm_squared() {
-                    let small = (0..nm).all(|m| (xn[2 * m] - x[2 * m]).abs() < 1e-9 * x[2 * m] && (xn[2 * m + 1] - x[2 * m + 1]).abs() < 1e-9);
+                    let small =
+                        (0..nm).all(|m| (xn[2 * m] - x[2 * m]).abs() < 1e-9 * x[2 * m] && (xn[2 * m + 1] - x[2 * m + 1]).abs() < 1e-9);
                     x = xn;
                     r = rn;
                     accepted = true;

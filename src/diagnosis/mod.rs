@@ -812,7 +812,8 @@ fn fit_once(
     let rows: Vec<usize> = (0..obs.len()).filter(|&i| !obs[i].holdout && !obs[i].unmatched()).collect();
     let hi: Vec<usize> = (0..obs.len()).filter(|&i| obs[i].holdout && !obs[i].unmatched()).collect();
     // fitted extra peaks this candidate has no mode for: density 1/W each
-    let unmatched_ln_density: f64 = obs.iter().filter(|o| !o.holdout && o.unmatched()).filter_map(|o| o.extra_band_hz).map(|w| -w.ln()).sum();
+    let unmatched_ln_density: f64 =
+        obs.iter().filter(|o| !o.holdout && o.unmatched()).filter_map(|o| o.extra_band_hz).map(|w| -w.ln()).sum();
     let name = effect.map_or("none", |e| e.name).to_string();
     let cf = candidate(problem, effect, obs, rows.clone(), width);
     let y = DVector::from_iterator(rows.len(), rows.iter().map(|&i| obs[i].value));
@@ -1093,7 +1094,10 @@ fn where_report(problem: &Problem, obs: &[Observation], pred: &[f64], base: &Fit
         });
     };
     for fam in [Family::FML, Family::FAP, Family::T, Family::L] {
-        push(format!("family {}", fam.name()), residuals.iter().zip(obs).filter(|(_, o)| o.family() == Some(fam)).map(|(r, _)| r).collect());
+        push(
+            format!("family {}", fam.name()),
+            residuals.iter().zip(obs).filter(|(_, o)| o.family() == Some(fam)).map(|(r, _)| r).collect(),
+        );
     }
     for (lo, hi) in BANDS {
         let name = if hi.is_finite() { format!("band {lo:.0}-{hi:.0} Hz") } else { format!("band above {lo:.0} Hz") };
@@ -1248,8 +1252,10 @@ mod tests {
             paired: true,
             extra_band_hz: extra,
         };
-        let mut template: Vec<Observation> =
-            [("FML-1", 420.0), ("FAP-1", 520.0), ("FML-2", 1150.0), ("FAP-2", 1400.0)].iter().map(|&(l, f)| obs(l.into(), f, None)).collect();
+        let mut template: Vec<Observation> = [("FML-1", 420.0), ("FAP-1", 520.0), ("FML-2", 1150.0), ("FAP-2", 1400.0)]
+            .iter()
+            .map(|&(l, f)| obs(l.into(), f, None))
+            .collect();
         template.push(obs(unmatched_label(173.1), 173.1, Some(3000.0)));
         assert!(template[4].unmatched());
         let effects: Vec<&'static Effect> = effects::LIBRARY.iter().take(3).collect();

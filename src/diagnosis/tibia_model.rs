@@ -297,13 +297,7 @@ impl System {
                 let order = counts.entry(family).and_modify(|c| *c += 1).or_insert(1usize);
                 format!("{}-{}", family.name(), order)
             };
-            out.push(LabelledMode {
-                label,
-                family,
-                omega2: l,
-                f_hz: l.sqrt() / (2.0 * std::f64::consts::PI),
-                shape: phi.into_owned(),
-            });
+            out.push(LabelledMode { label, family, omega2: l, f_hz: l.sqrt() / (2.0 * std::f64::consts::PI), shape: phi.into_owned() });
         }
         Ok(out)
     }
