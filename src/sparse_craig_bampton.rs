@@ -169,8 +169,10 @@ pub fn reduce(
     for (r, &i) in interior.iter().enumerate() {
         new_index[i] = r;
     }
-    if opts.mass_terms.iter().flat_map(|t| &t.dofs).any(|&d| d >= n) {
-        return Err(FactorError::BadMassTerm(0).into());
+    let mut row = 0;
+    for t in &opts.mass_terms {
+        t.validate(n, row)?;
+        row += t.g.nrows();
     }
     let terms: Vec<_> = opts.mass_terms.iter().filter_map(|t| t.restricted(&new_index)).collect();
     let (sturm, own) = analyses(&pattern, &terms, &ordering, opts.par())?;

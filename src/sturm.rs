@@ -30,6 +30,15 @@ pub struct LowRankMass {
 }
 
 impl LowRankMass {
+    /// Checks the term against an n-unknown problem: G is rank × dofs, finite, the unknowns in
+    /// range. `first_row`: where its border rows start (for the error).
+    pub fn validate(&self, n: usize, first_row: usize) -> Result<(), FactorError> {
+        if self.g.ncols() != self.dofs.len() || self.dofs.iter().any(|&d| d >= n) || self.g.iter().any(|v| !v.is_finite()) {
+            return Err(FactorError::BadMassTerm(first_row));
+        }
+        Ok(())
+    }
+
     /// The same term on a subset of the unknowns: `new_index[i]` is unknown i's index in the
     /// subset, `usize::MAX` if dropped (the held interface of a Craig–Bampton reduction).
     /// Restriction is exact: `M_II = M₀_II + Σ G_Iᵀ G_I`.
@@ -74,9 +83,7 @@ impl BorderedPencil {
         let mut border: Vec<Vec<(usize, f64)>> = vec![Vec::new(); n];
         let mut rank = 0;
         for t in terms {
-            if t.g.ncols() != t.dofs.len() || t.dofs.iter().any(|&d| d >= n) || t.g.iter().any(|v| !v.is_finite()) {
-                return Err(FactorError::BadMassTerm(rank));
-            }
+            t.validate(n, rank)?;
             let gtg = t.g.transpose() * &t.g;
             for (b, &db) in t.dofs.iter().enumerate() {
                 for (a, &da) in t.dofs.iter().enumerate() {

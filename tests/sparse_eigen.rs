@@ -271,6 +271,21 @@ fn bad_inputs_are_refused_with_a_named_reason() {
     assert!(e.to_string().contains(&format!("boundary DOF {n} is out of range")), "{e}");
     let e = reduce(&b.k, &b.m, &[3, 3], ModeRequest::Count(2), &EigenOptions::default()).err().unwrap();
     assert!(e.to_string().contains("listed twice"), "{e}");
+    // mass terms: an unknown out of range, a G of the wrong shape, a NaN in G
+    let term = |dofs: Vec<usize>, g: DMatrix<f64>| EigenOptions {
+        mass_terms: vec![tibiafmu::sturm::LowRankMass { dofs, g }],
+        ..Default::default()
+    };
+    for opts in [
+        term(vec![0, n], DMatrix::zeros(1, 2)),
+        term(vec![0, 1], DMatrix::zeros(1, 3)),
+        term(vec![0, 1], DMatrix::from_element(1, 2, f64::NAN)),
+    ] {
+        let e = lowest_modes(&b.k, &b.m, ModeRequest::Count(2), &opts).err().unwrap();
+        assert!(e.to_string().contains("mass term"), "{e}");
+        let e = reduce(&b.k, &b.m, &[3], ModeRequest::Count(2), &opts).err().unwrap();
+        assert!(e.to_string().contains("mass term"), "{e}");
+    }
 }
 
 #[test]
