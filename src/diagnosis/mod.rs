@@ -1173,14 +1173,20 @@ mod tests {
     use super::*;
     use crate::beam_model::BeamModel;
 
+    /// The default subject and its diagnosable tibia at the seed's discretisation.
+    fn default_model() -> (Subject, TibiaModel) {
+        let s = crate::default_subject::subject();
+        let bm = BeamModel::build(&s, Default::default()).unwrap();
+        let model = TibiaModel::new(&s, bm.sections, 1);
+        (s, model)
+    }
+
     #[test]
     fn jacobian_matches_finite_differences_of_the_eigen_frequencies() {
         // Every effect's column (and the materials') against central differences of the full
         // prediction (an eigen solve per point) with a step of 1 % prior sd: truncation error
         // O(h²) ~ 1e-4 relative, so 2e-3 of the column's largest entry is a real check.
-        let s = crate::default_subject::subject();
-        let bm = BeamModel::build(&s, Default::default()).unwrap();
-        let model = TibiaModel::new(&s, bm.sections, 1);
+        let (s, model) = default_model();
         let problem = Problem { model: &model, subject: &s, base: Knobs::default() };
         let obs: Vec<Observation> = ["FML-1", "FAP-1", "T-1", "FML-2", "FAP-2", "FML-3", "FAP-3", "L-1"]
             .iter()
@@ -1237,9 +1243,7 @@ mod tests {
     fn the_bench_separability_analysis_skips_an_unmatched_extra_peak() {
         // At 2x noise a no-effect FRF template once carried an extra peak the base model has
         // no mode for (at 173.1 Hz); the a-priori analysis must leave it out, not fail.
-        let s = crate::default_subject::subject();
-        let bm = BeamModel::build(&s, Default::default()).unwrap();
-        let model = TibiaModel::new(&s, bm.sections, 1);
+        let (s, model) = default_model();
         let problem = Problem { model: &model, subject: &s, base: Knobs::default() };
         let obs = |label: String, value: f64, extra: Option<f64>| Observation {
             label,
