@@ -74,6 +74,20 @@ impl SymBand<f64> {
         y
     }
 
+    /// `yᵀ A x` for complex `x`, `y` (A real symmetric): an FRF's derivative along one array.
+    pub fn bilinear(&self, y: &[C], x: &[C]) -> C {
+        let mut s = C::new(0.0, 0.0);
+        for i in 0..self.n {
+            for j in i.saturating_sub(self.b)..=i {
+                let a = self.data[i * (self.b + 1) + i - j];
+                if a != 0.0 {
+                    s += if i == j { y[i] * x[i] * a } else { (y[i] * x[j] + y[j] * x[i]) * a };
+                }
+            }
+        }
+        s
+    }
+
     /// `Xᵀ A X` for a dense `X` (n × k).
     pub fn project(&self, x: &DMatrix<f64>) -> DMatrix<f64> {
         let k = x.ncols();

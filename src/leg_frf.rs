@@ -37,16 +37,15 @@ impl LegTest {
         let leg = subject.leg.as_ref().ok_or_else(|| LegError::Mesh(format!("subject {} has no `leg` section", subject.id)))?;
         let bm = BeamModel::build(subject, ModelOptions::default()).map_err(|e| LegError::Mesh(e.to_string()))?;
         let mesh = LegMesh::build(subject, &bm, leg, density).map_err(|e| LegError::Mesh(e.to_string()))?;
-        let g = subject.gauge(gauge).ok_or_else(|| LegError::Mesh(format!("subject has no gauge `{gauge}`")))?;
-        let yg = subject.stations[g.station].y;
-        let station = (0..mesh.y.len()).min_by(|&a, &b| (mesh.y[a] - yg).abs().total_cmp(&(mesh.y[b] - yg).abs())).unwrap_or(0);
-        let c = mesh.tibia[station].centroid;
-        let (dx, dz) = (g.point[0] - c[0], g.point[1] - c[1]);
-        let n = (dx * dx + dz * dz).sqrt();
-        let direction = [dx / n, dz / n];
+        let (station, direction) = site(subject, &mesh, gauge)?;
         let model = LegModel::build(mesh, Parts::Leg, pinned)?;
         let drive = model.tibia_point(station, direction);
         Ok(LegTest { model, station, direction, drive })
+    }
+
+    /// The same leg driven (or read) at another gauge.
+    pub fn at_gauge(&self, subject: &Subject, gauge: &str) -> Result<(usize, [f64; 2]), LegError> {
+        site(subject, &self.model.mesh, gauge)
     }
 
     /// The drive point of seed run `run` on the default gauge.
@@ -80,6 +79,18 @@ impl LegTest {
     pub fn full(&self, run: &LegRun, site: SensorSite, mount: Option<&SensorMount>, f_hz: &[f64]) -> Result<Frf, LegError> {
         self.model.full_frf(run, &self.drive, &self.sensor(site)?, mount, f_hz)
     }
+}
+
+/// The mesh station nearest to gauge `gauge` and the outward radial direction `[d_x, d_z]`
+/// from the tibia's centroid to the gauge point there.
+fn site(subject: &Subject, mesh: &LegMesh, gauge: &str) -> Result<(usize, [f64; 2]), LegError> {
+    let g = subject.gauge(gauge).ok_or_else(|| LegError::Mesh(format!("subject has no gauge `{gauge}`")))?;
+    let yg = subject.stations[g.station].y;
+    let station = (0..mesh.y.len()).min_by(|&a, &b| (mesh.y[a] - yg).abs().total_cmp(&(mesh.y[b] - yg).abs())).unwrap_or(0);
+    let c = mesh.tibia[station].centroid;
+    let (dx, dz) = (g.point[0] - c[0], g.point[1] - c[1]);
+    let n = (dx * dx + dz * dz).sqrt();
+    Ok((station, [dx / n, dz / n]))
 }
 
 /// Seed runs 4-8 whose end conditions are pinned (or elastic).

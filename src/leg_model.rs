@@ -125,6 +125,25 @@ pub fn bending_element(l: f64, i0: [f64; 3], i1: [f64; 3], mu0: f64, mu1: f64) -
     (k, m)
 }
 
+/// Adds both bones' bending stiffness (at E = 1) and mass of elements `elements` (element j
+/// joins stations j and j + 1) into `k` and `m`, station-numbered with `per` DOFs a station.
+fn assemble_bones(mesh: &LegMesh, per: usize, bones: usize, elements: std::ops::Range<usize>, k: &mut SymBand<f64>, m: &mut SymBand<f64>) {
+    for bone in [Bone::Tibia, Bone::Fibula].into_iter().take(bones) {
+        let sec = if bone == Bone::Tibia { &mesh.tibia } else { &mesh.fibula };
+        for j in elements.clone() {
+            let (ke, me) = bending_element(mesh.y[j + 1] - mesh.y[j], sec[j].i, sec[j + 1].i, sec[j].mass_per_length, sec[j + 1].mass_per_length);
+            let base = |node: usize| node * per + 4 * bone as usize;
+            let d = |r: usize| if r < 4 { base(j) + r } else { base(j + 1) + r - 4 };
+            for r in 0..8 {
+                for c in 0..=r {
+                    k.add(d(r), d(c), ke[r][c]);
+                    m.add(d(r), d(c), me[r][c]);
+                }
+            }
+        }
+    }
+}
+
 /// The assembled leg (or tibia alone) on its end conditions.
 pub struct LegModel {
     pub mesh: LegMesh,
@@ -175,19 +194,8 @@ impl LegModel {
             support_rot: z(),
         };
         let bone_dof = |bone: Bone, j: usize| j * per + 4 * bone as usize;
+        assemble_bones(&mesh, per, bones, 0..ns - 1, &mut a.bone, &mut a.mass);
         for bone in [Bone::Tibia, Bone::Fibula].into_iter().take(bones) {
-            let sec = if bone == Bone::Tibia { &mesh.tibia } else { &mesh.fibula };
-            for j in 0..ns - 1 {
-                let (k, m) =
-                    bending_element(mesh.y[j + 1] - mesh.y[j], sec[j].i, sec[j + 1].i, sec[j].mass_per_length, sec[j + 1].mass_per_length);
-                let d = |r: usize| if r < 4 { bone_dof(bone, j) + r } else { bone_dof(bone, j + 1) + r - 4 };
-                for r in 0..8 {
-                    for c in 0..=r {
-                        a.bone.add(d(r), d(c), k[r][c]);
-                        a.mass.add(d(r), d(c), m[r][c]);
-                    }
-                }
-            }
             for j in [0, ns - 1] {
                 let d = bone_dof(bone, j);
                 a.support_trans.add(d, d, 1.0);
@@ -273,6 +281,39 @@ impl LegModel {
 
     pub fn ndof(&self) -> usize {
         self.free.len()
+    }
+
+    fn bones(&self) -> usize {
+        if self.parts == Parts::Leg {
+            2
+        } else {
+            1
+        }
+    }
+
+    fn zeros(&self) -> SymBand<f64> {
+        SymBand::zeros(self.per_station * self.mesh.y.len(), 2 * self.per_station - 1)
+    }
+
+    /// Both bones' bending stiffness (E = 1) and mass of the elements `elements` alone, on
+    /// the free DOFs: the bone arrays split by region (the diagnosis varies them separately).
+    pub fn bone_arrays(&self, elements: std::ops::Range<usize>) -> (SymBand<f64>, SymBand<f64>) {
+        let (mut k, mut m) = (self.zeros(), self.zeros());
+        assemble_bones(&self.mesh, self.per_station, self.bones(), elements, &mut k, &mut m);
+        (k.select(&self.free), m.select(&self.free))
+    }
+
+    /// Unit diagonal entries on both bones' end translations at `station` (0: ankle, last:
+    /// knee): one end's share of `support_trans`.
+    pub fn end_translations(&self, station: usize, tibia_only: bool) -> SymBand<f64> {
+        let mut a = self.zeros();
+        let bones = if tibia_only { 1 } else { self.bones() };
+        for bone in 0..bones {
+            let d = station * self.per_station + 4 * bone;
+            a.add(d, d, 1.0);
+            a.add(d + 2, d + 2, 1.0);
+        }
+        a.select(&self.free)
     }
 
     fn embed(&self, full: &[(usize, f64)]) -> DVector<f64> {

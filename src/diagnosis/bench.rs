@@ -51,6 +51,9 @@ const FRF_SD_REL: f64 = 0.02;
 pub enum DataKind {
     Frequencies,
     Frf,
+    /// FRFs of seed 001's viscoelastic leg (`diagnose --model leg`), run 6's laws and springs.
+    #[serde(rename = "leg_frf")]
+    LegFrf,
 }
 
 #[derive(Clone, Debug)]
@@ -160,6 +163,8 @@ pub fn measure(
 ) -> Option<Measurements> {
     let sys = model.assemble(b, kn).ok()?;
     match kind {
+        // the leg's measurements are made by its own model (run_leg)
+        DataKind::LegFrf => None,
         DataKind::Frequencies => {
             let modes = sys.modes(6000.0).ok()?;
             let f: Vec<f64> = labels()
@@ -255,9 +260,8 @@ pub(super) fn confounding(
     let jb = base.full_jacobian(&theta0)?;
     let n = obs.len();
     let jbz = DMatrix::from_fn(n, jb.ncols(), |i, c| jb[(i, c)] * base.params[c].sd / obs[i].sd);
-    let c_none = DMatrix::identity(n, n) + &jbz * jbz.transpose();
     // (name, whitened signature per unit amplitude, prior sd, typical magnitude)
-    let mut sig: Vec<(String, DVector<f64>, f64, f64)> = vec![("none".into(), DVector::zeros(n), 0.0, 0.0)];
+    let mut sig: Vec<(String, DVector<f64>, f64, f64)> = Vec::new();
     for &e in effects {
         let cf = candidate(problem, Some(e), &obs, rows.clone(), 1.0);
         let theta: Vec<f64> = cf.params.iter().map(|p| p.mean.clamp(p.lo, p.hi)).collect();
@@ -267,6 +271,18 @@ pub(super) fn confounding(
         let s = DVector::from_iterator(n, (0..n).map(|i| j[(i, k)] / obs[i].sd));
         sig.push((e.name.to_string(), s, p.prior_sd, 0.5 * (p.truth[0] + p.truth[1])));
     }
+    Ok(confounded_pairs(&jbz, &sig))
+}
+
+/// The a-priori separability analysis in closed form, from the base model's whitened
+/// Jacobian `jbz` (prior-sd units) and each effect's whitened signature `(name, s, prior sd,
+/// typical magnitude)`: every model is linear-Gaussian there, so the expected log Bayes factor of
+/// a over b for data made by a is exact. Returns the separable effects and the confounded pairs.
+pub fn confounded_pairs(jbz: &DMatrix<f64>, effects: &[(String, DVector<f64>, f64, f64)]) -> (Vec<String>, Vec<[String; 3]>) {
+    let n = jbz.nrows();
+    let c_none = DMatrix::identity(n, n) + jbz * jbz.transpose();
+    let mut sig: Vec<(String, DVector<f64>, f64, f64)> = vec![("none".into(), DVector::zeros(n), 0.0, 0.0)];
+    sig.extend(effects.iter().cloned());
     let cov = |c: usize| -> DMatrix<f64> {
         let (_, s, sd, _) = &sig[c];
         &c_none + s * s.transpose() * (sd * sd)
@@ -309,7 +325,7 @@ pub(super) fn confounding(
         }
     }
     let separable = sig[1..].iter().map(|x| x.0.clone()).filter(|n| !pairs.iter().any(|p| &p[0] == n || &p[1] == n)).collect();
-    Ok((separable, pairs))
+    (separable, pairs)
 }
 
 /// Runs the benchmark: one report per noise level.
@@ -321,6 +337,10 @@ pub fn run(subject: &Subject, sections: &[StationSection], settings: &BenchSetti
     let truths: Vec<Option<&'static Effect>> = std::iter::once(None).chain(settings.effects.iter().map(|&e| Some(e))).collect();
     let mut reports = Vec::new();
     for (di, &kind) in settings.data.iter().enumerate() {
+        if kind == DataKind::LegFrf {
+            reports.extend(run_leg(subject, settings, di)?);
+            continue;
+        }
         for (ni, &noise) in settings.noise_levels.iter().enumerate() {
             let rng_for = |ti: usize, rep: usize| {
                 ChaCha8Rng::seed_from_u64(settings.seed ^ ((di as u64) << 56) ^ ((ni as u64) << 48) ^ ((ti as u64) << 32) ^ rep as u64)
@@ -358,6 +378,63 @@ pub fn run(subject: &Subject, sections: &[StationSection], settings: &BenchSetti
             });
             reports.push(report);
         }
+    }
+    Ok(reports)
+}
+
+/// Mesh of the leg bench's truth: three times as many stations as the model under test (whose
+/// discretisation error is estimated against twice as many).
+pub const LEG_TRUTH_STATIONS_FACTOR: usize = 3;
+
+/// The leg bench: seed 001 run 6's leg (elastic ends) as the base model, each leg-form effect
+/// and "none" as truths on a finer mesh, the shaker FRFs of [`super::leg::synthesize`].
+fn run_leg(subject: &Subject, settings: &BenchSettings, di: usize) -> Result<Vec<BenchReport>, DiagnosisError> {
+    use super::leg::{self, LegProblem};
+    use crate::leg_mesh::MeshDensity;
+    let run = crate::johnson_runs::seed_run(6).map_err(DiagnosisError::Data)?;
+    let density = MeshDensity::SEED;
+    let problem = LegProblem::new(subject, run, density)?;
+    let finer = LegProblem::new(subject, run, leg::finer(density))?;
+    let truth_density = MeshDensity { stations: LEG_TRUTH_STATIONS_FACTOR * (density.stations - 1) + 1, ..density };
+    let truth_model = LegProblem::new(subject, run, truth_density)?;
+    let effects: Vec<&'static Effect> =
+        settings.effects.iter().copied().filter(|e| matches!(e.leg, super::effects::OnTheLeg::Form(_))).collect();
+    let opts = DiagnoseOptions { prior_width_check: false, ..Default::default() };
+    let truths: Vec<Option<&'static Effect>> = std::iter::once(None).chain(effects.iter().map(|&e| Some(e))).collect();
+    let mut reports = Vec::new();
+    for (ni, &noise) in settings.noise_levels.iter().enumerate() {
+        let rng_for =
+            |ti: usize, rep: usize| ChaCha8Rng::seed_from_u64(settings.seed ^ ((di as u64) << 56) ^ ((ni as u64) << 48) ^ ((ti as u64) << 32) ^ rep as u64);
+        let sd = leg::BENCH_SD_REL * noise;
+        let mut rng = rng_for(0, 0);
+        let (kn, _) = leg::draw_truth(None, &mut rng);
+        let template = leg::synthesize(&truth_model, subject, &kn, sd, &mut rng)?;
+        let (jbz, sig) = leg::signatures(&problem, subject, &template, &effects)?;
+        let (separable, confounded_pairs) = confounded_pairs(&jbz, &sig);
+        let report = score(DataKind::LegFrf, noise, settings, &truths, separable, confounded_pairs, |ti, rep| {
+            let truth = truths[ti];
+            let name = truth.map_or("none", |e| e.name);
+            let mut rng = rng_for(ti, rep);
+            let (kn, theta) = leg::draw_truth(truth, &mut rng);
+            let fail = |e: DiagnosisError| format!("truth {name} replicate {rep}: {e}");
+            let data = leg::synthesize(&truth_model, subject, &kn, sd, &mut rng).map_err(fail)?;
+            let d = leg::diagnose(&problem, &finer, subject, &data, &effects, &opts).map_err(fail)?;
+            let chi_h = |n: &str| d.which.ranking.iter().find(|r| r.effect == n).and_then(|r| r.chi2_per_obs_heldout);
+            let heldout_shrink = match (truth, chi_h("none")) {
+                (Some(e), Some(c0)) if c0 > 0.0 => chi_h(e.name).map(|c| 1.0 - c / c0),
+                _ => None,
+            };
+            Ok(Trial {
+                truth: name.to_string(),
+                replicate: rep,
+                truth_parameters: theta,
+                top1: d.which.ranking[0].effect.clone(),
+                verdict: d.which.verdict.clone(),
+                ambiguity_set: d.which.ambiguity_set.clone(),
+                heldout_shrink,
+            })
+        });
+        reports.push(report);
     }
     Ok(reports)
 }

@@ -11,6 +11,7 @@ pub mod bench;
 pub mod effects;
 pub mod estimator;
 pub mod frf_modal;
+pub mod leg;
 pub mod measurements;
 pub mod report;
 pub mod tibia_model;
@@ -93,6 +94,8 @@ impl Observation {
         match self.quantity {
             Quantity::Frequency => self.label.clone(),
             Quantity::Damping => format!("{} damping", self.label),
+            Quantity::LogMagnitude => format!("{} ln|A|", self.label),
+            Quantity::Phase => format!("{} phase", self.label),
         }
     }
 
@@ -392,6 +395,9 @@ pub struct Diagnosis {
     pub where_: Where,
     pub which: Which,
     pub how_far: HowFar,
+    /// `[effect, why]` for effects asked for that the model cannot carry (the leg's beams).
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub not_applicable: Vec<[String; 2]>,
 }
 
 /// Options of a diagnosis run.
@@ -916,10 +922,18 @@ fn gap(obs: &[&Observation], before: &[f64], after: &[f64]) -> Gap {
     let (before, after) = (&before[..], &after[..]);
     let n = obs.len();
     let chi = |p: &[f64]| obs.iter().zip(p).map(|(o, p)| ((o.value - p) / o.sd).powi(2)).sum::<f64>() / n as f64;
-    // relative error over the frequencies only (a damping ratio's relative error is another scale)
+    // relative error of the frequencies (tibia) or of |A| (leg FRF points: ln|A| differences,
+    // relative to first order); a damping ratio's or phase's relative error is another scale
     let rms = |p: &[f64]| {
-        let e: Vec<f64> =
-            obs.iter().zip(p).filter(|(o, _)| o.quantity == Quantity::Frequency).map(|(o, p)| ((p - o.value) / o.value).powi(2)).collect();
+        let e: Vec<f64> = obs
+            .iter()
+            .zip(p)
+            .filter_map(|(o, p)| match o.quantity {
+                Quantity::Frequency => Some(((p - o.value) / o.value).powi(2)),
+                Quantity::LogMagnitude => Some((p - o.value).exp_m1().powi(2)),
+                _ => None,
+            })
+            .collect();
         100.0 * (e.iter().sum::<f64>() / e.len().max(1) as f64).sqrt()
     };
     let (cb, ca) = (chi(before), chi(after));
@@ -953,6 +967,60 @@ fn add_discretisation_error(problem: &Problem, obs: &mut [Observation]) -> Resul
     Ok(())
 }
 
+/// Posterior model probabilities under equal prior odds, the ranking by evidence, the
+/// ambiguity set (the smallest top-ranked set holding [`AMBIGUITY_MASS`]) and the verdict.
+/// `results` must hold the base model ("none").
+pub(super) fn judge(results: &mut [CandidateResult]) -> (Vec<CandidateResult>, Vec<String>, f64, String) {
+    let lmax = results.iter().map(|f| f.log_evidence).fold(f64::NEG_INFINITY, f64::max);
+    let z: f64 = results.iter().map(|f| (f.log_evidence - lmax).exp()).sum();
+    for f in results.iter_mut() {
+        f.probability = (f.log_evidence - lmax).exp() / z;
+    }
+    let mut ranking: Vec<CandidateResult> = results.to_vec();
+    ranking.sort_by(|a, b| b.log_evidence.total_cmp(&a.log_evidence));
+    let mut ambiguity_set = Vec::new();
+    let mut mass = 0.0;
+    for r in &ranking {
+        if mass >= AMBIGUITY_MASS {
+            break;
+        }
+        ambiguity_set.push(r.effect.clone());
+        mass += r.probability;
+    }
+    // Name an effect only on strong evidence over the base model (Kass & Raftery: a Bayes
+    // factor above 20) or when the base model fails the check and the effect passes it.
+    let none = ranking.iter().find(|r| r.effect == "none").expect("the base model is always a candidate");
+    let top = &ranking[0];
+    let verdict = if none.passes_check && (top.effect == "none" || top.log_evidence - none.log_evidence < STRONG_LOG_BAYES_FACTOR) {
+        "none".to_string()
+    } else {
+        match ranking.iter().find(|r| r.passes_check) {
+            None => "unexplained".to_string(),
+            Some(r) => r.effect.clone(),
+        }
+    };
+    (ranking, ambiguity_set, mass.min(1.0), verdict)
+}
+
+/// How far: the gap before (base model) and after the named effect, or the best-ranked one
+/// when the verdict is none or unexplained, on the fitted and the held-out observations.
+pub(super) fn how_far(obs: &[Observation], ranking: &[CandidateResult], verdict: &str) -> HowFar {
+    let chosen = if verdict != "none" && verdict != "unexplained" {
+        verdict.to_string()
+    } else {
+        ranking.iter().find(|r| r.effect != "none" && r.failure.is_none()).map(|r| r.effect.clone()).unwrap_or_else(|| "none".into())
+    };
+    let pred = |name: &str| &ranking.iter().find(|r| r.effect == name).expect("ranked").predicted;
+    let (before, after) = (pred("none"), pred(&chosen));
+    let split = |h: bool| -> (Vec<&Observation>, Vec<f64>, Vec<f64>) {
+        let idx: Vec<usize> = (0..obs.len()).filter(|&i| obs[i].holdout == h).collect();
+        (idx.iter().map(|&i| &obs[i]).collect(), idx.iter().map(|&i| before[i]).collect(), idx.iter().map(|&i| after[i]).collect())
+    };
+    let (fo, fb, fa) = split(false);
+    let (ho, hb, ha) = split(true);
+    HowFar { effect: chosen, fitted: gap(&fo, &fb, &fa), heldout: (!ho.is_empty()).then(|| gap(&ho, &hb, &ha)) }
+}
+
 /// Runs the diagnosis.
 pub fn diagnose(
     problem: &Problem,
@@ -977,36 +1045,9 @@ pub fn diagnose(
     };
     let mut fits: Vec<Fitted> = vec![none];
     fits.extend(candidates[1..].par_iter().map(|&e| fit_candidate(problem, e, &obs, 1.0, Some(&base.theta), opts)).collect::<Vec<_>>());
-    // Posterior model probabilities under equal prior odds.
-    let lmax = fits.iter().map(|f| f.result.log_evidence).fold(f64::NEG_INFINITY, f64::max);
-    let z: f64 = fits.iter().map(|f| (f.result.log_evidence - lmax).exp()).sum();
-    for f in &mut fits {
-        f.result.probability = (f.result.log_evidence - lmax).exp() / z;
-    }
+    let mut results: Vec<CandidateResult> = fits.iter().map(|f| f.result.clone()).collect();
     let base_pred = fits[0].result.predicted.clone();
-    let mut ranking: Vec<CandidateResult> = fits.iter().map(|f| f.result.clone()).collect();
-    ranking.sort_by(|a, b| b.log_evidence.total_cmp(&a.log_evidence));
-    let mut ambiguity_set = Vec::new();
-    let mut mass = 0.0;
-    for r in &ranking {
-        if mass >= AMBIGUITY_MASS {
-            break;
-        }
-        ambiguity_set.push(r.effect.clone());
-        mass += r.probability;
-    }
-    // Name an effect only on strong evidence over the base model (Kass & Raftery: a Bayes
-    // factor above 20) or when the base model fails the check and the effect passes it.
-    let none = ranking.iter().find(|r| r.effect == "none").expect("the base model is always a candidate");
-    let top = &ranking[0];
-    let verdict = if none.passes_check && (top.effect == "none" || top.log_evidence - none.log_evidence < STRONG_LOG_BAYES_FACTOR) {
-        "none".to_string()
-    } else {
-        match ranking.iter().find(|r| r.passes_check) {
-            None => "unexplained".to_string(),
-            Some(r) => r.effect.clone(),
-        }
-    };
+    let (ranking, ambiguity_set, mass, verdict) = judge(&mut results);
     // Prior-width sensitivity: the best effects refitted with their effect priors ½× and 2× as wide.
     let mut prior_width_sensitivity = Vec::new();
     if opts.prior_width_check {
@@ -1032,20 +1073,7 @@ pub fn diagnose(
             }
         }
     }
-    // How far: the named effect, or the best-ranked one.
-    let chosen = if verdict != "none" && verdict != "unexplained" {
-        verdict.clone()
-    } else {
-        ranking.iter().find(|r| r.effect != "none" && r.failure.is_none()).map(|r| r.effect.clone()).unwrap_or_else(|| "none".into())
-    };
-    let after = &fits.iter().find(|f| f.result.effect == chosen).unwrap().result.predicted;
-    let split = |h: bool| -> (Vec<&Observation>, Vec<f64>, Vec<f64>) {
-        let idx: Vec<usize> = (0..obs.len()).filter(|&i| obs[i].holdout == h).collect();
-        (idx.iter().map(|&i| &obs[i]).collect(), idx.iter().map(|&i| base_pred[i]).collect(), idx.iter().map(|&i| after[i]).collect())
-    };
-    let (fo, fb, fa) = split(false);
-    let (ho, hb, ha) = split(true);
-    let how_far = HowFar { effect: chosen, fitted: gap(&fo, &fb, &fa), heldout: (!ho.is_empty()).then(|| gap(&ho, &hb, &ha)) };
+    let how_far = how_far(&obs, &ranking, &verdict);
     let where_ = where_report(problem, &fits[0].obs, &base_pred, &fits[0].fit.clone().unwrap_or(base))?;
     let data_kind = match (obs.iter().any(|o| o.quantity == Quantity::Damping) || !data.frfs.is_empty(), !data.frequencies.is_empty()) {
         (true, true) => "frequencies+frf",
@@ -1057,9 +1085,43 @@ pub fn diagnose(
         model: "tibia",
         holdout,
         where_,
-        which: Which { ranking, ambiguity_set, ambiguity_probability: mass.min(1.0), verdict, prior_width_sensitivity },
+        which: Which { ranking, ambiguity_set, ambiguity_probability: mass, verdict, prior_width_sensitivity },
         how_far,
+        not_applicable: Vec::new(),
     })
+}
+
+/// χ², its significance and the mean z of a group of residuals (None when empty).
+pub(super) fn group(name: String, members: Vec<&ResidualEntry>) -> Option<Group> {
+    let members: Vec<&ResidualEntry> = members.into_iter().filter(|r| r.z.is_finite()).collect();
+    if members.is_empty() {
+        return None;
+    }
+    let chi2: f64 = members.iter().map(|r| r.z * r.z).sum();
+    let n = members.len();
+    Some(Group { group: name, n, chi2, p_value: chi2_survival(chi2, n), mean_z: members.iter().map(|r| r.z).sum::<f64>() / n as f64 })
+}
+
+/// The region map's single-amplitude fit: with whitened residual `r`, whitened global
+/// Jacobian `jz` (prior-sd units, so the prior is the identity) and a whitened signature `s`,
+/// the amplitude [% of the signature's unit] and the decrease of the objective when a free
+/// amplitude on s joins the prior-regularised global parameters:
+/// `(sᵀr)² / (sᵀs − sᵀJ (JᵀJ + I)⁻¹ Jᵀ s)` (linearised Schur complement).
+pub(super) fn single_amplitude_fit<'a>(jz: &'a DMatrix<f64>, r: &'a DVector<f64>) -> impl Fn(DVector<f64>) -> (f64, f64) + 'a {
+    let mut h = jz.transpose() * jz;
+    for k in 0..h.nrows() {
+        h[(k, k)] += 1.0;
+    }
+    let h_inv = h.try_inverse().unwrap_or_else(|| DMatrix::zeros(jz.ncols(), jz.ncols()));
+    move |s: DVector<f64>| {
+        let js = jz.transpose() * &s;
+        let schur = s.norm_squared() - js.dot(&(&h_inv * &js));
+        if schur <= 1e-12 * s.norm_squared().max(1e-300) {
+            return (0.0, 0.0);
+        }
+        let sr = s.dot(r);
+        (100.0 * sr / schur, sr * sr / schur)
+    }
 }
 
 fn where_report(problem: &Problem, obs: &[Observation], pred: &[f64], base: &Fit) -> Result<Where, DiagnosisError> {
@@ -1078,21 +1140,7 @@ fn where_report(problem: &Problem, obs: &[Observation], pred: &[f64], base: &Fit
         })
         .collect();
     let mut groups = Vec::new();
-    let mut push = |name: String, members: Vec<&ResidualEntry>| {
-        let members: Vec<&ResidualEntry> = members.into_iter().filter(|r| r.z.is_finite()).collect();
-        if members.is_empty() {
-            return;
-        }
-        let chi2: f64 = members.iter().map(|r| r.z * r.z).sum();
-        let n = members.len();
-        groups.push(Group {
-            group: name,
-            n,
-            chi2,
-            p_value: chi2_survival(chi2, n),
-            mean_z: members.iter().map(|r| r.z).sum::<f64>() / n as f64,
-        });
-    };
+    let mut push = |name: String, members: Vec<&ResidualEntry>| groups.extend(group(name, members));
     for fam in [Family::FML, Family::FAP, Family::T, Family::L] {
         push(
             format!("family {}", fam.name()),
@@ -1126,22 +1174,7 @@ fn where_report(problem: &Problem, obs: &[Observation], pred: &[f64], base: &Fit
     // Whitened Jacobian in prior-sd units: the materials' prior is then the identity.
     let jz = DMatrix::from_fn(n, jac.ncols(), |i, c| jac[(i, c)] * cf.params[c].sd / fitted[i].sd);
     let r = DVector::from_iterator(n, rows.iter().map(|&i| (obs[i].value - pred[i]) / obs[i].sd));
-    let mut h = jz.transpose() * &jz;
-    for k in 0..h.nrows() {
-        h[(k, k)] += 1.0;
-    }
-    let h_inv = h.try_inverse().unwrap_or_else(|| DMatrix::zeros(jz.ncols(), jz.ncols()));
-    let fit1 = |s: DVector<f64>| -> (f64, f64) {
-        // Decrease of the objective when a free amplitude on s joins the prior-regularised
-        // global parameters: (sᵀr)² / (sᵀs − sᵀJ (JᵀJ + I)⁻¹ Jᵀ s); amplitude likewise.
-        let js = jz.transpose() * &s;
-        let schur = s.norm_squared() - js.dot(&(&h_inv * &js));
-        if schur <= 1e-12 * s.norm_squared().max(1e-300) {
-            return (0.0, 0.0);
-        }
-        let sr = s.dot(&r);
-        (100.0 * sr / schur, sr * sr / schur)
-    };
+    let fit1 = single_amplitude_fit(&jz, &r);
     let regions = REGIONS
         .iter()
         .enumerate()

@@ -20,6 +20,8 @@ pub fn summary(d: &Diagnosis) -> String {
         let (name, m, p) = match r.quantity {
             Quantity::Frequency => (r.label.clone(), format!("{:>8.1} Hz", r.measured), format!("{:>8.1}", r.model)),
             Quantity::Damping => (format!("{} zeta", r.label), format!("{:>11.4}", r.measured), format!("{:>8.4}", r.model)),
+            Quantity::LogMagnitude => (format!("{} ln|A|", r.label), format!("{:>11.3}", r.measured), format!("{:>8.3}", r.model)),
+            Quantity::Phase => (format!("{} arg A", r.label), format!("{:>11.3}", r.measured), format!("{:>8.3}", r.model)),
         };
         let _ = writeln!(s, "  {:<13} {m}  model {p}  z {:>+7.2}{}", name, r.z, if r.holdout { "  (held out)" } else { "" });
     }

@@ -306,14 +306,19 @@ impl System {
 /// Label prefix of modes whose strain energy is mostly outside the tibia (`S-1`, ...).
 pub const SUPPORT_PREFIX: &str = "S-";
 
-/// Which modal quantity an observation measures.
+/// Which quantity an observation measures: a modal one (the tibia), or one point of an FRF
+/// (the leg, whose viscoelastic flesh has no real modes to extract).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
-#[serde(rename_all = "lowercase")]
+#[serde(rename_all = "snake_case")]
 pub enum Quantity {
     /// Damped natural frequency [Hz].
     Frequency,
     /// Modal damping ratio [-].
     Damping,
+    /// ln |A| of an accelerance at one frequency [-].
+    LogMagnitude,
+    /// arg A of an accelerance at one frequency [rad].
+    Phase,
 }
 
 /// Constant-Q dispersion of bone: each mode sees E at its own frequency,
@@ -338,6 +343,7 @@ pub fn observe(q: Quantity, f: f64, kn: &Knobs) -> f64 {
     match q {
         Quantity::Frequency => fp * (1.0 - z * z).max(1e-12).sqrt(),
         Quantity::Damping => z,
+        Quantity::LogMagnitude | Quantity::Phase => f64::NAN,
     }
 }
 
