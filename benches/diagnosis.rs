@@ -1,6 +1,8 @@
 //! Wall time of one `diagnose` over the whole effect library on seed 000's table 1, and of a
 //! small withheld-effect bench, each as a ratio against one calibration of the base model in
-//! the same process (the fit every candidate repeats). Run: `cargo bench --bench diagnosis`.
+//! the same process (the fit every candidate repeats); and of one leg diagnosis
+//! (`--model leg`, the shipped synthetic FRFs) against one unreduced FRF sweep of the leg at
+//! the same points. Run: `cargo bench --bench diagnosis`.
 
 use std::time::Instant;
 
@@ -33,9 +35,29 @@ fn main() {
     let one = seconds(|| drop(diagnose(&problem, &data, &all, &DiagnoseOptions::default()).unwrap()));
     println!("calibration (base model, best of 3)        {:>8.3} s", calib);
     println!("diagnose, whole library ({} effects)       {:>8.3} s  = {:.0} calibrations", all.len(), one, one / calib);
+    leg(&s);
     for kind in [DataKind::Frequencies, DataKind::Frf] {
         let settings = BenchSettings { replicates: 1, noise_levels: vec![1.0], data: vec![kind], ..Default::default() };
         let b = seconds(|| drop(bench::run(&s, &model.sections, &settings).unwrap()));
         println!("diagnose-bench {kind:?}, 1 replicate x {} truths {:>8.3} s  = {:.0} calibrations", all.len() + 1, b, b / calib);
     }
+}
+
+fn leg(s: &tibiafmu::subject::Subject) {
+    use tibiafmu::diagnosis::leg::{self, LegProblem};
+    use tibiafmu::leg_frf::{LegTest, SensorSite};
+    use tibiafmu::leg_mesh::MeshDensity;
+    let run = tibiafmu::johnson_runs::seed_run(6).unwrap();
+    let data = Measurements::from_json(include_str!("../examples/data/leg_frf_tight_ligament.json")).unwrap();
+    let f = &data.frfs[0].f_hz;
+    let test = LegTest::for_run(s, MeshDensity::SEED, &run).unwrap();
+    let sweep = (0..3)
+        .map(|_| seconds(|| [SensorSite::Bone, SensorSite::Skin].iter().for_each(|&site| drop(test.full(&run, site, None, f).unwrap()))))
+        .fold(f64::INFINITY, f64::min);
+    let problem = LegProblem::new(s, run, MeshDensity::SEED).unwrap();
+    let finer = LegProblem::new(s, run, leg::finer(MeshDensity::SEED)).unwrap();
+    let all = select_effects(None).unwrap();
+    let one = seconds(|| drop(leg::diagnose(&problem, &finer, s, &data, &all, &DiagnoseOptions::default()).unwrap()));
+    println!("leg FRF sweep, 2 sensors x {} points (best of 3) {:>8.3} s", f.len(), sweep);
+    println!("diagnose --model leg, whole library           {:>8.3} s  = {:.0} sweeps", one, one / sweep);
 }

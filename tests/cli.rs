@@ -190,3 +190,44 @@ fn diagnose_json_and_report() {
     assert_eq!(code, 1);
     assert!(err.contains("--replicates"), "{err}");
 }
+
+#[test]
+fn diagnose_the_leg_from_its_frfs() {
+    // The shipped synthetic leg data (examples/leg_frf_data.rs: run 6's leg, ligament 30x
+    // stiffer, finer truth mesh, 2 % noise), three candidates and one the leg cannot carry.
+    let dir = tempfile::tempdir().unwrap();
+    let report = dir.path().join("report");
+    let data = concat!(env!("CARGO_MANIFEST_DIR"), "/examples/data/leg_frf_tight_ligament.json");
+    let v = json(&[
+        "diagnose",
+        "--model",
+        "leg",
+        "--data",
+        data,
+        "--effects",
+        "interosseous_ligament,flesh_damping,knee_support_stiffness,shear_deformation",
+        "--report",
+        report.to_str().unwrap(),
+        "--json",
+    ]);
+    assert_eq!(v["model"], "leg");
+    assert_eq!(v["which"]["ranking"].as_array().unwrap().len(), 4, "none + three leg effects");
+    assert_eq!(v["which"]["verdict"], "interosseous_ligament");
+    assert_eq!(v["not_applicable"][0][0], "shear_deformation");
+    assert!(v["how_far"]["heldout"]["fraction_closed"].as_f64().unwrap() > 0.7, "{}", v["how_far"]);
+    assert_eq!(v["where"]["regions"].as_array().unwrap().len(), 5);
+    assert!(v["where"]["groups"].as_array().unwrap().iter().any(|g| g["group"] == "FRF anteromedial_midshaft->skin"));
+    for f in ["report.md", "residuals.svg", "evidence.svg", "regions.svg", "before_after.svg"] {
+        assert!(report.join(f).metadata().map(|m| m.len() > 100).unwrap_or(false), "{f} missing");
+    }
+    // the leg is diagnosed from FRFs only, on its own runs
+    let (code, _, err) = tibiafmu(&["diagnose", "--model", "leg", "--data", "thomsen1990"]);
+    assert_eq!(code, 1);
+    assert!(err.contains("FRFs only"), "{err}");
+    let (code, _, err) = tibiafmu(&["diagnose", "--model", "leg", "--run", "2", "--data", data]);
+    assert_eq!(code, 1);
+    assert!(err.contains("4-8"), "{err}");
+    let (code, _, err) = tibiafmu(&["diagnose", "--model", "solid", "--data", data]);
+    assert_eq!(code, 1);
+    assert!(err.contains("tibia") && err.contains("leg"), "{err}");
+}

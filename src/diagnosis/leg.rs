@@ -541,7 +541,7 @@ pub const MESH_ERROR_WINDOW: usize = 2;
 
 /// Fits one candidate and keeps the best posterior of several starts: the base model's
 /// posterior (`warm`, or the prior means) and, for an effect, its first parameter one prior sd
-/// either side of its mean (an FRF misfit is not convex in a resonance's position; a support or
+/// above its mean (either side for a signed one) (an FRF misfit is not convex in a resonance's position; a support or
 /// ligament far from the seed's value moves peaks by more than their width).
 fn fit_candidate(
     problem: &LegProblem,
@@ -583,7 +583,8 @@ fn fit_candidate(
     let mut starts = vec![start.clone()];
     if effect.is_some() && np > BASE.len() {
         let p = &cf.params[BASE.len()];
-        for sign in [1.0, -1.0] {
+        let signed = effect.and_then(leg_form).is_some_and(|f| f.parameters[0].signed);
+        for sign in if signed { &[1.0, -1.0][..] } else { &[1.0][..] } {
             let v = (p.mean + sign * p.sd).clamp(p.lo, p.hi);
             if v != p.mean {
                 let mut s = start.clone();
@@ -903,6 +904,28 @@ mod tests {
     }
 
     #[test]
+    fn the_split_arrays_reproduce_the_leg_models_own_frf() {
+        // The 21 arrays at the base knobs (bone and flesh mass split, springs split by end,
+        // regions at zero) must sum to the leg model's 8: same FRF as its own unreduced solve,
+        // to round-off (1e-10 relative), on the bone and on the skin, pinned and elastic.
+        let s = crate::default_subject::subject();
+        for run in [4, 6] {
+            let run = crate::johnson_runs::seed_run(run).unwrap();
+            let p = LegProblem::new(&s, run, MeshDensity::SEED).unwrap();
+            let f = [35.0, 120.0, 333.0, 870.0];
+            let ch: Vec<Channel> = ["bone", "skin"].iter().map(|x| p.channel(&s, BENCH_EXCITATION, x, "t").unwrap()).collect();
+            let h = sweep(&p, &ch, &f, |_, _| true, &LegKnobs::default(), &[]).unwrap();
+            for (ci, site) in [crate::leg_frf::SensorSite::Bone, crate::leg_frf::SensorSite::Skin].into_iter().enumerate() {
+                let own = p.test.full(&run, site, None, &f).unwrap();
+                for (k, z) in own.complex.iter().enumerate() {
+                    let ours = h[k][ci].as_ref().unwrap().0;
+                    assert!((ours - z).norm() <= 1e-10 * z.norm(), "run {} {site:?} {} Hz: {ours} vs {z}", run.run, f[k]);
+                }
+            }
+        }
+    }
+
+    #[test]
     fn the_adjoint_jacobian_matches_finite_differences_of_the_frf() {
         // Every effect's and the base parameters' columns of ∂(ln|A|, arg A)/∂θ against central
         // differences of full re-solves, with the sensor and regions in play. Step 1e-5 prior
@@ -922,7 +945,9 @@ mod tests {
                 let cf = LegForward::new(&p, &d, Some(e), regions, all.clone(), 1.0);
                 let theta: Vec<f64> = cf.params.iter().map(|q| (q.mean + 0.3 * q.sd).clamp(q.lo, q.hi)).collect();
                 let j = cf.jacobian(&theta).unwrap();
-                for k in 0..theta.len() {
+                // the base columns once (with the sensor), else the effect's own
+                let from = if e.name == "sensor_mounting" { 0 } else { BASE.len() };
+                for k in from..theta.len() {
                     let h = 1e-5 * cf.params[k].sd;
                     let (mut a, mut b) = (theta.clone(), theta.clone());
                     a[k] += h;
@@ -951,17 +976,28 @@ mod tests {
         let kn = LegKnobs { ligament_log10: 1.5, bone_modulus: 1.05, ..Default::default() };
         let data = synthesize(&truth, &s, &kn, BENCH_SD_REL, &mut rng).unwrap();
         let effects = super::super::select_effects(None).unwrap();
-        let t = std::time::Instant::now();
         let d = diagnose(&p, &finer_p, &s, &data, &effects, &DiagnoseOptions { prior_width_check: false, ..Default::default() }).unwrap();
-        eprintln!("diagnose: {:.1} s", t.elapsed().as_secs_f64());
-        for r in &d.which.ranking {
-            eprintln!("{} lnZ {:.1} chi2 {:.2} held {:?} it {} {:?}", r.effect, r.log_evidence, r.chi2_per_obs_fitted, r.chi2_per_obs_heldout, r.iterations, r.parameters.last().map(|p| (p.value, p.sd)));
-        }
         assert_eq!(d.which.verdict, "interosseous_ligament");
         let lig = d.which.ranking.iter().find(|r| r.effect == "interosseous_ligament").unwrap();
         let par = lig.parameters.last().unwrap();
         assert!((par.value - 1.5).abs() <= 3.0 * par.sd + 0.1, "{par:?}");
         assert!(d.how_far.heldout.as_ref().unwrap().fraction_closed > 0.7, "{:?}", d.how_far);
         assert_eq!(d.not_applicable.len(), 5);
+    }
+
+    #[test]
+    fn leg_frfs_of_the_base_model_give_none() {
+        // No effect in the truth (finer mesh, bone modulus 3 % low, 2 % noise): the verdict
+        // must be "none" and the base model must pass its own checks.
+        let (s, p) = setup();
+        let truth = LegProblem::new(&s, p.run, MeshDensity { stations: 31, ..MeshDensity::SEED }).unwrap();
+        let finer_p = LegProblem::new(&s, p.run, finer(MeshDensity::SEED)).unwrap();
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
+        let data = synthesize(&truth, &s, &LegKnobs { bone_modulus: 0.97, ..Default::default() }, BENCH_SD_REL, &mut rng).unwrap();
+        let effects = super::super::select_effects(None).unwrap();
+        let d = diagnose(&p, &finer_p, &s, &data, &effects, &DiagnoseOptions { prior_width_check: false, ..Default::default() }).unwrap();
+        let none = d.which.ranking.iter().find(|r| r.effect == "none").unwrap();
+        assert!(none.passes_check, "{none:?}");
+        assert_eq!(d.which.verdict, "none", "{:?}", d.which.ranking.iter().map(|r| (&r.effect, r.log_evidence)).collect::<Vec<_>>());
     }
 }

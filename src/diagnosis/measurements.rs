@@ -15,42 +15,42 @@
 //! Seed 000's transcription (`measured_frequencies_table1`) reads as it is. A frequency without
 //! a `type` label is paired with the base model's nearest unpaired mode.
 
-use serde::Deserialize;
+use serde::{Deserialize, Serialize};
 
 use crate::calibration::parse_label;
 use crate::subject::describe_json_error;
 
-#[derive(Clone, Debug, Deserialize)]
+#[derive(Clone, Debug, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct FrequencyObservation {
-    #[serde(rename = "type", default)]
+    #[serde(rename = "type", default, skip_serializing_if = "Option::is_none")]
     pub label: Option<String>,
     /// Seed 000 numbers its modes; accepted and ignored.
-    #[serde(default)]
+    #[serde(default, skip_serializing_if = "Option::is_none")]
     pub mode: Option<u32>,
     pub f_hz: f64,
     pub sd_hz: f64,
-    #[serde(default)]
+    #[serde(default, skip_serializing_if = "Option::is_none")]
     pub holdout: Option<bool>,
 }
 
-#[derive(Clone, Debug, Deserialize)]
+#[derive(Clone, Debug, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct FrfObservation {
     pub excitation: String,
     pub sensor: String,
     pub f_hz: Vec<f64>,
     /// Complex accelerance `[re, im]` [m/s²/N] per frequency, or give `magnitude`.
-    #[serde(default)]
+    #[serde(default, skip_serializing_if = "Option::is_none")]
     pub accelerance: Option<Vec<[f64; 2]>>,
-    #[serde(default)]
+    #[serde(default, skip_serializing_if = "Option::is_none")]
     pub magnitude: Option<Vec<f64>>,
-    #[serde(default)]
+    #[serde(default, skip_serializing_if = "Option::is_none")]
     pub coherence: Option<Vec<f64>>,
     /// Relative sd of the magnitude at coherence 1.
     #[serde(default = "default_sd_rel")]
     pub sd_rel: f64,
-    #[serde(default)]
+    #[serde(default, skip_serializing_if = "Option::is_none")]
     pub holdout: Option<bool>,
 }
 
@@ -58,7 +58,7 @@ fn default_sd_rel() -> f64 {
     0.05
 }
 
-#[derive(Clone, Debug, Deserialize)]
+#[derive(Clone, Debug, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct StrainObservation {
     pub gauge: String,
@@ -67,20 +67,20 @@ pub struct StrainObservation {
     pub sd_microstrain: f64,
     /// Load file (CSV, as `tibiafmu simulate`) that produced the strains.
     pub loads: String,
-    #[serde(default)]
+    #[serde(default, skip_serializing_if = "Option::is_none")]
     pub frame: Option<String>,
-    #[serde(default)]
+    #[serde(default, skip_serializing_if = "Option::is_none")]
     pub holdout: Option<bool>,
 }
 
 /// A measurement file.
-#[derive(Clone, Debug, Default, Deserialize)]
+#[derive(Clone, Debug, Default, Deserialize, Serialize)]
 pub struct Measurements {
-    #[serde(default, alias = "measured_frequencies_table1")]
+    #[serde(default, alias = "measured_frequencies_table1", skip_serializing_if = "Vec::is_empty")]
     pub frequencies: Vec<FrequencyObservation>,
-    #[serde(default)]
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub frfs: Vec<FrfObservation>,
-    #[serde(default)]
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub strains: Vec<StrainObservation>,
 }
 

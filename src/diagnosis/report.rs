@@ -7,6 +7,9 @@ use std::path::Path;
 use super::{Diagnosis, Quantity};
 use crate::plot::bars_svg;
 
+/// Residual lists longer than this (the leg's FRF points) are summarised by group.
+const MAX_LISTED_RESIDUALS: usize = 40;
+
 /// A short text summary (what the CLI prints without `--json`).
 pub fn summary(d: &Diagnosis) -> String {
     let mut s = String::new();
@@ -16,7 +19,11 @@ pub fn summary(d: &Diagnosis) -> String {
         let _ = writeln!(s, "FRF peaks the base model has no mode for (not fitted): {} Hz", f.join(", "));
     }
     let _ = writeln!(s, "\nwhere: residuals of the calibrated base model (z = (measured - model)/sd)");
-    for r in &d.where_.residuals {
+    let many = d.where_.residuals.len() > MAX_LISTED_RESIDUALS;
+    if many {
+        let _ = writeln!(s, "  ({} FRF points; by group:)", d.where_.residuals.len());
+    }
+    for r in d.where_.residuals.iter().filter(|_| !many) {
         let (name, m, p) = match r.quantity {
             Quantity::Frequency => (r.label.clone(), format!("{:>8.1} Hz", r.measured), format!("{:>8.1}", r.model)),
             Quantity::Damping => (format!("{} zeta", r.label), format!("{:>11.4}", r.measured), format!("{:>8.4}", r.model)),
@@ -41,7 +48,7 @@ pub fn summary(d: &Diagnosis) -> String {
         let pars: Vec<String> = r
             .parameters
             .iter()
-            .skip_while(|p| ["E1", "E2", "rho1", "rho2", "rho3"].contains(&p.name.as_str()))
+            .skip_while(|p| ["E1", "E2", "rho1", "rho2", "rho3", "bone_modulus_factor", "bone_mass_factor"].contains(&p.name.as_str()))
             .map(|p| format!("{} = {:.4} ± {:.4}", p.name, p.value, p.sd))
             .collect();
         let _ = writeln!(
@@ -87,17 +94,32 @@ pub fn summary(d: &Diagnosis) -> String {
 pub fn write(dir: &Path, subject: &str, d: &Diagnosis) -> Result<(), String> {
     std::fs::create_dir_all(dir).map_err(|e| e.to_string())?;
     let res = &d.where_.residuals;
-    bars_svg(
-        &dir.join("residuals.svg"),
-        "Base model residuals (held-out marked *)",
-        "z = (measured - model) / sd",
-        &res.iter()
-            .map(|r| {
-                format!("{}{}{}", r.label, if r.quantity == Quantity::Damping { " zeta" } else { "" }, if r.holdout { "*" } else { "" })
-            })
-            .collect::<Vec<_>>(),
-        &[("z".into(), res.iter().map(|r| r.z).collect())],
-    )?;
+    if res.len() <= MAX_LISTED_RESIDUALS {
+        bars_svg(
+            &dir.join("residuals.svg"),
+            "Base model residuals (held-out marked *)",
+            "z = (measured - model) / sd",
+            &res.iter()
+                .map(|r| {
+                    format!("{}{}{}", r.label, if r.quantity == Quantity::Damping { " zeta" } else { "" }, if r.holdout { "*" } else { "" })
+                })
+                .collect::<Vec<_>>(),
+            &[("z".into(), res.iter().map(|r| r.z).collect())],
+        )?;
+    } else {
+        // FRF points (the leg): too many to label, so by group
+        let g = &d.where_.groups;
+        bars_svg(
+            &dir.join("residuals.svg"),
+            "Base model residuals by group",
+            "chi2 / n and mean z",
+            &g.iter().map(|g| g.group.clone()).collect::<Vec<_>>(),
+            &[
+                ("chi2 / n".into(), g.iter().map(|g| g.chi2 / g.n as f64).collect()),
+                ("mean z".into(), g.iter().map(|g| g.mean_z).collect()),
+            ],
+        )?;
+    }
     let rk = &d.which.ranking;
     let best = rk.first().map_or(0.0, |r| r.log_evidence);
     bars_svg(
