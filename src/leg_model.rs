@@ -131,7 +131,8 @@ fn assemble_bones(mesh: &LegMesh, per: usize, bones: usize, elements: std::ops::
     for bone in [Bone::Tibia, Bone::Fibula].into_iter().take(bones) {
         let sec = if bone == Bone::Tibia { &mesh.tibia } else { &mesh.fibula };
         for j in elements.clone() {
-            let (ke, me) = bending_element(mesh.y[j + 1] - mesh.y[j], sec[j].i, sec[j + 1].i, sec[j].mass_per_length, sec[j + 1].mass_per_length);
+            let (ke, me) =
+                bending_element(mesh.y[j + 1] - mesh.y[j], sec[j].i, sec[j + 1].i, sec[j].mass_per_length, sec[j + 1].mass_per_length);
             let base = |node: usize| node * per + 4 * bone as usize;
             let d = |r: usize| if r < 4 { base(j) + r } else { base(j + 1) + r - 4 };
             for r in 0..8 {

@@ -1133,7 +1133,9 @@ fn run(cli: Cli) -> Result<()> {
                     let d = leg::diagnose(&problem, &finer, &subject, &measurements, &effects, &Default::default())?;
                     (subject, d)
                 }
-                other => anyhow::bail!("--model {other}: diagnosable models are `tibia` and `leg` (the solid twin is not in the effect library)"),
+                other => {
+                    anyhow::bail!("--model {other}: diagnosable models are `tibia` and `leg` (the solid twin is not in the effect library)")
+                }
             };
             let seconds = started.elapsed().as_secs_f64();
             if let Some(dir) = &report {

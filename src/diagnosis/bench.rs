@@ -403,8 +403,9 @@ fn run_leg(subject: &Subject, settings: &BenchSettings, di: usize) -> Result<Vec
     let truths: Vec<Option<&'static Effect>> = std::iter::once(None).chain(effects.iter().map(|&e| Some(e))).collect();
     let mut reports = Vec::new();
     for (ni, &noise) in settings.noise_levels.iter().enumerate() {
-        let rng_for =
-            |ti: usize, rep: usize| ChaCha8Rng::seed_from_u64(settings.seed ^ ((di as u64) << 56) ^ ((ni as u64) << 48) ^ ((ti as u64) << 32) ^ rep as u64);
+        let rng_for = |ti: usize, rep: usize| {
+            ChaCha8Rng::seed_from_u64(settings.seed ^ ((di as u64) << 56) ^ ((ni as u64) << 48) ^ ((ti as u64) << 32) ^ rep as u64)
+        };
         let sd = leg::BENCH_SD_REL * noise;
         let mut rng = rng_for(0, 0);
         let (kn, _) = leg::draw_truth(None, &mut rng);

@@ -171,29 +171,29 @@ const fn p(name: &'static str, unit: &'static str, off: f64, sd: f64, lo: f64, h
 const END_MASS: &[EffectParameter] = &[p("end_mass", "kg", 0.0, 0.025, 0.0, 0.2, [0.015, 0.04], false)];
 const BONE_LOSS: &[EffectParameter] = &[p("bone_loss_factor", "-", 0.0, 0.04, 0.0, 0.3, [0.03, 0.06], false)];
 const SENSOR: &[EffectParameter] = &[
-            EffectParameter {
-                name: "sensor_mass",
-                unit: "kg",
-                off: 0.0,
-                prior_mean: 0.0,
-                prior_sd: 0.005,
-                // a sensor DOF needs inertia: 0.1 g stands for "no sensor mass"
-                lo: 1e-4,
-                hi: 0.05,
-                truth: [0.002, 0.008],
-                signed: false,
-            },
-            EffectParameter {
-                name: "log10_contact_stiffness",
-                unit: "log10(N/m)",
-                off: 7.5,
-                prior_mean: 7.5,
-                prior_sd: 0.5,
-                lo: 5.0,
-                hi: 10.0,
-                truth: [0.0, 0.5],
-                signed: true,
-            },
+    EffectParameter {
+        name: "sensor_mass",
+        unit: "kg",
+        off: 0.0,
+        prior_mean: 0.0,
+        prior_sd: 0.005,
+        // a sensor DOF needs inertia: 0.1 g stands for "no sensor mass"
+        lo: 1e-4,
+        hi: 0.05,
+        truth: [0.002, 0.008],
+        signed: false,
+    },
+    EffectParameter {
+        name: "log10_contact_stiffness",
+        unit: "log10(N/m)",
+        off: 7.5,
+        prior_mean: 7.5,
+        prior_sd: 0.5,
+        lo: 5.0,
+        hi: 10.0,
+        truth: [0.0, 0.5],
+        signed: true,
+    },
 ];
 
 const BERNOULLI: &str = "the leg's bones are seed 001's Euler-Bernoulli bending beams (no shear, rotary inertia, twist or torsion)";

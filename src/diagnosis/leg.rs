@@ -20,9 +20,8 @@ use super::effects::{Effect, EffectParameter, LegForm, LegKnobs, OnTheLeg, REGIO
 use super::estimator::{chi2_survival, fit, predictive_check, Fit, Forward, Parameter};
 use super::measurements::Measurements;
 use super::{
-    group, how_far, judge, single_amplitude_fit, CandidateResult, DiagnoseOptions, Diagnosis, DiagnosisError, FittedParameter,
-    Holdout, Observation, PriorWidthCheck, Quantity, RegionEntry, ResidualEntry, Where, Which, AUTO_HOLDOUT_FRACTION, PPC_ALPHA,
-    REGIONS,
+    group, how_far, judge, single_amplitude_fit, CandidateResult, DiagnoseOptions, Diagnosis, DiagnosisError, FittedParameter, Holdout,
+    Observation, PriorWidthCheck, Quantity, RegionEntry, ResidualEntry, Where, Which, AUTO_HOLDOUT_FRACTION, PPC_ALPHA, REGIONS,
 };
 use crate::band::{combine, factor, residual, SymBand};
 use crate::frf::SensorMount;
@@ -224,8 +223,12 @@ pub struct LegData {
 impl LegData {
     /// The same observations read on another model of the leg (another mesh).
     fn on(&self, problem: &LegProblem, subject: &Subject) -> Result<LegData, DiagnosisError> {
-        let channels =
-            self.specs.iter().enumerate().map(|(k, (e, s))| problem.channel(subject, e, s, &format!("frfs[{k}]"))).collect::<Result<_, _>>()?;
+        let channels = self
+            .specs
+            .iter()
+            .enumerate()
+            .map(|(k, (e, s))| problem.channel(subject, e, s, &format!("frfs[{k}]")))
+            .collect::<Result<_, _>>()?;
         Ok(LegData { obs: self.obs.clone(), at: self.at.clone(), channels, specs: self.specs.clone(), freqs: self.freqs.clone() })
     }
 }
@@ -336,8 +339,22 @@ fn leg_form(e: &'static Effect) -> Option<&'static LegForm> {
 }
 
 impl<'a> LegForward<'a> {
-    fn new(problem: &'a LegProblem, data: &'a LegData, effect: Option<&'static Effect>, regions: bool, rows: Vec<usize>, width: f64) -> Self {
-        let to = |p: &EffectParameter, w: f64| Parameter { name: p.name.into(), unit: p.unit, mean: p.prior_mean, sd: p.prior_sd * w, lo: p.lo, hi: p.hi };
+    fn new(
+        problem: &'a LegProblem,
+        data: &'a LegData,
+        effect: Option<&'static Effect>,
+        regions: bool,
+        rows: Vec<usize>,
+        width: f64,
+    ) -> Self {
+        let to = |p: &EffectParameter, w: f64| Parameter {
+            name: p.name.into(),
+            unit: p.unit,
+            mean: p.prior_mean,
+            sd: p.prior_sd * w,
+            lo: p.lo,
+            hi: p.hi,
+        };
         let mut params: Vec<Parameter> = BASE.iter().map(|p| to(p, 1.0)).collect();
         if let Some(f) = effect.and_then(leg_form) {
             params.extend(f.parameters.iter().map(|p| to(p, width)));
@@ -385,7 +402,14 @@ impl<'a> LegForward<'a> {
                 (h, self.knobs(&a), self.knobs(&b))
             })
             .collect();
-        let per_freq = sweep(self.problem, &self.data.channels, &self.data.freqs, |ci, f| self.data.at.iter().any(|&(c, ff)| c == ci && ff == f), &kn, &steps)?;
+        let per_freq = sweep(
+            self.problem,
+            &self.data.channels,
+            &self.data.freqs,
+            |ci, f| self.data.at.iter().any(|&(c, ff)| c == ci && ff == f),
+            &kn,
+            &steps,
+        )?;
         let n = self.data.obs.len();
         let mut pred = DVector::zeros(n);
         let mut jac = DMatrix::zeros(n, np);
@@ -466,10 +490,10 @@ fn sweep(
                 // the reading is holomorphic in cᵀx and cᵀy: complex derivatives by real steps
                 let (eu, ev) = (1e-6 * cu.norm(), 1e-6 * cv.norm().max(1e-300));
                 let r_u = (read(&kn, cu + eu, cv) - read(&kn, cu - eu, cv)) / (2.0 * eu);
-                let r_v = if kn.sensor.is_some() { (read(&kn, cu, cv + ev) - read(&kn, cu, cv - ev)) / (2.0 * ev) } else { C::new(0.0, 0.0) };
+                let r_v =
+                    if kn.sensor.is_some() { (read(&kn, cu, cv + ev) - read(&kn, cu, cv - ev)) / (2.0 * ev) } else { C::new(0.0, 0.0) };
                 let q_xy: Vec<C> = varied.iter().map(|&g| arrays[g].bilinear(&y, &x)).collect();
-                let q_yy: Vec<C> =
-                    if kn.sensor.is_some() { varied.iter().map(|&g| arrays[g].bilinear(&y, &y)).collect() } else { vec![] };
+                let q_yy: Vec<C> = if kn.sensor.is_some() { varied.iter().map(|&g| arrays[g].bilinear(&y, &y)).collect() } else { vec![] };
                 let dh: Vec<C> = (0..np)
                     .map(|p| {
                         let dcu: C = -varied.iter().zip(&q_xy).map(|(&g, q)| dcoef[p][g] * q).sum::<C>();
@@ -703,12 +727,18 @@ pub fn diagnose(
         return Err(DiagnosisError::Data(format!("the base model could not be fitted: {}", none.result.failure.unwrap_or_default())));
     };
     let mut results = vec![none.result];
-    results.extend(candidates.par_iter().map(|&e| fit_candidate(problem, &data, Some(e), 1.0, Some(&base.theta), opts).result).collect::<Vec<_>>());
+    results.extend(
+        candidates.par_iter().map(|&e| fit_candidate(problem, &data, Some(e), 1.0, Some(&base.theta), opts).result).collect::<Vec<_>>(),
+    );
     let (ranking, ambiguity_set, mass, verdict) = judge(&mut results);
     let mut prior_width_sensitivity = Vec::new();
     if opts.prior_width_check {
-        let tops: Vec<&'static Effect> =
-            ranking.iter().filter(|r| r.effect != "none" && r.failure.is_none()).take(3).filter_map(|r| super::effects::find(&r.effect)).collect();
+        let tops: Vec<&'static Effect> = ranking
+            .iter()
+            .filter(|r| r.effect != "none" && r.failure.is_none())
+            .take(3)
+            .filter_map(|r| super::effects::find(&r.effect))
+            .collect();
         for factor in [0.5, 2.0] {
             let refits: Vec<(String, f64)> = tops
                 .par_iter()
@@ -760,7 +790,8 @@ fn where_report(problem: &LegProblem, data: &LegData, pred: &[f64], base: &Fit) 
         .collect();
     let mut groups = Vec::new();
     for (ci, ch) in data.channels.iter().enumerate() {
-        groups.extend(group(format!("FRF {}", ch.name), residuals.iter().zip(&data.at).filter(|(_, a)| a.0 == ci).map(|(r, _)| r).collect()));
+        groups
+            .extend(group(format!("FRF {}", ch.name), residuals.iter().zip(&data.at).filter(|(_, a)| a.0 == ci).map(|(r, _)| r).collect()));
     }
     for (lo, hi) in LEG_BANDS {
         let name = if hi.is_finite() { format!("band {lo:.0}-{hi:.0} Hz") } else { format!("band above {lo:.0} Hz") };
@@ -810,14 +841,23 @@ const BENCH_EXCITATION: &str = "anteromedial_midshaft";
 
 /// Synthetic FRFs of the leg `problem` at knobs `kn` (the truth), with log-normal magnitude
 /// and normal phase noise of sd `sd_rel`.
-pub fn synthesize(problem: &LegProblem, subject: &Subject, kn: &LegKnobs, sd_rel: f64, rng: &mut impl rand::Rng) -> Result<Measurements, DiagnosisError> {
+pub fn synthesize(
+    problem: &LegProblem,
+    subject: &Subject,
+    kn: &LegKnobs,
+    sd_rel: f64,
+    rng: &mut impl rand::Rng,
+) -> Result<Measurements, DiagnosisError> {
     use rand_distr::{Distribution, Normal};
     let (lo, hi) = BENCH_BAND_HZ;
     let n = POINTS_PER_FRF;
     let f_hz: Vec<f64> = (0..n).map(|k| lo * (hi / lo).powf(k as f64 / (n - 1) as f64)).collect();
     let sensors = ["bone", "skin"];
-    let channels: Vec<Channel> =
-        sensors.iter().enumerate().map(|(k, s)| problem.channel(subject, BENCH_EXCITATION, s, &format!("frfs[{k}]"))).collect::<Result<_, _>>()?;
+    let channels: Vec<Channel> = sensors
+        .iter()
+        .enumerate()
+        .map(|(k, s)| problem.channel(subject, BENCH_EXCITATION, s, &format!("frfs[{k}]")))
+        .collect::<Result<_, _>>()?;
     let h = sweep(problem, &channels, &f_hz, |_, _| true, kn, &[])?;
     let noise = Normal::new(0.0, sd_rel).map_err(|e| DiagnosisError::Data(e.to_string()))?;
     let frfs = sensors
@@ -870,7 +910,12 @@ pub fn draw_truth(effect: Option<&'static Effect>, rng: &mut impl rand::Rng) -> 
 /// The bench's a-priori separability input: the base model's whitened Jacobian (prior-sd
 /// units) and each effect's whitened signature per unit of its first parameter, at the prior
 /// means, on the fitted observations of `data` (see [`super::bench::confounded_pairs`]).
-pub fn signatures(problem: &LegProblem, subject: &Subject, data: &Measurements, effects: &[&'static Effect]) -> Result<(DMatrix<f64>, Vec<(String, DVector<f64>, f64, f64)>), DiagnosisError> {
+pub fn signatures(
+    problem: &LegProblem,
+    subject: &Subject,
+    data: &Measurements,
+    effects: &[&'static Effect],
+) -> Result<(DMatrix<f64>, Vec<(String, DVector<f64>, f64, f64)>), DiagnosisError> {
     let (d, _) = observations(problem, subject, data)?;
     let rows: Vec<usize> = (0..d.obs.len()).filter(|&i| !d.obs[i].holdout).collect();
     let n = rows.len();
@@ -957,7 +1002,13 @@ mod tests {
                     let fd = DVector::from_iterator(diff.len(), diff.iter().map(|x| wrap(*x) / (2.0 * h)));
                     let col = j.column(k);
                     let err = (&fd - col).norm();
-                    assert!(err <= 1e-4 * col.norm().max(1e-12), "{} {}: |fd - J| = {err:e} of {:e}", e.name, cf.params[k].name, col.norm());
+                    assert!(
+                        err <= 1e-4 * col.norm().max(1e-12),
+                        "{} {}: |fd - J| = {err:e} of {:e}",
+                        e.name,
+                        cf.params[k].name,
+                        col.norm()
+                    );
                 }
             }
         }
