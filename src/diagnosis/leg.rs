@@ -17,11 +17,11 @@ use nalgebra::{Complex, DMatrix, DVector};
 use rayon::prelude::*;
 
 use super::effects::{Effect, EffectParameter, LegForm, LegKnobs, OnTheLeg, REGION_COUNT};
-use super::estimator::{chi2_survival, fit, predictive_check, Fit, Forward, Parameter};
+use super::estimator::{fit, Fit, Forward, Parameter};
 use super::measurements::Measurements;
 use super::{
-    group, how_far, judge, single_amplitude_fit, CandidateResult, DiagnoseOptions, Diagnosis, DiagnosisError, FittedParameter, Holdout,
-    Observation, PriorWidthCheck, Quantity, RegionEntry, ResidualEntry, Where, Which, AUTO_HOLDOUT_FRACTION, PPC_ALPHA, REGIONS,
+    group, how_far, judge, single_amplitude_fit, CandidateResult, DiagnoseOptions, Diagnosis, DiagnosisError, Holdout, Observation,
+    PriorWidthCheck, Quantity, RegionEntry, ResidualEntry, Where, Which, AUTO_HOLDOUT_FRACTION, REGIONS,
 };
 use crate::band::{combine, factor, residual, SymBand};
 use crate::frf::SensorMount;
@@ -582,23 +582,7 @@ fn fit_candidate(
     let cf = LegForward::new(problem, data, effect, false, rows.clone(), width);
     let y = DVector::from_iterator(rows.len(), rows.iter().map(|&i| obs[i].value));
     let sd: Vec<f64> = obs.iter().map(|o| o.sd).collect();
-    let failed = |reason: String| LegFitted {
-        result: CandidateResult {
-            effect: name.clone(),
-            log_evidence: f64::NEG_INFINITY,
-            probability: 0.0,
-            parameters: Vec::new(),
-            chi2_per_obs_fitted: f64::NAN,
-            chi2_per_obs_heldout: None,
-            fitted_p_value: 0.0,
-            heldout_p_value: None,
-            passes_check: false,
-            iterations: 0,
-            failure: Some(reason),
-            predicted: Vec::new(),
-        },
-        fit: None,
-    };
+    let failed = |reason: String| LegFitted { result: CandidateResult::failed(&name, reason), fit: None };
     let np = cf.params.len();
     let mut start: Vec<f64> = cf.params.iter().map(|p| p.mean.clamp(p.lo, p.hi)).collect();
     if let Some(w) = warm {
@@ -639,48 +623,8 @@ fn fit_candidate(
         Ok(e) => (e.0.clone(), e.1.clone()),
         Err(e) => return failed(e.to_string()),
     };
-    let (chi2_h, p_h) = if hi.is_empty() {
-        (None, None)
-    } else {
-        let r = DVector::from_iterator(hi.len(), hi.iter().map(|&i| obs[i].value - pred[i]));
-        let jh = DMatrix::from_fn(hi.len(), jac.ncols(), |a, c| jac[(hi[a], c)]);
-        let sdh: Vec<f64> = hi.iter().map(|&i| sd[i]).collect();
-        let chi2_plain: f64 = hi.iter().map(|&i| ((obs[i].value - pred[i]) / sd[i]).powi(2)).sum();
-        let (_, p) = predictive_check(&r, &sdh, &jh, &f.covariance);
-        (Some(chi2_plain / hi.len() as f64), Some(p))
-    };
-    let p_fit = chi2_survival(f.chi2, rows.len());
-    let passes = p_fit >= PPC_ALPHA && p_h.is_none_or(|p| p >= PPC_ALPHA);
-    let parameters = cf
-        .params
-        .iter()
-        .enumerate()
-        .map(|(k, p)| FittedParameter {
-            name: p.name.clone(),
-            unit: p.unit,
-            prior_mean: p.mean,
-            prior_sd: p.sd,
-            value: f.theta[k],
-            sd: f.covariance[(k, k)].sqrt(),
-        })
-        .collect();
-    LegFitted {
-        result: CandidateResult {
-            effect: name,
-            log_evidence: f.log_evidence,
-            probability: 0.0,
-            parameters,
-            chi2_per_obs_fitted: f.chi2 / rows.len() as f64,
-            chi2_per_obs_heldout: chi2_h,
-            fitted_p_value: p_fit,
-            heldout_p_value: p_h,
-            passes_check: passes,
-            iterations: f.iterations,
-            failure: None,
-            predicted: pred.iter().copied().collect(),
-        },
-        fit: Some(f),
-    }
+    let result = CandidateResult::judged(name, &cf.params, &f, obs, &rows, &hi, &pred, &jac);
+    LegFitted { result, fit: Some(f) }
 }
 
 /// The mesh the discretisation error is estimated against: twice as many stations.

@@ -282,6 +282,82 @@ pub struct CandidateResult {
     predicted: Vec<f64>,
 }
 
+impl CandidateResult {
+    /// A candidate whose fit failed: ranked last, with the reason.
+    pub(super) fn failed(effect: &str, reason: String) -> CandidateResult {
+        CandidateResult {
+            effect: effect.to_string(),
+            log_evidence: f64::NEG_INFINITY,
+            probability: 0.0,
+            parameters: Vec::new(),
+            chi2_per_obs_fitted: f64::NAN,
+            chi2_per_obs_heldout: None,
+            fitted_p_value: 0.0,
+            heldout_p_value: None,
+            passes_check: false,
+            iterations: 0,
+            failure: Some(reason),
+            predicted: Vec::new(),
+        }
+    }
+
+    /// A fitted candidate judged: the fitted rows' χ² p-value and the held-out rows'
+    /// posterior-predictive check (noise plus propagated parameter covariance), from every
+    /// observation's prediction `pred` and Jacobian `jac` at the posterior mode.
+    #[allow(clippy::too_many_arguments)]
+    pub(super) fn judged(
+        effect: String,
+        params: &[Parameter],
+        f: &Fit,
+        obs: &[Observation],
+        rows: &[usize],
+        hi: &[usize],
+        pred: &DVector<f64>,
+        jac: &DMatrix<f64>,
+    ) -> CandidateResult {
+        let (chi2_h, p_h) = if hi.is_empty() {
+            (None, None)
+        } else {
+            let r = DVector::from_iterator(hi.len(), hi.iter().map(|&i| obs[i].value - pred[i]));
+            let jh = DMatrix::from_fn(hi.len(), jac.ncols(), |a, c| jac[(hi[a], c)]);
+            let sdh: Vec<f64> = hi.iter().map(|&i| obs[i].sd).collect();
+            let chi2_plain: f64 = hi.iter().map(|&i| ((obs[i].value - pred[i]) / obs[i].sd).powi(2)).sum();
+            let (_, p) = predictive_check(&r, &sdh, &jh, &f.covariance);
+            (Some(chi2_plain / hi.len() as f64), Some(p))
+        };
+        // A candidate explains the data when neither the fitted misfit nor the held-out
+        // prediction is improbable under the stated noise.
+        let p_fit = chi2_survival(f.chi2, rows.len());
+        let passes = p_fit >= PPC_ALPHA && p_h.is_none_or(|p| p >= PPC_ALPHA);
+        let parameters = params
+            .iter()
+            .enumerate()
+            .map(|(k, p)| FittedParameter {
+                name: p.name.clone(),
+                unit: p.unit,
+                prior_mean: p.mean,
+                prior_sd: p.sd,
+                value: f.theta[k],
+                sd: f.covariance[(k, k)].sqrt(),
+            })
+            .collect();
+        CandidateResult {
+            effect,
+            log_evidence: f.log_evidence,
+            probability: 0.0,
+            parameters,
+            chi2_per_obs_fitted: f.chi2 / rows.len() as f64,
+            chi2_per_obs_heldout: chi2_h,
+            fitted_p_value: p_fit,
+            heldout_p_value: p_h,
+            passes_check: passes,
+            iterations: f.iterations,
+            failure: None,
+            predicted: pred.iter().copied().collect(),
+        }
+    }
+}
+
 #[derive(Clone, Debug, Serialize)]
 pub struct FittedParameter {
     pub name: String,
@@ -824,24 +900,7 @@ fn fit_once(
     let cf = candidate(problem, effect, obs, rows.clone(), width);
     let y = DVector::from_iterator(rows.len(), rows.iter().map(|&i| obs[i].value));
     let sd: Vec<f64> = rows.iter().map(|&i| obs[i].sd).collect();
-    let failed = |reason: String| Fitted {
-        result: CandidateResult {
-            effect: name.clone(),
-            log_evidence: f64::NEG_INFINITY,
-            probability: 0.0,
-            parameters: Vec::new(),
-            chi2_per_obs_fitted: f64::NAN,
-            chi2_per_obs_heldout: None,
-            fitted_p_value: 0.0,
-            heldout_p_value: None,
-            passes_check: false,
-            iterations: 0,
-            failure: Some(reason),
-            predicted: Vec::new(),
-        },
-        fit: None,
-        obs: obs.to_vec(),
-    };
+    let failed = |reason: String| Fitted { result: CandidateResult::failed(&name, reason), fit: None, obs: obs.to_vec() };
     // Two starts, the better posterior kept: the prior means (as the calibration) and the base
     // model's posterior materials. Neither alone is safe: a strong effect leaves the base
     // materials far off, and from there G/E has been seen to climb into a local optimum
@@ -866,51 +925,9 @@ fn fit_once(
     };
     // Held-out labels the posterior model does not show cannot be checked; the rest are.
     let hi: Vec<usize> = hi.into_iter().filter(|&i| pred[i].is_finite()).collect();
-    let (chi2_h, p_h) = if hi.is_empty() {
-        (None, None)
-    } else {
-        let r = DVector::from_iterator(hi.len(), hi.iter().map(|&i| obs[i].value - pred[i]));
-        let jh = DMatrix::from_fn(hi.len(), jac.ncols(), |a, c| jac[(hi[a], c)]);
-        let sdh: Vec<f64> = hi.iter().map(|&i| obs[i].sd).collect();
-        let chi2_plain: f64 = hi.iter().map(|&i| ((obs[i].value - pred[i]) / obs[i].sd).powi(2)).sum();
-        let (_, p) = predictive_check(&r, &sdh, &jh, &f.covariance);
-        (Some(chi2_plain / hi.len() as f64), Some(p))
-    };
-    // A candidate explains the data when neither the fitted misfit nor the held-out
-    // prediction is improbable under the stated noise.
-    let p_fit = chi2_survival(f.chi2, rows.len());
-    let passes = p_fit >= PPC_ALPHA && p_h.is_none_or(|p| p >= PPC_ALPHA);
-    let parameters = cf
-        .params
-        .iter()
-        .enumerate()
-        .map(|(k, p)| FittedParameter {
-            name: p.name.clone(),
-            unit: p.unit,
-            prior_mean: p.mean,
-            prior_sd: p.sd,
-            value: f.theta[k],
-            sd: f.covariance[(k, k)].sqrt(),
-        })
-        .collect();
-    Fitted {
-        result: CandidateResult {
-            effect: name,
-            log_evidence: f.log_evidence + unmatched_ln_density,
-            probability: 0.0,
-            parameters,
-            chi2_per_obs_fitted: f.chi2 / rows.len() as f64,
-            chi2_per_obs_heldout: chi2_h,
-            fitted_p_value: p_fit,
-            heldout_p_value: p_h,
-            passes_check: passes,
-            iterations: f.iterations,
-            failure: None,
-            predicted: pred.iter().copied().collect(),
-        },
-        fit: Some(f),
-        obs: obs.to_vec(),
-    }
+    let mut result = CandidateResult::judged(name, &cf.params, &f, obs, &rows, &hi, &pred, &jac);
+    result.log_evidence += unmatched_ln_density;
+    Fitted { result, fit: Some(f), obs: obs.to_vec() }
 }
 
 fn gap(obs: &[&Observation], before: &[f64], after: &[f64]) -> Gap {
