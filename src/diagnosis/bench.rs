@@ -94,6 +94,26 @@ pub struct Trial {
     pub heldout_shrink: Option<f64>,
 }
 
+impl Trial {
+    /// The outcome of diagnosing data made by `truth` (None: no effect).
+    fn of(truth: Option<&Effect>, replicate: usize, truth_parameters: Vec<f64>, d: &super::Diagnosis) -> Trial {
+        let chi_h = |n: &str| d.which.ranking.iter().find(|r| r.effect == n).and_then(|r| r.chi2_per_obs_heldout);
+        let heldout_shrink = match (truth, chi_h("none")) {
+            (Some(e), Some(c0)) if c0 > 0.0 => chi_h(e.name).map(|c| 1.0 - c / c0),
+            _ => None,
+        };
+        Trial {
+            truth: truth.map_or("none", |e| e.name).to_string(),
+            replicate,
+            truth_parameters,
+            top1: d.which.ranking[0].effect.clone(),
+            verdict: d.which.verdict.clone(),
+            ambiguity_set: d.which.ambiguity_set.clone(),
+            heldout_shrink,
+        }
+    }
+}
+
 /// The score at one noise level.
 #[derive(Clone, Debug, Serialize)]
 pub struct BenchReport {
@@ -361,20 +381,7 @@ pub fn run(subject: &Subject, sections: &[StationSection], settings: &BenchSetti
                     return Err(format!("truth {name} replicate {rep}: the truth model lost a mode label"));
                 };
                 let d = diagnose(&problem, &data, &settings.effects, &opts).map_err(|e| format!("truth {name} replicate {rep}: {e}"))?;
-                let chi_h = |n: &str| d.which.ranking.iter().find(|r| r.effect == n).and_then(|r| r.chi2_per_obs_heldout);
-                let heldout_shrink = match (truth, chi_h("none")) {
-                    (Some(e), Some(c0)) if c0 > 0.0 => chi_h(e.name).map(|c| 1.0 - c / c0),
-                    _ => None,
-                };
-                Ok(Trial {
-                    truth: name.to_string(),
-                    replicate: rep,
-                    truth_parameters: theta,
-                    top1: d.which.ranking[0].effect.clone(),
-                    verdict: d.which.verdict.clone(),
-                    ambiguity_set: d.which.ambiguity_set.clone(),
-                    heldout_shrink,
-                })
+                Ok(Trial::of(truth, rep, theta, &d))
             });
             reports.push(report);
         }
@@ -420,20 +427,7 @@ fn run_leg(subject: &Subject, settings: &BenchSettings, di: usize) -> Result<Vec
             let fail = |e: DiagnosisError| format!("truth {name} replicate {rep}: {e}");
             let data = leg::synthesize(&truth_model, subject, &kn, sd, &mut rng).map_err(fail)?;
             let d = leg::diagnose(&problem, &finer, subject, &data, &effects, &opts).map_err(fail)?;
-            let chi_h = |n: &str| d.which.ranking.iter().find(|r| r.effect == n).and_then(|r| r.chi2_per_obs_heldout);
-            let heldout_shrink = match (truth, chi_h("none")) {
-                (Some(e), Some(c0)) if c0 > 0.0 => chi_h(e.name).map(|c| 1.0 - c / c0),
-                _ => None,
-            };
-            Ok(Trial {
-                truth: name.to_string(),
-                replicate: rep,
-                truth_parameters: theta,
-                top1: d.which.ranking[0].effect.clone(),
-                verdict: d.which.verdict.clone(),
-                ambiguity_set: d.which.ambiguity_set.clone(),
-                heldout_shrink,
-            })
+            Ok(Trial::of(truth, rep, theta, &d))
         });
         reports.push(report);
     }

@@ -20,8 +20,8 @@ use super::effects::{Effect, EffectParameter, LegForm, LegKnobs, OnTheLeg, REGIO
 use super::estimator::{fit, Fit, Forward, Parameter};
 use super::measurements::Measurements;
 use super::{
-    group, how_far, judge, single_amplitude_fit, CandidateResult, DiagnoseOptions, Diagnosis, DiagnosisError, Holdout, Observation,
-    PriorWidthCheck, Quantity, RegionEntry, ResidualEntry, Where, Which, AUTO_HOLDOUT_FRACTION, REGIONS,
+    group, how_far, judge, residual_entries, single_amplitude_fit, CandidateResult, DiagnoseOptions, Diagnosis, DiagnosisError, Holdout,
+    Observation, PriorWidthCheck, Quantity, RegionEntry, Where, Which, AUTO_HOLDOUT_FRACTION, REGIONS,
 };
 use crate::band::{combine, factor, residual, SymBand};
 use crate::frf::SensorMount;
@@ -718,20 +718,7 @@ pub fn diagnose(
 /// once the base parameters are refitted under their priors (linearised at the posterior).
 fn where_report(problem: &LegProblem, data: &LegData, pred: &[f64], base: &Fit) -> Result<Where, DiagnosisError> {
     let obs = &data.obs;
-    let residuals: Vec<ResidualEntry> = obs
-        .iter()
-        .zip(pred)
-        .map(|(o, &p)| ResidualEntry {
-            label: o.label.clone(),
-            quantity: o.quantity,
-            measured: o.value,
-            model: p,
-            sd: o.sd,
-            mode_hz: o.mode_hz,
-            z: (o.value - p) / o.sd,
-            holdout: o.holdout,
-        })
-        .collect();
+    let residuals = residual_entries(obs, pred);
     let mut groups = Vec::new();
     for (ci, ch) in data.channels.iter().enumerate() {
         groups

@@ -1108,6 +1108,23 @@ pub fn diagnose(
     })
 }
 
+/// Each observation's noise-normalised residual against `pred`.
+pub(super) fn residual_entries(obs: &[Observation], pred: &[f64]) -> Vec<ResidualEntry> {
+    obs.iter()
+        .zip(pred)
+        .map(|(o, &p)| ResidualEntry {
+            label: o.label.clone(),
+            quantity: o.quantity,
+            measured: o.value,
+            model: p,
+            sd: o.sd,
+            mode_hz: o.mode_hz,
+            z: (o.value - p) / o.sd,
+            holdout: o.holdout,
+        })
+        .collect()
+}
+
 /// χ², its significance and the mean z of a group of residuals (None when empty).
 pub(super) fn group(name: String, members: Vec<&ResidualEntry>) -> Option<Group> {
     let members: Vec<&ResidualEntry> = members.into_iter().filter(|r| r.z.is_finite()).collect();
@@ -1142,20 +1159,7 @@ pub(super) fn single_amplitude_fit<'a>(jz: &'a DMatrix<f64>, r: &'a DVector<f64>
 }
 
 fn where_report(problem: &Problem, obs: &[Observation], pred: &[f64], base: &Fit) -> Result<Where, DiagnosisError> {
-    let residuals: Vec<ResidualEntry> = obs
-        .iter()
-        .zip(pred)
-        .map(|(o, &p)| ResidualEntry {
-            label: o.label.clone(),
-            quantity: o.quantity,
-            measured: o.value,
-            model: p,
-            sd: o.sd,
-            mode_hz: o.mode_hz,
-            z: (o.value - p) / o.sd,
-            holdout: o.holdout,
-        })
-        .collect();
+    let residuals = residual_entries(obs, pred);
     let mut groups = Vec::new();
     let mut push = |name: String, members: Vec<&ResidualEntry>| groups.extend(group(name, members));
     for fam in [Family::FML, Family::FAP, Family::T, Family::L] {
