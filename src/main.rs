@@ -546,12 +546,11 @@ fn load_data(path: &PathBuf) -> Result<FrequencyData> {
 }
 
 fn load_measurements(path: &PathBuf) -> Result<tibiafmu::diagnosis::measurements::Measurements> {
-    let text = if path.as_os_str() == "thomsen1990" {
-        THOMSEN1990.to_string()
-    } else {
-        std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?
-    };
-    Ok(tibiafmu::diagnosis::measurements::Measurements::from_json(&text)?)
+    use tibiafmu::diagnosis::measurements::Measurements;
+    if path.as_os_str() == "thomsen1990" {
+        return Ok(Measurements::from_json(THOMSEN1990)?);
+    }
+    Ok(Measurements::from_file(path)?)
 }
 
 fn run_calibration(subject: &Subject, model: &BeamModel, data: &PathBuf) -> Result<CalibrationResult> {

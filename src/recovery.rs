@@ -99,14 +99,30 @@ fn hoop_direction(poly: &crate::geometry::Polygon, p: [f64; 2]) -> [f64; 2] {
     [nrm[1] / len, -nrm[0] / len] // Y × n = (n_z, 0, −n_x)
 }
 
-/// Strain rows of every gauge of the subject.
-pub fn gauge_rows(subject: &Subject, model: &BeamModel) -> Result<Vec<GaugeRows>, RecoveryError> {
+/// What a gauge's strain rows need of its section, independent of the beam's discretisation:
+/// its point relative to the compact bone's centroid, the hoop direction there and the
+/// torsion stress-function gradient (the costly part: a Prandtl solve on the contours).
+#[derive(Clone, Debug)]
+pub struct GaugeSite {
+    pub name: String,
+    pub kind: GaugeKind,
+    pub station: usize,
+    /// Gauge point minus compact-bone centroid, section coordinates `[x, z]` [m].
+    s: [f64; 2],
+    /// Hoop unit vector `Y × n`.
+    t: [f64; 2],
+    /// |∇φ| of the Prandtl stress function at the gauge.
+    grad: f64,
+    pub poisson: f64,
+}
+
+/// The sections' part of every gauge's rows (`model` supplies the centroids).
+pub fn gauge_sites(subject: &Subject, model: &BeamModel) -> Result<Vec<GaugeSite>, RecoveryError> {
     let nu = subject.materials.compact.poisson;
     subject
         .gauges
         .iter()
         .map(|g| {
-            let node = model.station_node(g.station);
             let st = &subject.stations[g.station];
             let sec = model.sections[g.station].materials[0].expect("validated: every station has compact bone");
             let s = [g.point[0] - sec.centroid[0], g.point[1] - sec.centroid[1]];
@@ -130,51 +146,65 @@ pub fn gauge_rows(subject: &Subject, model: &BeamModel) -> Result<Vec<GaugeRows>
                 }
             };
             let t = hoop_direction(&outer, g.point);
-            let n = model.ndof();
-            let (mut axial, mut shear) = (RowDVector::zeros(n), RowDVector::zeros(n));
-            let adjacent: Vec<_> = model.elements.iter().filter(|e| e.nodes.contains(&node)).collect();
-            if adjacent.is_empty() {
-                return Err(RecoveryError::Station(g.name.clone(), g.station));
-            }
-            let w = 1.0 / adjacent.len() as f64;
-            for e in adjacent {
-                let l = e.length;
-                let x = if e.nodes[0] == node { 0.0 } else { l };
-                let (sa, ca) = e.frame_angle.sin_cos();
-                let (e2, e3) = ([sa, ca], [ca, -sa]); // in section coordinates [x, z]
-                let s2 = s[0] * e2[0] + s[1] * e2[1];
-                let s3 = s[0] * e3[0] + s[1] * e3[1];
-                let (k0, g0) = crate::element::plane_strain_rows(l, e.shape_c[0], x);
-                let (k1, g1) = crate::element::plane_strain_rows(l, e.shape_c[1], x);
-                let mut ra = SVector::<f64, 12>::zeros();
-                let mut rs = SVector::<f64, 12>::zeros();
-                ra[0] -= 1.0 / l;
-                ra[6] += 1.0 / l;
-                let (t2, t3) = (e2[0] * t[0] + e2[1] * t[1], e3[0] * t[0] + e3[1] * t[1]);
-                for (j, (dof, sign)) in [(1, 1.0), (5, 1.0), (7, 1.0), (11, 1.0)].into_iter().enumerate() {
-                    ra[dof] -= s2 * k0[j] * sign;
-                    rs[dof] += t2 * g0[j] * sign;
-                }
-                for (j, (dof, sign)) in [(2, 1.0), (4, -1.0), (8, 1.0), (10, -1.0)].into_iter().enumerate() {
-                    ra[dof] -= s3 * k1[j] * sign;
-                    rs[dof] += t3 * g1[j] * sign;
-                }
-                rs[3] -= grad / l;
-                rs[9] += grad / l;
-                // local rows → global: row_l · T_e
-                let r = local_axes(e.frame_angle);
-                for b in 0..4 {
-                    let la = ra.fixed_rows::<3>(3 * b).transpose() * r;
-                    let ls = rs.fixed_rows::<3>(3 * b).transpose() * r;
-                    for k in 0..3 {
-                        axial[6 * e.nodes[0] + 3 * b + k] += w * la[k];
-                        shear[6 * e.nodes[0] + 3 * b + k] += w * ls[k];
-                    }
-                }
-            }
-            Ok(GaugeRows { name: g.name.clone(), kind: g.kind, axial, shear, poisson: nu })
+            Ok(GaugeSite { name: g.name.clone(), kind: g.kind, station: g.station, s, t, grad, poisson: nu })
         })
         .collect()
+}
+
+impl GaugeSite {
+    /// The gauge's strain rows on `model`'s DOFs (cheap: element shape functions only).
+    pub fn rows(&self, model: &BeamModel) -> Result<GaugeRows, RecoveryError> {
+        let (s, t, grad) = (self.s, self.t, self.grad);
+        let node = model.station_node(self.station);
+        let n = model.ndof();
+        let (mut axial, mut shear) = (RowDVector::zeros(n), RowDVector::zeros(n));
+        let adjacent: Vec<_> = model.elements.iter().filter(|e| e.nodes.contains(&node)).collect();
+        if adjacent.is_empty() {
+            return Err(RecoveryError::Station(self.name.clone(), self.station));
+        }
+        let w = 1.0 / adjacent.len() as f64;
+        for e in adjacent {
+            let l = e.length;
+            let x = if e.nodes[0] == node { 0.0 } else { l };
+            let (sa, ca) = e.frame_angle.sin_cos();
+            let (e2, e3) = ([sa, ca], [ca, -sa]); // in section coordinates [x, z]
+            let s2 = s[0] * e2[0] + s[1] * e2[1];
+            let s3 = s[0] * e3[0] + s[1] * e3[1];
+            let (k0, g0) = crate::element::plane_strain_rows(l, e.shape_c[0], x);
+            let (k1, g1) = crate::element::plane_strain_rows(l, e.shape_c[1], x);
+            let mut ra = SVector::<f64, 12>::zeros();
+            let mut rs = SVector::<f64, 12>::zeros();
+            ra[0] -= 1.0 / l;
+            ra[6] += 1.0 / l;
+            let (t2, t3) = (e2[0] * t[0] + e2[1] * t[1], e3[0] * t[0] + e3[1] * t[1]);
+            for (j, (dof, sign)) in [(1, 1.0), (5, 1.0), (7, 1.0), (11, 1.0)].into_iter().enumerate() {
+                ra[dof] -= s2 * k0[j] * sign;
+                rs[dof] += t2 * g0[j] * sign;
+            }
+            for (j, (dof, sign)) in [(2, 1.0), (4, -1.0), (8, 1.0), (10, -1.0)].into_iter().enumerate() {
+                ra[dof] -= s3 * k1[j] * sign;
+                rs[dof] += t3 * g1[j] * sign;
+            }
+            rs[3] -= grad / l;
+            rs[9] += grad / l;
+            // local rows → global: row_l · T_e
+            let r = local_axes(e.frame_angle);
+            for b in 0..4 {
+                let la = ra.fixed_rows::<3>(3 * b).transpose() * r;
+                let ls = rs.fixed_rows::<3>(3 * b).transpose() * r;
+                for k in 0..3 {
+                    axial[6 * e.nodes[0] + 3 * b + k] += w * la[k];
+                    shear[6 * e.nodes[0] + 3 * b + k] += w * ls[k];
+                }
+            }
+        }
+        Ok(GaugeRows { name: self.name.clone(), kind: self.kind, axial, shear, poisson: self.poisson })
+    }
+}
+
+/// Strain rows of every gauge of the subject.
+pub fn gauge_rows(subject: &Subject, model: &BeamModel) -> Result<Vec<GaugeRows>, RecoveryError> {
+    gauge_sites(subject, model)?.iter().map(|g| g.rows(model)).collect()
 }
 
 /// Acceleration rows of every accelerometer: `a = ü_n + θ̈_n × r`, r the sensor's arm from

@@ -265,6 +265,7 @@ pub fn observations(problem: &LegProblem, subject: &Subject, data: &Measurements
                 model_sd: 0.0,
                 paired: false,
                 extra_band_hz: None,
+                strain: None,
             };
             match (&frf.accelerance, &frf.magnitude) {
                 (Some(a), _) => {

@@ -7,8 +7,9 @@
 //!   "frfs": [{"excitation": "anteromedial_midshaft", "sensor": "anteromedial_midshaft",
 //!             "f_hz": [100, 110], "accelerance": [[0.1, 0.02], [0.12, 0.03]], "coherence": [0.99, 0.98],
 //!             "sd_rel": 0.05}],
-//!   "strains": [{"gauge": "anteromedial_midshaft", "t_s": [0, 0.001], "microstrain": [0, 12.5],
-//!                "sd_microstrain": 5, "loads": "gait2392_walk_tibia_r_joint_loads.csv", "frame": "opensim-tibia"}]
+//!   "strains": [{"gauge": "anteromedial_midshaft", "component": "principal_min", "t_s": [0.5, 0.51],
+//!                "microstrain": [-120, -131], "sd_microstrain": 20,
+//!                "loads": "gait2392_walk_tibia_r_joint_loads.csv", "frame": "opensim-tibia"}]
 //! }
 //! ```
 //!
@@ -18,6 +19,7 @@
 use serde::{Deserialize, Serialize};
 
 use crate::calibration::parse_label;
+use crate::loads::LoadFrame;
 use crate::subject::describe_json_error;
 
 #[derive(Clone, Debug, Deserialize, Serialize)]
@@ -58,17 +60,51 @@ fn default_sd_rel() -> f64 {
     0.05
 }
 
+/// Which strain of a gauge a series reads (the rosette quantities of seed 002 table 3).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Deserialize, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum StrainComponent {
+    #[default]
+    Axial,
+    Hoop,
+    /// Engineering shear strain along the hoop direction.
+    Shear,
+    PrincipalMax,
+    PrincipalMin,
+    /// Maximum engineering shear strain `ε1 − ε2`.
+    ShearMax,
+}
+
+impl StrainComponent {
+    pub fn name(self) -> &'static str {
+        match self {
+            StrainComponent::Axial => "axial",
+            StrainComponent::Hoop => "hoop",
+            StrainComponent::Shear => "shear",
+            StrainComponent::PrincipalMax => "principal_max",
+            StrainComponent::PrincipalMin => "principal_min",
+            StrainComponent::ShearMax => "shear_max",
+        }
+    }
+}
+
 #[derive(Clone, Debug, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct StrainObservation {
+    /// A gauge of the subject.
     pub gauge: String,
+    /// What it reads (default `axial`; an axial gauge reads nothing else).
+    #[serde(default)]
+    pub component: StrainComponent,
     pub t_s: Vec<f64>,
     pub microstrain: Vec<f64>,
     pub sd_microstrain: f64,
-    /// Load file (CSV, as `tibiafmu simulate`) that produced the strains.
+    /// Load table (CSV, as `tibiafmu simulate --loads`) that produced the strains; a relative
+    /// path is taken from the measurement file's folder.
     pub loads: String,
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub frame: Option<String>,
+    /// Layout of the load table (`body`, the default, or `opensim-tibia`).
+    #[serde(default)]
+    pub frame: LoadFrame,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub holdout: Option<bool>,
 }
@@ -82,6 +118,9 @@ pub struct Measurements {
     pub frfs: Vec<FrfObservation>,
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub strains: Vec<StrainObservation>,
+    /// Folder that relative load-table paths are read from (the file's own, when read from one).
+    #[serde(skip)]
+    pub base_dir: Option<std::path::PathBuf>,
 }
 
 #[derive(Debug, thiserror::Error)]
@@ -102,6 +141,23 @@ impl Measurements {
         let m: Measurements = serde_path_to_error::deserialize(de).map_err(|e| MeasurementError::Json(describe_json_error(&e)))?;
         m.validate()?;
         Ok(m)
+    }
+
+    /// Reads a measurement file; its load tables are then found beside it.
+    pub fn from_file(path: &std::path::Path) -> Result<Measurements, MeasurementError> {
+        let text = std::fs::read_to_string(path).map_err(|e| MeasurementError::Json(format!("reading {}: {e}", path.display())))?;
+        let mut m = Measurements::from_json(&text)?;
+        m.base_dir = path.parent().map(|p| p.to_path_buf());
+        Ok(m)
+    }
+
+    /// Where a strain series' load table is.
+    pub fn loads_path(&self, s: &StrainObservation) -> std::path::PathBuf {
+        let p = std::path::Path::new(&s.loads);
+        match &self.base_dir {
+            Some(d) if p.is_relative() => d.join(p),
+            _ => p.to_path_buf(),
+        }
     }
 
     fn validate(&self) -> Result<(), MeasurementError> {
@@ -154,6 +210,9 @@ impl Measurements {
             }
             if s.microstrain.iter().chain(&s.t_s).any(|v| !v.is_finite()) {
                 return Err(field(at("microstrain"), "values must be finite"));
+            }
+            if s.t_s.windows(2).any(|w| w[1] <= w[0]) {
+                return Err(field(at("t_s"), "must be strictly increasing"));
             }
             if !pos(s.sd_microstrain) {
                 return Err(field(at("sd_microstrain"), "must be positive"));

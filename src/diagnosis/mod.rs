@@ -14,6 +14,7 @@ pub mod frf_modal;
 pub mod leg;
 pub mod measurements;
 pub mod report;
+pub mod strain;
 pub mod tibia_model;
 
 use nalgebra::{DMatrix, DVector};
@@ -86,6 +87,9 @@ pub struct Observation {
     /// that could have been anywhere in that band (density 1/W) instead of by the Gaussian
     /// likelihood of a predicted one, so models are compared on the same data.
     pub extra_band_hz: Option<f64>,
+    /// For a strain sample: which gauge, component, instant and loads.
+    #[serde(skip)]
+    pub strain: Option<strain::StrainSample>,
 }
 
 impl Observation {
@@ -96,6 +100,7 @@ impl Observation {
             Quantity::Damping => format!("{} damping", self.label),
             Quantity::LogMagnitude => format!("{} ln|A|", self.label),
             Quantity::Phase => format!("{} phase", self.label),
+            Quantity::Strain => format!("{} at {:.3} s", self.label, self.strain.as_ref().map_or(f64::NAN, |s| s.t_s)),
         }
     }
 
@@ -373,7 +378,7 @@ pub struct ResidualEntry {
     #[serde(rename = "type")]
     pub label: String,
     pub quantity: Quantity,
-    /// Hz for a frequency, - for a damping ratio.
+    /// Hz for a frequency, - for a damping ratio, microstrain for a strain.
     pub measured: f64,
     pub model: f64,
     pub sd: f64,
@@ -381,6 +386,9 @@ pub struct ResidualEntry {
     /// (measured − model)/sd.
     pub z: f64,
     pub holdout: bool,
+    /// A strain sample's instant [s].
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub t_s: Option<f64>,
 }
 
 #[derive(Clone, Debug, Serialize)]
@@ -558,6 +566,7 @@ pub fn observations(problem: &Problem, data: &Measurements) -> Result<(Vec<Obser
             model_sd: 0.0,
             paired: f.label.is_none(),
             extra_band_hz: None,
+            strain: None,
         });
     }
     // FRF peaks, each FRF's holdout flag carried along.
@@ -621,6 +630,7 @@ pub fn observations(problem: &Problem, data: &Measurements) -> Result<(Vec<Obser
                         model_sd: 0.0,
                         paired: true,
                         extra_band_hz: Some(*band),
+                        strain: None,
                     });
                 }
                 continue;
@@ -656,6 +666,7 @@ pub fn observations(problem: &Problem, data: &Measurements) -> Result<(Vec<Obser
                 model_sd: 0.0,
                 paired: true,
                 extra_band_hz: None,
+            strain: None,
             });
             let z: Vec<(f64, f64)> = views.iter().filter_map(|v| v.0.damping).collect();
             if !z.is_empty() {
@@ -670,6 +681,7 @@ pub fn observations(problem: &Problem, data: &Measurements) -> Result<(Vec<Obser
                     model_sd: 0.0,
                     paired: true,
                     extra_band_hz: None,
+            strain: None,
                 });
             }
         }
@@ -1121,6 +1133,7 @@ pub(super) fn residual_entries(obs: &[Observation], pred: &[f64]) -> Vec<Residua
             mode_hz: o.mode_hz,
             z: (o.value - p) / o.sd,
             holdout: o.holdout,
+            t_s: o.strain.as_ref().map(|s| s.t_s),
         })
         .collect()
 }
@@ -1254,6 +1267,7 @@ mod tests {
                 model_sd: 0.0,
                 paired: false,
                 extra_band_hz: None,
+            strain: None,
             })
             .collect();
         for e in effects::LIBRARY {
@@ -1309,6 +1323,7 @@ mod tests {
             model_sd: 0.0,
             paired: true,
             extra_band_hz: extra,
+            strain: None,
         };
         let mut template: Vec<Observation> = [("FML-1", 420.0), ("FAP-1", 520.0), ("FML-2", 1150.0), ("FAP-2", 1400.0)]
             .iter()

@@ -21,7 +21,7 @@ pub fn summary(d: &Diagnosis) -> String {
     let _ = writeln!(s, "\nwhere: residuals of the calibrated base model (z = (measured - model)/sd)");
     let many = d.where_.residuals.len() > MAX_LISTED_RESIDUALS;
     if many {
-        let _ = writeln!(s, "  ({} FRF points; by group:)", d.where_.residuals.len());
+        let _ = writeln!(s, "  ({} observations; by group:)", d.where_.residuals.len());
     }
     for r in d.where_.residuals.iter().filter(|_| !many) {
         let (name, m, p) = match r.quantity {
@@ -29,6 +29,11 @@ pub fn summary(d: &Diagnosis) -> String {
             Quantity::Damping => (format!("{} zeta", r.label), format!("{:>11.4}", r.measured), format!("{:>8.4}", r.model)),
             Quantity::LogMagnitude => (format!("{} ln|A|", r.label), format!("{:>11.3}", r.measured), format!("{:>8.3}", r.model)),
             Quantity::Phase => (format!("{} arg A", r.label), format!("{:>11.3}", r.measured), format!("{:>8.3}", r.model)),
+            Quantity::Strain => (
+                format!("{} at {:.3} s", r.label, r.t_s.unwrap_or(f64::NAN)),
+                format!("{:>8.0} ue", r.measured),
+                format!("{:>8.0}", r.model),
+            ),
         };
         let _ = writeln!(s, "  {:<13} {m}  model {p}  z {:>+7.2}{}", name, r.z, if r.holdout { "  (held out)" } else { "" });
     }

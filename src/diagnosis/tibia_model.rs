@@ -15,7 +15,9 @@ use nalgebra::{DMatrix, DVector, Matrix3};
 
 use crate::beam_model::{BeamModel, ModelError, ModelOptions, PhysicsScales};
 use crate::eigen::{generalized_symmetric, EigenError};
+use crate::interface::{joint_ports, Port};
 use crate::material::{MaterialId, MaterialValues};
+use crate::recovery::{gauge_sites, GaugeSite};
 use crate::modes::{energy_fractions, Family};
 use crate::section::{cowper_shear_coefficient, StationSection};
 use crate::subject::{MaterialSection, Subject};
@@ -73,6 +75,10 @@ pub struct TibiaModel {
     fibula: BeamModel,
     /// The tibia at the base knobs, reused by every assembly that does not change them.
     base_tibia: std::sync::Arc<BeamModel>,
+    /// The subject's gauges (an error message if their torsion analysis failed) and joint
+    /// centres, for strain observations.
+    pub gauges: Result<Vec<GaugeSite>, String>,
+    pub ports: Vec<Port>,
 }
 
 /// Assembled matrices of one knob set.
@@ -113,7 +119,8 @@ impl TibiaModel {
         let options = ModelOptions { elements_per_segment, ..Default::default() };
         let base_tibia =
             std::sync::Arc::new(BeamModel::from_sections(sections.clone(), g_over_e, options).expect("the subject's sections build"));
-        TibiaModel { sections, g_over_e, poisson, elements_per_segment, sensor, fibula, base_tibia }
+        let gauges = gauge_sites(subject, &base_tibia).map_err(|e| e.to_string());
+        TibiaModel { sections, g_over_e, poisson, elements_per_segment, sensor, fibula, base_tibia, gauges, ports: joint_ports(subject) }
     }
 
     /// The tibia beam for the knobs that change its element matrices.
@@ -178,17 +185,22 @@ impl TibiaModel {
             let mf = &self.fibula.m_unit[0] * b[2];
             k.view_mut((nt, nt), (nf, nf)).copy_from(&kf);
             m.view_mut((nt, nt), (nf, nf)).copy_from(&mf);
-            // Transverse (x, z) springs between each fibula node and the tibia node nearest it.
+            // Transverse (x, z) springs between each fibula node and the tibia's axis at the
+            // same height (its two neighbouring nodes' translations interpolated linearly), so
+            // a rigid motion of both bones stretches no spring and the pair stays free-free.
             let tw = tributary_lengths(&self.fibula.node_y);
+            let ty = &tibia.node_y;
             for (j, &yf) in self.fibula.node_y.iter().enumerate() {
-                let it = (0..nodes).min_by(|&a, &c| (tibia.node_y[a] - yf).abs().total_cmp(&(tibia.node_y[c] - yf).abs())).unwrap();
+                let a = ty.partition_point(|&y| y <= yf).clamp(1, nodes - 1) - 1;
+                let w = ((yf - ty[a]) / (ty[a + 1] - ty[a])).clamp(0.0, 1.0);
                 let s = kl * tw[j];
                 for d in [0, 2] {
-                    let (a, c) = (6 * it + d, nt + 6 * j + d);
-                    k[(a, a)] += s;
-                    k[(c, c)] += s;
-                    k[(a, c)] -= s;
-                    k[(c, a)] -= s;
+                    let g = [(6 * a + d, -(1.0 - w)), (6 * (a + 1) + d, -w), (nt + 6 * j + d, 1.0)];
+                    for &(r, gr) in &g {
+                        for &(c, gc) in &g {
+                            k[(r, c)] += s * gr * gc;
+                        }
+                    }
                 }
             }
         }
@@ -221,6 +233,38 @@ impl TibiaModel {
             }
         }
         Ok(System { k, m, tibia, values, k_bone })
+    }
+
+    /// Zero-energy motions of an assembly without supports, as columns: the six rigid motions
+    /// of everything together and, with a fibula, its axial slide and its spin about its own
+    /// axis, which the transverse ligament springs do not hold.
+    pub fn zero_energy_modes(&self, sys: &System, kn: &Knobs) -> DMatrix<f64> {
+        let nt = sys.tibia.ndof();
+        let nf = if kn.ligament.is_some() { self.fibula.ndof() } else { 0 };
+        let n = sys.k.nrows();
+        let extra = if nf > 0 { 2 } else { 0 };
+        let mut z = DMatrix::zeros(n, 6 + extra);
+        let rt = sys.tibia.rigid_body_modes();
+        z.view_mut((0, 0), (nt, 6)).copy_from(&rt);
+        if nf > 0 {
+            let rf = self.fibula.rigid_body_modes();
+            z.view_mut((nt, 0), (nf, 6)).copy_from(&rf);
+            for (c, k) in [(6, 1), (7, 4)] {
+                z.view_mut((nt, c), (nf, 1)).copy_from(&rf.column(k));
+            }
+        }
+        if let (Some(_), Some((station, r))) = (kn.sensor, self.sensor) {
+            let d = 6 * sys.tibia.station_node(station);
+            for c in 0..6 {
+                let th = [rt[(d + 3, c)], rt[(d + 4, c)], rt[(d + 5, c)]];
+                // u + θ × r
+                let cross = [th[1] * r[2] - th[2] * r[1], th[2] * r[0] - th[0] * r[2], th[0] * r[1] - th[1] * r[0]];
+                for k in 0..3 {
+                    z[(nt + nf + k, c)] = rt[(d + k, c)] + cross[k];
+                }
+            }
+        }
+        z
     }
 
     /// Cancellous volume [m³] of the distal and proximal fifths.
@@ -306,8 +350,8 @@ impl System {
 /// Label prefix of modes whose strain energy is mostly outside the tibia (`S-1`, ...).
 pub const SUPPORT_PREFIX: &str = "S-";
 
-/// Which quantity an observation measures: a modal one (the tibia), or one point of an FRF
-/// (the leg, whose viscoelastic flesh has no real modes to extract).
+/// Which quantity an observation measures: a modal one (the tibia), one point of an FRF
+/// (the leg, whose viscoelastic flesh has no real modes to extract), or a gauge's strain.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Quantity {
@@ -319,6 +363,8 @@ pub enum Quantity {
     LogMagnitude,
     /// arg A of an accelerance at one frequency [rad].
     Phase,
+    /// A gauge's strain at one instant of a load history [microstrain].
+    Strain,
 }
 
 /// Constant-Q dispersion of bone: each mode sees E at its own frequency,
@@ -343,7 +389,7 @@ pub fn observe(q: Quantity, f: f64, kn: &Knobs) -> f64 {
     match q {
         Quantity::Frequency => fp * (1.0 - z * z).max(1e-12).sqrt(),
         Quantity::Damping => z,
-        Quantity::LogMagnitude | Quantity::Phase => f64::NAN,
+        Quantity::LogMagnitude | Quantity::Phase | Quantity::Strain => f64::NAN,
     }
 }
 
