@@ -6,7 +6,7 @@
 //! withheld and the diagnosis is scored. Never the inverse crime: the truth is never the model
 //! being fitted.
 //!
-//! Two kinds of data:
+//! Three kinds of data for the tibia (and `leg_frf` for the leg, [`run_leg`]):
 //! - `frequencies`: seed 000's seven measured modes with their sd (fitted), and the four modes
 //!   the seed saw as uncertain peaks (T-2, L-1, FML-4, FAP-4) at 1 % sd, held out;
 //! - `frf`: the free-free tibia's accelerance driven obliquely at the anteromedial mid-shaft
@@ -14,7 +14,10 @@
 //!   2 % log-magnitude noise at 1×, 100–2800 Hz fitted and 2600–4500 Hz held out (the bands
 //!   overlap so a mode near 2.8 kHz is read whole); the truth's modal damping is drawn in seed
 //!   000's 1.7–2.5 %. The diagnosis sees only the FRFs and extracts their peaks' frequencies and
-//!   damping ratios itself.
+//!   damping ratios itself;
+//! - `strains`: every gauge's axial strain (and the rosette's shear strain) under the bundled
+//!   OpenSim walk's joint loads every 20 ms, 10 µε noise at 1×, the last quarter in time
+//!   (1.625–1.98 s) held out.
 
 use std::collections::BTreeMap;
 
@@ -27,11 +30,12 @@ use serde::Serialize;
 
 use super::effects::{Effect, Knobs, LIBRARY};
 use super::frf_modal::{accelerance, point_weights};
-use super::measurements::{FrequencyObservation, FrfObservation, Measurements};
+use super::measurements::{FrequencyObservation, FrfObservation, Measurements, StrainComponent, StrainObservation};
+use super::strain;
 use super::tibia_model::{observe, Quantity, TibiaModel};
 use super::{candidate, diagnose, observations, DiagnoseOptions, DiagnosisError, Observation, Problem};
 use crate::section::StationSection;
-use crate::subject::Subject;
+use crate::subject::{GaugeKind, Subject};
 
 /// Fitted observables and their 1× sd [Hz] (seed 000 table 1).
 pub const FITTED: [(&str, f64); 7] =
@@ -54,7 +58,15 @@ pub enum DataKind {
     /// FRFs of seed 001's viscoelastic leg (`diagnose --model leg`), run 6's laws and springs.
     #[serde(rename = "leg_frf")]
     LegFrf,
+    /// Gauge strains under the bundled OpenSim walk's joint loads.
+    Strains,
 }
+
+/// Strain bench: samples every 20 ms (seed 002's capture rate) over the bundled walk, the last
+/// quarter in time held out; gauge noise at 1× [microstrain].
+const STRAIN_STEP_S: f64 = 0.02;
+const STRAIN_HELD_OUT_FROM_S: f64 = 1.625;
+const STRAIN_SD_MICROSTRAIN: f64 = 10.0;
 
 #[derive(Clone, Debug)]
 pub struct BenchSettings {
@@ -185,6 +197,42 @@ pub fn measure(
     match kind {
         // the leg's measurements are made by its own model (run_leg)
         DataKind::LegFrf => None,
+        DataKind::Strains => {
+            // every gauge's axial strain, and the rosette's shear too, fitted and held-out parts
+            let t: Vec<f64> = (0..=74).map(|i| (50.0 + 100.0 * STRAIN_STEP_S * i as f64) / 100.0).collect();
+            let mut template = Measurements::default();
+            for g in &subject.gauges {
+                let components: &[StrainComponent] = match g.kind {
+                    GaugeKind::Rosette => &[StrainComponent::Axial, StrainComponent::Shear],
+                    GaugeKind::Axial => &[StrainComponent::Axial],
+                };
+                for &component in components {
+                    for hold in [false, true] {
+                        let t_s: Vec<f64> = t.iter().copied().filter(|&x| (x >= STRAIN_HELD_OUT_FROM_S) == hold).collect();
+                        template.strains.push(StrainObservation {
+                            gauge: g.name.clone(),
+                            component,
+                            microstrain: vec![0.0; t_s.len()],
+                            t_s,
+                            sd_microstrain: STRAIN_SD_MICROSTRAIN * noise,
+                            loads: strain::GAIT2392.into(),
+                            frame: crate::loads::LoadFrame::OpensimTibia,
+                            holdout: Some(hold),
+                        });
+                    }
+                }
+            }
+            let samples = strain::observations(subject, &template).ok()?;
+            let infl = strain::influence(model, b, kn).ok()?;
+            let mut next = samples.iter();
+            for s in &mut template.strains {
+                for v in &mut s.microstrain {
+                    let truth = strain::predict(&infl, next.next()?.strain.as_ref()?);
+                    *v = truth + Normal::new(0.0, s.sd_microstrain).unwrap().sample(rng);
+                }
+            }
+            Some(template)
+        }
         DataKind::Frequencies => {
             let modes = sys.modes(6000.0).ok()?;
             let f: Vec<f64> = labels()

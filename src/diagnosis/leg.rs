@@ -704,7 +704,7 @@ pub fn diagnose(
     let how_far = how_far(&data.obs, &ranking, &verdict);
     let where_ = where_report(problem, &data, &ranking[ranking.iter().position(|r| r.effect == "none").unwrap()].predicted, &base)?;
     Ok(Diagnosis {
-        data: "frf",
+        data: "frf".into(),
         model: "leg",
         holdout,
         where_,

@@ -139,6 +139,8 @@ struct CandidateForward<'a> {
     damping: bool,
     free_materials: Vec<usize>,
     params: Vec<Parameter>,
+    /// Per target: the strain sample it is, if it is one.
+    samples: Vec<Option<strain::StrainSample>>,
     cache: std::cell::RefCell<Option<(Vec<f64>, std::rc::Rc<Evaluation>)>>,
 }
 
@@ -175,22 +177,38 @@ impl CandidateForward<'_> {
             }
         }
         let (b, kn) = self.split(theta);
-        let sys = self.problem.model.assemble(b, &kn)?;
-        let all = sys.modes(self.f_max_hz)?;
+        let modal = self.samples.iter().any(Option::is_none);
+        let all = if modal { self.problem.model.assemble(b, &kn)?.modes(self.f_max_hz)? } else { Vec::new() };
         // A fitted label must exist; a held-out one may vanish (e.g. T-2 mixing with FAP-3 as
         // it crosses it) without blocking the fit, which never sees it.
-        let modes: Vec<Option<tibia_model::LabelledMode>> =
-            self.targets.iter().map(|(l, _)| all.iter().find(|m| &m.label == l).cloned()).collect();
-        if let Some(&r) = self.rows.iter().find(|&&r| modes[r].is_none()) {
+        let modes: Vec<Option<tibia_model::LabelledMode>> = self
+            .targets
+            .iter()
+            .zip(&self.samples)
+            .map(|((l, _), s)| if s.is_some() { None } else { all.iter().find(|m| &m.label == l).cloned() })
+            .collect();
+        if let Some(&r) = self.rows.iter().find(|&&r| modes[r].is_none() && self.samples[r].is_none()) {
             return Err(TibiaModelError::MissingMode(self.targets[r].0.clone()));
         }
+        let strains = self.strain_predictions(b, &kn)?;
         let f = DVector::from_iterator(
             modes.len(),
-            modes.iter().zip(&self.targets).map(|(m, (_, q))| m.as_ref().map_or(f64::NAN, |m| observe(*q, m.f_hz, &kn))),
+            modes.iter().zip(&self.targets).zip(strains).map(|((m, (_, q)), e)| {
+                e.unwrap_or_else(|| m.as_ref().map_or(f64::NAN, |m| observe(*q, m.f_hz, &kn)))
+            }),
         );
         let ev = std::rc::Rc::new(Evaluation { f, modes });
         *self.cache.borrow_mut() = Some((theta.to_vec(), ev.clone()));
         Ok(ev)
+    }
+
+    /// Each target's strain prediction (None for a modal one).
+    fn strain_predictions(&self, b: [f64; 5], kn: &Knobs) -> Result<Vec<Option<f64>>, TibiaModelError> {
+        if self.samples.iter().all(Option::is_none) {
+            return Ok(vec![None; self.samples.len()]);
+        }
+        let infl = strain::influence(self.problem.model, b, kn)?;
+        Ok(self.samples.iter().map(|s| s.as_ref().map(|s| strain::predict(&infl, s))).collect())
     }
 
     /// Jacobian of every observation.
@@ -245,6 +263,26 @@ impl CandidateForward<'_> {
                 let q = self.targets[i].1;
                 let post = (observe(q, m.f_hz, &ku) - observe(q, m.f_hz, &kd)) / width;
                 j[(i, c)] = observe_df(q, m.f_hz, &kn0) * df + post;
+            }
+        }
+        // Strains: central differences of full re-solves (one-sided at a bound), step 1e-3
+        // prior sd; the strains are smooth in every parameter, so the error is ~1e-6.
+        if self.samples.iter().any(Option::is_some) {
+            for (c, p) in self.params.iter().enumerate() {
+                let h = 1e-3 * p.sd;
+                let (up, dn) = ((theta[c] + h).min(p.hi), (theta[c] - h).max(p.lo));
+                let mut tu = theta.to_vec();
+                let mut td = theta.to_vec();
+                tu[c] = up;
+                td[c] = dn;
+                let (bu, ku) = self.split(&tu);
+                let (bd, kd) = self.split(&td);
+                let (eu, ed) = (self.strain_predictions(bu, &ku)?, self.strain_predictions(bd, &kd)?);
+                for (i, (a, b)) in eu.iter().zip(&ed).enumerate() {
+                    if let (Some(a), Some(b)) = (a, b) {
+                        j[(i, c)] = (a - b) / (up - dn);
+                    }
+                }
             }
         }
         Ok(j)
@@ -472,7 +510,7 @@ pub struct Holdout {
 
 #[derive(Clone, Debug, Serialize)]
 pub struct Diagnosis {
-    pub data: &'static str,
+    pub data: String,
     pub model: &'static str,
     pub holdout: Holdout,
     #[serde(rename = "where")]
@@ -524,11 +562,7 @@ pub fn select_effects(names: Option<&[String]>) -> Result<Vec<&'static Effect>, 
 /// or unlabelled frequency is paired with the base model's nearest mode once a global
 /// frequency scale (what recalibrating E and ρ would do) is divided out.
 pub fn observations(problem: &Problem, data: &Measurements) -> Result<(Vec<Observation>, Holdout), DiagnosisError> {
-    if !data.strains.is_empty() {
-        return Err(DiagnosisError::Unsupported(
-            "strain time series are read and validated but not yet modelled by the diagnosis (frequencies and FRFs are)".into(),
-        ));
-    }
+    let strains = strain::observations(problem.subject, data)?;
     let mut obs: Vec<Observation> = Vec::new();
     let needs_pairing = !data.frfs.is_empty() || data.frequencies.iter().any(|f| f.label.is_none());
     let top_hz = data.frequencies.iter().map(|f| f.f_hz).chain(data.frfs.iter().flat_map(|r| r.f_hz.last().copied())).fold(0.0, f64::max);
@@ -686,10 +720,13 @@ pub fn observations(problem: &Problem, data: &Measurements) -> Result<(Vec<Obser
             }
         }
     }
-    if obs.is_empty() {
+    if obs.is_empty() && strains.is_empty() {
         return Err(DiagnosisError::Data("no observation to diagnose (no frequencies, and no peak found in the FRFs)".into()));
     }
-    let flagged = data.frequencies.iter().any(|f| f.holdout.is_some()) || data.frfs.iter().any(|r| r.holdout.is_some());
+    let mut strains = strains;
+    let flagged = data.frequencies.iter().any(|f| f.holdout.is_some())
+        || data.frfs.iter().any(|r| r.holdout.is_some())
+        || data.strains.iter().any(|r| r.holdout.is_some());
     let chosen_by = if flagged {
         "flags"
     } else {
@@ -701,26 +738,73 @@ pub fn observations(problem: &Problem, data: &Measurements) -> Result<(Vec<Obser
             }
         }
         let n_hold = ((modes.len() as f64 * AUTO_HOLDOUT_FRACTION).round() as usize).max(1);
-        if modes.len() < n_hold + 3 {
+        if modes.len() < n_hold + 3 && strains.is_empty() {
             return Err(DiagnosisError::Data(format!("{} observed modes are too few to hold any out (need at least 4)", modes.len())));
         }
-        modes.sort_by(|a, b| b.1.total_cmp(&a.1));
-        for o in &mut obs {
-            o.holdout = modes[..n_hold].iter().any(|m| m.0 == o.label);
+        if modes.len() >= n_hold + 3 {
+            modes.sort_by(|a, b| b.1.total_cmp(&a.1));
+            for o in &mut obs {
+                o.holdout = modes[..n_hold].iter().any(|m| m.0 == o.label);
+            }
+        }
+        // and the last quarter of each strain series, in time
+        let mut series: Vec<&str> = strains.iter().map(|o| o.label.as_str()).collect();
+        series.dedup();
+        let series: Vec<String> = series.into_iter().map(String::from).collect();
+        for label in series {
+            let mut t: Vec<f64> = strains.iter().filter(|o| o.label == label).filter_map(|o| o.strain.as_ref().map(|s| s.t_s)).collect();
+            t.sort_by(f64::total_cmp);
+            let n_hold = ((t.len() as f64 * AUTO_HOLDOUT_FRACTION).round() as usize).max(1);
+            let from = t[t.len().saturating_sub(n_hold)];
+            for o in strains.iter_mut().filter(|o| o.label == label) {
+                o.holdout = o.strain.as_ref().is_some_and(|s| s.t_s >= from) && t.len() > n_hold;
+            }
         }
         "auto"
     };
-    if obs.iter().filter(|o| !o.holdout).count() < 2 {
+    // extra peaks after the modes: never part of the automatic split, held out only by their
+    // FRF's flag; then the strain samples
+    obs.extend(extra);
+    obs.extend(strains);
+    if obs.iter().filter(|o| !o.holdout && !o.unmatched()).count() < 2 {
         return Err(DiagnosisError::Data("fewer than 2 observations left to fit".into()));
     }
-    // extra peaks last: never part of the automatic split, held out only by their FRF's flag
-    obs.extend(extra);
     let holdout = Holdout {
         chosen_by,
-        observations: obs.iter().filter(|o| o.holdout).map(|o| o.name()).collect(),
+        observations: held_out_names(&obs),
         unpaired_peaks_hz: unpaired_peaks,
     };
     Ok((obs, holdout))
+}
+
+/// Names of the held-out observations; a strain series' held-out samples as one entry,
+/// `gauge component at t0-t1 s (n samples)`.
+fn held_out_names(obs: &[Observation]) -> Vec<String> {
+    let mut out: Vec<String> = Vec::new();
+    let mut run: Option<(&str, f64, f64, usize)> = None;
+    let flush = |run: &mut Option<(&str, f64, f64, usize)>, out: &mut Vec<String>| {
+        if let Some((l, a, b, n)) = run.take() {
+            out.push(format!("{l} at {a:.3}-{b:.3} s ({n} samples)"));
+        }
+    };
+    for o in obs.iter().filter(|o| o.holdout) {
+        match (&o.strain, run.as_mut()) {
+            (Some(s), Some(r)) if r.0 == o.label => {
+                r.2 = s.t_s;
+                r.3 += 1;
+            }
+            (Some(s), _) => {
+                flush(&mut run, &mut out);
+                run = Some((&o.label, s.t_s, s.t_s, 1));
+            }
+            (None, _) => {
+                flush(&mut run, &mut out);
+                out.push(o.name());
+            }
+        }
+    }
+    flush(&mut run, &mut out);
+    out
 }
 
 fn candidate<'a>(
@@ -767,6 +851,7 @@ fn candidate<'a>(
         damping,
         free_materials: free,
         params,
+        samples: obs.iter().map(|o| o.strain.clone()).collect(),
         cache: Default::default(),
     }
 }
@@ -952,7 +1037,11 @@ fn gap(obs: &[&Observation], before: &[f64], after: &[f64]) -> Gap {
     let n = obs.len();
     let chi = |p: &[f64]| obs.iter().zip(p).map(|(o, p)| ((o.value - p) / o.sd).powi(2)).sum::<f64>() / n as f64;
     // relative error of the frequencies (tibia) or of |A| (leg FRF points: ln|A| differences,
-    // relative to first order); a damping ratio's or phase's relative error is another scale
+    // relative to first order), and strain errors relative to the RMS measured strain (a
+    // sample's own value crosses zero); a damping ratio's or phase's relative error is
+    // another scale
+    let strains: Vec<f64> = obs.iter().filter(|o| o.quantity == Quantity::Strain).map(|o| o.value * o.value).collect();
+    let strain_rms = (strains.iter().sum::<f64>() / strains.len().max(1) as f64).sqrt();
     let rms = |p: &[f64]| {
         let e: Vec<f64> = obs
             .iter()
@@ -960,6 +1049,7 @@ fn gap(obs: &[&Observation], before: &[f64], after: &[f64]) -> Gap {
             .filter_map(|(o, p)| match o.quantity {
                 Quantity::Frequency => Some(((p - o.value) / o.value).powi(2)),
                 Quantity::LogMagnitude => Some((p - o.value).exp_m1().powi(2)),
+                Quantity::Strain if strain_rms > 0.0 => Some(((p - o.value) / strain_rms).powi(2)),
                 _ => None,
             })
             .collect();
@@ -976,7 +1066,7 @@ fn gap(obs: &[&Observation], before: &[f64], after: &[f64]) -> Gap {
     }
 }
 
-/// Adds the base model's own discretisation error to each frequency's sd, in quadrature:
+/// Adds the base model's own discretisation error to each frequency's and strain's sd, in quadrature:
 /// 4/3 of the change when the mesh is halved (Richardson, the element converging as h²).
 /// FRF peaks are located to a few 1e-4; a model whose mesh error is larger would otherwise
 /// be judged wrong for its mesh, not its physics.
@@ -991,6 +1081,17 @@ fn add_discretisation_error(problem: &Problem, obs: &mut [Observation]) -> Resul
             let e = 4.0 / 3.0 * (c.f_hz - f.f_hz).abs() * o.value / c.f_hz;
             o.model_sd = e;
             o.sd = o.sd.hypot(e);
+        }
+    }
+    // strains likewise, sample by sample
+    if obs.iter().any(|o| o.strain.is_some()) {
+        let (ic, ifine) = (strain::influence(problem.model, b, &problem.base)?, strain::influence(&finer, b, &problem.base)?);
+        for o in obs.iter_mut() {
+            if let Some(s) = &o.strain {
+                let e = 4.0 / 3.0 * (strain::predict(&ic, s) - strain::predict(&ifine, s)).abs();
+                o.model_sd = e;
+                o.sd = o.sd.hypot(e);
+            }
         }
     }
     Ok(())
@@ -1104,11 +1205,12 @@ pub fn diagnose(
     }
     let how_far = how_far(&obs, &ranking, &verdict);
     let where_ = where_report(problem, &fits[0].obs, &base_pred, &fits[0].fit.clone().unwrap_or(base))?;
-    let data_kind = match (obs.iter().any(|o| o.quantity == Quantity::Damping) || !data.frfs.is_empty(), !data.frequencies.is_empty()) {
-        (true, true) => "frequencies+frf",
-        (true, false) => "frf",
-        _ => "frequencies",
-    };
+    let kinds: Vec<&str> = [(!data.frequencies.is_empty(), "frequencies"), (!data.frfs.is_empty(), "frf"), (!data.strains.is_empty(), "strains")]
+        .iter()
+        .filter(|k| k.0)
+        .map(|k| k.1)
+        .collect();
+    let data_kind = kinds.join("+");
     Ok(Diagnosis {
         data: data_kind,
         model: "tibia",
@@ -1163,7 +1265,9 @@ pub(super) fn single_amplitude_fit<'a>(jz: &'a DMatrix<f64>, r: &'a DVector<f64>
     move |s: DVector<f64>| {
         let js = jz.transpose() * &s;
         let schur = s.norm_squared() - js.dot(&(&h_inv * &js));
-        if schur <= 1e-12 * s.norm_squared().max(1e-300) {
+        // nothing to fit: a signature the data cannot see (a 100 % change moving the whitened
+        // predictions by less than 1e-3 in all), or one the global parameters already carry
+        if schur <= 1e-12 * s.norm_squared().max(1e-300) || schur < 1e-6 {
             return (0.0, 0.0);
         }
         let sr = s.dot(r);
@@ -1183,11 +1287,23 @@ fn where_report(problem: &Problem, obs: &[Observation], pred: &[f64], base: &Fit
     }
     for (lo, hi) in BANDS {
         let name = if hi.is_finite() { format!("band {lo:.0}-{hi:.0} Hz") } else { format!("band above {lo:.0} Hz") };
-        push(name, residuals.iter().filter(|r| r.mode_hz >= lo && r.mode_hz < hi).collect());
+        push(name, residuals.iter().filter(|r| r.quantity != Quantity::Strain && r.mode_hz >= lo && r.mode_hz < hi).collect());
     }
     if obs.iter().any(|o| o.quantity == Quantity::Damping) {
         push("frequencies".into(), residuals.iter().filter(|r| r.quantity == Quantity::Frequency).collect());
         push("damping ratios".into(), residuals.iter().filter(|r| r.quantity == Quantity::Damping).collect());
+    }
+    // strains by gauge (and component) and by gait phase
+    let mut series: Vec<&str> = obs.iter().filter(|o| o.strain.is_some()).map(|o| o.label.as_str()).collect();
+    series.dedup();
+    for label in series {
+        push(format!("gauge {label}"), residuals.iter().zip(obs).filter(|(_, o)| o.strain.is_some() && o.label == label).map(|(r, _)| r).collect());
+    }
+    for phase in strain::PHASES {
+        push(
+            format!("gait phase {phase}"),
+            residuals.iter().zip(obs).filter(|(_, o)| o.strain.as_ref().is_some_and(|s| s.phase == phase)).map(|(r, _)| r).collect(),
+        );
     }
     push("fitted".into(), residuals.iter().filter(|r| !r.holdout).collect());
     push("held out".into(), residuals.iter().filter(|r| r.holdout).collect());
@@ -1202,7 +1318,29 @@ fn where_report(problem: &Problem, obs: &[Observation], pred: &[f64], base: &Fit
     let sys = problem.model.assemble(b, &kn)?;
     let ev = cf.evaluate(&base.theta)?;
     let paired: Vec<&tibia_model::LabelledMode> = ev.modes.iter().flatten().collect();
-    let (sk, sm) = region_sensitivities(&sys, &paired);
+    let (mk, mm) = region_sensitivities(&sys, &paired);
+    let samples: Vec<&strain::StrainSample> = fitted.iter().filter_map(|o| o.strain.as_ref()).collect();
+    let (ek, em) = if samples.is_empty() {
+        (Vec::new(), Vec::new())
+    } else {
+        strain::region_sensitivities(problem.model, b, &kn, &samples)?
+    };
+    // each fitted row's sensitivities [region], whitened: a mode's through its frequency, a
+    // strain sample's directly
+    let (mut sk, mut sm) = (Vec::new(), Vec::new());
+    let (mut next_mode, mut next_sample) = (0, 0);
+    for o in &fitted {
+        if o.strain.is_some() {
+            sk.push(ek[next_sample].iter().map(|v| v / o.sd).collect::<Vec<f64>>());
+            sm.push(em[next_sample].iter().map(|v| v / o.sd).collect::<Vec<f64>>());
+            next_sample += 1;
+        } else {
+            let d = observe_df(o.quantity, paired[next_mode].f_hz, &kn) / o.sd;
+            sk.push(mk[next_mode].iter().map(|v| v * d).collect());
+            sm.push(mm[next_mode].iter().map(|v| v * d).collect());
+            next_mode += 1;
+        }
+    }
     let jac = cf.full_jacobian(&base.theta)?;
     let n = fitted.len();
     // Whitened Jacobian in prior-sd units: the materials' prior is then the identity.
@@ -1213,14 +1351,8 @@ fn where_report(problem: &Problem, obs: &[Observation], pred: &[f64], base: &Fit
         .iter()
         .enumerate()
         .map(|(k, &(name, a, b))| {
-            let (ks, kx) = fit1(DVector::from_iterator(
-                n,
-                (0..n).map(|i| sk[i][k] * observe_df(fitted[i].quantity, paired[i].f_hz, &kn) / fitted[i].sd),
-            ));
-            let (ms, mx) = fit1(DVector::from_iterator(
-                n,
-                (0..n).map(|i| sm[i][k] * observe_df(fitted[i].quantity, paired[i].f_hz, &kn) / fitted[i].sd),
-            ));
+            let (ks, kx) = fit1(DVector::from_iterator(n, (0..n).map(|i| sk[i][k])));
+            let (ms, mx) = fit1(DVector::from_iterator(n, (0..n).map(|i| sm[i][k])));
             RegionEntry {
                 region: name,
                 from_fraction: a,

@@ -19,20 +19,28 @@
 
 use nalgebra::DMatrix;
 
-use crate::loads::LoadTable;
+use crate::loads::{LoadFrame, LoadTable};
 use crate::recovery::Rosette;
 use crate::reduced_model::input_names;
 use crate::subject::{GaugeKind, Subject};
 
 use super::effects::Knobs;
 use super::measurements::{MeasurementError, Measurements, StrainComponent};
-use super::tibia_model::{TibiaModel, TibiaModelError, DISPERSION_REFERENCE_HZ};
+use super::tibia_model::{region_matrices, System, TibiaModel, TibiaModelError, DISPERSION_REFERENCE_HZ, REGIONS};
 use super::{DiagnosisError, Observation, Quantity};
 
 /// The frequency bone is read at under gait loads: about one stride per second.
 pub const GAIT_HZ: f64 = 1.0;
 /// Knee force above which a sample is in stance, as a fraction of the table's largest.
 pub const STANCE_FRACTION: f64 = 0.25;
+
+/// Load-table name of the bundled OpenSim walk (`examples/data/gait2392_walk_tibia_r_joint_loads.csv`,
+/// `frame: opensim-tibia`), usable as a strain series' `loads` without a file.
+pub const GAIT2392: &str = "gait2392";
+const GAIT2392_CSV: &str = include_str!("../../examples/data/gait2392_walk_tibia_r_joint_loads.csv");
+
+/// The gait phases of [`gait_phases`], in order.
+pub const PHASES: [&str; 4] = ["stance, early", "stance, mid", "stance, late", "swing"];
 
 /// One sample of a strain series.
 #[derive(Clone, Debug)]
@@ -73,13 +81,59 @@ pub fn predict(infl: &[GaugeInfluence], s: &StrainSample) -> f64 {
 
 /// The gauges' influence rows for material values `b` and knobs `kn`.
 pub fn influence(model: &TibiaModel, b: [f64; 5], kn: &Knobs) -> Result<Vec<GaugeInfluence>, TibiaModelError> {
-    let sites = model.gauges.as_ref().map_err(|e| TibiaModelError::Invalid(format!("gauges: {e}")))?;
-    let kn = Knobs { knee_support: 0.0, ankle_support: 0.0, ..*kn };
+    let (sys, kn) = strain_system(model, b, kn)?;
+    influence_of(model, &sys, &kn)
+}
+
+/// The assembly strains are solved on: no supports, bone at the stride frequency.
+fn strain_system(model: &TibiaModel, b: [f64; 5], kn: &Knobs) -> Result<(System, Knobs), TibiaModelError> {
+    // a ligament of no stiffness holds no fibula: leave it out rather than solve for its float
+    let ligament = kn.ligament.filter(|&k| k > 0.0);
+    let kn = Knobs { knee_support: 0.0, ankle_support: 0.0, ligament, ..*kn };
     let soften = (GAIT_HZ / DISPERSION_REFERENCE_HZ).powf(2.0 * kn.bone_loss_factor / std::f64::consts::PI);
     let mut bs = b;
     bs[0] *= soften;
     bs[1] *= soften;
-    let sys = model.assemble(bs, &kn)?;
+    Ok((model.assemble(bs, &kn)?, kn))
+}
+
+/// Per sample and region (distal to proximal): `∂ε/∂ln k_r` and `∂ε/∂ln m_r` [microstrain],
+/// region r's bone stiffness or tibia mass scaled ([`region_matrices`]), by central
+/// differences of the solve (step 1e-3; the strains are smooth in both).
+pub fn region_sensitivities(
+    model: &TibiaModel,
+    b: [f64; 5],
+    kn: &Knobs,
+    samples: &[&StrainSample],
+) -> Result<(Vec<Vec<f64>>, Vec<Vec<f64>>), TibiaModelError> {
+    let (sys, kn) = strain_system(model, b, kn)?;
+    let h = 1e-3;
+    let mut ks = vec![vec![0.0; REGIONS.len()]; samples.len()];
+    let mut ms = ks.clone();
+    for r in 0..REGIONS.len() {
+        let (dk, dm) = region_matrices(&sys, r);
+        for (stiffness, out) in [(true, &mut ks), (false, &mut ms)] {
+            let at = |sign: f64| {
+                let mut s = sys.clone();
+                if stiffness {
+                    s.k += &dk * (sign * h);
+                } else {
+                    s.m += &dm * (sign * h);
+                }
+                influence_of(model, &s, &kn)
+            };
+            let (up, dn) = (at(1.0)?, at(-1.0)?);
+            for (i, smp) in samples.iter().enumerate() {
+                out[i][r] = (predict(&up, smp) - predict(&dn, smp)) / (2.0 * h);
+            }
+        }
+    }
+    Ok((ks, ms))
+}
+
+/// The gauges' influence rows on an assembled strain system.
+fn influence_of(model: &TibiaModel, sys: &System, kn: &Knobs) -> Result<Vec<GaugeInfluence>, TibiaModelError> {
+    let sites = model.gauges.as_ref().map_err(|e| TibiaModelError::Invalid(format!("gauges: {e}")))?;
     let n = sys.k.nrows();
     // Loads of unit components at the joint centres, moved to their beam nodes.
     let attach = crate::interface::attach(&sys.tibia, &model.ports).map_err(|e| TibiaModelError::Invalid(e.to_string()))?;
@@ -100,16 +154,18 @@ pub fn influence(model: &TibiaModel, b: [f64; 5], kn: &Knobs) -> Result<Vec<Gaug
         }
     }
     // Inertia relief: with Z the zero-energy motions M-orthonormalised, the loads less their
-    // d'Alembert part, f − M Z Zᵀ f, are in balance, and (K + M Z Zᵀ M) u = that gives the
-    // deflection M-orthogonal to Z.
-    let z = model.zero_energy_modes(&sys, &kn);
+    // d'Alembert part, f − M Z Zᵀ f, are in balance, and (K + α M Z Zᵀ M) u = that gives the
+    // deflection M-orthogonal to Z for any α > 0; α brings the added term to K's scale.
+    let z = model.zero_energy_modes(sys, kn);
     let mz = &sys.m * &z;
     let gram = z.transpose() * &mz;
     let l = gram.cholesky().ok_or_else(|| TibiaModelError::Invalid("the body has no mass to relieve its loads".into()))?;
     let linv = l.l().try_inverse().ok_or_else(|| TibiaModelError::Invalid("singular rigid-body mass".into()))?;
     let mzn = mz * linv.transpose();
     let zn = z * linv.transpose();
-    let kreg = &sys.k + &mzn * mzn.transpose();
+    let mzzm = &mzn * mzn.transpose();
+    let alpha = sys.k.diagonal().max() / mzzm.diagonal().max();
+    let kreg = &sys.k + mzzm * alpha;
     let fe = &f - &mzn * (zn.transpose() * &f);
     let chol = kreg.cholesky().ok_or_else(|| TibiaModelError::Invalid("the free tibia's stiffness is not positive definite".into()))?;
     let u = chol.solve(&fe);
@@ -174,8 +230,12 @@ pub fn observations(subject: &Subject, data: &Measurements) -> Result<Vec<Observ
         if subject.gauges[gauge].kind == GaugeKind::Axial && s.component != StrainComponent::Axial {
             return Err(field(i, "component", format!("\"{}\" is an axial gauge: it reads axial strain only", s.gauge)).into());
         }
-        let path = data.loads_path(s);
-        let table = LoadTable::from_file(&path, s.frame, &inputs).map_err(|e| field(i, "loads", format!("{}: {e}", path.display())))?;
+        let table = if s.loads == GAIT2392 {
+            LoadTable::parse(GAIT2392_CSV, LoadFrame::OpensimTibia, &inputs).map_err(|e| field(i, "loads", e.to_string()))?
+        } else {
+            let path = data.loads_path(s);
+            LoadTable::from_file(&path, s.frame, &inputs).map_err(|e| field(i, "loads", format!("{}: {e}", path.display())))?
+        };
         let (t0, t1) = (table.time[0], table.time[table.time.len() - 1]);
         if let Some(t) = s.t_s.iter().find(|&&t| t < t0 || t > t1) {
             return Err(field(i, "t_s", format!("time {t} s is outside the load table's {t0}-{t1} s")).into());
@@ -224,7 +284,7 @@ mod tests {
         let b = [17e9, 1e9, 1900.0, 400.0, 1000.0];
         let kn = Knobs { ligament: Some(3e5), sensor: Some((0.005, 7.0)), ..Default::default() };
         let sys = model.assemble(b, &kn).unwrap();
-        let z = model.zero_energy_modes(&sys, &kn);
+        let z = model.zero_energy_modes(sys, kn);
         assert_eq!(z.ncols(), 8);
         let kz = &sys.k * &z;
         assert!(kz.norm() <= 1e-9 * sys.k.norm() * z.norm(), "{}", kz.norm() / (sys.k.norm() * z.norm()));

@@ -82,6 +82,7 @@ pub struct TibiaModel {
 }
 
 /// Assembled matrices of one knob set.
+#[derive(Clone)]
 pub struct System {
     pub k: DMatrix<f64>,
     pub m: DMatrix<f64>,
@@ -400,15 +401,58 @@ pub fn observe_df(q: Quantity, f: f64, kn: &Knobs) -> f64 {
     (observe(q, f + h, kn) - observe(q, f - h, kn)) / (2.0 * h)
 }
 
+/// Region of the where-map a height `yy` falls in, given the bone's end heights.
+fn region_of(yy: f64, y0: f64, y1: f64) -> usize {
+    REGIONS.iter().position(|&(_, a, b)| (yy - y0) / (y1 - y0) <= b + 1e-12 && (yy - y0) / (y1 - y0) >= a - 1e-12).unwrap_or(0)
+}
+
+/// The part of the assembly's bone stiffness that lies in region `r` (its elements), and the
+/// region's share of the tibia's mass, `½(D_r M + M D_r)` with `D_r` selecting its nodes (the
+/// shares sum to M): `∂K/∂ln k_r` and `∂M/∂ln m_r`.
+pub fn region_matrices(sys: &System, r: usize) -> (DMatrix<f64>, DMatrix<f64>) {
+    let n = sys.k.nrows();
+    let nt = sys.tibia.ndof();
+    let y = &sys.tibia.node_y;
+    let (y0, y1) = (y[0], y[y.len() - 1]);
+    let mut k = DMatrix::zeros(n, n);
+    for el in &sys.tibia.elements {
+        if region_of(0.5 * (y[el.nodes[0]] + y[el.nodes[1]]), y0, y1) != r {
+            continue;
+        }
+        let d0 = 6 * el.nodes[0];
+        for part in &el.parts {
+            let e = sys.values.e[part.material as usize];
+            let rot = crate::beam_model::local_axes(part.angle);
+            let mut t = nalgebra::SMatrix::<f64, 12, 12>::zeros();
+            for b in 0..4 {
+                t.fixed_view_mut::<3, 3>(3 * b, 3 * b).copy_from(&rot);
+            }
+            let kg = t.transpose() * part.stiffness.total() * t * e;
+            for a in 0..12 {
+                for c in 0..12 {
+                    k[(d0 + a, d0 + c)] += kg[(a, c)];
+                }
+            }
+        }
+    }
+    let mut m = DMatrix::zeros(n, n);
+    let inside: Vec<bool> = (0..nt).map(|i| region_of(y[i / 6], y0, y1) == r).collect();
+    for a in 0..nt {
+        for c in 0..nt {
+            let w = 0.5 * (f64::from(u8::from(inside[a])) + f64::from(u8::from(inside[c])));
+            m[(a, c)] = w * sys.m[(a, c)];
+        }
+    }
+    (k, m)
+}
+
 /// Region-wise sensitivities of mode frequencies: `∂f/∂ln k_r` (bone stiffness of region r
 /// scaled) and `∂f/∂ln m_r` (all tibia mass in region r scaled), `[mode][region]`.
 pub fn region_sensitivities(sys: &System, modes: &[&LabelledMode]) -> (Vec<Vec<f64>>, Vec<Vec<f64>>) {
     let nt = sys.tibia.ndof();
     let y = &sys.tibia.node_y;
     let (y0, y1) = (y[0], y[y.len() - 1]);
-    let region_of = |yy: f64| {
-        REGIONS.iter().position(|&(_, a, b)| (yy - y0) / (y1 - y0) <= b + 1e-12 && (yy - y0) / (y1 - y0) >= a - 1e-12).unwrap_or(0)
-    };
+    let region_of = |yy: f64| region_of(yy, y0, y1);
     let mut ks = Vec::new();
     let mut ms = Vec::new();
     for m in modes {
