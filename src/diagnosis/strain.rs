@@ -284,7 +284,7 @@ mod tests {
         let b = [17e9, 1e9, 1900.0, 400.0, 1000.0];
         let kn = Knobs { ligament: Some(3e5), sensor: Some((0.005, 7.0)), ..Default::default() };
         let sys = model.assemble(b, &kn).unwrap();
-        let z = model.zero_energy_modes(sys, kn);
+        let z = model.zero_energy_modes(&sys, &kn);
         assert_eq!(z.ncols(), 8);
         let kz = &sys.k * &z;
         assert!(kz.norm() <= 1e-9 * sys.k.norm() * z.norm(), "{}", kz.norm() / (sys.k.norm() * z.norm()));
