@@ -2,10 +2,10 @@
 //! gauges and samples under the bundled OpenSim walk (`loads: "gait2392"`), made by the
 //! default subject's tibia with two elements per station interval, material values drawn from
 //! their priors, the named effect (if any) at a magnitude drawn in its physiological range,
-//! and 10 µε noise. `examples/data/strains_flesh_mass.json` is
+//! and 10 µε noise. `examples/data/strains_fibula.json` is
 //!
 //! ```text
-//! cargo run --release --example strain_data -- flesh_mass 3 > examples/data/strains_flesh_mass.json
+//! cargo run --release --example strain_data -- interosseous_ligament 1 > examples/data/strains_fibula.json
 //! ```
 use rand::SeedableRng;
 use tibiafmu::diagnosis::bench::{draw_truth, measure, DataKind};

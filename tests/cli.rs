@@ -192,6 +192,42 @@ fn diagnose_json_and_report() {
 }
 
 #[test]
+fn diagnose_strains_under_the_bundled_walk() {
+    // The shipped synthetic strain data (examples/strain_data.rs: a fibula tied by a 4.1e5 N/m²
+    // ligament, truth mesh twice as fine, 10 µε noise, the last quarter of the walk held out).
+    let dir = tempfile::tempdir().unwrap();
+    let report = dir.path().join("report");
+    let data = concat!(env!("CARGO_MANIFEST_DIR"), "/examples/data/strains_fibula.json");
+    let v = json(&[
+        "diagnose",
+        "--data",
+        data,
+        "--effects",
+        "interosseous_ligament,flesh_added_mass,axis_twist",
+        "--report",
+        report.to_str().unwrap(),
+        "--json",
+    ]);
+    assert_eq!(v["data"], "strains");
+    assert_eq!(v["which"]["verdict"], "interosseous_ligament");
+    assert!(v["how_far"]["heldout"]["fraction_closed"].as_f64().unwrap() > 0.3, "{}", v["how_far"]);
+    let groups = v["where"]["groups"].as_array().unwrap();
+    for g in ["gauge anteromedial_midshaft shear", "gait phase swing", "gait phase stance, mid"] {
+        assert!(groups.iter().any(|x| x["group"] == g), "no group {g}");
+    }
+    assert!(v["where"]["residuals"][0]["t_s"].as_f64().is_some());
+    for f in ["report.md", "strains_anteromedial_midshaft_axial.svg", "regions.svg"] {
+        assert!(report.join(f).metadata().map(|m| m.len() > 100).unwrap_or(false), "{f} missing");
+    }
+    // a relative load table is read beside the measurement file; a missing one is named
+    let bad = dir.path().join("bad.json");
+    std::fs::write(&bad, std::fs::read_to_string(data).unwrap().replacen("\"gait2392\"", "\"walk.csv\"", 1)).unwrap();
+    let (code, _, err) = tibiafmu(&["diagnose", "--data", bad.to_str().unwrap()]);
+    assert_eq!(code, 1);
+    assert!(err.contains("strains[0].loads") && err.contains("walk.csv"), "{err}");
+}
+
+#[test]
 fn diagnose_the_leg_from_its_frfs() {
     // The shipped synthetic leg data (examples/leg_frf_data.rs: run 6's leg, ligament 30x
     // stiffer, finer truth mesh, 2 % noise), three candidates and one the leg cannot carry.

@@ -112,7 +112,7 @@ pub fn write(dir: &Path, subject: &str, d: &Diagnosis) -> Result<(), String> {
             &[("z".into(), res.iter().map(|r| r.z).collect())],
         )?;
     } else {
-        // FRF points (the leg): too many to label, so by group
+        // FRF points (the leg) or strain samples: too many to label, so by group
         let g = &d.where_.groups;
         bars_svg(
             &dir.join("residuals.svg"),
@@ -161,9 +161,29 @@ pub fn write(dir: &Path, subject: &str, d: &Diagnosis) -> Result<(), String> {
         &cats,
         &[("base model".into(), before), (format!("+ {}", h.effect), after)],
     )?;
+    // strain series over time: measured, base model, base + the effect of the how-far section
+    let after = rk.iter().find(|r| r.effect == h.effect).map(|r| &r.predicted);
+    let mut series: Vec<&str> = res.iter().filter(|r| r.quantity == Quantity::Strain).map(|r| r.label.as_str()).collect();
+    series.dedup();
+    let mut strain_plots = String::new();
+    for label in series {
+        let mut idx: Vec<usize> = (0..res.len()).filter(|&i| res[i].quantity == Quantity::Strain && res[i].label == label).collect();
+        idx.sort_by(|&a, &b| res[a].t_s.unwrap_or(0.0).total_cmp(&res[b].t_s.unwrap_or(0.0)));
+        let file = format!("strains_{}.svg", label.replace(' ', "_"));
+        let t: Vec<f64> = idx.iter().map(|&i| res[i].t_s.unwrap_or(f64::NAN)).collect();
+        let mut lines = vec![
+            ("measured".to_string(), idx.iter().map(|&i| res[i].measured).collect::<Vec<f64>>()),
+            ("base model".to_string(), idx.iter().map(|&i| res[i].model).collect()),
+        ];
+        if let Some(a) = after.filter(|a| a.len() == res.len()) {
+            lines.push((format!("+ {}", h.effect), idx.iter().map(|&i| a[i]).collect()));
+        }
+        crate::plot::strains_svg(&dir.join(&file), label, &t, &lines)?;
+        strain_plots.push_str(&format!("![{label}]({file})\n\n"));
+    }
     let md = format!(
         "# Gap diagnosis: {subject}\n\nData: {} ({} model). Verdict: **{}**.\n\n```\n{}```\n\n\
-         ![residuals](residuals.svg)\n\n![evidence](evidence.svg)\n\n![regions](regions.svg)\n\n![before/after](before_after.svg)\n",
+         ![residuals](residuals.svg)\n\n![evidence](evidence.svg)\n\n![regions](regions.svg)\n\n![before/after](before_after.svg)\n\n{strain_plots}",
         d.data,
         d.model,
         d.which.verdict,
