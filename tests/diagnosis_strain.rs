@@ -169,3 +169,30 @@ fn strain_series_errors_name_the_field() {
     assert_eq!(strain::observations(&s, &Measurements::from_json(base).unwrap()).unwrap().len(), 2);
 }
 
+
+#[test]
+fn frequencies_and_strains_diagnosed_together() {
+    // One truth measured both ways: seed 000's modes (bench layout) and the gauges through the
+    // walk. The fit carries modal and strain rows in one forward model; bone viscoelasticity
+    // shows twice, as dispersion in the modes and as a softer bone at the stride frequency.
+    let s = tibiafmu::default_subject::subject();
+    let beam = BeamModel::build(&s, Default::default()).unwrap();
+    let truth_model = TibiaModel::new(&s, beam.sections.clone(), 2);
+    let model = TibiaModel::new(&s, beam.sections, 1);
+    let b = s.materials.priors().map(|p| p.mean);
+    let truth = Knobs { bone_loss_factor: 0.06, ..Default::default() };
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+    let mut data = measure(&s, &truth_model, b, &truth, DataKind::Frequencies, 1.0, &mut rng).unwrap();
+    data.strains = measure(&s, &truth_model, b, &truth, DataKind::Strains, 1.0, &mut rng).unwrap().strains;
+    let problem = Problem { model: &model, subject: &s, base: Knobs::default() };
+    let effects: Vec<&'static effects::Effect> = effects::LIBRARY.iter().collect();
+    let d = diagnose(&problem, &data, &effects, &DiagnoseOptions { prior_width_check: false, ..Default::default() }).unwrap();
+    assert_eq!(d.data, "frequencies+strains");
+    assert_eq!(d.which.verdict, "bone_viscoelastic_damping", "{:?}", d.which.ranking.iter().map(|r| (&r.effect, r.log_evidence)).collect::<Vec<_>>());
+    let eta = d.which.ranking[0].parameters.last().unwrap();
+    assert!((eta.value - 0.06).abs() < 3.0 * eta.sd, "{} ± {}", eta.value, eta.sd);
+    // the where-report has both kinds of group and a region map over both kinds of row
+    assert!(d.where_.groups.iter().any(|g| g.group == "family FML"));
+    assert!(d.where_.groups.iter().any(|g| g.group == "gait phase swing"));
+    assert_eq!(d.where_.regions.len(), 5);
+}
