@@ -237,8 +237,8 @@ enum Command {
     Diagnose {
         #[command(flatten)]
         model: ModelArgs,
-        /// `tibia`: the beam model (natural frequencies, and FRFs through their peaks);
-        /// `leg`: seed 001's viscoelastic leg (FRFs, point by point).
+        /// `tibia`: the beam model (natural frequencies, FRFs through their peaks, strain series
+        /// under their joint loads); `leg`: seed 001's viscoelastic leg (FRFs, point by point).
         #[arg(long = "model", default_value = "tibia")]
         which: String,
         /// Measurement file (see README, "Gap diagnosis"), or `thomsen1990` for seed 000's table 1.
@@ -274,7 +274,8 @@ enum Command {
         /// Comma-separated effects to use as truths and candidates (default: the whole library).
         #[arg(long, value_delimiter = ',')]
         effects: Option<Vec<String>>,
-        /// Kinds of synthetic data: natural frequencies, FRFs, or both.
+        /// Kinds of synthetic data: natural frequencies, tibia FRFs, gauge strains under the
+        /// bundled walk, leg FRFs.
         #[arg(long, value_enum, value_delimiter = ',', default_value = "frequencies,frf")]
         data: Vec<tibiafmu::diagnosis::bench::DataKind>,
     },
