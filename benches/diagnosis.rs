@@ -2,7 +2,9 @@
 //! small withheld-effect bench, each as a ratio against one calibration of the base model in
 //! the same process (the fit every candidate repeats); and of one leg diagnosis
 //! (`--model leg`, the shipped synthetic FRFs) against one unreduced FRF sweep of the leg at
-//! the same points. Run: `cargo bench --bench diagnosis`.
+//! the same points; and of one strain diagnosis (the shipped synthetic walk strains) and a
+//! one-replicate strain bench against one strain solve (the 12-load influence rows).
+//! Run: `cargo bench --bench diagnosis` (`-- strains`: the strain part only).
 
 use std::time::Instant;
 
@@ -21,6 +23,10 @@ fn seconds(f: impl FnOnce()) -> f64 {
 }
 
 fn main() {
+    if std::env::args().any(|a| a == "strains") {
+        strains(&default_subject::subject());
+        return;
+    }
     let table = include_str!("../examples/data/thomsen1990_measured.json");
     let s = default_subject::subject();
     let model = BeamModel::build(&s, ModelOptions::default()).unwrap();
@@ -41,6 +47,24 @@ fn main() {
         let b = seconds(|| drop(bench::run(&s, &model.sections, &settings).unwrap()));
         println!("diagnose-bench {kind:?}, 1 replicate x {} truths {:>8.3} s  = {:.0} calibrations", all.len() + 1, b, b / calib);
     }
+    strains(&s);
+}
+
+fn strains(s: &tibiafmu::subject::Subject) {
+    use tibiafmu::diagnosis::strain;
+    let model = BeamModel::build(s, ModelOptions::default()).unwrap();
+    let tibia = TibiaModel::new(s, model.sections.clone(), 1);
+    let b = s.materials.priors().map(|p| p.mean);
+    let solve = (0..5).map(|_| seconds(|| drop(strain::influence(&tibia, b, &Default::default()).unwrap()))).fold(f64::INFINITY, f64::min);
+    let data = Measurements::from_json(include_str!("../examples/data/strains_fibula.json")).unwrap();
+    let problem = Problem { model: &tibia, subject: s, base: Default::default() };
+    let all = select_effects(None).unwrap();
+    let one = seconds(|| drop(diagnose(&problem, &data, &all, &DiagnoseOptions::default()).unwrap()));
+    println!("strain solve, 12 load cases (best of 5)    {:>8.4} s", solve);
+    println!("diagnose strains, whole library            {:>8.3} s  = {:.0} strain solves", one, one / solve);
+    let settings = BenchSettings { replicates: 1, noise_levels: vec![1.0], data: vec![DataKind::Strains], ..Default::default() };
+    let b = seconds(|| drop(bench::run(s, &model.sections, &settings).unwrap()));
+    println!("diagnose-bench Strains, 1 replicate x {} truths {:>8.3} s  = {:.0} strain solves", all.len() + 1, b, b / solve);
 }
 
 fn leg(s: &tibiafmu::subject::Subject) {
