@@ -90,8 +90,8 @@ fn quasi_static_strains_match_the_fmus_reduced_model_through_the_walk() {
 
 #[test]
 fn gait_phases_of_the_bundled_walk() {
-    // The walk (0.5–2.0 s, about one and a half strides) shows stance and swing; stance knee
-    // forces are at least STANCE_FRACTION of the peak by construction, swing ones below.
+    // The walk (0.5–2.0 s) holds stance and swing; swing knee forces
+    // are below STANCE_FRACTION of the peak by construction.
     let s = tibiafmu::default_subject::subject();
     let obs = strain::observations(&s, &template()).unwrap();
     for phase in strain::PHASES {
@@ -102,9 +102,17 @@ fn gait_phases_of_the_bundled_walk() {
         (l[0] * l[0] + l[1] * l[1] + l[2] * l[2]).sqrt()
     };
     let swing = obs.iter().filter(|o| o.strain.as_ref().unwrap().phase == "swing").map(|o| knee(&o)).fold(0.0, f64::max);
-    let stance =
-        obs.iter().filter(|o| o.strain.as_ref().unwrap().phase.starts_with("stance")).map(|o| knee(&o)).fold(f64::INFINITY, f64::min);
-    assert!(swing < stance, "swing {swing} N vs stance {stance} N");
+    let peak = 2644.87; // the table's largest knee force [N], rounded up
+    assert!(obs.iter().map(|o| knee(&o)).fold(0.0, f64::max) <= peak);
+    assert!(swing < strain::STANCE_FRACTION * peak, "swing up to {swing} N");
+    // the end of one swing, then a stance, one whole swing (about 1.36-1.79 s) and the next
+    // stance: no flicker as the knee force crosses the threshold at heel strike
+    let t_swing: Vec<f64> =
+        obs.iter().map(|o| o.strain.as_ref().unwrap()).filter(|x| x.phase == "swing" && x.t_s > 1.0).map(|x| x.t_s).collect();
+    assert!(obs.iter().map(|o| o.strain.as_ref().unwrap()).filter(|x| (0.6..1.3).contains(&x.t_s)).all(|x| x.phase != "swing"));
+    let (a, b) = (t_swing.iter().copied().fold(f64::INFINITY, f64::min), t_swing.iter().copied().fold(0.0, f64::max));
+    assert!((1.3..1.45).contains(&a) && (1.7..1.85).contains(&b), "swing {a}-{b} s");
+    assert!(obs.iter().map(|o| o.strain.as_ref().unwrap()).filter(|x| x.t_s > a && x.t_s < b).all(|x| x.phase == "swing"));
 }
 
 fn diagnose_strains(truth: Knobs, seed: u64) -> tibiafmu::diagnosis::Diagnosis {

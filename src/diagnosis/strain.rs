@@ -33,6 +33,8 @@ use super::{DiagnosisError, Observation, Quantity};
 pub const GAIT_HZ: f64 = 1.0;
 /// Knee force above which a sample is in stance, as a fraction of the table's largest.
 pub const STANCE_FRACTION: f64 = 0.25;
+/// Shortest swing [s]: walking swings last about 0.4 s.
+pub const MIN_SWING_S: f64 = 0.1;
 
 /// Load-table name of the bundled OpenSim walk (`examples/data/gait2392_walk_tibia_r_joint_loads.csv`,
 /// `frame: opensim-tibia`), usable as a strain series' `loads` without a file.
@@ -186,12 +188,27 @@ fn influence_of(model: &TibiaModel, sys: &System, kn: &Knobs) -> Result<Vec<Gaug
 }
 
 /// Gait phase of each row of a load table: `swing` while the knee force is below
-/// [`STANCE_FRACTION`] of its largest; each stance interval split in thirds (`stance, early`,
-/// `stance, mid`, `stance, late`).
+/// [`STANCE_FRACTION`] of its largest for at least [`MIN_SWING_S`] (shorter dips, as the force
+/// crosses the threshold at heel strike, stay in stance); each stance interval split in thirds
+/// (`stance, early`, `stance, mid`, `stance, late`).
 pub fn gait_phases(table: &LoadTable) -> Vec<&'static str> {
     let knee: Vec<f64> = table.values.iter().map(|v| (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt()).collect();
     let top = knee.iter().copied().fold(0.0, f64::max);
-    let stance: Vec<bool> = knee.iter().map(|&f| f >= STANCE_FRACTION * top).collect();
+    let mut stance: Vec<bool> = knee.iter().map(|&f| f >= STANCE_FRACTION * top).collect();
+    // close dips shorter than MIN_SWING_S between two stance rows
+    let mut i = 0;
+    while i < stance.len() {
+        if stance[i] {
+            i += 1;
+            continue;
+        }
+        let j = (i..stance.len()).find(|&j| stance[j]).unwrap_or(stance.len());
+        let inner = i > 0 && j < stance.len();
+        if inner && table.time[j] - table.time[i - 1] < MIN_SWING_S {
+            stance[i..j].iter_mut().for_each(|s| *s = true);
+        }
+        i = j;
+    }
     let mut out = vec!["swing"; knee.len()];
     let mut i = 0;
     while i < stance.len() {
