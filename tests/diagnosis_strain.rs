@@ -167,7 +167,10 @@ fn strain_series_errors_name_the_field() {
     };
     assert_eq!(GAIT2392, "gait2392");
     check(base.replace("anteromedial_midshaft", "lateral_condyle"), "strains[0].gauge");
-    check(base.replace(r#""gauge": "anteromedial_midshaft""#, r#""gauge": "midshaft_anterior_medial", "component": "shear""#), "strains[0].component");
+    check(
+        base.replace(r#""gauge": "anteromedial_midshaft""#, r#""gauge": "midshaft_anterior_medial", "component": "shear""#),
+        "strains[0].component",
+    );
     check(base.replace("0.7]", "2.5]"), "strains[0].t_s");
     check(base.replace("gait2392", "/nonexistent/walk.csv"), "strains[0].loads");
     // an unknown component is a parse error naming it
@@ -176,7 +179,6 @@ fn strain_series_errors_name_the_field() {
     // the bundled walk parses without a frame given
     assert_eq!(strain::observations(&s, &Measurements::from_json(base).unwrap()).unwrap().len(), 2);
 }
-
 
 #[test]
 fn frequencies_and_strains_diagnosed_together() {
@@ -196,7 +198,12 @@ fn frequencies_and_strains_diagnosed_together() {
     let effects: Vec<&'static effects::Effect> = effects::LIBRARY.iter().collect();
     let d = diagnose(&problem, &data, &effects, &DiagnoseOptions { prior_width_check: false, ..Default::default() }).unwrap();
     assert_eq!(d.data, "frequencies+strains");
-    assert_eq!(d.which.verdict, "bone_viscoelastic_damping", "{:?}", d.which.ranking.iter().map(|r| (&r.effect, r.log_evidence)).collect::<Vec<_>>());
+    assert_eq!(
+        d.which.verdict,
+        "bone_viscoelastic_damping",
+        "{:?}",
+        d.which.ranking.iter().map(|r| (&r.effect, r.log_evidence)).collect::<Vec<_>>()
+    );
     let eta = d.which.ranking[0].parameters.last().unwrap();
     assert!((eta.value - 0.06).abs() < 3.0 * eta.sd, "{} ± {}", eta.value, eta.sd);
     // the where-report has both kinds of group and a region map over both kinds of row

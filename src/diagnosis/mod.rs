@@ -193,9 +193,11 @@ impl CandidateForward<'_> {
         let strains = self.strain_predictions(b, &kn)?;
         let f = DVector::from_iterator(
             modes.len(),
-            modes.iter().zip(&self.targets).zip(strains).map(|((m, (_, q)), e)| {
-                e.unwrap_or_else(|| m.as_ref().map_or(f64::NAN, |m| observe(*q, m.f_hz, &kn)))
-            }),
+            modes
+                .iter()
+                .zip(&self.targets)
+                .zip(strains)
+                .map(|((m, (_, q)), e)| e.unwrap_or_else(|| m.as_ref().map_or(f64::NAN, |m| observe(*q, m.f_hz, &kn)))),
         );
         let ev = std::rc::Rc::new(Evaluation { f, modes });
         *self.cache.borrow_mut() = Some((theta.to_vec(), ev.clone()));
@@ -700,7 +702,7 @@ pub fn observations(problem: &Problem, data: &Measurements) -> Result<(Vec<Obser
                 model_sd: 0.0,
                 paired: true,
                 extra_band_hz: None,
-            strain: None,
+                strain: None,
             });
             let z: Vec<(f64, f64)> = views.iter().filter_map(|v| v.0.damping).collect();
             if !z.is_empty() {
@@ -715,7 +717,7 @@ pub fn observations(problem: &Problem, data: &Measurements) -> Result<(Vec<Obser
                     model_sd: 0.0,
                     paired: true,
                     extra_band_hz: None,
-            strain: None,
+                    strain: None,
                 });
             }
         }
@@ -748,10 +750,7 @@ pub fn observations(problem: &Problem, data: &Measurements) -> Result<(Vec<Obser
             }
         }
         // and the last quarter of each strain series, in time
-        let mut series: Vec<&str> = strains.iter().map(|o| o.label.as_str()).collect();
-        series.dedup();
-        let series: Vec<String> = series.into_iter().map(String::from).collect();
-        for label in series {
+        for label in strain::series_labels(&strains) {
             let mut t: Vec<f64> = strains.iter().filter(|o| o.label == label).filter_map(|o| o.strain.as_ref().map(|s| s.t_s)).collect();
             t.sort_by(f64::total_cmp);
             let n_hold = ((t.len() as f64 * AUTO_HOLDOUT_FRACTION).round() as usize).max(1);
@@ -769,11 +768,7 @@ pub fn observations(problem: &Problem, data: &Measurements) -> Result<(Vec<Obser
     if obs.iter().filter(|o| !o.holdout && !o.unmatched()).count() < 2 {
         return Err(DiagnosisError::Data("fewer than 2 observations left to fit".into()));
     }
-    let holdout = Holdout {
-        chosen_by,
-        observations: held_out_names(&obs),
-        unpaired_peaks_hz: unpaired_peaks,
-    };
+    let holdout = Holdout { chosen_by, observations: held_out_names(&obs), unpaired_peaks_hz: unpaired_peaks };
     Ok((obs, holdout))
 }
 
@@ -1205,11 +1200,12 @@ pub fn diagnose(
     }
     let how_far = how_far(&obs, &ranking, &verdict);
     let where_ = where_report(problem, &fits[0].obs, &base_pred, &fits[0].fit.clone().unwrap_or(base))?;
-    let kinds: Vec<&str> = [(!data.frequencies.is_empty(), "frequencies"), (!data.frfs.is_empty(), "frf"), (!data.strains.is_empty(), "strains")]
-        .iter()
-        .filter(|k| k.0)
-        .map(|k| k.1)
-        .collect();
+    let kinds: Vec<&str> =
+        [(!data.frequencies.is_empty(), "frequencies"), (!data.frfs.is_empty(), "frf"), (!data.strains.is_empty(), "strains")]
+            .iter()
+            .filter(|k| k.0)
+            .map(|k| k.1)
+            .collect();
     let data_kind = kinds.join("+");
     Ok(Diagnosis {
         data: data_kind,
@@ -1294,10 +1290,11 @@ fn where_report(problem: &Problem, obs: &[Observation], pred: &[f64], base: &Fit
         push("damping ratios".into(), residuals.iter().filter(|r| r.quantity == Quantity::Damping).collect());
     }
     // strains by gauge (and component) and by gait phase
-    let mut series: Vec<&str> = obs.iter().filter(|o| o.strain.is_some()).map(|o| o.label.as_str()).collect();
-    series.dedup();
-    for label in series {
-        push(format!("gauge {label}"), residuals.iter().zip(obs).filter(|(_, o)| o.strain.is_some() && o.label == label).map(|(r, _)| r).collect());
+    for label in strain::series_labels(obs) {
+        push(
+            format!("gauge {label}"),
+            residuals.iter().zip(obs).filter(|(_, o)| o.strain.is_some() && o.label == label).map(|(r, _)| r).collect(),
+        );
     }
     for phase in strain::PHASES {
         push(
@@ -1320,11 +1317,8 @@ fn where_report(problem: &Problem, obs: &[Observation], pred: &[f64], base: &Fit
     let paired: Vec<&tibia_model::LabelledMode> = ev.modes.iter().flatten().collect();
     let (mk, mm) = region_sensitivities(&sys, &paired);
     let samples: Vec<&strain::StrainSample> = fitted.iter().filter_map(|o| o.strain.as_ref()).collect();
-    let (ek, em) = if samples.is_empty() {
-        (Vec::new(), Vec::new())
-    } else {
-        strain::region_sensitivities(problem.model, b, &kn, &samples)?
-    };
+    let (ek, em) =
+        if samples.is_empty() { (Vec::new(), Vec::new()) } else { strain::region_sensitivities(problem.model, b, &kn, &samples)? };
     // each fitted row's sensitivities [region], whitened: a mode's through its frequency, a
     // strain sample's directly
     let (mut sk, mut sm) = (Vec::new(), Vec::new());
@@ -1399,7 +1393,7 @@ mod tests {
                 model_sd: 0.0,
                 paired: false,
                 extra_band_hz: None,
-            strain: None,
+                strain: None,
             })
             .collect();
         for e in effects::LIBRARY {

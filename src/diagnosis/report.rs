@@ -163,8 +163,12 @@ pub fn write(dir: &Path, subject: &str, d: &Diagnosis) -> Result<(), String> {
     )?;
     // strain series over time: measured, base model, base + the effect of the how-far section
     let after = rk.iter().find(|r| r.effect == h.effect).map(|r| &r.predicted);
-    let mut series: Vec<&str> = res.iter().filter(|r| r.quantity == Quantity::Strain).map(|r| r.label.as_str()).collect();
-    series.dedup();
+    let mut series: Vec<&str> = Vec::new();
+    for r in res.iter().filter(|r| r.quantity == Quantity::Strain) {
+        if !series.contains(&r.label.as_str()) {
+            series.push(&r.label);
+        }
+    }
     let mut strain_plots = String::new();
     for label in series {
         let mut idx: Vec<usize> = (0..res.len()).filter(|&i| res[i].quantity == Quantity::Strain && res[i].label == label).collect();

@@ -178,11 +178,7 @@ fn influence_of(model: &TibiaModel, sys: &System, kn: &Knobs) -> Result<Vec<Gaug
         .map(|site| {
             let rows = site.rows(&sys.tibia).map_err(|e| TibiaModelError::Invalid(e.to_string()))?;
             let (a, s) = (&rows.axial * ut, &rows.shear * ut);
-            Ok(GaugeInfluence {
-                axial: std::array::from_fn(|k| a[k]),
-                shear: std::array::from_fn(|k| s[k]),
-                poisson: rows.poisson,
-            })
+            Ok(GaugeInfluence { axial: std::array::from_fn(|k| a[k]), shear: std::array::from_fn(|k| s[k]), poisson: rows.poisson })
         })
         .collect()
 }
@@ -229,6 +225,17 @@ pub fn gait_phases(table: &LoadTable) -> Vec<&'static str> {
             };
         }
         i = j;
+    }
+    out
+}
+
+/// The labels (`gauge component`) of the strain series among `obs`, each once, in order.
+pub fn series_labels(obs: &[Observation]) -> Vec<String> {
+    let mut out: Vec<String> = Vec::new();
+    for o in obs.iter().filter(|o| o.strain.is_some()) {
+        if !out.contains(&o.label) {
+            out.push(o.label.clone());
+        }
     }
     out
 }

@@ -17,8 +17,8 @@ use crate::beam_model::{BeamModel, ModelError, ModelOptions, PhysicsScales};
 use crate::eigen::{generalized_symmetric, EigenError};
 use crate::interface::{joint_ports, Port};
 use crate::material::{MaterialId, MaterialValues};
-use crate::recovery::{gauge_sites, GaugeSite};
 use crate::modes::{energy_fractions, Family};
+use crate::recovery::{gauge_sites, GaugeSite};
 use crate::section::{cowper_shear_coefficient, StationSection};
 use crate::subject::{MaterialSection, Subject};
 
