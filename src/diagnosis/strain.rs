@@ -99,6 +99,9 @@ fn strain_system(model: &TibiaModel, b: [f64; 5], kn: &Knobs) -> Result<(System,
     Ok((model.assemble(bs, &kn)?, kn))
 }
 
+/// `[sample][region]`.
+pub type PerRegion = Vec<Vec<f64>>;
+
 /// Per sample and region (distal to proximal): `∂ε/∂ln k_r` and `∂ε/∂ln m_r` [microstrain],
 /// region r's bone stiffness or tibia mass scaled ([`region_matrices`]), by central
 /// differences of the solve (step 1e-3; the strains are smooth in both).
@@ -107,7 +110,7 @@ pub fn region_sensitivities(
     b: [f64; 5],
     kn: &Knobs,
     samples: &[&StrainSample],
-) -> Result<(Vec<Vec<f64>>, Vec<Vec<f64>>), TibiaModelError> {
+) -> Result<(PerRegion, PerRegion), TibiaModelError> {
     let (sys, kn) = strain_system(model, b, kn)?;
     let h = 1e-3;
     let mut ks = vec![vec![0.0; REGIONS.len()]; samples.len()];
@@ -214,9 +217,9 @@ pub fn gait_phases(table: &LoadTable) -> Vec<&'static str> {
         }
         let j = (i..stance.len()).find(|&j| !stance[j]).unwrap_or(stance.len());
         let (t0, t1) = (table.time[i], table.time[j - 1]);
-        for k in i..j {
-            let x = if t1 > t0 { (table.time[k] - t0) / (t1 - t0) } else { 0.5 };
-            out[k] = if x < 1.0 / 3.0 {
+        for (o, &t) in out[i..j].iter_mut().zip(&table.time[i..j]) {
+            let x = if t1 > t0 { (t - t0) / (t1 - t0) } else { 0.5 };
+            *o = if x < 1.0 / 3.0 {
                 "stance, early"
             } else if x < 2.0 / 3.0 {
                 "stance, mid"
