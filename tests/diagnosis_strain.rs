@@ -211,3 +211,28 @@ fn frequencies_and_strains_diagnosed_together() {
     assert!(d.where_.groups.iter().any(|g| g.group == "gait phase swing"));
     assert_eq!(d.where_.regions.len(), 5);
 }
+
+#[test]
+fn small_strain_bench_separates_stiffness_from_invisible_effects() {
+    // Three effects, two replicates at 1× noise on the strain bench. The ligament and G/E
+    // change the midshaft's stiffness response (separable a priori); the knee support carries
+    // nothing under measured joint loads and must come out confounded with "none". Thresholds:
+    // every separable truth named first and inside its ambiguity set, no false positive.
+    let s = tibiafmu::default_subject::subject();
+    let beam = BeamModel::build(&s, Default::default()).unwrap();
+    let names: Vec<String> = ["interosseous_ligament", "anisotropic_shear_modulus", "knee_support_stiffness"].map(String::from).to_vec();
+    let settings = tibiafmu::diagnosis::bench::BenchSettings {
+        replicates: 2,
+        noise_levels: vec![1.0],
+        effects: tibiafmu::diagnosis::select_effects(Some(&names)).unwrap(),
+        data: vec![DataKind::Strains],
+        ..Default::default()
+    };
+    let r = &tibiafmu::diagnosis::bench::run(&s, &beam.sections, &settings).unwrap()[0];
+    let summary = tibiafmu::diagnosis::bench::summary(r);
+    assert!(r.separable.contains(&names[0]) && r.separable.contains(&names[1]), "{summary}");
+    assert!(r.confounded_pairs.iter().any(|p| p[0] == "knee_support_stiffness" && p[1] == "none"), "{summary}");
+    assert_eq!(r.top1_accuracy_separable, 1.0, "{summary}");
+    assert_eq!(r.false_positive_none, 0.0, "{summary}");
+    assert!(r.ambiguity_coverage >= 0.99, "{summary}");
+}
