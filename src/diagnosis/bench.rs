@@ -17,7 +17,7 @@
 //!   damping ratios itself;
 //! - `strains`: every gauge's axial strain (and the rosette's shear strain) under the bundled
 //!   OpenSim walk's joint loads every 20 ms, 10 µε noise at 1×, the last quarter in time
-//!   (1.625–1.98 s) held out.
+//!   (1.64–1.98 s) held out.
 
 use std::collections::BTreeMap;
 

@@ -14,7 +14,8 @@
 //! ```
 //!
 //! Seed 000's transcription (`measured_frequencies_table1`) reads as it is. A frequency without
-//! a `type` label is paired with the base model's nearest unpaired mode.
+//! a `type` label is paired with the base model's nearest unpaired mode. A strain series' `loads`
+//! is a load table beside the file, or `"gait2392"` for the bundled OpenSim walk.
 
 use serde::{Deserialize, Serialize};
 
