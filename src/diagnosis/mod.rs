@@ -204,6 +204,19 @@ impl CandidateForward<'_> {
         Ok(ev)
     }
 
+    /// The materials and knobs one step of 1e-3 prior sd above and below θ in parameter c
+    /// (one-sided at a bound), and the step's width.
+    fn central_pair(&self, theta: &[f64], c: usize) -> (([f64; 5], Knobs), ([f64; 5], Knobs), f64) {
+        let p = &self.params[c];
+        let h = 1e-3 * p.sd;
+        let (up, dn) = ((theta[c] + h).min(p.hi), (theta[c] - h).max(p.lo));
+        let mut tu = theta.to_vec();
+        let mut td = theta.to_vec();
+        tu[c] = up;
+        td[c] = dn;
+        (self.split(&tu), self.split(&td), up - dn)
+    }
+
     /// Each target's strain prediction (None for a modal one).
     fn strain_predictions(&self, b: [f64; 5], kn: &Knobs) -> Result<Vec<Option<f64>>, TibiaModelError> {
         if self.samples.iter().all(Option::is_none) {
@@ -228,20 +241,12 @@ impl CandidateForward<'_> {
                 j[(i, c)] = observe_df(self.targets[i].1, m.f_hz, &kn0) * df;
             }
         }
-        for (c, p) in self.params.iter().enumerate().skip(self.n_materials) {
+        for c in self.n_materials..self.params.len() {
             // Central difference of the assembly (one-sided at a bound), step 1e-3 prior sd:
             // exact for the knobs that enter K and M linearly.
-            let h = 1e-3 * p.sd;
-            let (up, dn) = ((theta[c] + h).min(p.hi), (theta[c] - h).max(p.lo));
-            let mut tu = theta.to_vec();
-            let mut td = theta.to_vec();
-            tu[c] = up;
-            td[c] = dn;
-            let (bu, ku) = self.split(&tu);
-            let (bd, kd) = self.split(&td);
+            let ((bu, ku), (bd, kd), width) = self.central_pair(theta, c);
             let su = self.problem.model.assemble(bu, &ku)?;
             let sd = self.problem.model.assemble(bd, &kd)?;
-            let width = up - dn;
             // φᵀ ΔK φ over the entries the knob changes (few for most knobs).
             let (dk, dm) = (&su.k - &sd.k, &su.m - &sd.m);
             let entries = |d: &DMatrix<f64>| -> Vec<(usize, usize, f64)> {
@@ -270,19 +275,12 @@ impl CandidateForward<'_> {
         // Strains: central differences of full re-solves (one-sided at a bound), step 1e-3
         // prior sd; the strains are smooth in every parameter, so the error is ~1e-6.
         if self.samples.iter().any(Option::is_some) {
-            for (c, p) in self.params.iter().enumerate() {
-                let h = 1e-3 * p.sd;
-                let (up, dn) = ((theta[c] + h).min(p.hi), (theta[c] - h).max(p.lo));
-                let mut tu = theta.to_vec();
-                let mut td = theta.to_vec();
-                tu[c] = up;
-                td[c] = dn;
-                let (bu, ku) = self.split(&tu);
-                let (bd, kd) = self.split(&td);
+            for c in 0..self.params.len() {
+                let ((bu, ku), (bd, kd), width) = self.central_pair(theta, c);
                 let (eu, ed) = (self.strain_predictions(bu, &ku)?, self.strain_predictions(bd, &kd)?);
                 for (i, (a, b)) in eu.iter().zip(&ed).enumerate() {
                     if let (Some(a), Some(b)) = (a, b) {
-                        j[(i, c)] = (a - b) / (up - dn);
+                        j[(i, c)] = (a - b) / width;
                     }
                 }
             }
@@ -1367,7 +1365,7 @@ mod tests {
     use crate::beam_model::BeamModel;
 
     /// The default subject and its diagnosable tibia at the seed's discretisation.
-    fn default_model() -> (Subject, TibiaModel) {
+    pub(super) fn default_model() -> (Subject, TibiaModel) {
         let s = crate::default_subject::subject();
         let bm = BeamModel::build(&s, Default::default()).unwrap();
         let model = TibiaModel::new(&s, bm.sections, 1);

@@ -293,14 +293,7 @@ pub fn observations(subject: &Subject, data: &Measurements) -> Result<Vec<Observ
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::beam_model::BeamModel;
-
-    fn default_model() -> (Subject, TibiaModel) {
-        let s = crate::default_subject::subject();
-        let bm = BeamModel::build(&s, Default::default()).unwrap();
-        let model = TibiaModel::new(&s, bm.sections, 1);
-        (s, model)
-    }
+    use crate::diagnosis::tests::default_model;
 
     #[test]
     fn zero_energy_modes_strain_nothing() {
