@@ -201,7 +201,8 @@ pub fn local_axes(angle: f64) -> Matrix3<f64> {
     Matrix3::new(0.0, 1.0, 0.0, s, 0.0, c, c, 0.0, -s)
 }
 
-fn transform(r: &Matrix3<f64>) -> Mat12 {
+/// The element transformation `blockdiag(r, r, r, r)`: global to local DOFs of a 2-node element.
+pub fn transform(r: &Matrix3<f64>) -> Mat12 {
     let mut t = Mat12::zeros();
     for b in 0..4 {
         t.fixed_view_mut::<3, 3>(3 * b, 3 * b).copy_from(r);

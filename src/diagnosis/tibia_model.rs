@@ -422,11 +422,7 @@ pub fn region_matrices(sys: &System, r: usize) -> (DMatrix<f64>, DMatrix<f64>) {
         let d0 = 6 * el.nodes[0];
         for part in &el.parts {
             let e = sys.values.e[part.material as usize];
-            let rot = crate::beam_model::local_axes(part.angle);
-            let mut t = nalgebra::SMatrix::<f64, 12, 12>::zeros();
-            for b in 0..4 {
-                t.fixed_view_mut::<3, 3>(3 * b, 3 * b).copy_from(&rot);
-            }
+            let t = crate::beam_model::transform(&crate::beam_model::local_axes(part.angle));
             let kg = t.transpose() * part.stiffness.total() * t * e;
             for a in 0..12 {
                 for c in 0..12 {
@@ -449,42 +445,16 @@ pub fn region_matrices(sys: &System, r: usize) -> (DMatrix<f64>, DMatrix<f64>) {
 /// Region-wise sensitivities of mode frequencies: `∂f/∂ln k_r` (bone stiffness of region r
 /// scaled) and `∂f/∂ln m_r` (all tibia mass in region r scaled), `[mode][region]`.
 pub fn region_sensitivities(sys: &System, modes: &[&LabelledMode]) -> (Vec<Vec<f64>>, Vec<Vec<f64>>) {
-    let nt = sys.tibia.ndof();
-    let y = &sys.tibia.node_y;
-    let (y0, y1) = (y[0], y[y.len() - 1]);
-    let region_of = |yy: f64| region_of(yy, y0, y1);
+    let regions: Vec<(DMatrix<f64>, DMatrix<f64>)> = (0..REGIONS.len()).map(|r| region_matrices(sys, r)).collect();
     let mut ks = Vec::new();
     let mut ms = Vec::new();
     for m in modes {
-        let pt = m.shape.rows(0, nt).into_owned();
+        let phi = &m.shape;
+        let q = |a: &DMatrix<f64>| phi.dot(&(a * phi));
+        // ∂ω²/∂θ = φᵀ(∂K/∂θ − ω² ∂M/∂θ)φ, and ∂f = ∂ω² / (8π² f)
         let df = |dl: f64| dl / (8.0 * std::f64::consts::PI.powi(2) * m.f_hz);
-        // stiffness: element strain energies by region
-        let mut kr = vec![0.0; REGIONS.len()];
-        for el in &sys.tibia.elements {
-            let r = region_of(0.5 * (y[el.nodes[0]] + y[el.nodes[1]]));
-            let u: nalgebra::SVector<f64, 12> = nalgebra::SVector::from_fn(|i, _| pt[6 * el.nodes[0] + i]);
-            for part in &el.parts {
-                let e = sys.values.e[part.material as usize];
-                let rot = crate::beam_model::local_axes(part.angle);
-                let mut ul = u;
-                for b in 0..4 {
-                    let v = rot * u.fixed_rows::<3>(3 * b);
-                    ul.fixed_rows_mut::<3>(3 * b).copy_from(&v);
-                }
-                kr[r] += e * (ul.transpose() * part.stiffness.total() * ul)[(0, 0)];
-            }
-        }
-        // mass: φᵀ D_r M φ with D_r selecting the region's nodes (the shares sum to φᵀMφ)
-        let mphi = sys.m.view((0, 0), (nt, nt)) * &pt;
-        let mut mr = vec![0.0; REGIONS.len()];
-        for (node, &yy) in y.iter().enumerate() {
-            let r = region_of(yy);
-            for d in 0..6 {
-                mr[r] += pt[6 * node + d] * mphi[6 * node + d];
-            }
-        }
-        ks.push(kr.iter().map(|&v| df(v)).collect());
-        ms.push(mr.iter().map(|&v| df(-m.omega2 * v)).collect());
+        ks.push(regions.iter().map(|(k, _)| df(q(k))).collect());
+        ms.push(regions.iter().map(|(_, mr)| df(-m.omega2 * q(mr))).collect());
     }
     (ks, ms)
 }
