@@ -119,6 +119,8 @@ pub struct GaugeSite {
 /// The sections' part of every gauge's rows (`model` supplies the centroids).
 pub fn gauge_sites(subject: &Subject, model: &BeamModel) -> Result<Vec<GaugeSite>, RecoveryError> {
     let nu = subject.materials.compact.poisson;
+    // one Prandtl solve per station, however many gauges it carries
+    let mut torsion: Vec<(usize, crate::section::torsion::TorsionSolution)> = Vec::new();
     subject
         .gauges
         .iter()
@@ -130,9 +132,13 @@ pub fn gauge_sites(subject: &Subject, model: &BeamModel) -> Result<Vec<GaugeSite
             // circular-section value |s|·K/J.
             let (grad, outer) = match &st.contours {
                 Some(c) => {
-                    let size = c.periosteal.moments().a.sqrt();
-                    let sol = prandtl_torsion(&c.periosteal, c.endosteal.as_ref(), size / 60.0)
-                        .map_err(|e| RecoveryError::Torsion(g.name.clone(), e.to_string()))?;
+                    if !torsion.iter().any(|t| t.0 == g.station) {
+                        let size = c.periosteal.moments().a.sqrt();
+                        let sol = prandtl_torsion(&c.periosteal, c.endosteal.as_ref(), size / 60.0)
+                            .map_err(|e| RecoveryError::Torsion(g.name.clone(), e.to_string()))?;
+                        torsion.push((g.station, sol));
+                    }
+                    let sol = &torsion.iter().find(|t| t.0 == g.station).expect("solved above").1;
                     let gr = sol.gradient_at(g.point);
                     ((gr[0] * gr[0] + gr[1] * gr[1]).sqrt(), c.periosteal.clone())
                 }

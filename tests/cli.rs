@@ -10,6 +10,13 @@ fn tibiafmu(args: &[&str]) -> (i32, String, String) {
     (out.status.code().unwrap_or(-1), String::from_utf8(out.stdout).unwrap(), String::from_utf8(out.stderr).unwrap())
 }
 
+/// Every named file of a diagnosis report exists and is not empty.
+fn assert_report_has(dir: &std::path::Path, files: &[&str]) {
+    for f in files {
+        assert!(dir.join(f).metadata().map(|m| m.len() > 100).unwrap_or(false), "{f} missing");
+    }
+}
+
 fn json(args: &[&str]) -> serde_json::Value {
     let (code, out, err) = tibiafmu(args);
     assert_eq!(code, 0, "{args:?} failed: {err}");
@@ -176,9 +183,7 @@ fn diagnose_json_and_report() {
     assert!(v["which"]["verdict"].is_string() && v["which"]["ambiguity_set"].is_array());
     assert!(v["how_far"]["fitted"]["chi2_per_obs_before"].is_f64() && v["how_far"]["heldout"]["fraction_closed"].is_f64());
     assert_eq!(v["where"]["regions"].as_array().unwrap().len(), 5);
-    for f in ["report.md", "residuals.svg", "evidence.svg", "regions.svg", "before_after.svg"] {
-        assert!(report.join(f).metadata().map(|m| m.len() > 100).unwrap_or(false), "{f} missing");
-    }
+    assert_report_has(&report, &["report.md", "residuals.svg", "evidence.svg", "regions.svg", "before_after.svg"]);
     // unknown effects are refused by name
     let (code, _, err) = tibiafmu(&["diagnose", "--data", "thomsen1990", "--effects", "gravity"]);
     assert_eq!(code, 1);
@@ -216,9 +221,7 @@ fn diagnose_strains_under_the_bundled_walk() {
         assert!(groups.iter().any(|x| x["group"] == g), "no group {g}");
     }
     assert!(v["where"]["residuals"][0]["t_s"].as_f64().is_some());
-    for f in ["report.md", "strains_anteromedial_midshaft_axial.svg", "regions.svg"] {
-        assert!(report.join(f).metadata().map(|m| m.len() > 100).unwrap_or(false), "{f} missing");
-    }
+    assert_report_has(&report, &["report.md", "strains_anteromedial_midshaft_axial.svg", "regions.svg"]);
     // a relative load table is read beside the measurement file; a missing one is named
     let bad = dir.path().join("bad.json");
     std::fs::write(&bad, std::fs::read_to_string(data).unwrap().replacen("\"gait2392\"", "\"walk.csv\"", 1)).unwrap();
@@ -253,9 +256,7 @@ fn diagnose_the_leg_from_its_frfs() {
     assert!(v["how_far"]["heldout"]["fraction_closed"].as_f64().unwrap() > 0.7, "{}", v["how_far"]);
     assert_eq!(v["where"]["regions"].as_array().unwrap().len(), 5);
     assert!(v["where"]["groups"].as_array().unwrap().iter().any(|g| g["group"] == "FRF anteromedial_midshaft->skin"));
-    for f in ["report.md", "residuals.svg", "evidence.svg", "regions.svg", "before_after.svg"] {
-        assert!(report.join(f).metadata().map(|m| m.len() > 100).unwrap_or(false), "{f} missing");
-    }
+    assert_report_has(&report, &["report.md", "residuals.svg", "evidence.svg", "regions.svg", "before_after.svg"]);
     // the leg is diagnosed from FRFs only, on its own runs
     let (code, _, err) = tibiafmu(&["diagnose", "--model", "leg", "--data", "thomsen1990"]);
     assert_eq!(code, 1);
