@@ -236,3 +236,36 @@ fn small_strain_bench_separates_stiffness_from_invisible_effects() {
     assert_eq!(r.false_positive_none, 0.0, "{summary}");
     assert!(r.ambiguity_coverage >= 0.99, "{summary}");
 }
+
+#[test]
+fn unflagged_strain_series_hold_out_their_last_quarter() {
+    // No holdout flags: each series' last quarter in time is held out (round(75/4) = 19 of its
+    // 75 samples here), and the held-out list names each series once with its span.
+    let s = tibiafmu::default_subject::subject();
+    let beam = BeamModel::build(&s, Default::default()).unwrap();
+    let model = TibiaModel::new(&s, beam.sections, 1);
+    let problem = Problem { model: &model, subject: &s, base: Knobs::default() };
+    let mut data = template();
+    // one unflagged series per gauge and component: the fitted and held-out parts joined
+    let mut joined: Vec<tibiafmu::diagnosis::measurements::StrainObservation> = Vec::new();
+    for x in data.strains.drain(..) {
+        match joined.iter_mut().find(|j| j.gauge == x.gauge && j.component == x.component) {
+            Some(j) => {
+                j.t_s.extend(&x.t_s);
+                j.microstrain.extend(&x.microstrain);
+            }
+            None => joined.push(tibiafmu::diagnosis::measurements::StrainObservation { holdout: None, ..x }),
+        }
+    }
+    data.strains = joined;
+    let (obs, holdout) = tibiafmu::diagnosis::observations(&problem, &data).unwrap();
+    assert_eq!(holdout.chosen_by, "auto");
+    assert_eq!(holdout.observations.len(), data.strains.len(), "{:?}", holdout.observations);
+    assert!(holdout.observations[0].ends_with("at 1.620-1.980 s (19 samples)"), "{}", holdout.observations[0]);
+    for x in &data.strains {
+        let label = format!("{} {}", x.gauge, x.component.name());
+        let held: Vec<f64> = obs.iter().filter(|o| o.label == label && o.holdout).map(|o| o.strain.as_ref().unwrap().t_s).collect();
+        assert_eq!(held.len(), 19);
+        assert!(obs.iter().filter(|o| o.label == label && !o.holdout).all(|o| o.strain.as_ref().unwrap().t_s < held[0]));
+    }
+}
