@@ -1,5 +1,5 @@
-// Compiles the printf-style logger shim used by the co-simulation driver (src/driver/).
+// Compiles the printf-style logger shim used by the co-simulation driver (src/fmi/driver.rs).
 fn main() {
-    println!("cargo:rerun-if-changed=src/driver/logger.c");
-    cc::Build::new().file("src/driver/logger.c").compile("tibiafmu_logger");
+    println!("cargo:rerun-if-changed=src/fmi/logger.c");
+    cc::Build::new().file("src/fmi/logger.c").compile("tibiafmu_logger");
 }

@@ -7,12 +7,12 @@
 use std::hint::black_box;
 use std::time::{Duration, Instant};
 
-use tibiafmu::beam_model::{BeamModel, ModelOptions};
-use tibiafmu::calibration::{calibrate, CalibrationOptions, FrequencyData};
-use tibiafmu::eigen::generalized_symmetric;
-use tibiafmu::modes::free_free;
+use tibiafmu::beam::free_free;
+use tibiafmu::beam::{BeamModel, ModelOptions};
+use tibiafmu::estimation::{calibrate, CalibrationOptions, FrequencyData};
+use tibiafmu::linalg::generalized_symmetric;
+use tibiafmu::section;
 use tibiafmu::subject::Subject;
-use tibiafmu::{default_subject, section};
 
 /// Median wall time of `f` over enough runs to fill about `budget`.
 fn median(budget: Duration, mut f: impl FnMut()) -> Duration {
@@ -29,7 +29,7 @@ fn median(budget: Duration, mut f: impl FnMut()) -> Duration {
 }
 
 fn main() {
-    let json = default_subject::subject().to_json();
+    let json = tibiafmu::subject::default_subject().to_json();
     let data = FrequencyData::from_json(include_str!("../examples/data/thomsen1990_measured.json")).unwrap();
     let s = Subject::from_json(&json).unwrap();
     let model = BeamModel::build(&s, ModelOptions::default()).unwrap();

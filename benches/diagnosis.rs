@@ -8,13 +8,12 @@
 
 use std::time::Instant;
 
-use tibiafmu::beam_model::{BeamModel, ModelOptions};
-use tibiafmu::calibration::{calibrate, CalibrationOptions, FrequencyData};
-use tibiafmu::default_subject;
+use tibiafmu::beam::{BeamModel, ModelOptions};
 use tibiafmu::diagnosis::bench::{self, BenchSettings, DataKind};
-use tibiafmu::diagnosis::measurements::Measurements;
 use tibiafmu::diagnosis::tibia_model::TibiaModel;
 use tibiafmu::diagnosis::{diagnose, select_effects, DiagnoseOptions, Problem};
+use tibiafmu::estimation::Measurements;
+use tibiafmu::estimation::{calibrate, CalibrationOptions, FrequencyData};
 
 fn seconds(f: impl FnOnce()) -> f64 {
     let t = Instant::now();
@@ -24,11 +23,11 @@ fn seconds(f: impl FnOnce()) -> f64 {
 
 fn main() {
     if std::env::args().any(|a| a == "strains") {
-        strains(&default_subject::subject());
+        strains(&tibiafmu::subject::default_subject());
         return;
     }
     let table = include_str!("../examples/data/thomsen1990_measured.json");
-    let s = default_subject::subject();
+    let s = tibiafmu::subject::default_subject();
     let model = BeamModel::build(&s, ModelOptions::default()).unwrap();
     let freq = FrequencyData::from_json(table).unwrap();
     let calib = (0..3)
@@ -69,9 +68,9 @@ fn strains(s: &tibiafmu::subject::Subject) {
 
 fn leg(s: &tibiafmu::subject::Subject) {
     use tibiafmu::diagnosis::leg::{self, LegProblem};
-    use tibiafmu::leg_frf::{LegTest, SensorSite};
-    use tibiafmu::leg_mesh::MeshDensity;
-    let run = tibiafmu::johnson_runs::seed_run(6).unwrap();
+    use tibiafmu::leg::MeshDensity;
+    use tibiafmu::leg::{LegTest, SensorSite};
+    let run = tibiafmu::viscoelastic::seed_run(6).unwrap();
     let data = Measurements::from_json(include_str!("../examples/data/leg_frf_tight_ligament.json")).unwrap();
     let f = &data.frfs[0].f_hz;
     let test = LegTest::for_run(s, MeshDensity::SEED, &run).unwrap();

@@ -11,8 +11,8 @@ use std::process::Command;
 use std::time::Instant;
 
 use tibiafmu::cosim::{Role, Slave};
-use tibiafmu::driver::LoadedFmu;
-use tibiafmu::reduced_model::{ReducedModel, ReductionSettings};
+use tibiafmu::fmi::LoadedFmu;
+use tibiafmu::reduction::{ReducedModel, ReductionSettings};
 
 fn median_ns(reps: usize, steps: usize, mut f: impl FnMut(usize)) -> f64 {
     for k in 0..steps {
@@ -36,11 +36,11 @@ fn main() {
     let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
     assert!(Command::new(&cargo).args(["build", "--release", "-p", "tibiafmu-fmu"]).current_dir(root).status().unwrap().success());
     let target = std::path::Path::new(root).join("target/release");
-    let s = tibiafmu::default_subject::subject();
+    let s = tibiafmu::subject::default_subject();
     let rm = ReducedModel::build(&s, &ReductionSettings::for_subject(&s)).unwrap();
     let dir = tempfile::tempdir().unwrap();
     let fmu_path = dir.path().join("tibia.fmu");
-    tibiafmu::package::package(&rm, &target.join("libtibiafmu_fmu.so"), &fmu_path).unwrap();
+    tibiafmu::fmi::package(&rm, &target.join("libtibiafmu_fmu.so"), &fmu_path).unwrap();
 
     let inputs: Vec<Vec<f64>> = (0..1000).map(|k| (0..12).map(|j| 500.0 * ((k * (j + 3)) as f64 * 0.01).sin()).collect()).collect();
     let mut slave = Slave::new(rm).unwrap();
@@ -87,9 +87,9 @@ fn main() {
     );
     let out = Command::new(&python).arg("-c").arg(&script).output().unwrap();
     let fmpy_s: f64 = String::from_utf8_lossy(&out.stdout).trim().parse().unwrap_or(f64::NAN);
-    let table = tibiafmu::loads::LoadTable::from_file(
+    let table = tibiafmu::runtime::LoadTable::from_file(
         &loads,
-        tibiafmu::loads::LoadFrame::OpensimTibia,
+        tibiafmu::runtime::LoadFrame::OpensimTibia,
         &slave.variables()[..12].iter().map(|v| v.name.clone()).collect::<Vec<_>>(),
     )
     .unwrap();

@@ -3,11 +3,11 @@
 
 use std::time::Instant;
 
-use tibiafmu::beam_model::{BeamModel, ModelOptions};
-use tibiafmu::frf::{seed_bone_law, sweep, DrivePoint, PinnedTibia};
+use tibiafmu::beam::{BeamModel, ModelOptions};
+use tibiafmu::viscoelastic::{seed_bone_law, sweep, DrivePoint, PinnedTibia};
 
 fn main() {
-    let s = tibiafmu::default_subject::subject();
+    let s = tibiafmu::subject::default_subject();
     let m = BeamModel::build(&s, ModelOptions::default()).unwrap();
     let g = s.gauge("anteromedial_midshaft").unwrap();
     let p = DrivePoint { node: m.station_node(g.station), arm: g.point, direction: [0.7071, 0.0, -0.7071] };
@@ -37,10 +37,10 @@ fn main() {
 /// Seed 001 run 7 on the leg (seed mesh, 542 DOF): the trained reduced model against the
 /// unreduced banded complex solve, one 1000-point sweep each, in the same process.
 fn leg() {
-    use tibiafmu::johnson_runs::seed_run;
-    use tibiafmu::leg_frf::{LegTest, SensorSite};
-    use tibiafmu::leg_mesh::MeshDensity;
-    let s = tibiafmu::default_subject::subject();
+    use tibiafmu::leg::MeshDensity;
+    use tibiafmu::leg::{LegTest, SensorSite};
+    use tibiafmu::viscoelastic::seed_run;
+    let s = tibiafmu::subject::default_subject();
     let r = seed_run(7).unwrap();
     let t = LegTest::for_run(&s, MeshDensity::SEED, &r).unwrap();
     let f = sweep(1000.0, 1000);

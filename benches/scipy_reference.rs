@@ -8,11 +8,11 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 
 use faer::sparse::SparseColMat;
-use tibiafmu::solid_mesh::LoftOptions;
-use tibiafmu::solid_model::SolidModel;
-use tibiafmu::sparse_factor::submatrix;
-use tibiafmu::spider::{Coupling, Tied};
-use tibiafmu::sturm::LowRankMass;
+use tibiafmu::solid::LoftOptions;
+use tibiafmu::solid::SolidModel;
+use tibiafmu::solid::{Coupling, Tied};
+use tibiafmu::sparse::submatrix;
+use tibiafmu::sparse::LowRankMass;
 
 /// K_II, M_II, a point per row, and M's low-rank terms (the tibia's marrow slabs).
 pub type Fixed = (SparseColMat<usize, f64>, SparseColMat<usize, f64>, Vec<[f64; 3]>, Vec<LowRankMass>);
@@ -21,9 +21,9 @@ pub type Fixed = (SparseColMat<usize, f64>, SparseColMat<usize, f64>, Vec<[f64; 
 /// ports tied by rigid spiders (as `solid_reduction::build`), ports held: K_II, M_II, and one
 /// point per row (the node, for the geometric ordering).
 pub fn tibia_fixed_interface(o: &LoftOptions) -> Fixed {
-    let s = tibiafmu::default_subject::subject();
+    let s = tibiafmu::subject::default_subject();
     let model = SolidModel::from_subject(&s, o).unwrap();
-    let spiders = tibiafmu::solid_recovery::joint_spiders(&s, &model, Coupling::Rigid).unwrap();
+    let spiders = tibiafmu::solid::joint_spiders(&s, &model, Coupling::Rigid).unwrap();
     let tied = Tied::new(&model.mesh.nodes, &spiders).unwrap();
     let (kw, mw) = (tied.congruence(&model.k), tied.congruence(&model.m));
     let nb = tied.n_boundary;
@@ -38,7 +38,7 @@ pub fn tibia_fixed_interface(o: &LoftOptions) -> Fixed {
     let interior: Vec<usize> = (nb..tied.n_w).collect();
     // the marrow slabs' mass terms on the interior unknowns (for the bordered Sturm check)
     let new_index: Vec<usize> = (0..tied.n_w).map(|c| if c >= nb { c - nb } else { usize::MAX }).collect();
-    let terms = tibiafmu::solid_reduction::tied_terms(&model.marrow_terms().unwrap(), &tied);
+    let terms = tibiafmu::reduction::tied_terms(&model.marrow_terms().unwrap(), &tied);
     let terms = terms.iter().filter_map(|t| t.restricted(&new_index)).collect();
     (submatrix(&kw, &interior), submatrix(&mw, &interior), xyz[nb..].to_vec(), terms)
 }

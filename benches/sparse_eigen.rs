@@ -24,12 +24,12 @@ mod scipy_reference;
 use scipy_reference::{export, scipy, target_dir, tibia_fixed_interface, Fixed};
 
 use faer::sparse::{SparseColMat, SymbolicSparseColMat};
-use tibiafmu::solid_mesh::LoftOptions;
-use tibiafmu::sparse_craig_bampton::reduce;
-use tibiafmu::sparse_eigen::{lowest_modes, peak_rss_bytes, EigenOptions, ModeRequest};
-use tibiafmu::sparse_factor::{submatrix, Analysis, PencilPattern};
-use tibiafmu::sparse_ordering::Ordering;
-use tibiafmu::tetrahedron::{hex_to_tets, tetrahedron};
+use tibiafmu::leg::{hex_to_tets, tetrahedron};
+use tibiafmu::reduction::sparse_craig_bampton;
+use tibiafmu::solid::LoftOptions;
+use tibiafmu::sparse::Ordering;
+use tibiafmu::sparse::{lowest_modes, peak_rss_bytes, EigenOptions, ModeRequest};
+use tibiafmu::sparse::{submatrix, Analysis, PencilPattern};
 
 const LENGTH: f64 = 0.36;
 const R_OUT: f64 = 0.012;
@@ -224,7 +224,7 @@ fn eigen_bench(kinds: &[&str], which: &[&str], variants: &[&str]) {
             for (oname, ordering) in orderings {
                 let block_size = if has_arg("b12") { 12 } else { EigenOptions::default().block_size };
                 let opts = EigenOptions { ordering, block_size, mass_terms: terms.clone(), ..Default::default() };
-                let describe = |label: &str, secs: f64, r: &tibiafmu::sparse_eigen::SolveReport| {
+                let describe = |label: &str, secs: f64, r: &tibiafmu::sparse::SolveReport| {
                     println!(
                         "  k={nev:>2} faer {oname:>3} {label}: {secs:>7.2} s (analysis {:.2}, Cholesky {:.2}, Lanczos {:.2} [{} solves {:.2} s, orthogonalisation {:.2} s, {} restarts], verify {:.2}, Sturm LDLT {:.2} s{}); L entries {:.1}M (LDLT {:.1}M); orth {:.1e}, resid {:.1e}, Sturm {} below {:.4e}; load {}",
                         r.analysis_s, r.factor_s, r.lanczos_s, r.solves, r.solve_s, r.orthogonalise_s, r.restarts, r.verify_s, r.sturm_factor_s,
@@ -311,10 +311,10 @@ fn solve_bench(kinds: &[&str], which: &[&str]) {
                 1e3 * t.elapsed().as_secs_f64() / 5.0
             };
             let ti = time(&mut || {
-                std::hint::black_box(tibiafmu::sparse_factor::inner(v.as_ref(), w.as_ref()));
+                std::hint::black_box(tibiafmu::sparse::inner(v.as_ref(), w.as_ref()));
             });
             let c = faer::Mat::<f64>::from_fn(48, 6, |i, j| 1e-3 * (i + j) as f64);
-            let tt = time(&mut || tibiafmu::sparse_factor::tall_times(w.as_mut(), faer::Accum::Add, v.as_ref(), c.as_ref(), -1.0));
+            let tt = time(&mut || tibiafmu::sparse::tall_times(w.as_mut(), faer::Accum::Add, v.as_ref(), c.as_ref(), -1.0));
             let tm = time(&mut || {
                 std::hint::black_box(p.mass_times(w.as_ref()));
             });
@@ -398,7 +398,7 @@ fn million_bench() {
         println!("Cholesky solve residual |K K⁻¹x − x|/|x| = {e:e}");
         return;
     }
-    let cb = reduce(&k, &m, &boundary, ModeRequest::Count(30), &opts).unwrap();
+    let cb = sparse_craig_bampton(&k, &m, &boundary, ModeRequest::Count(30), &opts).unwrap();
     let r = &cb.report;
     println!("{}", serde_json::to_string_pretty(r).unwrap());
     println!(

@@ -12,7 +12,7 @@ use std::hint::black_box;
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::time::Instant;
 
-use tibiafmu::modal_stepper::{Hold, ModalState, ModalSystem, Stepper};
+use tibiafmu::runtime::{Hold, ModalState, ModalSystem, Stepper};
 
 /// Counts allocations so the bench can verify that a cached `step` never allocates.
 struct Counting;
@@ -495,13 +495,13 @@ fn main() {
 /// The shipped default reduced model (`ReductionSettings::for_subject`): one FOH step plus the
 /// outputs (5 gauges, 3 sensors, port displacements), as `fmi2DoStep` + `fmi2GetReal` will do.
 fn default_model_section() {
-    use tibiafmu::reduced_model::{ReducedModel, ReductionSettings};
-    use tibiafmu::simulation::{Outputs, Simulation};
-    let s = tibiafmu::default_subject::subject();
+    use tibiafmu::reduction::{ReducedModel, ReductionSettings};
+    use tibiafmu::runtime::{Outputs, Simulation};
+    let s = tibiafmu::subject::default_subject();
     for (label, modes) in [("default (cutoff 3 kHz)", None), ("seed 002 size (10 fixed-interface modes)", Some(10))] {
         let mut settings = ReductionSettings::for_subject(&s);
         if let Some(n) = modes {
-            settings.modes = tibiafmu::reduced_model::ModeSpec::Count(n);
+            settings.modes = tibiafmu::reduction::ModeSpec::Count(n);
             settings.inertia_relief_vectors = false;
         }
         let rm = ReducedModel::build(&s, &settings).unwrap();

@@ -3,7 +3,7 @@
 //!
 //! `cargo run --release --example instantiate_cycles -- tibia.fmu 1000`
 
-use tibiafmu::driver::LoadedFmu;
+use tibiafmu::fmi::LoadedFmu;
 
 fn main() {
     let mut args = std::env::args().skip(1);

@@ -11,11 +11,11 @@
 use rand::SeedableRng;
 use tibiafmu::diagnosis::effects::LegKnobs;
 use tibiafmu::diagnosis::leg::{synthesize, LegProblem, BENCH_SD_REL};
-use tibiafmu::leg_mesh::MeshDensity;
+use tibiafmu::leg::MeshDensity;
 
 fn main() {
-    let subject = tibiafmu::default_subject::subject();
-    let run = tibiafmu::johnson_runs::seed_run(6).unwrap();
+    let subject = tibiafmu::subject::default_subject();
+    let run = tibiafmu::viscoelastic::seed_run(6).unwrap();
     let truth = LegProblem::new(&subject, run, MeshDensity { stations: 31, ..MeshDensity::SEED }).unwrap();
     let kn = LegKnobs { ligament_log10: 1.5, bone_modulus: 1.05, ..Default::default() };
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);

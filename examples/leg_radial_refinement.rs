@@ -1,9 +1,9 @@
 //! One-off: radial refinement of the flesh (rings), run 4 first peak.
-use tibiafmu::johnson_runs::seed_run;
-use tibiafmu::leg_frf::{LegTest, SensorSite};
-use tibiafmu::leg_mesh::MeshDensity;
+use tibiafmu::leg::MeshDensity;
+use tibiafmu::leg::{LegTest, SensorSite};
+use tibiafmu::viscoelastic::seed_run;
 fn main() {
-    let s = tibiafmu::default_subject::subject();
+    let s = tibiafmu::subject::default_subject();
     let r = seed_run(4).unwrap();
     for (st, la) in [(21, 1), (21, 2), (21, 4), (21, 8), (41, 8), (41, 16)] {
         let d = MeshDensity { stations: st, around: 7, layers: la };

@@ -4,7 +4,7 @@
 use tibiafmu::section::{analyse_stations, SectionMaterials, SectionOptions, ShearMethod};
 
 fn main() {
-    let s = tibiafmu::default_subject::subject();
+    let s = tibiafmu::subject::default_subject();
     let mats = SectionMaterials::of(&s.materials);
     let run = |shear| analyse_stations(&s.stations, &mats, &SectionOptions { shear, ..Default::default() }).unwrap();
     let methods = [ShearMethod::Cowper, ShearMethod::SectionFe, ShearMethod::SectionFeEnergy, ShearMethod::CompositeFe];

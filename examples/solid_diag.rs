@@ -1,14 +1,14 @@
 //! Diagnostic: which solid effect lowers the higher bending modes against the beam?
 //! Level-1 twin with (a) the subject's materials, (b) transverse stiffness raised to E_L
 //! (sections nearly undeformable in their plane, like the beam), (c) cancellous as stiff as...
-use tibiafmu::solid_material::TransverselyIsotropic;
-use tibiafmu::solid_mesh::{loft, LoftOptions, CANCELLOUS, CORTICAL};
-use tibiafmu::solid_model::{SolidMaterial, SolidModel};
-use tibiafmu::solid_modes::{family_of, lowest_modes};
+use tibiafmu::solid::TransverselyIsotropic;
+use tibiafmu::solid::{family_of, lowest_modes};
+use tibiafmu::solid::{loft, LoftOptions, CANCELLOUS, CORTICAL};
+use tibiafmu::solid::{SolidMaterial, SolidModel};
 
 fn main() {
     let level: usize = std::env::args().nth(1).map_or(1, |a| a.parse().unwrap());
-    let s = tibiafmu::default_subject::subject();
+    let s = tibiafmu::subject::default_subject();
     let m = &s.materials;
     let base_c = TransverselyIsotropic::from_beam(&m.compact, m.compact.youngs_modulus.mean);
     let base_s = TransverselyIsotropic::from_beam(&m.cancellous, m.cancellous.youngs_modulus.mean);

@@ -1,11 +1,11 @@
 //! Solid vs beam: midshaft gauge strains, ankle clamped, knee load. `-- [levels...]`
 use nalgebra::{DMatrix, DVector};
-use tibiafmu::beam_model::BeamModel;
-use tibiafmu::recovery::gauge_rows;
-use tibiafmu::solid_mesh::LoftOptions;
-use tibiafmu::solid_model::SolidModel;
-use tibiafmu::solid_recovery::{clamped_ankle_static, gauge_rows as solid_rows};
-use tibiafmu::spider::Coupling;
+use tibiafmu::beam::gauge_rows;
+use tibiafmu::beam::BeamModel;
+use tibiafmu::solid::Coupling;
+use tibiafmu::solid::LoftOptions;
+use tibiafmu::solid::SolidModel;
+use tibiafmu::solid::{clamped_ankle_static, gauge_rows as solid_rows};
 
 fn beam_static(m: &BeamModel, v: &tibiafmu::material::MaterialValues, knee: &[f64; 6]) -> DVector<f64> {
     let k = m.stiffness(v);
@@ -25,12 +25,12 @@ fn main() {
     let levels: Vec<usize> = std::env::args().skip(1).map(|a| a.parse().unwrap()).collect();
     let levels = if levels.is_empty() { vec![0] } else { levels };
     let s = if std::env::var("ELLIPSE").is_ok() {
-        let mut d = tibiafmu::default_subject::Dimensions::published();
-        d.twist = tibiafmu::default_subject::Profile(vec![(0.0, 0.0), (1.0, 0.0)]);
-        d.triangle = tibiafmu::default_subject::Profile(vec![(0.0, 0.0), (1.0, 0.0)]);
-        tibiafmu::default_subject::subject_with(&d)
+        let mut d = tibiafmu::subject::Dimensions::published();
+        d.twist = tibiafmu::subject::Profile(vec![(0.0, 0.0), (1.0, 0.0)]);
+        d.triangle = tibiafmu::subject::Profile(vec![(0.0, 0.0), (1.0, 0.0)]);
+        tibiafmu::subject::default_subject_with(&d)
     } else {
-        tibiafmu::default_subject::subject()
+        tibiafmu::subject::default_subject()
     };
     let beam = BeamModel::build(&s, Default::default()).unwrap();
     let v = s.materials.values();

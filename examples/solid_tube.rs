@@ -1,14 +1,14 @@
 //! Diagnostic: a uniform circular tube subject, solid vs beam vs closed forms.
-use tibiafmu::beam_model::BeamModel;
-use tibiafmu::geometry::ellipse;
-use tibiafmu::modes::free_free;
-use tibiafmu::solid_mesh::LoftOptions;
-use tibiafmu::solid_model::SolidModel;
-use tibiafmu::solid_modes::{family_of, lowest_modes};
+use tibiafmu::beam::free_free;
+use tibiafmu::beam::BeamModel;
+use tibiafmu::polygon::ellipse;
+use tibiafmu::solid::LoftOptions;
+use tibiafmu::solid::SolidModel;
+use tibiafmu::solid::{family_of, lowest_modes};
 use tibiafmu::subject::Contours;
 
 fn main() {
-    let mut s = tibiafmu::default_subject::subject();
+    let mut s = tibiafmu::subject::default_subject();
     let marrow_on = std::env::args().nth(1).is_none_or(|a| a != "nomarrow");
     for st in &mut s.stations {
         let e = ellipse(0.007, 0.007, [0.0, 0.0], 48);

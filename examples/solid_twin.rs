@@ -2,16 +2,16 @@
 //! `cargo run --release --example solid_twin -- [levels...]` (no level: the beam only, with each
 //! shear method; the solid's numbers do not depend on it).
 use std::time::Instant;
-use tibiafmu::beam_model::{BeamModel, ModelOptions};
-use tibiafmu::modes::free_free;
+use tibiafmu::beam::free_free;
+use tibiafmu::beam::{BeamModel, ModelOptions};
 use tibiafmu::section::{SectionOptions, ShearMethod};
-use tibiafmu::solid_mesh::LoftOptions;
-use tibiafmu::solid_model::SolidModel;
-use tibiafmu::solid_modes::{family_of, lowest_modes};
+use tibiafmu::solid::LoftOptions;
+use tibiafmu::solid::SolidModel;
+use tibiafmu::solid::{family_of, lowest_modes};
 
 fn main() {
     let levels: Vec<usize> = std::env::args().skip(1).map(|a| a.parse().unwrap()).collect();
-    let s = tibiafmu::default_subject::subject();
+    let s = tibiafmu::subject::default_subject();
     for shear in [ShearMethod::Cowper, ShearMethod::SectionFe, ShearMethod::SectionFeEnergy, ShearMethod::CompositeFe] {
         let t0 = Instant::now();
         let options = ModelOptions { section: SectionOptions { shear, ..Default::default() }, ..Default::default() };

@@ -15,8 +15,8 @@ fn main() {
     let args: Vec<String> = std::env::args().skip(1).collect();
     let effect = args.first().filter(|n| *n != "none").map(|n| effects::find(n).unwrap_or_else(|| panic!("no effect {n}")));
     let seed: u64 = args.get(1).map_or(1, |s| s.parse().expect("seed: an integer"));
-    let subject = tibiafmu::default_subject::subject();
-    let beam = tibiafmu::beam_model::BeamModel::build(&subject, Default::default()).unwrap();
+    let subject = tibiafmu::subject::default_subject();
+    let beam = tibiafmu::beam::BeamModel::build(&subject, Default::default()).unwrap();
     let truth = TibiaModel::new(&subject, beam.sections, 2);
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
     let (b, kn, theta) = draw_truth(&subject, effect, DataKind::Strains, &mut rng);

@@ -6,9 +6,9 @@
 //!
 //! `cargo run --release --example tune_default_subject -- ../shared/data/thomsen1990_excised_tibia.json`
 
-use tibiafmu::beam_model::BeamModel;
-use tibiafmu::calibration::{calibrate, CalibrationOptions, FrequencyData};
-use tibiafmu::default_subject::{subject_with, Dimensions, Profile};
+use tibiafmu::beam::BeamModel;
+use tibiafmu::estimation::{calibrate, CalibrationOptions, FrequencyData};
+use tibiafmu::subject::{default_subject_with, Dimensions, Profile};
 
 /// (name, knots affected as s-range, which profile, bounds)
 const KNOBS: [(&str, f64, f64, usize, f64, f64); 9] = [
@@ -44,7 +44,7 @@ fn dims(x: &[f64]) -> Dimensions {
 }
 
 fn score(x: &[f64], data: &FrequencyData) -> (f64, String) {
-    let s = subject_with(&dims(x));
+    let s = default_subject_with(&dims(x));
     if s.validate().is_err() {
         return (1e9, "invalid".into());
     }

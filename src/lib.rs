@@ -1,57 +1,37 @@
-//! tibiafmu core: a per-subject human tibia as a Timoshenko beam FE model built from its
-//! cross-section contours (seed 000), its free-free modes and Bayesian calibration.
+//! tibiafmu: a per-subject human tibia as a flexible body for other people's simulations.
 //!
-//! The library knows nothing of FMI or the command line; see `README.md` for the tour.
+//! Each folder is one chapter of the physics; its `mod.rs` re-exports the folder's public
+//! names, so `tibiafmu::beam::BeamModel` does not move when a file inside does. Layers, from
+//! the ground up (a folder imports only from folders above it in this list):
+//!
+//! - `polygon`, `material`, `rosette`: plane polygons, the three materials, a gauge's strains;
+//! - `subject`: the subject file (contours, joints, gauges, leg) and the embedded default;
+//! - `section`, `linalg`, `sparse`: section properties; dense and sparse linear algebra;
+//! - `beam`, `solid`, `viscoelastic`, `leg`: the four bodies (Timoshenko beam, solid twin,
+//!   seed 001's viscoelastic tibia and leg);
+//! - `estimation`: measurements, one Gauss–Newton with priors and Laplace evidence, calibration;
+//! - `reduction`: Craig–Bampton of the beam or the solid into the reduced-model file;
+//! - `runtime`: exact steppers, the floating frame, load tables;
+//! - `cosim`: the slaves an FMU drives (no FMI in it); `fmi`: the FMI 2.0 C types, the
+//!   packager and a libloading master; `diagnosis`: the sim-to-real gap; `report`: plots.
+//!
+//! The mechanics folders never import `cosim`, `fmi` or `diagnosis`; `cosim` never imports
+//! `fmi`. See `README.md` for the tour.
 
-pub mod band;
-pub mod beam_model;
-pub mod calibration;
+pub mod beam;
 pub mod cosim;
-pub mod craig_bampton;
-pub mod default_subject;
 pub mod diagnosis;
-pub mod driver;
-pub mod eigen;
-pub mod element;
-pub mod fmi2;
-pub mod frf;
-pub mod geometry;
-pub mod interface;
-pub mod johnson_runs;
-pub mod leg_fmu;
-pub mod leg_frf;
-pub mod leg_geometry;
-pub mod leg_mesh;
-pub mod leg_model;
-pub mod leg_reduction;
-pub mod leg_slave;
-pub mod leg_time;
-pub mod loads;
-pub mod lti_stepper;
+pub mod estimation;
+pub mod fmi;
+pub mod leg;
+pub mod linalg;
 pub mod material;
-pub mod mesh_io;
-pub mod modal_stepper;
-pub mod modes;
-pub mod package;
-pub mod plot;
-pub mod recovery;
-pub mod reduced_model;
-pub mod reductions;
+pub mod polygon;
+pub mod reduction;
+pub mod report;
+pub mod runtime;
 pub mod section;
-pub mod simulation;
-pub mod solid_element;
-pub mod solid_material;
-pub mod solid_mesh;
-pub mod solid_model;
-pub mod solid_modes;
-pub mod solid_recovery;
-pub mod solid_reduction;
-pub mod sparse_craig_bampton;
-pub mod sparse_eigen;
-pub mod sparse_factor;
-pub mod sparse_ordering;
-pub mod spider;
-pub mod sturm;
+pub mod solid;
+pub mod sparse;
 pub mod subject;
-pub mod tetrahedron;
-pub mod three_parameter_solid;
+pub mod viscoelastic;

@@ -7,17 +7,17 @@ use anyhow::{Context, Result};
 use clap::{Args, Parser, Subcommand};
 use serde_json::json;
 
-use tibiafmu::beam_model::{BeamModel, ModelOptions, Variant};
-use tibiafmu::calibration::{calibrate, CalibrationOptions, CalibrationResult, FrequencyData};
-use tibiafmu::loads::{LoadFrame, LoadTable};
+use tibiafmu::beam as reductions;
+use tibiafmu::beam::free_free;
+use tibiafmu::beam::{BeamModel, ModelOptions, Variant};
+use tibiafmu::estimation::{calibrate, CalibrationOptions, CalibrationResult, FrequencyData};
 use tibiafmu::material::MaterialValues;
-use tibiafmu::modal_stepper::Hold;
-use tibiafmu::modes::free_free;
-use tibiafmu::reduced_model::{ModeSpec, ReducedModel, ReductionSettings};
+use tibiafmu::reduction::{ModeSpec, ReducedModel, ReductionSettings};
+use tibiafmu::runtime::Hold;
+use tibiafmu::runtime::{LoadFrame, LoadTable};
+use tibiafmu::runtime::{Outputs, Simulation};
 use tibiafmu::section::{SectionOptions, ShearMethod, TorsionMethod};
-use tibiafmu::simulation::{Outputs, Simulation};
 use tibiafmu::subject::Subject;
-use tibiafmu::{default_subject, reductions};
 
 #[derive(Parser)]
 #[command(
@@ -345,18 +345,16 @@ impl SolidArgs {
                 anyhow::bail!("--mesh-level must be 0, 1 or 2, found {}", self.mesh_level);
             }
             let coupling = match self.coupling {
-                CouplingArg::Rigid => tibiafmu::spider::Coupling::Rigid,
-                CouplingArg::Averaging => tibiafmu::spider::Coupling::Averaging,
+                CouplingArg::Rigid => tibiafmu::solid::Coupling::Rigid,
+                CouplingArg::Averaging => tibiafmu::solid::Coupling::Averaging,
             };
             s.inertia_relief_vectors = false;
             let mesh_file = match &self.mesh {
-                Some(p) => {
-                    Some(tibiafmu::solid_reduction::MeshFile::new(&p.display().to_string(), self.mesh_scale).map_err(anyhow::Error::msg)?)
-                }
+                Some(p) => Some(tibiafmu::reduction::MeshFile::new(&p.display().to_string(), self.mesh_scale).map_err(anyhow::Error::msg)?),
                 None => None,
             };
-            s.solid = Some(tibiafmu::solid_reduction::SolidSettings {
-                mesh: tibiafmu::solid_mesh::LoftOptions::level(self.mesh_level),
+            s.solid = Some(tibiafmu::reduction::SolidSettings {
+                mesh: tibiafmu::solid::LoftOptions::level(self.mesh_level),
                 coupling,
                 mesh_file,
             });
@@ -369,13 +367,10 @@ impl SolidArgs {
 
 /// The subject's reduced model, the beam's or the solid twin's. The solid's reduction can take
 /// minutes: progress on stderr, its time and memory returned.
-fn reduce_body(
-    subject: &Subject,
-    settings: &ReductionSettings,
-) -> Result<(ReducedModel, Option<tibiafmu::sparse_craig_bampton::ReductionReport>)> {
+fn reduce_body(subject: &Subject, settings: &ReductionSettings) -> Result<(ReducedModel, Option<tibiafmu::reduction::ReductionReport>)> {
     Ok(match &settings.solid {
         Some(sol) => {
-            let (rm, r) = tibiafmu::solid_reduction::build_reporting(subject, settings, sol, true).context("reducing the solid model")?;
+            let (rm, r) = tibiafmu::reduction::build_reporting(subject, settings, sol, true).context("reducing the solid model")?;
             (rm, Some(r))
         }
         None => (ReducedModel::build(subject, settings).context("reducing the model")?, None),
@@ -392,7 +387,7 @@ struct ReductionArgs {
     #[arg(long)]
     cutoff_hz: Option<f64>,
     /// Modal damping ratio of the elastic modes.
-    #[arg(long, default_value_t = tibiafmu::reduced_model::DEFAULT_DAMPING)]
+    #[arg(long, default_value_t = tibiafmu::reduction::DEFAULT_DAMPING)]
     damping: f64,
     /// Calibrate the materials against this measurement file (or `thomsen1990`) first.
     #[arg(long)]
@@ -418,14 +413,14 @@ fn reduction_settings(args: &ModelArgs, r: &ReductionArgs, subject: &Subject, mo
 
 /// The seed-001 shaker and accelerometer: the anteromedial midshaft gauge point, loaded and
 /// read along the radial direction from the compact bone's centroid.
-fn drive_point(subject: &Subject, model: &BeamModel) -> Result<tibiafmu::frf::DrivePoint> {
+fn drive_point(subject: &Subject, model: &BeamModel) -> Result<tibiafmu::viscoelastic::DrivePoint> {
     let g = subject
         .gauge("anteromedial_midshaft")
         .ok_or_else(|| anyhow::anyhow!("the subject has no gauge `anteromedial_midshaft` to drive the FRF at"))?;
     let c = model.sections[g.station].materials[0].map(|m| m.centroid).unwrap_or([0.0, 0.0]);
     let (dx, dz) = (g.point[0] - c[0], g.point[1] - c[1]);
     let n = (dx * dx + dz * dz).sqrt();
-    Ok(tibiafmu::frf::DrivePoint { node: model.station_node(g.station), arm: g.point, direction: [dx / n, 0.0, dz / n] })
+    Ok(tibiafmu::viscoelastic::DrivePoint { node: model.station_node(g.station), arm: g.point, direction: [dx / n, 0.0, dz / n] })
 }
 
 /// `pinned` or `TRANSLATIONAL,ROTATIONAL`.
@@ -450,19 +445,19 @@ fn tibia_run_frf(
     run: usize,
     method: &str,
     supports: Option<[f64; 2]>,
-    mount: Option<&tibiafmu::frf::SensorMount>,
+    mount: Option<&tibiafmu::viscoelastic::SensorMount>,
     f: &[f64],
-) -> Result<(tibiafmu::frf::Frf, String)> {
+) -> Result<(tibiafmu::viscoelastic::Frf, String)> {
     let (subject, model) = build(args, None)?;
-    let law = tibiafmu::frf::seed_bone_law(run).map_err(anyhow::Error::msg)?;
+    let law = tibiafmu::viscoelastic::seed_bone_law(run).map_err(anyhow::Error::msg)?;
     let sup = match supports {
-        None => tibiafmu::frf::Supports::Pinned,
-        Some([translational, rotational]) => tibiafmu::frf::Supports::Elastic { translational, rotational },
+        None => tibiafmu::viscoelastic::Supports::Pinned,
+        Some([translational, rotational]) => tibiafmu::viscoelastic::Supports::Elastic { translational, rotational },
     };
-    let tibia = tibiafmu::frf::PinnedTibia::supported(&model, &subject.materials.values(), law, sup)?;
+    let tibia = tibiafmu::viscoelastic::PinnedTibia::supported(&model, &subject.materials.values(), law, sup)?;
     let point = drive_point(&subject, &model)?;
     let method = match method {
-        "auto" if sup == tibiafmu::frf::Supports::Pinned => "modal",
+        "auto" if sup == tibiafmu::viscoelastic::Supports::Pinned => "modal",
         "auto" => "full",
         m => m,
     };
@@ -486,20 +481,20 @@ fn leg_run_frf(
     run: usize,
     method: &str,
     supports: Option<[f64; 2]>,
-    site: tibiafmu::leg_frf::SensorSite,
-    mount: Option<&tibiafmu::frf::SensorMount>,
-    density: tibiafmu::leg_mesh::MeshDensity,
+    site: tibiafmu::leg::SensorSite,
+    mount: Option<&tibiafmu::viscoelastic::SensorMount>,
+    density: tibiafmu::leg::MeshDensity,
     f: &[f64],
-) -> Result<(tibiafmu::frf::Frf, String)> {
-    use tibiafmu::johnson_runs::{ElasticSupports, EndConditions};
+) -> Result<(tibiafmu::viscoelastic::Frf, String)> {
+    use tibiafmu::viscoelastic::{ElasticSupports, EndConditions};
     let subject = load_subject(&args.subject)?;
-    let mut law = tibiafmu::johnson_runs::seed_run(run).map_err(anyhow::Error::msg)?;
+    let mut law = tibiafmu::viscoelastic::seed_run(run).map_err(anyhow::Error::msg)?;
     if let Some([translational, rotational]) = supports {
         let e = ElasticSupports { translational, rotational, translational_damping: 0.0, rotational_damping: 0.0 };
         e.validate().map_err(|e| anyhow::anyhow!("--supports: {e}"))?;
         law.ends = EndConditions::Elastic(e);
     }
-    let test = tibiafmu::leg_frf::LegTest::for_run(&subject, density, &law).context("building the leg model")?;
+    let test = tibiafmu::leg::LegTest::for_run(&subject, density, &law).context("building the leg model")?;
     let method = if method == "auto" { "reduced" } else { method };
     let frf = match method {
         "reduced" => {
@@ -518,7 +513,7 @@ fn leg_run_frf(
 
 fn load_subject(name: &str) -> Result<Subject> {
     if name == "default" {
-        return Ok(default_subject::subject());
+        return Ok(tibiafmu::subject::default_subject());
     }
     Subject::from_file(name.as_ref()).with_context(|| format!("subject file {name}"))
 }
@@ -546,8 +541,8 @@ fn load_data(path: &PathBuf) -> Result<FrequencyData> {
     FrequencyData::from_json(&text).with_context(|| format!("measurement file {}", path.display()))
 }
 
-fn load_measurements(path: &PathBuf) -> Result<tibiafmu::diagnosis::measurements::Measurements> {
-    use tibiafmu::diagnosis::measurements::Measurements;
+fn load_measurements(path: &PathBuf) -> Result<tibiafmu::estimation::Measurements> {
+    use tibiafmu::estimation::Measurements;
     if path.as_os_str() == "thomsen1990" {
         return Ok(Measurements::from_json(THOMSEN1990)?);
     }
@@ -809,8 +804,9 @@ fn run(cli: Cli) -> Result<()> {
             };
             let reduced: Vec<_> = rm.modes.iter().filter(|m| !m.rigid).collect();
             let full: Vec<(String, f64)> = match &settings.solid {
-                Some(sol) => tibiafmu::solid_reduction::free_free(&subject, sol, &values, reduced.len())
-                    .context("free-free modes of the full solid")?,
+                Some(sol) => {
+                    tibiafmu::reduction::free_free(&subject, sol, &values, reduced.len()).context("free-free modes of the full solid")?
+                }
                 None => free_free(&model, &values)?.modes.iter().map(|m| (m.label(), m.f_hz)).collect(),
             };
             let rows: Vec<_> = reduced
@@ -892,9 +888,9 @@ fn run(cli: Cli) -> Result<()> {
                 anyhow::bail!("--mesh-level must be 0, 1 or 2, found {mesh_level}");
             }
             let subject = load_subject(&args.subject)?;
-            let options = tibiafmu::solid_mesh::LoftOptions::level(mesh_level);
-            let lofted = tibiafmu::solid_mesh::loft(&subject, &options).context("lofting the solid mesh")?;
-            write_atomic(&output, tibiafmu::solid_mesh::write_gmsh22(&lofted.mesh).as_bytes())?;
+            let options = tibiafmu::solid::LoftOptions::level(mesh_level);
+            let lofted = tibiafmu::solid::loft(&subject, &options).context("lofting the solid mesh")?;
+            write_atomic(&output, tibiafmu::solid::write_gmsh22(&lofted.mesh).as_bytes())?;
             let m = &lofted.mesh;
             let summary = json!({
                 "mesh": output.display().to_string(), "nodes": m.nodes.len(), "dof": 3 * m.nodes.len(), "tets": m.tets.len(),
@@ -925,17 +921,17 @@ fn run(cli: Cli) -> Result<()> {
             if !(leg_tolerance.is_finite() && leg_tolerance > 0.0 && leg_tolerance < 1.0) {
                 anyhow::bail!("--leg-tolerance must lie in (0, 1), found {leg_tolerance}");
             }
-            let settings = tibiafmu::leg_reduction::ReductionSettings {
+            let settings = tibiafmu::leg::ReductionSettings {
                 frequencies: (0..=(1200.0 / leg_training_step) as usize).map(|i| leg_training_step * i as f64).collect(),
                 tolerance: leg_tolerance,
             };
-            let density = tibiafmu::leg_mesh::MeshDensity { stations, around, layers };
-            let res = tibiafmu::leg_fmu::LegResource::build(&subject, density, &settings).context("building the leg model")?;
+            let density = tibiafmu::leg::MeshDensity { stations, around, layers };
+            let res = tibiafmu::leg::LegResource::build(&subject, density, &settings).context("building the leg model")?;
             let library = match library {
                 Some(l) => l,
-                None => tibiafmu::package::find_library()?,
+                None => tibiafmu::fmi::find_library()?,
             };
-            let md = tibiafmu::package::package_leg(&res, &library, &output).with_context(|| format!("packaging {}", output.display()))?;
+            let md = tibiafmu::fmi::package_leg(&res, &library, &output).with_context(|| format!("packaging {}", output.display()))?;
             let count = |c: model_description::Causality| md.variables.iter().filter(|v| v.causality == c).count();
             let summary = json!({
                 "fmu": output.display().to_string(), "guid": md.guid, "model_identifier": md.model_identifier, "model": "leg",
@@ -963,9 +959,9 @@ fn run(cli: Cli) -> Result<()> {
             let (rm, report) = reduce_body(&subject, &settings)?;
             let library = match library {
                 Some(l) => l,
-                None => tibiafmu::package::find_library()?,
+                None => tibiafmu::fmi::find_library()?,
             };
-            let md = tibiafmu::package::package(&rm, &library, &output).with_context(|| format!("packaging {}", output.display()))?;
+            let md = tibiafmu::fmi::package(&rm, &library, &output).with_context(|| format!("packaging {}", output.display()))?;
             let count = |c: model_description::Causality| md.variables.iter().filter(|v| v.causality == c).count();
             let summary = json!({
                 "fmu": output.display().to_string(), "guid": md.guid, "model_identifier": md.model_identifier,
@@ -990,11 +986,11 @@ fn run(cli: Cli) -> Result<()> {
             if !(step.is_finite() && step > 0.0) {
                 anyhow::bail!("--step must be a positive number of seconds, found {step}");
             }
-            let loaded = tibiafmu::driver::LoadedFmu::open(&fmu).with_context(|| format!("loading {}", fmu.display()))?;
+            let loaded = tibiafmu::fmi::LoadedFmu::open(&fmu).with_context(|| format!("loading {}", fmu.display()))?;
             let inputs: Vec<String> =
                 loaded.md.variables.iter().filter(|v| v.causality == model_description::Causality::Input).map(|v| v.name.clone()).collect();
             let table = LoadTable::from_file(&loads, frame, &inputs).with_context(|| format!("load table {}", loads.display()))?;
-            let run = tibiafmu::driver::simulate(&loaded, &table, step).context("co-simulation")?;
+            let run = tibiafmu::fmi::simulate(&loaded, &table, step).context("co-simulation")?;
             if let Some(path) = &output {
                 let mut csv = run.names.join(",");
                 csv.push('\n');
@@ -1018,7 +1014,7 @@ fn run(cli: Cli) -> Result<()> {
                     .iter()
                     .map(|(i, n)| (n.to_string(), run.rows.iter().map(|r| r[*i]).collect()))
                     .collect();
-                tibiafmu::plot::strains_svg(
+                tibiafmu::report::strains_svg(
                     p,
                     &format!("{gauge} strains through the FMU ({})", loads.file_name().and_then(|n| n.to_str()).unwrap_or("loads")),
                     &t,
@@ -1049,7 +1045,7 @@ fn run(cli: Cli) -> Result<()> {
             if !(1..=8).contains(&run) {
                 anyhow::bail!("seed 001 has runs 1-8, not {run}");
             }
-            if !tibiafmu::frf::tibia_only(run) && which == "tibia" {
+            if !tibiafmu::viscoelastic::tibia_only(run) && which == "tibia" {
                 anyhow::bail!("run {run} is a leg run (flesh, fibula, interosseous ligament); use --model leg");
             }
             if points < 2 {
@@ -1057,7 +1053,7 @@ fn run(cli: Cli) -> Result<()> {
             }
             let mount = match sensor_mount.as_deref() {
                 Some(&[mass, stiffness, damping]) => {
-                    let m = tibiafmu::frf::SensorMount { mass, stiffness, damping };
+                    let m = tibiafmu::viscoelastic::SensorMount { mass, stiffness, damping };
                     m.validate().map_err(|e| anyhow::anyhow!("--sensor-mount: {e}"))?;
                     Some(m)
                 }
@@ -1065,18 +1061,18 @@ fn run(cli: Cli) -> Result<()> {
                 None => None,
             };
             let site = match sensor.as_str() {
-                "bone" => tibiafmu::leg_frf::SensorSite::Bone,
-                "skin" => tibiafmu::leg_frf::SensorSite::Skin,
+                "bone" => tibiafmu::leg::SensorSite::Bone,
+                "skin" => tibiafmu::leg::SensorSite::Skin,
                 other => anyhow::bail!("--sensor must be `bone` or `skin`, found `{other}`"),
             };
             let density = match mesh[..] {
-                [stations, around, layers] => tibiafmu::leg_mesh::MeshDensity { stations, around, layers },
+                [stations, around, layers] => tibiafmu::leg::MeshDensity { stations, around, layers },
                 _ => anyhow::bail!("--mesh needs STATIONS,AROUND,LAYERS, got {} values", mesh.len()),
             };
             let supports = parse_supports(&supports)?;
-            let f = tibiafmu::frf::sweep(1000.0, points);
-            let one = |run: usize| -> Result<(tibiafmu::frf::Frf, String)> {
-                if tibiafmu::frf::tibia_only(run) {
+            let f = tibiafmu::viscoelastic::sweep(1000.0, points);
+            let one = |run: usize| -> Result<(tibiafmu::viscoelastic::Frf, String)> {
+                if tibiafmu::viscoelastic::tibia_only(run) {
                     tibia_run_frf(&args, run, &method, supports, mount.as_ref(), &f)
                 } else {
                     leg_run_frf(&args, run, &method, supports, site, mount.as_ref(), density, &f)
@@ -1088,7 +1084,7 @@ fn run(cli: Cli) -> Result<()> {
                 for r in 1..=8 {
                     all.push((format!("run {r}"), if r == run { frf.clone() } else { one(r)?.0 }));
                 }
-                tibiafmu::plot::frf_grid_png(path, "Seed 001 runs 1-8: drive-point accelerance [m/s2/N] vs frequency [Hz]", &all)
+                tibiafmu::report::frf_grid_png(path, "Seed 001 runs 1-8: drive-point accelerance [m/s2/N] vs frequency [Hz]", &all)
                     .map_err(anyhow::Error::msg)?;
             }
             if args.json {
@@ -1123,11 +1119,11 @@ fn run(cli: Cli) -> Result<()> {
                     }
                     let density = match leg_mesh[..] {
                         [stations, around, layers] if stations >= 3 && around >= 3 && layers >= 1 => {
-                            tibiafmu::leg_mesh::MeshDensity { stations, around, layers }
+                            tibiafmu::leg::MeshDensity { stations, around, layers }
                         }
                         _ => anyhow::bail!("--leg-mesh needs STATIONS,AROUND,LAYERS (at least 3,3,1), got {leg_mesh:?}"),
                     };
-                    let law = tibiafmu::johnson_runs::seed_run(run).map_err(|e| anyhow::anyhow!(e))?;
+                    let law = tibiafmu::viscoelastic::seed_run(run).map_err(|e| anyhow::anyhow!(e))?;
                     let problem = leg::LegProblem::new(&subject, law, density)?;
                     let finer = leg::LegProblem::new(&subject, law, leg::finer(density))?;
                     let d = leg::diagnose(&problem, &finer, &subject, &measurements, &effects, &Default::default())?;
@@ -1176,7 +1172,7 @@ fn run(cli: Cli) -> Result<()> {
         }
         Command::Subject { default, check } => {
             if default {
-                println!("{}", default_subject::subject().to_json());
+                println!("{}", tibiafmu::subject::default_subject().to_json());
             } else if let Some(path) = check {
                 let s = Subject::from_file(&path).with_context(|| format!("subject file {}", path.display()))?;
                 eprintln!(

@@ -3,9 +3,9 @@
 
 use std::f64::consts::PI;
 
-use tibiafmu::beam_model::{BeamModel, ModelOptions, Physics};
+use tibiafmu::beam::{free_free, Family};
+use tibiafmu::beam::{BeamModel, ModelOptions, Physics};
 use tibiafmu::material::MaterialValues;
-use tibiafmu::modes::{free_free, Family};
 use tibiafmu::section::StationSection;
 use tibiafmu::subject::MaterialSection;
 
@@ -173,7 +173,7 @@ fn tibia_frequencies_converge_under_refinement() {
     // Each station interval split into 1, 2, 4, 8 elements: differences must shrink
     // (ratio > 3 per halving, h² to h⁴ convergence), and 1 element per interval (the seed's
     // mesh) must already be within 0.5 % of the finest on the seven measured modes.
-    let s = tibiafmu::default_subject::subject();
+    let s = tibiafmu::subject::default_subject();
     let v = s.materials.values();
     let base = BeamModel::build(&s, ModelOptions::default()).unwrap();
     let labels = ["FML-1", "FAP-1", "T-1", "FML-2", "FAP-2", "FML-3", "FAP-3"];

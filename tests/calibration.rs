@@ -4,11 +4,10 @@
 
 use std::path::PathBuf;
 
-use tibiafmu::beam_model::{BeamModel, ModelOptions};
-use tibiafmu::calibration::{calibrate, parse_label, sensitivities, CalibrationOptions, FrequencyData, MeasuredFrequency};
-use tibiafmu::default_subject;
+use tibiafmu::beam::free_free;
+use tibiafmu::beam::{BeamModel, ModelOptions};
+use tibiafmu::estimation::{calibrate, parse_label, sensitivities, CalibrationOptions, FrequencyData, MeasuredFrequency};
 use tibiafmu::material::MaterialValues;
-use tibiafmu::modes::free_free;
 
 const LABELS: [&str; 7] = ["FML-1", "FAP-1", "T-1", "FML-2", "FAP-2", "FML-3", "FAP-3"];
 
@@ -18,7 +17,7 @@ fn thomsen() -> FrequencyData {
 }
 
 fn model() -> (tibiafmu::subject::Subject, BeamModel) {
-    let s = default_subject::subject();
+    let s = tibiafmu::subject::default_subject();
     let m = BeamModel::build(&s, ModelOptions::default()).unwrap();
     (s, m)
 }

@@ -146,10 +146,10 @@ fn package_the_leg_variant() {
     assert_eq!(v["model"], "leg");
     assert_eq!(v["inputs"], 9);
     assert_eq!(v["parameters"], 16);
-    let gauges = tibiafmu::default_subject::subject().gauges.len() as u64;
+    let gauges = tibiafmu::subject::default_subject().gauges.len() as u64;
     assert_eq!(v["outputs"].as_u64().unwrap(), gauges + 2);
     assert!(out.is_file());
-    let fmu = tibiafmu::driver::LoadedFmu::open(&out).unwrap();
+    let fmu = tibiafmu::fmi::LoadedFmu::open(&out).unwrap();
     assert_eq!(fmu.md.guid, v["guid"].as_str().unwrap());
     let (code, _, err) = tibiafmu(&["package", "--model", "knee", "-o", o, "--library", l]);
     assert_eq!(code, 2, "a usage error");

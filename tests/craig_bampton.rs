@@ -3,18 +3,17 @@
 
 use nalgebra::{DMatrix, DVector};
 
-use tibiafmu::beam_model::{BeamModel, ModelOptions};
-use tibiafmu::craig_bampton::{full_mass_properties, reduce, reduced_mass_properties, ModeSelection, RIGID_MODES};
-use tibiafmu::default_subject;
-use tibiafmu::geometry::ellipse;
-use tibiafmu::interface::joint_ports;
+use tibiafmu::beam::free_free;
+use tibiafmu::beam::{gauge_rows, Rosette};
+use tibiafmu::beam::{BeamModel, ModelOptions};
 use tibiafmu::material::Materials;
-use tibiafmu::modes::free_free;
-use tibiafmu::recovery::{gauge_rows, Rosette};
+use tibiafmu::polygon::ellipse;
+use tibiafmu::reduction::joint_ports;
+use tibiafmu::reduction::{craig_bampton, full_mass_properties, reduced_mass_properties, ModeSelection, RIGID_MODES};
 use tibiafmu::subject::{Gauge, GaugeKind, Joints, MaterialSection, PrecomputedSection, Side, Station, Subject};
 
 fn default_model() -> (Subject, BeamModel) {
-    let s = default_subject::subject();
+    let s = tibiafmu::subject::default_subject();
     let m = BeamModel::build(&s, ModelOptions::default()).unwrap();
     (s, m)
 }
@@ -26,7 +25,7 @@ fn reduced_free_free_frequencies_match_the_full_model_below_the_cutoff() {
     let v = s.materials.values();
     let full = free_free(&m, &v).unwrap();
     let cutoff = 4000.0;
-    let cb = reduce(&m, &v, &joint_ports(&s), ModeSelection::CutoffHz(cutoff), false).unwrap();
+    let cb = craig_bampton(&m, &v, &joint_ports(&s), ModeSelection::CutoffHz(cutoff), false).unwrap();
     let red = cb.elastic_hz();
     let below: Vec<f64> = full.modes.iter().map(|m| m.f_hz).take_while(|&f| f <= cutoff).collect();
     assert!(below.len() >= 10, "{} modes below {cutoff} Hz", below.len());
@@ -44,7 +43,7 @@ fn orthonormal_modes_and_mass_properties() {
     // mass and inertia equal the full model's (1e-10 relative: the basis spans rigid motion).
     let (s, m) = default_model();
     let v = s.materials.values();
-    let cb = reduce(&m, &v, &joint_ports(&s), ModeSelection::Count(10), false).unwrap();
+    let cb = craig_bampton(&m, &v, &joint_ports(&s), ModeSelection::Count(10), false).unwrap();
     assert_eq!(cb.n_modes(), 12 + 10);
     let (k, mm) = (m.stiffness(&v), m.mass(&v));
     let gm = cb.phi.transpose() * &mm * &cb.phi;
@@ -74,7 +73,7 @@ fn orthonormal_modes_and_mass_properties() {
 
 /// Reduced static solution with the ankle port clamped: min ½pᵀΩ²p − gᵀp subject to
 /// u_ankle = Ψ_ankle p = 0 (KKT system).
-fn reduced_static_clamped_ankle(cb: &tibiafmu::craig_bampton::CraigBampton, load: &[f64]) -> DVector<f64> {
+fn reduced_static_clamped_ankle(cb: &tibiafmu::reduction::CraigBampton, load: &[f64]) -> DVector<f64> {
     let n = cb.n_modes();
     let c = cb.boundary.rows(6, 6).into_owned(); // ankle is the second port
     let mut kkt = DMatrix::zeros(n + 6, n + 6);
@@ -112,7 +111,7 @@ fn clamped_static_knee_load_matches_the_full_model() {
     // strains recovered from modal coordinates equal D applied to the full displacement field.
     let (s, m) = default_model();
     let v = s.materials.values();
-    let cb = reduce(&m, &v, &joint_ports(&s), ModeSelection::Count(10), false).unwrap();
+    let cb = craig_bampton(&m, &v, &joint_ports(&s), ModeSelection::Count(10), false).unwrap();
     let rows = gauge_rows(&s, &m).unwrap();
     // a walking-like knee load: 2 kN compression, 300 N anterior, 100 N lateral, 20 N·m moments
     let knee = [300.0, -2000.0, 100.0, 20.0, 5.0, -15.0];
@@ -129,7 +128,7 @@ fn clamped_static_knee_load_matches_the_full_model() {
     for g in &rows {
         for (name, row) in [("axial", &g.axial), ("shear", &g.shear)] {
             let direct = (row * &u_full)[0];
-            let recovered = (nalgebra::RowDVector::from_vec(tibiafmu::recovery::modal_rows(row, &cb.phi)) * &p)[0];
+            let recovered = (nalgebra::RowDVector::from_vec(tibiafmu::beam::modal_rows(row, &cb.phi)) * &p)[0];
             assert!((recovered - direct).abs() <= 1e-6 * direct.abs().max(1e-9), "{} {name}: {recovered} vs {direct}", g.name);
         }
     }

@@ -1,17 +1,16 @@
 //! Gap diagnosis end to end on synthetic data from a richer truth (two elements per station
 //! interval against the model's one), where the right answer is known.
 
-use tibiafmu::beam_model::{BeamModel, ModelOptions};
-use tibiafmu::default_subject;
+use tibiafmu::beam::{BeamModel, ModelOptions};
 use tibiafmu::diagnosis::bench::{self, BenchSettings, FITTED, HELD_OUT};
 use tibiafmu::diagnosis::effects::Knobs;
-use tibiafmu::diagnosis::measurements::{FrequencyObservation, Measurements};
 use tibiafmu::diagnosis::tibia_model::{observe, Quantity, TibiaModel};
 use tibiafmu::diagnosis::{diagnose, select_effects, DiagnoseOptions, Problem};
+use tibiafmu::estimation::{FrequencyObservation, Measurements};
 use tibiafmu::subject::Subject;
 
 fn setup() -> (Subject, Vec<tibiafmu::section::StationSection>) {
-    let s = default_subject::subject();
+    let s = tibiafmu::subject::default_subject();
     let m = BeamModel::build(&s, ModelOptions::default()).unwrap();
     (s, m.sections)
 }
@@ -137,7 +136,7 @@ fn unlabelled_frequencies_pair_with_the_nearest_mode() {
 
 #[test]
 fn measurement_file_errors_name_the_field() {
-    use tibiafmu::diagnosis::measurements::Measurements as M;
+    use tibiafmu::estimation::Measurements as M;
     let cases = [
         (r#"{"frequencies": [{"type": "FML-1", "f_hz": 431, "sd_hz": 0}]}"#, "frequencies[0].sd_hz"),
         (r#"{"frequencies": [{"type": "XX-1", "f_hz": 431, "sd_hz": 1}]}"#, "frequencies[0].type"),

@@ -2,20 +2,20 @@
 //! model, and the diagnosis on strains made by a richer truth.
 
 use rand::SeedableRng;
-use tibiafmu::beam_model::BeamModel;
+use tibiafmu::beam::BeamModel;
 use tibiafmu::diagnosis::bench::{measure, DataKind};
 use tibiafmu::diagnosis::effects::{self, Knobs};
-use tibiafmu::diagnosis::measurements::{Measurements, StrainComponent};
 use tibiafmu::diagnosis::strain::{self, GAIT2392};
 use tibiafmu::diagnosis::tibia_model::TibiaModel;
 use tibiafmu::diagnosis::{diagnose, DiagnoseOptions, Problem};
-use tibiafmu::modal_stepper::Hold;
-use tibiafmu::reduced_model::{ReducedModel, ReductionSettings};
-use tibiafmu::simulation::{Outputs, Simulation};
+use tibiafmu::estimation::{Measurements, StrainComponent};
+use tibiafmu::reduction::{ReducedModel, ReductionSettings};
+use tibiafmu::runtime::Hold;
+use tibiafmu::runtime::{Outputs, Simulation};
 
 /// The bench's strain template (every gauge, the bundled walk every 20 ms), zeros as values.
 fn template() -> Measurements {
-    let s = tibiafmu::default_subject::subject();
+    let s = tibiafmu::subject::default_subject();
     let beam = BeamModel::build(&s, Default::default()).unwrap();
     let m = TibiaModel::new(&s, beam.sections, 1);
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0);
@@ -35,7 +35,7 @@ fn quasi_static_strains_match_the_fmus_reduced_model_through_the_walk() {
     // Agreement within 1.5 % of each series' peak covers the reduction (inertia relief through
     // the kept modes only) and the dynamics the quasi-static model leaves out, (f/f1)^2 for
     // load content f against the first elastic mode f1 near 400 Hz.
-    let s = tibiafmu::default_subject::subject();
+    let s = tibiafmu::subject::default_subject();
     let beam = BeamModel::build(&s, Default::default()).unwrap();
     let model = TibiaModel::new(&s, beam.sections.clone(), 1);
     let data = template();
@@ -47,9 +47,9 @@ fn quasi_static_strains_match_the_fmus_reduced_model_through_the_walk() {
     let mut sim = Simulation::new(rm).unwrap();
     // step the walk at 1 ms from equilibrium at its first sample, reading at every sample time
     let table = {
-        let inputs = tibiafmu::reduced_model::input_names(&tibiafmu::interface::joint_ports(&s));
+        let inputs = tibiafmu::reduction::input_names(&tibiafmu::reduction::joint_ports(&s));
         let csv = std::fs::read_to_string("examples/data/gait2392_walk_tibia_r_joint_loads.csv").unwrap();
-        tibiafmu::loads::LoadTable::parse(&csv, tibiafmu::loads::LoadFrame::OpensimTibia, &inputs).unwrap()
+        tibiafmu::runtime::LoadTable::parse(&csv, tibiafmu::runtime::LoadFrame::OpensimTibia, &inputs).unwrap()
     };
     let (h, t0) = (1e-3, obs.iter().filter_map(|o| o.strain.as_ref()).map(|x| x.t_s).fold(f64::INFINITY, f64::min));
     let mut u0 = [0.0; 12];
@@ -57,7 +57,7 @@ fn quasi_static_strains_match_the_fmus_reduced_model_through_the_walk() {
     sim.equilibrate(&u0);
     let mut t = t0;
     let mut out = Outputs::default();
-    let mut samples: Vec<(f64, Vec<tibiafmu::recovery::Rosette>)> = Vec::new();
+    let mut samples: Vec<(f64, Vec<tibiafmu::beam::Rosette>)> = Vec::new();
     let t_end = 1.98;
     while t <= t_end + 1e-9 {
         let mut u = [0.0; 12];
@@ -92,7 +92,7 @@ fn quasi_static_strains_match_the_fmus_reduced_model_through_the_walk() {
 fn gait_phases_of_the_bundled_walk() {
     // The walk (0.5–2.0 s) holds stance and swing; swing knee forces
     // are below STANCE_FRACTION of the peak by construction.
-    let s = tibiafmu::default_subject::subject();
+    let s = tibiafmu::subject::default_subject();
     let obs = strain::observations(&s, &template()).unwrap();
     for phase in strain::PHASES {
         assert!(obs.iter().any(|o| o.strain.as_ref().unwrap().phase == phase), "no sample in {phase}");
@@ -117,7 +117,7 @@ fn gait_phases_of_the_bundled_walk() {
 
 fn diagnose_strains(truth: Knobs, seed: u64) -> tibiafmu::diagnosis::Diagnosis {
     // truth: two elements per station interval, material values off their means; 10 µε noise
-    let s = tibiafmu::default_subject::subject();
+    let s = tibiafmu::subject::default_subject();
     let beam = BeamModel::build(&s, Default::default()).unwrap();
     let truth_model = TibiaModel::new(&s, beam.sections.clone(), 2);
     let model = TibiaModel::new(&s, beam.sections, 1);
@@ -158,7 +158,7 @@ fn strains_the_base_model_explains_give_none() {
 
 #[test]
 fn strain_series_errors_name_the_field() {
-    let s = tibiafmu::default_subject::subject();
+    let s = tibiafmu::subject::default_subject();
     let base = r#"{"strains": [{"gauge": "anteromedial_midshaft", "t_s": [0.6, 0.7], "microstrain": [1, 2], "sd_microstrain": 10, "loads": "gait2392"}]}"#;
     let check = |text: String, field: &str| {
         let m = Measurements::from_json(&text).unwrap();
@@ -185,7 +185,7 @@ fn frequencies_and_strains_diagnosed_together() {
     // One truth measured both ways: seed 000's modes (bench layout) and the gauges through the
     // walk. The fit carries modal and strain rows in one forward model; bone viscoelasticity
     // shows twice, as dispersion in the modes and as a softer bone at the stride frequency.
-    let s = tibiafmu::default_subject::subject();
+    let s = tibiafmu::subject::default_subject();
     let beam = BeamModel::build(&s, Default::default()).unwrap();
     let truth_model = TibiaModel::new(&s, beam.sections.clone(), 2);
     let model = TibiaModel::new(&s, beam.sections, 1);
@@ -218,7 +218,7 @@ fn small_strain_bench_separates_stiffness_from_invisible_effects() {
     // change the midshaft's stiffness response (separable a priori); the knee support carries
     // nothing under measured joint loads and must come out confounded with "none". Thresholds:
     // every separable truth named first and inside its ambiguity set, no false positive.
-    let s = tibiafmu::default_subject::subject();
+    let s = tibiafmu::subject::default_subject();
     let beam = BeamModel::build(&s, Default::default()).unwrap();
     let names: Vec<String> = ["interosseous_ligament", "anisotropic_shear_modulus", "knee_support_stiffness"].map(String::from).to_vec();
     let settings = tibiafmu::diagnosis::bench::BenchSettings {
@@ -241,20 +241,20 @@ fn small_strain_bench_separates_stiffness_from_invisible_effects() {
 fn unflagged_strain_series_hold_out_their_last_quarter() {
     // No holdout flags: each series' last quarter in time is held out (round(75/4) = 19 of its
     // 75 samples here), and the held-out list names each series once with its span.
-    let s = tibiafmu::default_subject::subject();
+    let s = tibiafmu::subject::default_subject();
     let beam = BeamModel::build(&s, Default::default()).unwrap();
     let model = TibiaModel::new(&s, beam.sections, 1);
     let problem = Problem { model: &model, subject: &s, base: Knobs::default() };
     let mut data = template();
     // one unflagged series per gauge and component: the fitted and held-out parts joined
-    let mut joined: Vec<tibiafmu::diagnosis::measurements::StrainObservation> = Vec::new();
+    let mut joined: Vec<tibiafmu::estimation::StrainObservation> = Vec::new();
     for x in data.strains.drain(..) {
         match joined.iter_mut().find(|j| j.gauge == x.gauge && j.component == x.component) {
             Some(j) => {
                 j.t_s.extend(&x.t_s);
                 j.microstrain.extend(&x.microstrain);
             }
-            None => joined.push(tibiafmu::diagnosis::measurements::StrainObservation { holdout: None, ..x }),
+            None => joined.push(tibiafmu::estimation::StrainObservation { holdout: None, ..x }),
         }
     }
     data.strains = joined;

@@ -2,8 +2,8 @@
 
 mod support;
 
-use tibiafmu::driver::{DriverError, LoadedFmu};
-use tibiafmu::fmi2::*;
+use tibiafmu::fmi::types::*;
+use tibiafmu::fmi::{DriverError, LoadedFmu};
 
 fn open() -> LoadedFmu {
     LoadedFmu::open(&support::default_fmu()).unwrap()
@@ -51,7 +51,7 @@ fn status(e: DriverError) -> fmi2Status {
 fn illegal_call_sequences_are_refused_and_logged() {
     let fmu = open();
     // each case: a fresh instance, calls up to the illegal one
-    type Case = (&'static str, fn(&tibiafmu::driver::Instance) -> Result<(), DriverError>);
+    type Case = (&'static str, fn(&tibiafmu::fmi::Instance) -> Result<(), DriverError>);
     let cases: Vec<Case> = vec![
         ("fmi2DoStep", |i| i.do_step(0.0, 1e-3)),
         ("fmi2ExitInitializationMode", |i| i.exit_initialization_mode()),
@@ -172,7 +172,7 @@ fn missing_or_corrupt_resources_and_wrong_guid_give_null() {
     }
 }
 
-fn run_steps(inst: &tibiafmu::driver::Instance, fmu: &LoadedFmu, t0: f64, n: usize) -> Vec<f64> {
+fn run_steps(inst: &tibiafmu::fmi::Instance, fmu: &LoadedFmu, t0: f64, n: usize) -> Vec<f64> {
     let inputs: Vec<u32> = (0..12).collect();
     let outs: Vec<u32> =
         fmu.md.variables.iter().filter(|v| v.causality == model_description::Causality::Output).map(|v| v.value_reference).collect();
@@ -289,7 +289,7 @@ fn directional_derivatives_and_output_derivatives_are_exact() {
 #[test]
 fn logging_follows_set_debug_logging() {
     let fmu = open();
-    let events = |i: &tibiafmu::driver::Instance| i.messages().iter().filter(|m| m.contains("logEvents")).count();
+    let events = |i: &tibiafmu::fmi::Instance| i.messages().iter().filter(|m| m.contains("logEvents")).count();
     // logging off: no events, but errors are still reported
     let i = fmu.instantiate("quiet", false).unwrap();
     i.enter_initialization_mode().unwrap();
@@ -316,16 +316,16 @@ fn logging_follows_set_debug_logging() {
 
 #[test]
 fn failed_packaging_leaves_no_file() {
-    let s = tibiafmu::default_subject::subject();
-    let rm = tibiafmu::reduced_model::ReducedModel::build(&s, &tibiafmu::reduced_model::ReductionSettings::for_subject(&s)).unwrap();
+    let s = tibiafmu::subject::default_subject();
+    let rm = tibiafmu::reduction::ReducedModel::build(&s, &tibiafmu::reduction::ReductionSettings::for_subject(&s)).unwrap();
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("tibia.fmu");
-    let e = tibiafmu::package::package(&rm, std::path::Path::new("/nonexistent/libtibiafmu_fmu.so"), &out).unwrap_err();
+    let e = tibiafmu::fmi::package(&rm, std::path::Path::new("/nonexistent/libtibiafmu_fmu.so"), &out).unwrap_err();
     assert!(e.to_string().contains("/nonexistent/libtibiafmu_fmu.so"), "{e}");
     assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 0, "nothing written, not even a temporary file");
     // a good packaging replaces an existing file in one step and leaves nothing else
     std::fs::write(&out, b"old").unwrap();
-    tibiafmu::package::package(&rm, &support::fmu_library(), &out).unwrap();
+    tibiafmu::fmi::package(&rm, &support::fmu_library(), &out).unwrap();
     assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 1);
     assert!(LoadedFmu::open(&out).is_ok());
     // the CLI reports the package

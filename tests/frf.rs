@@ -1,12 +1,11 @@
 //! Seed 001 runs 1-3 (tibia alone, pinned): the three-parameter-solid bone through the modal
 //! and the unreduced complex solutions, and the seed's qualitative findings.
 
-use tibiafmu::beam_model::{BeamModel, ModelOptions};
-use tibiafmu::default_subject;
-use tibiafmu::frf::{seed_bone_law, sweep, DrivePoint, Frf, PinnedTibia};
+use tibiafmu::beam::{BeamModel, ModelOptions};
+use tibiafmu::viscoelastic::{seed_bone_law, sweep, DrivePoint, Frf, PinnedTibia};
 
 fn setup(run: usize) -> (PinnedTibia, DrivePoint, usize) {
-    let s = default_subject::subject();
+    let s = tibiafmu::subject::default_subject();
     let m = BeamModel::build(&s, ModelOptions::default()).unwrap();
     let g = s.gauge("anteromedial_midshaft").unwrap();
     let c = m.sections[g.station].materials[0].unwrap().centroid;
@@ -77,7 +76,7 @@ fn time_domain_internal_variables_reproduce_the_frf() {
     // first-order hold) with a sine at each sweep frequency around the first two peaks gives,
     // after the transient, the FRF's peak frequencies within 1 % and amplitudes within 3 %
     // (issue 5's criterion for the leg FMU).
-    use tibiafmu::lti_stepper::Lti;
+    use tibiafmu::runtime::Lti;
     let (t, p, n) = setup(3);
     let td = t.time_domain(&p, n, 5000.0).unwrap();
     let transfer = |lti: &Lti, w: f64| {
@@ -137,7 +136,7 @@ fn strapped_sensor_model() {
     // the unreduced solve with the sensor as an extra DOF (1e-8); a stiff light mount reads
     // the bone (within 0.5 % of the peak response); a soft strap adds the mount's own
     // resonance near √(k/m).
-    use tibiafmu::frf::SensorMount;
+    use tibiafmu::viscoelastic::SensorMount;
     let (t, p, n) = setup(3);
     let f = sweep(1000.0, 40);
     let soft = SensorMount { mass: 0.01, stiffness: 0.01 * (2.0 * std::f64::consts::PI * 700.0f64).powi(2), damping: 2.0 };
@@ -166,9 +165,9 @@ fn elastic_supports_span_free_and_pinned() {
     // pinned peaks, vanishing springs give the free-free tibia's bending frequencies from the
     // modal analysis (FML-1, FAP-1), both within 1 %; in between, elastic ends lower the
     // natural frequencies below the pinned ones (seed run 6's finding for the leg).
-    use tibiafmu::frf::Supports;
-    use tibiafmu::modes::free_free;
-    let s = default_subject::subject();
+    use tibiafmu::beam::free_free;
+    use tibiafmu::viscoelastic::Supports;
+    let s = tibiafmu::subject::default_subject();
     let m = BeamModel::build(&s, ModelOptions::default()).unwrap();
     let v = s.materials.values();
     let (_, p, n) = setup(2);

@@ -2,15 +2,15 @@
 //! complex solve, mesh convergence, the seed's qualitative findings, the strapped sensor.
 
 use nalgebra::{Complex, DMatrix};
-use tibiafmu::beam_model::{BeamModel, ModelOptions};
-use tibiafmu::frf::{sweep, Frf, Peak, SensorMount};
-use tibiafmu::johnson_runs::{seed_run, LegRun};
-use tibiafmu::leg_frf::{LegTest, SensorSite};
-use tibiafmu::leg_mesh::{LegMesh, MeshDensity};
-use tibiafmu::leg_model::{coefficients, LegModel, Parts};
+use tibiafmu::beam::{BeamModel, ModelOptions};
+use tibiafmu::leg::{coefficients, LegModel, Parts};
+use tibiafmu::leg::{LegMesh, MeshDensity};
+use tibiafmu::leg::{LegTest, SensorSite};
+use tibiafmu::viscoelastic::{seed_run, LegRun};
+use tibiafmu::viscoelastic::{sweep, Frf, Peak, SensorMount};
 
 fn subject() -> tibiafmu::subject::Subject {
-    tibiafmu::default_subject::subject()
+    tibiafmu::subject::default_subject()
 }
 
 fn run(n: usize) -> LegRun {
@@ -58,7 +58,7 @@ fn seed_mesh_counts() {
     assert_eq!(mesh.y.len(), 11);
     assert_eq!(mesh.hexes.len(), 10 * 15);
     assert_eq!(MeshDensity::SEED.hexes_per_segment(), 15);
-    assert_eq!(mesh.hexes.iter().filter(|h| h.tissue == tibiafmu::leg_mesh::Tissue::Ligament).count(), 10);
+    assert_eq!(mesh.hexes.iter().filter(|h| h.tissue == tibiafmu::leg::Tissue::Ligament).count(), 10);
     let [(v_soft, m_soft), (_, m_lig)] = mesh.tissue_mass();
     // a 360 mm shank of 64-104 mm sections: 1.5-3 litres of flesh
     assert!((1.5e-3..3e-3).contains(&v_soft), "{v_soft}");
@@ -176,7 +176,7 @@ fn tibia_modes(n: usize, band: (f64, f64)) -> Vec<(f64, f64)> {
         k += a[g].to_dense() * c[g].re;
     }
     let mm = a[0].to_dense();
-    let e = tibiafmu::eigen::generalized_symmetric(&k, &mm).unwrap();
+    let e = tibiafmu::linalg::generalized_symmetric(&k, &mm).unwrap();
     let mut out = vec![];
     for i in 0..e.values.len() {
         let f = e.values[i].max(0.0).sqrt() / std::f64::consts::TAU;
@@ -296,8 +296,8 @@ fn time_domain_internal_variables_reproduce_the_frf() {
     // first-order hold) with a sine at five frequencies across the main peak, the steady-state
     // amplitude (least-squares fit over the last 50 ms of 150 ms) matches |A| within 3 % and
     // the parabola through the five amplitudes peaks within 1 % of the frequency-domain one.
-    use tibiafmu::leg_reduction::{ReducedLeg, ReductionSettings};
-    use tibiafmu::leg_time::LegStateSpace;
+    use tibiafmu::leg::LegStateSpace;
+    use tibiafmu::leg::{ReducedLeg, ReductionSettings};
     let r = run(7);
     let t = LegTest::for_run(&subject(), MeshDensity::SEED, &r).unwrap();
     let settings = ReductionSettings { frequencies: (0..=60).map(|i| 20.0 * i as f64).collect(), tolerance: 1e-6 };

@@ -5,10 +5,10 @@
 mod support;
 
 use nalgebra::{Complex, DMatrix};
-use tibiafmu::driver::{Instance, LoadedFmu};
-use tibiafmu::johnson_runs::LegRun;
-use tibiafmu::leg_fmu::LegResource;
-use tibiafmu::leg_model::coefficients;
+use tibiafmu::fmi::{Instance, LoadedFmu};
+use tibiafmu::leg::coefficients;
+use tibiafmu::leg::LegResource;
+use tibiafmu::viscoelastic::LegRun;
 
 type C = Complex<f64>;
 
@@ -174,8 +174,8 @@ fn the_fmu_resource_matches_the_unreduced_leg() {
     // Measured: 0.002 %. With the time-domain test above this ties the FMU's stepped response
     // to the unreduced FRF.
     let (_, res) = support::leg_fmu();
-    let s = tibiafmu::default_subject::subject();
-    let t = tibiafmu::leg_frf::LegTest::new(&s, tibiafmu::leg_mesh::MeshDensity::SEED, false, "anteromedial_midshaft").unwrap();
+    let s = tibiafmu::subject::default_subject();
+    let t = tibiafmu::leg::LegTest::new(&s, tibiafmu::leg::MeshDensity::SEED, false, "anteromedial_midshaft").unwrap();
     let run = res.defaults.run().unwrap();
     let f: Vec<f64> = (1..=200).map(|i| 5.0 * i as f64).collect();
     let full = t.model.full_frf(&run, &t.drive, &t.drive, None, &f).unwrap();

@@ -2,8 +2,8 @@
 //! we thought of.
 
 use proptest::prelude::*;
-use tibiafmu::geometry::{ellipse, Polygon};
-use tibiafmu::recovery::Rosette;
+use tibiafmu::beam::Rosette;
+use tibiafmu::polygon::{ellipse, Polygon};
 use tibiafmu::subject::MaterialSection;
 
 proptest! {

@@ -43,7 +43,7 @@ fn fmpy_and_libcosim_run_the_fmu_like_the_in_process_simulation() {
         .arg(&solid));
     let reduced = dir.path().join("solid_reduced.json");
     let mut zip = zip::ZipArchive::new(std::fs::File::open(&solid).unwrap()).unwrap();
-    let mut entry = zip.by_name(&format!("resources/{}", tibiafmu::package::RESOURCE_FILE)).unwrap();
+    let mut entry = zip.by_name(&format!("resources/{}", tibiafmu::fmi::RESOURCE_FILE)).unwrap();
     let mut text = String::new();
     std::io::Read::read_to_string(&mut entry, &mut text).unwrap();
     std::fs::write(&reduced, text).unwrap();
@@ -101,7 +101,7 @@ fn check_with_masters(
 /// with the inputs held over each step (what fmpy and libcosim do without derivatives).
 fn leg_references(dir: &Path) -> (std::path::PathBuf, std::path::PathBuf, std::path::PathBuf) {
     let (fmu, res) = support::leg_fmu();
-    let mut slave = tibiafmu::leg_slave::LegSlave::new(res.clone()).unwrap();
+    let mut slave = tibiafmu::cosim::LegSlave::new(res.clone()).unwrap();
     let vars = slave.variables().to_vec();
     let vr = |n: &str| vars.iter().position(|v| v.name == n).unwrap();
     let outs: Vec<usize> = (0..vars.len()).filter(|&i| vars[i].name.ends_with(".axial")).collect();
@@ -110,7 +110,7 @@ fn leg_references(dir: &Path) -> (std::path::PathBuf, std::path::PathBuf, std::p
     let mut inputs = String::from("time,shaker.force,knee.force.x\n");
     let mut reference = format!("t,{}\n", outs.iter().map(|&i| vars[i].name.clone()).collect::<Vec<_>>().join(","));
     slave.initialize().unwrap();
-    let row = |slave: &mut tibiafmu::leg_slave::LegSlave, t: f64| {
+    let row = |slave: &mut tibiafmu::cosim::LegSlave, t: f64| {
         let vals: Vec<String> = outs.iter().map(|&i| format!("{:e}", slave.get(i).unwrap())).collect();
         format!("{t:e},{}\n", vals.join(","))
     };

@@ -3,18 +3,17 @@
 
 use std::process::Command;
 
-use tibiafmu::default_subject;
-use tibiafmu::loads::{LoadFrame, LoadTable};
-use tibiafmu::reduced_model::{content_hash, ReducedModel, ReductionSettings};
+use tibiafmu::reduction::{content_hash, ReducedModel, ReductionSettings};
+use tibiafmu::runtime::{LoadFrame, LoadTable};
 
 fn default_reduced() -> ReducedModel {
-    let s = default_subject::subject();
+    let s = tibiafmu::subject::default_subject();
     ReducedModel::build(&s, &ReductionSettings::for_subject(&s)).unwrap()
 }
 
 #[test]
 fn round_trip_and_content_hash() {
-    let s = default_subject::subject();
+    let s = tibiafmu::subject::default_subject();
     let settings = ReductionSettings::for_subject(&s);
     let rm = default_reduced();
     let back = ReducedModel::from_json(&rm.to_json()).unwrap();
@@ -51,7 +50,7 @@ fn corrupt_reduced_models_are_refused_with_the_field() {
 
 #[test]
 fn damping_overrides() {
-    let s = default_subject::subject();
+    let s = tibiafmu::subject::default_subject();
     let mut settings = ReductionSettings::for_subject(&s);
     settings.damping_overrides = vec![(7, 0.05)];
     let rm = ReducedModel::build(&s, &settings).unwrap();

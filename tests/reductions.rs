@@ -2,13 +2,13 @@
 //! materials. Our bone is not Thomsen's, so each check is the qualitative finding with a
 //! margin, not his exact range (README "Results" gives the numbers and why they differ).
 
-use tibiafmu::beam_model::{BeamModel, ModelOptions};
-use tibiafmu::calibration::{calibrate, CalibrationOptions, FrequencyData};
-use tibiafmu::{default_subject, reductions};
+use tibiafmu::beam as reductions;
+use tibiafmu::beam::{BeamModel, ModelOptions};
+use tibiafmu::estimation::{calibrate, CalibrationOptions, FrequencyData};
 
 #[test]
 fn reductions_reproduce_the_seeds_findings() {
-    let s = default_subject::subject();
+    let s = tibiafmu::subject::default_subject();
     let m = BeamModel::build(&s, ModelOptions::default()).unwrap();
     let data = FrequencyData::from_json(include_str!("../examples/data/thomsen1990_measured.json")).unwrap();
     let cal = calibrate(&m, &s.materials, &data, &CalibrationOptions::default()).unwrap();

@@ -3,18 +3,17 @@
 
 use nalgebra::DVector;
 
-use tibiafmu::beam_model::{BeamModel, ModelOptions};
-use tibiafmu::craig_bampton::RIGID_MODES;
-use tibiafmu::default_subject;
-use tibiafmu::modal_stepper::{Hold, ModalState, ModalSystem, Stepper};
-use tibiafmu::modes::free_free;
-use tibiafmu::recovery::gauge_rows;
-use tibiafmu::reduced_model::{ReducedModel, ReductionSettings};
-use tibiafmu::simulation::{Outputs, Simulation};
+use tibiafmu::beam::free_free;
+use tibiafmu::beam::gauge_rows;
+use tibiafmu::beam::{BeamModel, ModelOptions};
+use tibiafmu::reduction::RIGID_MODES;
+use tibiafmu::reduction::{ReducedModel, ReductionSettings};
+use tibiafmu::runtime::{Hold, ModalState, ModalSystem, Stepper};
+use tibiafmu::runtime::{Outputs, Simulation};
 use tibiafmu::subject::Subject;
 
 fn setup() -> (Subject, BeamModel, ReducedModel) {
-    let s = default_subject::subject();
+    let s = tibiafmu::subject::default_subject();
     let m = BeamModel::build(&s, ModelOptions::default()).unwrap();
     let rm = ReducedModel::build(&s, &ReductionSettings::for_subject(&s)).unwrap();
     (s, m, rm)
@@ -77,7 +76,7 @@ fn step_and_swept_sine_match_the_full_fe_transient() {
     // (crossing resonances at Q = 25 turns a 0.06 % frequency error into ~1 % of the peak).
     let (s, m, _) = setup();
     let mut settings = ReductionSettings::for_subject(&s);
-    settings.modes = tibiafmu::reduced_model::ModeSpec::CutoffHz(5000.0);
+    settings.modes = tibiafmu::reduction::ModeSpec::CutoffHz(5000.0);
     let rm = ReducedModel::build(&s, &settings).unwrap();
     let mut full = FullReference::new(&s, &m);
     let mut red = Simulation::new(rm).unwrap();

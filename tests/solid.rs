@@ -2,14 +2,14 @@
 //! the subspace eigensolver against the dense one, and the solid/beam twin.
 
 use nalgebra::{DMatrix, DVector, Matrix3, Vector3};
-use tibiafmu::beam_model::BeamModel;
-use tibiafmu::interface::Port;
-use tibiafmu::mesh_io::{read_gmsh, TetMesh};
-use tibiafmu::solid_material::TransverselyIsotropic;
-use tibiafmu::solid_mesh::{loft, prism_to_tets, write_gmsh22, LoftOptions};
-use tibiafmu::solid_model::{rigid_body_modes, spmv, to_dense, SolidMaterial, SolidModel};
-use tibiafmu::solid_modes::{family_of, lowest_modes};
-use tibiafmu::spider::{averaging_map, face_weights, Coupling, Spider, Tied};
+use tibiafmu::beam::BeamModel;
+use tibiafmu::reduction::Port;
+use tibiafmu::solid::TransverselyIsotropic;
+use tibiafmu::solid::{averaging_map, face_weights, Coupling, Spider, Tied};
+use tibiafmu::solid::{family_of, lowest_modes};
+use tibiafmu::solid::{loft, prism_to_tets, write_gmsh22, LoftOptions};
+use tibiafmu::solid::{read_gmsh, TetMesh};
+use tibiafmu::solid::{rigid_body_modes, spmv, to_dense, SolidMaterial, SolidModel};
 
 /// A box [0,a]×[0,l]×[0,b] of nx×ny×nz hexahedra, each split into 2 prisms → 6 tets by the
 /// mesher's own rule; node sets "bottom" (y = 0) and "top" (y = l).
@@ -181,7 +181,7 @@ fn stiffness_is_invariant_under_rotation_of_mesh_and_axis() {
 fn lofted_mesh_is_conforming_closed_and_round_trips_through_gmsh() {
     // Every interior triangle is shared by exactly two tets and the boundary triangles form
     // a closed 2-manifold (each edge on exactly two of them): the split is conforming.
-    let s = tibiafmu::default_subject::subject();
+    let s = tibiafmu::subject::default_subject();
     let l = loft(&s, &LoftOptions::level(0)).unwrap();
     let mut faces: std::collections::HashMap<[usize; 3], usize> = Default::default();
     for t in &l.mesh.tets {
@@ -223,7 +223,7 @@ fn lofted_volume_converges_to_the_contours_and_mass_properties_are_exact() {
     // Bone + marrow volume against the trapezoidal integral of the periosteal areas: the
     // inscribed N-gon keeps N sin(2π/N)/(2π) of a smooth section's area (12 sectors: −4.5 %,
     // 36: −0.5 %); the rest of the error must be small (0.5 % of the volume).
-    let s = tibiafmu::default_subject::subject();
+    let s = tibiafmu::subject::default_subject();
     let exact: f64 = s
         .stations
         .windows(2)
@@ -252,7 +252,7 @@ fn lofted_volume_converges_to_the_contours_and_mass_properties_are_exact() {
     let mut first = Vector3::zeros();
     for (t, &set) in sm.mesh.tets.iter().zip(&sm.mesh.tet_set) {
         let p = t.map(|i| sm.mesh.nodes[i]);
-        let v = tibiafmu::solid_element::vol6(&p) / 6.0;
+        let v = tibiafmu::solid::vol6(&p) / 6.0;
         let rho = sm.materials[set].density;
         mass += rho * v;
         first += p.iter().fold(Vector3::zeros(), |a, q| a + Vector3::from(*q)) * (rho * v / 4.0);
@@ -261,7 +261,7 @@ fn lofted_volume_converges_to_the_contours_and_mass_properties_are_exact() {
         mass += sm.marrow_density * m.volume;
         first += Vector3::from(m.first_moment) * sm.marrow_density;
     }
-    let props = tibiafmu::craig_bampton::MassProperties::from_rigid_mass(&mrr);
+    let props = tibiafmu::reduction::MassProperties::from_rigid_mass(&mrr);
     assert!((props.mass - mass).abs() < 1e-12 * mass);
     for k in 0..3 {
         assert!((props.center_of_mass[k] - first[k] / mass).abs() < 1e-12, "centre of mass {k}");
@@ -274,9 +274,9 @@ fn lofted_volume_converges_to_the_contours_and_mass_properties_are_exact() {
 
 #[test]
 fn rigid_spider_moves_the_face_rigidly_and_averaging_spider_transmits_the_resultant() {
-    let s = tibiafmu::default_subject::subject();
+    let s = tibiafmu::subject::default_subject();
     let sm = SolidModel::from_subject(&s, &LoftOptions::level(0)).unwrap();
-    let spiders = tibiafmu::solid_recovery::joint_spiders(&s, &sm, Coupling::Rigid).unwrap();
+    let spiders = tibiafmu::solid::joint_spiders(&s, &sm, Coupling::Rigid).unwrap();
     let tied = Tied::new(&sm.mesh.nodes, &spiders).unwrap();
     // a rigid motion (t, θ) of the whole body, written in w: ports get (t + θ×x_p, θ),
     // free DOFs the rigid field. T w must be the rigid field at every node (1e-15 absolute
@@ -335,7 +335,7 @@ fn subspace_iteration_matches_the_dense_generalized_eigensolver() {
     // of the first elastic mode, and the vectors are M-orthonormal (1e-10).
     let mesh = bar(0.01, 0.08, 0.012, 2, 8, 2);
     let m = model(mesh, TransverselyIsotropic::seed002(), [0.0, 1.0, 0.0]);
-    let dense = tibiafmu::eigen::generalized_symmetric(&to_dense(&m.k), &to_dense(&m.m)).unwrap();
+    let dense = tibiafmu::linalg::generalized_symmetric(&to_dense(&m.k), &to_dense(&m.m)).unwrap();
     let sp = lowest_modes(&m.k, &m.m, 16, -1e5, 1e-13).unwrap();
     let scale = dense.values[6];
     for i in 0..16 {
@@ -358,11 +358,11 @@ fn solid_twin_matches_the_beam_in_bending_and_midshaft_strains() {
     // 0.1-3.3 %); torsion converges from above (linear tets are stiff in twist: the section
     // rotation θ(y)·r is bilinear), so level 0 > level 1 > beam. Midshaft axial strains under
     // the same knee loads (ankle clamped) within 5 % of the beam (measured 0.4-3.5 %).
-    use tibiafmu::modes::Family;
-    let s = tibiafmu::default_subject::subject();
+    use tibiafmu::beam::Family;
+    let s = tibiafmu::subject::default_subject();
     let beam = BeamModel::build(&s, Default::default()).unwrap();
     let v = s.materials.values();
-    let bm = tibiafmu::modes::free_free(&beam, &v).unwrap();
+    let bm = tibiafmu::beam::free_free(&beam, &v).unwrap();
     let freqs = |level: usize| {
         let sm = SolidModel::from_subject(&s, &LoftOptions::level(level)).unwrap();
         let modes = lowest_modes(&sm.k, &sm.m, 12, -1e4, 1e-9).unwrap();
@@ -388,8 +388,8 @@ fn solid_twin_matches_the_beam_in_bending_and_midshaft_strains() {
     assert!(t0 > t1 && t1 > tb, "torsion must converge from above: {t0} {t1} {tb}");
     let _ = Family::T;
     // strains
-    let rows = tibiafmu::recovery::gauge_rows(&s, &beam).unwrap();
-    let srows = tibiafmu::solid_recovery::gauge_rows(&s, &sm).unwrap();
+    let rows = tibiafmu::beam::gauge_rows(&s, &beam).unwrap();
+    let srows = tibiafmu::solid::gauge_rows(&s, &sm).unwrap();
     let k = beam.stiffness(&v);
     let n = beam.ndof();
     let kff = DMatrix::from_fn(n - 6, n - 6, |i, j| k[(i + 6, j + 6)]).cholesky().unwrap();
@@ -400,7 +400,7 @@ fn solid_twin_matches_the_beam_in_bending_and_midshaft_strains() {
         }
         let mut ub = DVector::zeros(n);
         ub.rows_mut(6, n - 6).copy_from(&kff.solve(&f));
-        let us = tibiafmu::solid_recovery::clamped_ankle_static(&s, &sm, Coupling::Rigid, load).unwrap();
+        let us = tibiafmu::solid::clamped_ankle_static(&s, &sm, Coupling::Rigid, load).unwrap();
         for (g, sg) in rows.iter().zip(&srows) {
             if g.kind != tibiafmu::subject::GaugeKind::Axial {
                 continue;
@@ -421,13 +421,13 @@ fn solid_twin_matches_the_section_fe_beam_in_the_first_six_modes() {
     // mode is within 5 % (measured 1.7-4.3 %). With Cowper's hollow-circle formula the beam is
     // too stiff in ML bending: FML-3 misses by more than 5 % (measured 8.0 %), which is what the
     // section analysis changes.
-    use tibiafmu::beam_model::ModelOptions;
+    use tibiafmu::beam::ModelOptions;
     use tibiafmu::section::{SectionOptions, ShearMethod};
-    let s = tibiafmu::default_subject::subject();
+    let s = tibiafmu::subject::default_subject();
     let v = s.materials.values();
     let beam = |shear| {
         let options = ModelOptions { section: SectionOptions { shear, ..Default::default() }, ..Default::default() };
-        tibiafmu::modes::free_free(&BeamModel::build(&s, options).unwrap(), &v).unwrap()
+        tibiafmu::beam::free_free(&BeamModel::build(&s, options).unwrap(), &v).unwrap()
     };
     let (fe, cowper) = (beam(ShearMethod::SectionFe), beam(ShearMethod::Cowper));
     let solid = |level: usize| {
@@ -465,9 +465,9 @@ fn solid_reduced_model_matches_the_full_solid() {
     // with the same spiders (the beam reduction's criterion); ankle clamped + static knee load:
     // every gauge strain equal to the full solve to 1e-6 (constraint modes are the exact static
     // shapes); mass properties equal the full model's to 1e-10.
-    use tibiafmu::reduced_model::{ReducedModel, ReductionSettings};
-    use tibiafmu::solid_reduction::SolidSettings;
-    let s = tibiafmu::default_subject::subject();
+    use tibiafmu::reduction::SolidSettings;
+    use tibiafmu::reduction::{ReducedModel, ReductionSettings};
+    let s = tibiafmu::subject::default_subject();
     let mut settings = ReductionSettings::for_subject(&s);
     settings.inertia_relief_vectors = false;
     settings.solid = Some(SolidSettings { mesh: LoftOptions::level(0), coupling: Coupling::Rigid, mesh_file: None });
@@ -475,7 +475,7 @@ fn solid_reduced_model_matches_the_full_solid() {
     let back = ReducedModel::from_json(&rm.to_json()).unwrap();
     assert_eq!(back.n_modes(), rm.n_modes());
     let sm = SolidModel::from_subject(&s, &LoftOptions::level(0)).unwrap();
-    let spiders = tibiafmu::solid_recovery::joint_spiders(&s, &sm, Coupling::Rigid).unwrap();
+    let spiders = tibiafmu::solid::joint_spiders(&s, &sm, Coupling::Rigid).unwrap();
     let tied = Tied::new(&sm.mesh.nodes, &spiders).unwrap();
     let (kw, mw) = (tied.congruence(&sm.k), tied.congruence(&sm.m));
     let full = lowest_modes(&kw, &mw, 16, -1e4, 1e-11).unwrap();
@@ -505,8 +505,8 @@ fn solid_reduced_model_matches_the_full_solid() {
         rhs[i] = (0..6).map(|a| rm.input_matrix[i][a] * knee[a]).sum::<f64>();
     }
     let p = kkt.lu().solve(&rhs).unwrap();
-    let u = tibiafmu::solid_recovery::clamped_ankle_static(&s, &sm, Coupling::Rigid, knee).unwrap();
-    let rows = tibiafmu::solid_recovery::gauge_rows(&s, &sm).unwrap();
+    let u = tibiafmu::solid::clamped_ankle_static(&s, &sm, Coupling::Rigid, knee).unwrap();
+    let rows = tibiafmu::solid::gauge_rows(&s, &sm).unwrap();
     for (g, gr) in rm.gauges.iter().zip(&rows) {
         let red: f64 = (0..n).map(|i| g.axial[i] * p[i]).sum();
         let direct = gr.axial_of(&u);
@@ -518,7 +518,7 @@ fn solid_reduced_model_matches_the_full_solid() {
     // mass properties of the reduced model = full: the orthonormal rigid modes span rigid motion
     let r = sm.rigid_body_modes();
     let mr = DMatrix::from_columns(&(0..6).map(|c| DVector::from_vec(spmv(&sm.m, r.column(c).as_slice()))).collect::<Vec<_>>());
-    let full_props = tibiafmu::craig_bampton::MassProperties::from_rigid_mass(&(r.transpose() * mr));
+    let full_props = tibiafmu::reduction::MassProperties::from_rigid_mass(&(r.transpose() * mr));
     assert!((rm.mass_properties.mass - full_props.mass).abs() < 1e-10 * full_props.mass);
     // the rigid-body modes of the reduced model reproduce the mass: Σ over rigid modes of
     // (Φ_rᵀ M R)² equals R's mass matrix; checked through the port rows: a rigid translation
@@ -537,9 +537,9 @@ fn imported_mesh_reduces_like_the_lofted_one_and_bad_meshes_are_refused() {
     // ports from its node sets, long axis from the stations) must give the same reduced model
     // as the lofted one when marrow (which a file does not carry) is given no mass: elastic
     // frequencies and gauge rows to 1e-8 relative.
-    use tibiafmu::reduced_model::{ModeSpec, ReducedModel, ReductionSettings};
-    use tibiafmu::solid_reduction::{MeshFile, SolidSettings};
-    let s = tibiafmu::default_subject::subject();
+    use tibiafmu::reduction::{MeshFile, SolidSettings};
+    use tibiafmu::reduction::{ModeSpec, ReducedModel, ReductionSettings};
+    let s = tibiafmu::subject::default_subject();
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("twin.msh");
     let l = loft(&s, &LoftOptions::level(0)).unwrap();
@@ -558,7 +558,7 @@ fn imported_mesh_reduces_like_the_lofted_one_and_bad_meshes_are_refused() {
         assert!((a.f_hz - b.f_hz).abs() < 1e-8 * a.f_hz, "{} vs {}", a.f_hz, b.f_hz);
     }
     // a mesh in millimetres read with scale 1e-3 is the same body
-    let mm = tibiafmu::mesh_io::TetMesh { nodes: l.mesh.nodes.iter().map(|p| p.map(|c| c * 1e3)).collect(), ..l.mesh.clone() };
+    let mm = tibiafmu::solid::TetMesh { nodes: l.mesh.nodes.iter().map(|p| p.map(|c| c * 1e3)).collect(), ..l.mesh.clone() };
     let path_mm = dir.path().join("twin_mm.msh");
     std::fs::write(&path_mm, write_gmsh22(&mm)).unwrap();
     settings.solid = Some(SolidSettings {
@@ -591,11 +591,11 @@ fn subspace_iteration_agrees_with_the_sparse_lanczos_on_the_clamped_solid() {
     // (K positive definite): this branch's shift-invert subspace iteration and the sparse
     // branch's verified block Lanczos agree on the 10 lowest ω² to 1e-8 relative.
     use faer::sparse::Triplet;
-    let s = tibiafmu::default_subject::subject();
+    let s = tibiafmu::subject::default_subject();
     let sm = SolidModel::from_subject(&s, &LoftOptions::level(0)).unwrap();
-    let spiders = tibiafmu::solid_recovery::joint_spiders(&s, &sm, Coupling::Rigid).unwrap();
+    let spiders = tibiafmu::solid::joint_spiders(&s, &sm, Coupling::Rigid).unwrap();
     let tied = Tied::new(&sm.mesh.nodes, &spiders).unwrap();
-    let drop = |a: &tibiafmu::solid_model::Sparse| {
+    let drop = |a: &tibiafmu::solid::Sparse| {
         let keep = |i: usize| !(6..12).contains(&i);
         let map = |i: usize| if i < 6 { i } else { i - 6 };
         let sym = a.symbolic();
@@ -608,17 +608,13 @@ fn subspace_iteration_agrees_with_the_sparse_lanczos_on_the_clamped_solid() {
                 }
             }
         }
-        tibiafmu::solid_model::Sparse::try_new_from_triplets(a.nrows() - 6, a.ncols() - 6, &t).unwrap()
+        tibiafmu::solid::Sparse::try_new_from_triplets(a.nrows() - 6, a.ncols() - 6, &t).unwrap()
     };
     let (k, m) = (drop(&tied.congruence(&sm.k)), drop(&tied.congruence(&sm.m)));
     let ours = lowest_modes(&k, &m, 10, 0.0, 1e-13).unwrap();
-    let theirs = tibiafmu::sparse_eigen::lowest_modes(
-        &k,
-        &m,
-        tibiafmu::sparse_eigen::ModeRequest::Count(10),
-        &tibiafmu::sparse_eigen::EigenOptions::default(),
-    )
-    .unwrap();
+    let theirs =
+        tibiafmu::sparse::lowest_modes(&k, &m, tibiafmu::sparse::ModeRequest::Count(10), &tibiafmu::sparse::EigenOptions::default())
+            .unwrap();
     for i in 0..10 {
         let (a, b) = (ours.omega2[i], theirs.omega2[i]);
         assert!((a - b).abs() < 1e-8 * b, "mode {i}: {a} vs {b}");
@@ -638,7 +634,7 @@ fn cli_writes_the_lofted_mesh_and_refuses_a_mesh_without_the_solid_model() {
         .unwrap();
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
-    let l = loft(&tibiafmu::default_subject::subject(), &LoftOptions::level(0)).unwrap();
+    let l = loft(&tibiafmu::subject::default_subject(), &LoftOptions::level(0)).unwrap();
     assert_eq!(v["tets"], l.mesh.tets.len());
     assert_eq!(v["nodes"], l.mesh.nodes.len());
     assert_eq!(read_gmsh(&std::fs::read_to_string(&msh).unwrap()).unwrap().tets.len(), l.mesh.tets.len());

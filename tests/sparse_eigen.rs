@@ -6,11 +6,11 @@
 use faer::sparse::{SparseColMat, Triplet};
 use nalgebra::DMatrix;
 
-use tibiafmu::eigen::generalized_symmetric;
-use tibiafmu::sparse_craig_bampton::{reduce, sparse_from_dense};
-use tibiafmu::sparse_eigen::{lowest_modes, EigenOptions, ModeRequest, SparseEigenError};
-use tibiafmu::sparse_factor::{Analysis, PencilPattern};
-use tibiafmu::sparse_ordering::Ordering;
+use tibiafmu::linalg::generalized_symmetric;
+use tibiafmu::reduction::{sparse_craig_bampton, sparse_from_dense};
+use tibiafmu::sparse::Ordering;
+use tibiafmu::sparse::{lowest_modes, EigenOptions, ModeRequest, SparseEigenError};
+use tibiafmu::sparse::{Analysis, PencilPattern};
 
 #[path = "../benches/scipy_reference.rs"]
 mod scipy_reference;
@@ -267,13 +267,13 @@ fn bad_inputs_are_refused_with_a_named_reason() {
     assert!(matches!(e, SparseEigenError::TooManyModes(..)), "{e}");
     let e = lowest_modes(&b.k, &b.m, ModeRequest::BelowOmega2(f64::NAN), &EigenOptions::default()).err().unwrap();
     assert!(e.to_string().contains("BelowOmega2"), "{e}");
-    let e = reduce(&b.k, &b.m, &[3, n], ModeRequest::Count(2), &EigenOptions::default()).err().unwrap();
+    let e = sparse_craig_bampton(&b.k, &b.m, &[3, n], ModeRequest::Count(2), &EigenOptions::default()).err().unwrap();
     assert!(e.to_string().contains(&format!("boundary DOF {n} is out of range")), "{e}");
-    let e = reduce(&b.k, &b.m, &[3, 3], ModeRequest::Count(2), &EigenOptions::default()).err().unwrap();
+    let e = sparse_craig_bampton(&b.k, &b.m, &[3, 3], ModeRequest::Count(2), &EigenOptions::default()).err().unwrap();
     assert!(e.to_string().contains("listed twice"), "{e}");
     // mass terms: an unknown out of range, a G of the wrong shape, a NaN in G
     let term = |dofs: Vec<usize>, g: DMatrix<f64>| EigenOptions {
-        mass_terms: vec![tibiafmu::sturm::LowRankMass { dofs, g }],
+        mass_terms: vec![tibiafmu::sparse::LowRankMass { dofs, g }],
         ..Default::default()
     };
     for opts in [
@@ -283,7 +283,7 @@ fn bad_inputs_are_refused_with_a_named_reason() {
     ] {
         let e = lowest_modes(&b.k, &b.m, ModeRequest::Count(2), &opts).err().unwrap();
         assert!(e.to_string().contains("mass term"), "{e}");
-        let e = reduce(&b.k, &b.m, &[3], ModeRequest::Count(2), &opts).err().unwrap();
+        let e = sparse_craig_bampton(&b.k, &b.m, &[3], ModeRequest::Count(2), &opts).err().unwrap();
         assert!(e.to_string().contains("mass term"), "{e}");
     }
 }
@@ -294,19 +294,21 @@ fn sparse_craig_bampton_equals_the_dense_reduction_of_the_beam_model() {
     // same port-condensed matrices, orthonormalised, must give the dense reduction's ω*² to
     // 1e-8 relative (both are exact projections onto the same subspace; the difference is
     // solver round-off), and the same fixed-interface frequencies.
-    use tibiafmu::beam_model::{BeamModel, ModelOptions};
-    use tibiafmu::craig_bampton::{self, ModeSelection, RIGID_MODES};
-    use tibiafmu::interface::{attach, joint_ports};
-    let s = tibiafmu::default_subject::subject();
+    use tibiafmu::beam::{BeamModel, ModelOptions};
+    use tibiafmu::reduction::{attach, joint_ports};
+    use tibiafmu::reduction::{craig_bampton, ModeSelection, RIGID_MODES};
+    let s = tibiafmu::subject::default_subject();
     let model = BeamModel::build(&s, ModelOptions::default()).unwrap();
     let v = s.materials.values();
     let ports = joint_ports(&s);
-    let dense_cb = craig_bampton::reduce(&model, &v, &ports, ModeSelection::Count(10), false).unwrap();
+    let dense_cb = craig_bampton(&model, &v, &ports, ModeSelection::Count(10), false).unwrap();
     let cond = attach(&model, &ports).unwrap();
     let kw = cond.t.transpose() * model.stiffness(&v) * &cond.t;
     let mw = cond.t.transpose() * model.mass(&v) * &cond.t;
     let boundary: Vec<usize> = (0..cond.n_boundary).collect();
-    let cb = reduce(&sparse_from_dense(&kw), &sparse_from_dense(&mw), &boundary, ModeRequest::Count(10), &EigenOptions::default()).unwrap();
+    let cb =
+        sparse_craig_bampton(&sparse_from_dense(&kw), &sparse_from_dense(&mw), &boundary, ModeRequest::Count(10), &EigenOptions::default())
+            .unwrap();
     assert_eq!(cb.n_reduced(), 22);
     for (a, b) in cb.fixed_interface.hz().iter().zip(&dense_cb.fixed_interface_hz) {
         assert!((a / b - 1.0).abs() < 1e-8, "fixed-interface {a} vs {b} Hz");
@@ -354,7 +356,7 @@ fn split_off_mass_terms_give_the_same_counts_and_modes() {
         }
     }
     let m_sparse = sparse_from_dense(&m);
-    let terms = vec![tibiafmu::sturm::LowRankMass { dofs, g }];
+    let terms = vec![tibiafmu::sparse::LowRankMass { dofs, g }];
     let full = generalized_symmetric(&dense(&b.k), &m).unwrap().values;
     // the term matters (else a wrong border would pass unseen)
     let base = generalized_symmetric(&dense(&b.k), &dense(&b.m)).unwrap().values;
@@ -362,8 +364,8 @@ fn split_off_mass_terms_give_the_same_counts_and_modes() {
     assert!(moved > 0.05, "the mass term moves the spectrum by {moved}");
     let pencil = PencilPattern::new(b.k.as_ref(), m_sparse.as_ref()).unwrap();
     for ordering in [Ordering::Amd, Ordering::Coordinates(b.coords.clone()), Ordering::Metis] {
-        let sturm = tibiafmu::sturm::Sturm::new(&pencil, &terms, &ordering, faer::Par::Seq).unwrap();
-        assert!(matches!(sturm, tibiafmu::sturm::Sturm::Bordered(..)));
+        let sturm = tibiafmu::sparse::Sturm::new(&pencil, &terms, &ordering, faer::Par::Seq).unwrap();
+        assert!(matches!(sturm, tibiafmu::sparse::Sturm::Bordered(..)));
         for j in [0usize, 1, 5, 17, 40, 57] {
             let sigma = 0.5 * (full[j] + full[j + 1]);
             assert_eq!(sturm.count(&pencil, sigma, faer::Par::Seq).unwrap(), j + 1, "σ between eigenvalues {j} and {}", j + 1);
@@ -385,7 +387,7 @@ fn the_17k_dof_tibia_matches_scipy_eigsh() {
     // check, as the solid reduction does), lowest 10 modes, against scipy's shift-invert
     // ARPACK `eigsh(K, 10, M, sigma=0)` on the same matrices. Both converge to ~1e-12; 1e-8
     // is the bound for the dense comparison.
-    let o = tibiafmu::solid_mesh::LoftOptions { sectors: 20, cortex_layers: 2, interior_layers: 2, axial_divisions: 2 };
+    let o = tibiafmu::solid::LoftOptions { sectors: 20, cortex_layers: 2, interior_layers: 2, axial_divisions: 2 };
     let (k, m, _, terms) = scipy_reference::tibia_fixed_interface(&o);
     assert_eq!(k.nrows(), 17553);
     let ours = lowest_modes(&k, &m, ModeRequest::Count(10), &EigenOptions { mass_terms: terms, ..Default::default() }).unwrap();

@@ -2,14 +2,13 @@
 //! properties give the same model as the contours they came from; section properties of the
 //! default subject are in the seed's ranges.
 
-use tibiafmu::beam_model::{BeamModel, ModelOptions};
-use tibiafmu::default_subject;
-use tibiafmu::modes::free_free;
+use tibiafmu::beam::free_free;
+use tibiafmu::beam::{BeamModel, ModelOptions};
 use tibiafmu::subject::{PrecomputedSection, Subject};
 
 /// The default subject as JSON, edited by `f`, then parsed.
 fn edited(f: impl FnOnce(&mut serde_json::Value)) -> String {
-    let mut v: serde_json::Value = serde_json::from_str(&default_subject::subject().to_json()).unwrap();
+    let mut v: serde_json::Value = serde_json::from_str(&tibiafmu::subject::default_subject().to_json()).unwrap();
     f(&mut v);
     match Subject::from_json(&v.to_string()) {
         Ok(_) => "accepted".into(),
@@ -87,7 +86,7 @@ fn each_malformed_field_is_named() {
 fn precomputed_properties_reproduce_the_contour_model() {
     // Replace every station's contours by the properties computed from them: the model and its
     // frequencies must be identical (to round-off of the JSON round trip, which is exact).
-    let s = default_subject::subject();
+    let s = tibiafmu::subject::default_subject();
     let m = BeamModel::build(&s, ModelOptions::default()).unwrap();
     let mut p = s.clone();
     for (st, sec) in p.stations.iter_mut().zip(&m.sections) {
@@ -114,7 +113,7 @@ fn precomputed_per_direction_shear_coefficients_round_trip_and_are_checked() {
     // file keeps them (the model built from the file has the same frequencies to 1e-12), and a
     // k outside (0, 1] is refused with its field named.
     use tibiafmu::section::{SectionOptions, ShearMethod};
-    let s = default_subject::subject();
+    let s = tibiafmu::subject::default_subject();
     let options = ModelOptions { section: SectionOptions { shear: ShearMethod::SectionFe, ..Default::default() }, ..Default::default() };
     let m = BeamModel::build(&s, options).unwrap();
     let mut p = s.clone();
@@ -145,7 +144,7 @@ fn default_sections_are_in_the_seeds_ranges() {
     // Seed 000 Fig. 4: K/J of compact bone 0.6-1.2 along the bone; Fig. 5: Cowper k of compact
     // bone between the thin-tube limit 0.53 and the solid limit 0.89, mean ~0.56; cancellous k
     // toward 0.89 at the extremities.
-    let s = default_subject::subject();
+    let s = tibiafmu::subject::default_subject();
     let m = BeamModel::build(&s, ModelOptions::default()).unwrap();
     let mut ks = Vec::new();
     for st in &m.sections {
@@ -166,7 +165,7 @@ fn mass_equals_the_section_integral() {
     // Total mass from the assembled consistent mass matrix (rigid translation uᵀMu) equals
     // Σ ρ_r (A_r(y_i) + A_r(y_i+1))/2 Δy over the intervals — exactly, since each element takes
     // the mean of its bounding sections.
-    let s = default_subject::subject();
+    let s = tibiafmu::subject::default_subject();
     let m = BeamModel::build(&s, ModelOptions::default()).unwrap();
     let v = s.materials.values();
     let mut expected = 0.0;

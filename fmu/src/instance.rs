@@ -4,7 +4,7 @@
 use std::ffi::{CStr, CString};
 
 use tibiafmu::cosim::Slave;
-use tibiafmu::fmi2::*;
+use tibiafmu::fmi::types::*;
 
 /// States of FMI 2.0 CS (section 4.2.4), as bits so a call's allowed states are one mask.
 pub type State = u32;

@@ -16,7 +16,7 @@ use std::ptr;
 
 use instance::{allowed, log_raw, Instance, CATEGORIES, FATAL, INITIALIZATION_MODE, INSTANTIATED, STEP_COMPLETE, TERMINATED};
 use tibiafmu::cosim::Slave;
-use tibiafmu::fmi2::*;
+use tibiafmu::fmi::types::*;
 
 /// Name of the reduced model inside `resources/`.
 pub const RESOURCE_FILE: &str = "reduced.json";

@@ -30,10 +30,10 @@ use serde::Serialize;
 
 use super::effects::{Effect, Knobs, LIBRARY};
 use super::frf_modal::{accelerance, point_weights};
-use super::measurements::{FrequencyObservation, FrfObservation, Measurements, StrainComponent, StrainObservation};
 use super::strain;
 use super::tibia_model::{observe, Quantity, TibiaModel};
 use super::{candidate, diagnose, observations, DiagnoseOptions, DiagnosisError, Observation, Problem};
+use crate::estimation::{FrequencyObservation, FrfObservation, Measurements, StrainComponent, StrainObservation};
 use crate::section::StationSection;
 use crate::subject::{GaugeKind, Subject};
 
@@ -216,7 +216,7 @@ pub fn measure(
                             t_s,
                             sd_microstrain: STRAIN_SD_MICROSTRAIN * noise,
                             loads: strain::GAIT2392.into(),
-                            frame: crate::loads::LoadFrame::OpensimTibia,
+                            frame: crate::runtime::LoadFrame::OpensimTibia,
                             holdout: Some(hold),
                         });
                     }
@@ -445,8 +445,8 @@ pub const LEG_TRUTH_STATIONS_FACTOR: usize = 3;
 /// and "none" as truths on a finer mesh, the shaker FRFs of [`super::leg::synthesize`].
 fn run_leg(subject: &Subject, settings: &BenchSettings, di: usize) -> Result<Vec<BenchReport>, DiagnosisError> {
     use super::leg::{self, LegProblem};
-    use crate::leg_mesh::MeshDensity;
-    let run = crate::johnson_runs::seed_run(6).map_err(DiagnosisError::Data)?;
+    use crate::leg::MeshDensity;
+    let run = crate::viscoelastic::seed_run(6).map_err(DiagnosisError::Data)?;
     let density = MeshDensity::SEED;
     let problem = LegProblem::new(subject, run, density)?;
     let finer = LegProblem::new(subject, run, leg::finer(density))?;

@@ -287,7 +287,7 @@ pub fn accelerance(
     sensor: &DVector<f64>,
     f_hz: &[f64],
 ) -> Vec<[f64; 2]> {
-    let eig = crate::eigen::generalized_symmetric(k, m).expect("the model's mass is positive definite");
+    let eig = crate::linalg::generalized_symmetric(k, m).expect("the model's mass is positive definite");
     let lmax = eig.values.last().copied().unwrap_or(1.0).abs().max(1.0);
     let two_pi = 2.0 * std::f64::consts::PI;
     let modes: Vec<(f64, f64, f64)> = eig

@@ -4,7 +4,7 @@
 //! The leg's flesh is viscoelastic, so it has no real modes to pair peaks with; its FRFs are
 //! compared point by point instead. Each kept frequency gives ln|A| and arg A, with sd
 //! `sd_rel/γ²` as the tibia's FRFs. The model's dynamic stiffness is a sum of geometric arrays
-//! times scalar coefficients, `D(s) = Σ_g c_g(s, θ) K_g` ([`crate::leg_model`]), so one banded
+//! times scalar coefficients, `D(s) = Σ_g c_g(s, θ) K_g` ([`crate::leg`]), so one banded
 //! factorisation per frequency gives the FRF `H = −ω² cᵀx` (x = D⁻¹b) and, with the adjoint
 //! `y = D⁻¹c` (D is complex symmetric), every parameter's derivative exactly:
 //! `∂(cᵀx)/∂θ = −Σ_g (∂c_g/∂θ) yᵀK_g x`, where only the scalar coefficients are differenced.
@@ -17,19 +17,19 @@ use nalgebra::{Complex, DMatrix, DVector};
 use rayon::prelude::*;
 
 use super::effects::{Effect, EffectParameter, LegForm, LegKnobs, OnTheLeg, REGION_COUNT};
-use super::estimator::{fit, Fit, Forward, Parameter};
-use super::measurements::Measurements;
 use super::{
     group, how_far, judge, residual_entries, single_amplitude_fit, CandidateResult, DiagnoseOptions, Diagnosis, DiagnosisError, Holdout,
     Observation, PriorWidthCheck, Quantity, RegionEntry, Where, Which, AUTO_HOLDOUT_FRACTION, REGIONS,
 };
-use crate::band::{combine, factor, residual, SymBand};
-use crate::frf::SensorMount;
-use crate::johnson_runs::{EndConditions, LegRun};
-use crate::leg_frf::LegTest;
-use crate::leg_mesh::MeshDensity;
-use crate::leg_model::mounted;
+use crate::estimation::Measurements;
+use crate::estimation::{fit, Fit, Forward, Parameter};
+use crate::leg::mounted;
+use crate::leg::LegTest;
+use crate::leg::MeshDensity;
+use crate::linalg::{combine, factor, residual, SymBand};
 use crate::subject::Subject;
+use crate::viscoelastic::SensorMount;
+use crate::viscoelastic::{EndConditions, LegRun};
 
 type C = Complex<f64>;
 
@@ -144,7 +144,7 @@ pub struct LegProblem {
 impl LegProblem {
     /// The leg of `subject` on `run`'s laws and ends, meshed at `density`.
     pub fn new(subject: &Subject, run: LegRun, density: MeshDensity) -> Result<LegProblem, DiagnosisError> {
-        let err = |e: crate::leg_model::LegError| DiagnosisError::Data(format!("leg model: {e}"));
+        let err = |e: crate::leg::LegError| DiagnosisError::Data(format!("leg model: {e}"));
         let test = LegTest::for_run(subject, density, &run).map_err(err)?;
         let m = &test.model;
         let ns = m.mesh.y.len();
@@ -803,7 +803,7 @@ pub fn synthesize(
                     [z.re, z.im]
                 })
                 .collect();
-            super::measurements::FrfObservation {
+            crate::estimation::FrfObservation {
                 excitation: BENCH_EXCITATION.into(),
                 sensor: s.to_string(),
                 f_hz: f_hz.clone(),
@@ -874,8 +874,8 @@ mod tests {
     use rand::SeedableRng;
 
     fn setup() -> (Subject, LegProblem) {
-        let s = crate::default_subject::subject();
-        let run = crate::johnson_runs::seed_run(6).unwrap();
+        let s = crate::subject::default_subject();
+        let run = crate::viscoelastic::seed_run(6).unwrap();
         let p = LegProblem::new(&s, run, MeshDensity::SEED).unwrap();
         (s, p)
     }
@@ -885,14 +885,14 @@ mod tests {
         // The 21 arrays at the base knobs (bone and flesh mass split, springs split by end,
         // regions at zero) must sum to the leg model's 8: same FRF as its own unreduced solve,
         // to round-off (1e-10 relative), on the bone and on the skin, pinned and elastic.
-        let s = crate::default_subject::subject();
+        let s = crate::subject::default_subject();
         for run in [4, 6] {
-            let run = crate::johnson_runs::seed_run(run).unwrap();
+            let run = crate::viscoelastic::seed_run(run).unwrap();
             let p = LegProblem::new(&s, run, MeshDensity::SEED).unwrap();
             let f = [35.0, 120.0, 333.0, 870.0];
             let ch: Vec<Channel> = ["bone", "skin"].iter().map(|x| p.channel(&s, BENCH_EXCITATION, x, "t").unwrap()).collect();
             let h = sweep(&p, &ch, &f, |_, _| true, &LegKnobs::default(), &[]).unwrap();
-            for (ci, site) in [crate::leg_frf::SensorSite::Bone, crate::leg_frf::SensorSite::Skin].into_iter().enumerate() {
+            for (ci, site) in [crate::leg::SensorSite::Bone, crate::leg::SensorSite::Skin].into_iter().enumerate() {
                 let own = p.test.full(&run, site, None, &f).unwrap();
                 for (k, z) in own.complex.iter().enumerate() {
                     let ours = h[k][ci].as_ref().unwrap().0;

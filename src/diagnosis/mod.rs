@@ -4,15 +4,13 @@
 //!
 //! Every candidate (the base model, "none", and the base model plus one effect of
 //! [`effects::LIBRARY`]) is fitted with the same estimator as the calibration (Gauss–Newton
-//! with priors, [`estimator::fit`]) over the subject's calibrated material parameters plus the
+//! with priors, [`crate::estimation::fit`]) over the subject's calibrated material parameters plus the
 //! effect's own, and ranked by its Laplace log evidence.
 
 pub mod bench;
 pub mod effects;
-pub mod estimator;
 pub mod frf_modal;
 pub mod leg;
-pub mod measurements;
 pub mod report;
 pub mod strain;
 pub mod tibia_model;
@@ -21,12 +19,12 @@ use nalgebra::{DMatrix, DVector};
 use rayon::prelude::*;
 use serde::Serialize;
 
-use crate::calibration::parse_label;
-use crate::modes::Family;
+use crate::beam::Family;
+use crate::estimation::parse_label;
+use crate::estimation::Measurements;
+use crate::estimation::{chi2_survival, fit, predictive_check, Fit, Forward, Parameter};
 use crate::subject::Subject;
 use effects::{Effect, Knobs};
-use estimator::{chi2_survival, fit, predictive_check, Fit, Forward, Parameter};
-use measurements::Measurements;
 pub use tibia_model::Quantity;
 use tibia_model::SUPPORT_PREFIX;
 use tibia_model::{observe, observe_df, region_sensitivities, TibiaModel, TibiaModelError, REGIONS};
@@ -56,7 +54,7 @@ pub const AUTO_HOLDOUT_FRACTION: f64 = 0.25;
 #[derive(Debug, thiserror::Error)]
 pub enum DiagnosisError {
     #[error(transparent)]
-    Measurement(#[from] measurements::MeasurementError),
+    Measurement(#[from] crate::estimation::MeasurementError),
     #[error(transparent)]
     Model(#[from] TibiaModelError),
     #[error("unknown effect \"{0}\" (known: {1})")]
@@ -1362,11 +1360,11 @@ fn where_report(problem: &Problem, obs: &[Observation], pred: &[f64], base: &Fit
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::beam_model::BeamModel;
+    use crate::beam::BeamModel;
 
     /// The default subject and its diagnosable tibia at the seed's discretisation.
     pub(super) fn default_model() -> (Subject, TibiaModel) {
-        let s = crate::default_subject::subject();
+        let s = crate::subject::default_subject();
         let bm = BeamModel::build(&s, Default::default()).unwrap();
         let model = TibiaModel::new(&s, bm.sections, 1);
         (s, model)

@@ -5,7 +5,7 @@ use std::fmt::Write;
 use std::path::Path;
 
 use super::{Diagnosis, Quantity};
-use crate::plot::bars_svg;
+use crate::report::bars_svg;
 
 /// Residual lists longer than this (the leg's FRF points) are summarised by group.
 const MAX_LISTED_RESIDUALS: usize = 40;
@@ -182,7 +182,7 @@ pub fn write(dir: &Path, subject: &str, d: &Diagnosis) -> Result<(), String> {
         if let Some(a) = after.filter(|a| a.len() == res.len()) {
             lines.push((format!("+ {}", h.effect), idx.iter().map(|&i| a[i]).collect()));
         }
-        crate::plot::strains_svg(&dir.join(&file), label, &t, &lines)?;
+        crate::report::strains_svg(&dir.join(&file), label, &t, &lines)?;
         strain_plots.push_str(&format!("![{label}]({file})\n\n"));
     }
     let md = format!(

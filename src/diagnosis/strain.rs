@@ -8,7 +8,7 @@
 //! - **Free body, inertia relief.** The tibia is not held. Joint reactions from OpenSim omit
 //!   the muscle forces on the tibia, so they are not in balance, and their resultant
 //!   accelerates the body. The body's own d'Alembert forces then carry it, as in the FMU
-//!   ([`crate::simulation`]). So the mass effects change the strains too. The support
+//!   ([`crate::runtime`]). So the mass effects change the strains too. The support
 //!   springs of the free-free tests carry nothing here: the measured joint loads already are
 //!   everything the knee and ankle transmit.
 //! - **Bone at the stride frequency.** With the constant-Q dispersion effect, E is quoted at
@@ -19,15 +19,15 @@
 
 use nalgebra::DMatrix;
 
-use crate::loads::{LoadFrame, LoadTable};
-use crate::recovery::Rosette;
-use crate::reduced_model::input_names;
+use crate::beam::Rosette;
+use crate::reduction::input_names;
+use crate::runtime::{LoadFrame, LoadTable};
 use crate::subject::{GaugeKind, Subject};
 
 use super::effects::Knobs;
-use super::measurements::{MeasurementError, Measurements, StrainComponent};
 use super::tibia_model::{region_matrices, System, TibiaModel, TibiaModelError, DISPERSION_REFERENCE_HZ, REGIONS};
 use super::{DiagnosisError, Observation, Quantity};
+use crate::estimation::{MeasurementError, Measurements, StrainComponent};
 
 /// The frequency bone is read at under gait loads: about one stride per second.
 pub const GAIT_HZ: f64 = 1.0;
@@ -141,7 +141,7 @@ fn influence_of(model: &TibiaModel, sys: &System, kn: &Knobs) -> Result<Vec<Gaug
     let sites = model.gauges.as_ref().map_err(|e| TibiaModelError::Invalid(format!("gauges: {e}")))?;
     let n = sys.k.nrows();
     // Loads of unit components at the joint centres, moved to their beam nodes.
-    let attach = crate::interface::attach(&sys.tibia, &model.ports).map_err(|e| TibiaModelError::Invalid(e.to_string()))?;
+    let attach = crate::reduction::attach(&sys.tibia, &model.ports).map_err(|e| TibiaModelError::Invalid(e.to_string()))?;
     let mut f = DMatrix::zeros(n, 6 * model.ports.len());
     for (p, a) in attach.attachments.iter().enumerate() {
         let d = 6 * a.node;
@@ -248,7 +248,7 @@ pub fn series_labels(obs: &[Observation]) -> Vec<String> {
 pub fn observations(subject: &Subject, data: &Measurements) -> Result<Vec<Observation>, DiagnosisError> {
     let mut obs = Vec::new();
     let field = |i: usize, k: &str, reason: String| MeasurementError::Field { field: format!("strains[{i}].{k}"), reason };
-    let inputs = input_names(&crate::interface::joint_ports(subject));
+    let inputs = input_names(&crate::reduction::joint_ports(subject));
     for (i, s) in data.strains.iter().enumerate() {
         let gauge = subject.gauges.iter().position(|g| g.name == s.gauge).ok_or_else(|| {
             let known: Vec<&str> = subject.gauges.iter().map(|g| g.name.as_str()).collect();

@@ -13,12 +13,12 @@
 
 use nalgebra::{DMatrix, DVector, Matrix3};
 
-use crate::beam_model::{BeamModel, ModelError, ModelOptions, PhysicsScales};
-use crate::eigen::{generalized_symmetric, EigenError};
-use crate::interface::{joint_ports, Port};
+use crate::beam::{energy_fractions, Family};
+use crate::beam::{gauge_sites, GaugeSite};
+use crate::beam::{BeamModel, ModelError, ModelOptions, PhysicsScales};
+use crate::linalg::{generalized_symmetric, EigenError};
 use crate::material::{MaterialId, MaterialValues};
-use crate::modes::{energy_fractions, Family};
-use crate::recovery::{gauge_sites, GaugeSite};
+use crate::reduction::{joint_ports, Port};
 use crate::section::{cowper_shear_coefficient, StationSection};
 use crate::subject::{MaterialSection, Subject};
 
@@ -422,7 +422,7 @@ pub fn region_matrices(sys: &System, r: usize) -> (DMatrix<f64>, DMatrix<f64>) {
         let d0 = 6 * el.nodes[0];
         for part in &el.parts {
             let e = sys.values.e[part.material as usize];
-            let t = crate::beam_model::transform(&crate::beam_model::local_axes(part.angle));
+            let t = crate::beam::transform(&crate::beam::local_axes(part.angle));
             let kg = t.transpose() * part.stiffness.total() * t * e;
             for a in 0..12 {
                 for c in 0..12 {

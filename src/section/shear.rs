@@ -40,7 +40,7 @@
 use spade::{AngleLimit, ConstrainedDelaunayTriangulation, Point2, RefinementParameters, Triangulation};
 
 use super::torsion::{shape_gradients, skyline_cholesky, skyline_solve, MAX_TRIANGLES, MIN_ANGLE_DEG};
-use crate::geometry::Polygon;
+use crate::polygon::Polygon;
 
 /// The axial elastic constants of one material, as the flexure problem sees them: longitudinal
 /// Young's modulus E, longitudinal shear modulus G, and longitudinal Poisson ratio ν (isotropic
@@ -470,7 +470,7 @@ pub fn composite_flexure(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::geometry::ellipse;
+    use crate::polygon::ellipse;
     use crate::section::cowper_shear_coefficient;
 
     use std::f64::consts::PI;

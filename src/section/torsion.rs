@@ -24,7 +24,7 @@ use std::f64::consts::PI;
 
 use spade::{AngleLimit, ConstrainedDelaunayTriangulation, Point2, RefinementParameters, Triangulation};
 
-use crate::geometry::{AreaMoments, Polygon, PolygonError};
+use crate::polygon::{AreaMoments, Polygon, PolygonError};
 
 /// Minimum triangle angle asked of the refinement: 25° keeps linear elements accurate and the
 /// refinement terminates reliably (limits above ~30° may not).
@@ -455,7 +455,7 @@ fn point_triangle_distance(p: [f64; 2], a: [f64; 2], b: [f64; 2], c: [f64; 2]) -
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::geometry::ellipse;
+    use crate::polygon::ellipse;
 
     fn rel(value: f64, exact: f64) -> f64 {
         (value - exact) / exact

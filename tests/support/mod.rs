@@ -32,12 +32,12 @@ pub fn fmu_library() -> PathBuf {
 pub fn default_fmu() -> PathBuf {
     static FMU: OnceLock<PathBuf> = OnceLock::new();
     FMU.get_or_init(|| {
-        let s = tibiafmu::default_subject::subject();
-        let rm = tibiafmu::reduced_model::ReducedModel::build(&s, &tibiafmu::reduced_model::ReductionSettings::for_subject(&s)).unwrap();
+        let s = tibiafmu::subject::default_subject();
+        let rm = tibiafmu::reduction::ReducedModel::build(&s, &tibiafmu::reduction::ReductionSettings::for_subject(&s)).unwrap();
         let dir = target_dir().join("test-fmus");
         std::fs::create_dir_all(&dir).unwrap();
         let out = dir.join(format!("default-{}.fmu", std::process::id()));
-        tibiafmu::package::package(&rm, &fmu_library(), &out).unwrap();
+        tibiafmu::fmi::package(&rm, &fmu_library(), &out).unwrap();
         out
     })
     .clone()
@@ -45,21 +45,21 @@ pub fn default_fmu() -> PathBuf {
 
 /// The training settings of the test leg FMU: every 50 Hz to 1.2 kHz, singular values to
 /// 1e-3 (the CLI's defaults; 140 coordinates on the seed mesh).
-pub fn leg_settings() -> tibiafmu::leg_reduction::ReductionSettings {
-    tibiafmu::leg_reduction::ReductionSettings { frequencies: (0..=24).map(|i| 50.0 * i as f64).collect(), tolerance: 1e-3 }
+pub fn leg_settings() -> tibiafmu::leg::ReductionSettings {
+    tibiafmu::leg::ReductionSettings { frequencies: (0..=24).map(|i| 50.0 * i as f64).collect(), tolerance: 1e-3 }
 }
 
 /// The default subject's viscoelastic leg packaged as an FMU (once per test binary).
 #[allow(dead_code)]
-pub fn leg_fmu() -> (PathBuf, tibiafmu::leg_fmu::LegResource) {
-    static FMU: OnceLock<(PathBuf, tibiafmu::leg_fmu::LegResource)> = OnceLock::new();
+pub fn leg_fmu() -> (PathBuf, tibiafmu::leg::LegResource) {
+    static FMU: OnceLock<(PathBuf, tibiafmu::leg::LegResource)> = OnceLock::new();
     FMU.get_or_init(|| {
-        let s = tibiafmu::default_subject::subject();
-        let res = tibiafmu::leg_fmu::LegResource::build(&s, tibiafmu::leg_mesh::MeshDensity::SEED, &leg_settings()).unwrap();
+        let s = tibiafmu::subject::default_subject();
+        let res = tibiafmu::leg::LegResource::build(&s, tibiafmu::leg::MeshDensity::SEED, &leg_settings()).unwrap();
         let dir = target_dir().join("test-fmus");
         std::fs::create_dir_all(&dir).unwrap();
         let out = dir.join(format!("leg-{}.fmu", std::process::id()));
-        tibiafmu::package::package_leg(&res, &fmu_library(), &out).unwrap();
+        tibiafmu::fmi::package_leg(&res, &fmu_library(), &out).unwrap();
         (out, res)
     })
     .clone()

@@ -1,0 +1,416 @@
+//! The viscoelastic leg as a co-simulation slave (the FMU's leg variant): inputs the knee
+//! and ankle loads on the tibia and the shaker force, tunable parameters the B values of the
+//! three laws and the support springs and dashpots, outputs tibia gauge axial strains and
+//! accelerations. A parameter change marks the state space stale; it is rebuilt from the
+//! resource's reduced arrays before the next read or step (the coordinates and internal
+//! variables carry over: the state's meaning does not depend on the parameters), and the
+//! exact step for the last step size is recomputed.
+
+use nalgebra::{DMatrix, DVector};
+
+use crate::cosim::{Role, SlaveError, Variable};
+use crate::leg::LegStateSpace;
+use crate::leg::{LegParameters, LegResource};
+use crate::runtime::LtiStep;
+
+const SNAPSHOT_MAGIC: &[u8; 8] = b"TIBIALEG";
+const SNAPSHOT_VERSION: u32 = 1;
+
+/// Parameter names, units and descriptions, in [`params_to_vec`] order.
+const PARAMETERS: [(&str, &str, &str); 16] = [
+    ("bone.B1", "Pa", "bone B1: unrelaxed deviatoric modulus term"),
+    ("bone.B2", "Pa", "bone B2: relaxed deviatoric modulus"),
+    ("bone.B3", "1/s", "bone B3: relaxation rate"),
+    ("bone.B4", "Pa", "bone B4: hydrostatic modulus"),
+    ("flesh.B1", "Pa", "soft tissue B1"),
+    ("flesh.B2", "Pa", "soft tissue B2"),
+    ("flesh.B3", "1/s", "soft tissue B3"),
+    ("flesh.B4", "Pa", "soft tissue B4"),
+    ("ligament.B1", "Pa", "interosseous ligament B1"),
+    ("ligament.B2", "Pa", "interosseous ligament B2"),
+    ("ligament.B3", "1/s", "interosseous ligament B3"),
+    ("ligament.B4", "Pa", "interosseous ligament B4"),
+    ("support.translational_stiffness", "N/m", "translational spring per bone end (both transverse directions)"),
+    ("support.rotational_stiffness", "N.m/rad", "rotational spring per bone end (both bending rotations)"),
+    ("support.translational_damping", "N.s/m", "translational dashpot per bone end"),
+    ("support.rotational_damping", "N.m.s/rad", "rotational dashpot per bone end"),
+];
+
+fn params_to_vec(p: &LegParameters) -> [f64; 16] {
+    let s = &p.supports;
+    [
+        p.bone.b1,
+        p.bone.b2,
+        p.bone.b3,
+        p.bone.b4,
+        p.flesh.b1,
+        p.flesh.b2,
+        p.flesh.b3,
+        p.flesh.b4,
+        p.ligament.b1,
+        p.ligament.b2,
+        p.ligament.b3,
+        p.ligament.b4,
+        s.translational,
+        s.rotational,
+        s.translational_damping,
+        s.rotational_damping,
+    ]
+}
+
+fn params_from_vec(v: &[f64]) -> LegParameters {
+    use crate::viscoelastic::ThreeParameterSolid as L;
+    let law = |i: usize| L { b1: v[i], b2: v[i + 1], b3: v[i + 2], b4: v[i + 3] };
+    LegParameters {
+        bone: law(0),
+        flesh: law(4),
+        ligament: law(8),
+        supports: crate::viscoelastic::ElasticSupports {
+            translational: v[12],
+            rotational: v[13],
+            translational_damping: v[14],
+            rotational_damping: v[15],
+        },
+    }
+}
+
+/// The variables of a leg resource: inputs, parameters, gauge strains, accelerations.
+pub fn leg_variables(res: &LegResource) -> Vec<Variable> {
+    let mut v = Vec::new();
+    let var = |name: String, description: String, role, unit, start, min| Variable {
+        name,
+        description,
+        role,
+        unit,
+        start,
+        min,
+        max: None,
+        feedthrough: role == Role::Output && unit == "m/s2",
+        tunable: role == Role::Parameter,
+    };
+    for name in &res.inputs {
+        let unit = if name.contains("moment") { "N.m" } else { "N" };
+        let desc = if name == "shaker.force" {
+            "shaker force on the tibia at the anteromedial midshaft, along the outward radial direction".to_string()
+        } else {
+            format!("{name} on the tibia at its end node (x anterior, y toward the knee, z right); bending only, no axial load")
+        };
+        v.push(var(name.clone(), desc, Role::Input, unit, Some(0.0), None));
+    }
+    for ((name, unit, desc), value) in PARAMETERS.iter().zip(params_to_vec(&res.defaults)) {
+        v.push(var(name.to_string(), desc.to_string(), Role::Parameter, unit, Some(value), Some(0.0)));
+    }
+    for g in &res.gauges {
+        v.push(var(
+            format!("{g}.axial"),
+            format!("axial strain at tibia gauge {g} (bending of the leg's beam)"),
+            Role::Output,
+            "ustrain",
+            None,
+            None,
+        ));
+    }
+    for s in &res.sensors {
+        v.push(var(
+            format!("{s}.acceleration"),
+            format!("acceleration along the drive direction, accelerometer {s}"),
+            Role::Output,
+            "m/s2",
+            None,
+            None,
+        ));
+    }
+    v
+}
+
+pub struct LegSlave {
+    res: LegResource,
+    vars: Vec<Variable>,
+    arrays: Vec<DMatrix<f64>>,
+    gb: DMatrix<f64>,
+    cs: DMatrix<f64>,
+    /// Strain rows on the coordinates (gauges × r).
+    gs: DMatrix<f64>,
+    params: [f64; 16],
+    ss: Option<LegStateSpace>,
+    step: Option<LtiStep>,
+    x: DVector<f64>,
+    tmp: DVector<f64>,
+    inputs: DVector<f64>,
+    slopes: DVector<f64>,
+    u1: DVector<f64>,
+    time: f64,
+    initialized: bool,
+}
+
+impl LegSlave {
+    pub fn new(res: LegResource) -> Result<LegSlave, SlaveError> {
+        let r = res.size;
+        let arrays = res.array_matrices();
+        let (gb, cs) = (res.input_matrix(), res.sensor_matrix());
+        let gs = DMatrix::from_fn(res.gauges.len(), r, |i, j| res.gauge_rows[i][j]);
+        let m = res.inputs.len();
+        let params = params_to_vec(&res.defaults);
+        let mut s = LegSlave {
+            vars: leg_variables(&res),
+            res,
+            arrays,
+            gb,
+            cs,
+            gs,
+            params,
+            ss: None,
+            step: None,
+            x: DVector::zeros(5 * r),
+            tmp: DVector::zeros(5 * r),
+            inputs: DVector::zeros(m),
+            slopes: DVector::zeros(m),
+            u1: DVector::zeros(m),
+            time: 0.0,
+            initialized: false,
+        };
+        s.rebuild()?;
+        Ok(s)
+    }
+
+    pub fn variables(&self) -> &[Variable] {
+        &self.vars
+    }
+
+    pub fn resource(&self) -> &LegResource {
+        &self.res
+    }
+
+    fn n_inputs(&self) -> usize {
+        self.res.inputs.len()
+    }
+
+    fn first_output(&self) -> usize {
+        self.n_inputs() + PARAMETERS.len()
+    }
+
+    /// The state space for the current parameters (refusing invalid laws, naming them).
+    fn rebuild(&mut self) -> Result<(), SlaveError> {
+        if self.ss.is_none() {
+            let run = params_from_vec(&self.params).run().map_err(|e| SlaveError::Invalid(e.to_string()))?;
+            let ss = LegStateSpace::from_reduced(&self.arrays, &run, &self.gb, &self.cs).map_err(|e| SlaveError::Invalid(e.to_string()))?;
+            if ss.lti.a.nrows() != self.x.len() {
+                return Err(SlaveError::Invalid(format!("state size {} changed to {}", self.x.len(), ss.lti.a.nrows())));
+            }
+            self.ss = Some(ss);
+            self.step = None;
+        }
+        Ok(())
+    }
+
+    fn ss(&mut self) -> Result<&LegStateSpace, SlaveError> {
+        self.rebuild()?;
+        Ok(self.ss.as_ref().expect("just built"))
+    }
+
+    pub fn time(&self) -> f64 {
+        self.time
+    }
+
+    pub fn set_time(&mut self, t: f64) {
+        self.time = t;
+    }
+
+    /// Ends initialization: the parameters must form valid laws.
+    pub fn initialize(&mut self) -> Result<(), SlaveError> {
+        self.rebuild()?;
+        self.initialized = true;
+        Ok(())
+    }
+
+    pub fn set(&mut self, vr: usize, value: f64) -> Result<(), SlaveError> {
+        let var = self.vars.get(vr).ok_or(SlaveError::UnknownVariable(vr))?;
+        if var.role == Role::Output {
+            return Err(SlaveError::NotSettable(var.name.clone()));
+        }
+        if !value.is_finite() {
+            return Err(SlaveError::NotFinite(var.name.clone(), value));
+        }
+        if vr < self.n_inputs() {
+            self.inputs[vr] = value;
+            return Ok(());
+        }
+        if value < 0.0 {
+            return Err(SlaveError::OutOfRange(var.name.clone(), value, 0.0, f64::INFINITY));
+        }
+        let k = vr - self.n_inputs();
+        if self.params[k] != value {
+            self.params[k] = value;
+            self.ss = None;
+        }
+        Ok(())
+    }
+
+    pub fn get(&mut self, vr: usize) -> Result<f64, SlaveError> {
+        if vr < self.n_inputs() {
+            return Ok(self.inputs[vr]);
+        }
+        if vr < self.first_output() {
+            return Ok(self.params[vr - self.n_inputs()]);
+        }
+        let o = vr - self.first_output();
+        let (ng, r) = (self.res.gauges.len(), self.res.size);
+        if o < ng {
+            return Ok(1e6 * (self.gs.row(o) * self.x.rows(0, r))[0]);
+        }
+        let s = o - ng;
+        if s >= self.res.sensors.len() {
+            return Err(SlaveError::UnknownVariable(vr));
+        }
+        self.rebuild()?;
+        let ss = self.ss.as_ref().expect("built");
+        Ok((ss.c.row(s) * &self.x)[0] + (ss.d.row(s) * &self.inputs)[0])
+    }
+
+    pub fn set_input_derivative(&mut self, vr: usize, order: i32, value: f64) -> Result<(), SlaveError> {
+        crate::cosim::check_input_derivative(&self.vars, vr, order, value)?;
+        self.slopes[vr] = value;
+        Ok(())
+    }
+
+    /// Exact step of h: inputs held, or linear with the set slopes (first-order hold).
+    pub fn do_step(&mut self, h: f64) -> Result<(), SlaveError> {
+        self.rebuild()?;
+        // masters compute h as a difference of times, which wobbles in the last bits from step
+        // to step: a step within 1e-10 relative of the cached one reuses its exponential
+        // (the state error is below 1e-10 ωh, far under any output's resolution)
+        let same = |s: &LtiStep| (s.h - h).abs() <= 1e-10 * h;
+        if !self.step.as_ref().is_some_and(same) {
+            let st = self.ss.as_ref().expect("built").lti.discretise(h).map_err(SlaveError::Invalid)?;
+            self.step = Some(st);
+        }
+        let step = self.step.as_ref().expect("just set");
+        if self.slopes.iter().any(|&s| s != 0.0) {
+            self.u1.copy_from(&(&self.inputs + &self.slopes * h));
+            step.step(&mut self.x, &self.inputs, Some(&self.u1), &mut self.tmp);
+            self.inputs.copy_from(&self.u1);
+            self.slopes.fill(0.0);
+        } else {
+            step.step(&mut self.x, &self.inputs, None, &mut self.tmp);
+        }
+        if self.x.iter().any(|v| !v.is_finite()) {
+            return Err(SlaveError::Invalid("the state became non-finite".into()));
+        }
+        self.time += h;
+        Ok(())
+    }
+
+    pub fn directional_derivative(&mut self, unknown: usize, known: usize) -> Result<f64, SlaveError> {
+        if unknown >= self.vars.len() {
+            return Err(SlaveError::UnknownVariable(unknown));
+        }
+        if known >= self.vars.len() {
+            return Err(SlaveError::UnknownVariable(known));
+        }
+        if known >= self.n_inputs() {
+            return Err(SlaveError::NotAnInput(self.vars[known].name.clone()));
+        }
+        if unknown < self.first_output() {
+            return Ok(if unknown == known { 1.0 } else { 0.0 });
+        }
+        let o = unknown - self.first_output();
+        let ng = self.res.gauges.len();
+        if o < ng {
+            return Ok(0.0);
+        }
+        Ok(self.ss()?.d[(o - ng, known)])
+    }
+
+    pub fn output_derivative(&mut self, vr: usize) -> Result<f64, SlaveError> {
+        if vr < self.first_output() || vr >= self.vars.len() {
+            return Err(SlaveError::UnknownVariable(vr));
+        }
+        let o = vr - self.first_output();
+        let (ng, r) = (self.res.gauges.len(), self.res.size);
+        if o < ng {
+            return Ok(1e6 * (self.gs.row(o) * self.x.rows(r, r))[0]);
+        }
+        let (x, u, du) = (self.x.clone(), self.inputs.clone(), self.slopes.clone());
+        let ss = self.ss()?;
+        let xdot = &ss.lti.a * &x + &ss.lti.b * &u;
+        let s = o - ng;
+        Ok((ss.c.row(s) * xdot)[0] + (ss.d.row(s) * du)[0])
+    }
+
+    pub fn reset(&mut self) -> Result<(), SlaveError> {
+        let defaults = params_to_vec(&self.res.defaults);
+        if defaults != self.params {
+            self.params = defaults;
+            self.ss = None;
+        }
+        self.x.fill(0.0);
+        self.inputs.fill(0.0);
+        self.slopes.fill(0.0);
+        self.time = 0.0;
+        self.initialized = false;
+        self.rebuild()?;
+        Ok(())
+    }
+
+    pub fn snapshot(&self) -> Vec<u8> {
+        let mut b = Vec::new();
+        b.extend_from_slice(SNAPSHOT_MAGIC);
+        b.extend_from_slice(&SNAPSHOT_VERSION.to_le_bytes());
+        b.extend_from_slice(&(self.inputs.len() as u32).to_le_bytes());
+        b.extend_from_slice(&(self.x.len() as u32).to_le_bytes());
+        for v in
+            std::iter::once(&self.time).chain(self.inputs.iter()).chain(self.slopes.iter()).chain(self.params.iter()).chain(self.x.iter())
+        {
+            b.extend_from_slice(&v.to_le_bytes());
+        }
+        b
+    }
+
+    fn parse_snapshot(&self, b: &[u8]) -> Result<Vec<f64>, SlaveError> {
+        let err = |m: String| SlaveError::Snapshot(m);
+        if b.len() < 20 || &b[..8] != SNAPSHOT_MAGIC {
+            return Err(err("not a tibiafmu leg state (bad magic header)".into()));
+        }
+        let word = |i: usize| u32::from_le_bytes(b[i..i + 4].try_into().expect("4 bytes"));
+        if word(8) != SNAPSHOT_VERSION {
+            return Err(err(format!("state version {} is not {SNAPSHOT_VERSION}", word(8))));
+        }
+        let (ni, nx) = (word(12) as usize, word(16) as usize);
+        if ni != self.inputs.len() || nx != self.x.len() {
+            return Err(err(format!(
+                "state is for {ni} inputs and {nx} states, this model has {} and {}",
+                self.inputs.len(),
+                self.x.len()
+            )));
+        }
+        let need = 20 + 8 * (1 + 2 * ni + PARAMETERS.len() + nx);
+        if b.len() != need {
+            return Err(err(format!("state has {} bytes, expected {need}", b.len())));
+        }
+        let vals: Vec<f64> = b[20..].chunks_exact(8).map(|c| f64::from_le_bytes(c.try_into().expect("8 bytes"))).collect();
+        if vals.iter().any(|v| !v.is_finite()) {
+            return Err(err("state holds non-finite numbers".into()));
+        }
+        Ok(vals)
+    }
+
+    pub fn check_snapshot(&self, b: &[u8]) -> Result<(), SlaveError> {
+        self.parse_snapshot(b).map(|_| ())
+    }
+
+    pub fn restore(&mut self, b: &[u8]) -> Result<(), SlaveError> {
+        let v = self.parse_snapshot(b)?;
+        let ni = self.inputs.len();
+        let np = PARAMETERS.len();
+        self.time = v[0];
+        self.inputs.copy_from_slice(&v[1..1 + ni]);
+        self.slopes.copy_from_slice(&v[1 + ni..1 + 2 * ni]);
+        let p = &v[1 + 2 * ni..1 + 2 * ni + np];
+        if p != self.params {
+            self.params.copy_from_slice(p);
+            self.ss = None;
+        }
+        self.x.copy_from_slice(&v[1 + 2 * ni + np..]);
+        Ok(())
+    }
+}

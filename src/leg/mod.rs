@@ -1,0 +1,15 @@
+mod flesh_tetrahedron;
+pub use flesh_tetrahedron::{hex_to_tets, tetrahedron, Mat12, TetArrays, TetError};
+mod mesh;
+pub use mesh::{Bone, BoneSection, Hex, LegMesh, MeshDensity, MeshError, NodeKind, Tissue};
+mod model;
+pub use model::{bending_element, coefficients, supports_of, LegArrays, LegError, LegModel, Parts, ARRAY_NAMES};
+pub(crate) use model::{finish, mounted};
+mod reduction;
+pub use reduction::{ReducedLeg, ReductionSettings};
+mod resource;
+pub use resource::{LegParameters, LegResource, FORMAT, VERSION};
+mod shaker_test;
+pub use shaker_test::{seed_training, LegTest, SensorSite};
+mod time_domain;
+pub use time_domain::LegStateSpace;
