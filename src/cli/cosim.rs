@@ -1,0 +1,98 @@
+//! `tibiafmu cosim`: any FMI 2.0 Co-Simulation FMU run through its C ABI on a load table
+//! (the libloading master), its gauge's peak strains beside seed 002 table 3.
+
+use std::path::PathBuf;
+
+use anyhow::{Context, Result};
+use clap::Args;
+use serde_json::json;
+
+use super::output::{print_json, write_atomic};
+use tibiafmu::runtime::{LoadFrame, LoadTable};
+
+#[derive(Args)]
+pub struct Cosim {
+    /// The .fmu to run.
+    #[arg(long)]
+    fmu: PathBuf,
+    /// Load table (CSV).
+    #[arg(long)]
+    loads: PathBuf,
+    #[arg(long, value_enum, default_value_t = LoadFrame::Body)]
+    frame: LoadFrame,
+    /// Communication step [s].
+    #[arg(long, default_value_t = 1e-3)]
+    step: f64,
+    /// Output table (CSV: t and every output variable).
+    #[arg(short = 'o', long)]
+    output: Option<PathBuf>,
+    /// Gauge to report and plot.
+    #[arg(long, default_value = "anteromedial_midshaft")]
+    gauge: String,
+    /// Write an SVG plot of the gauge's principal and max-shear strains.
+    #[arg(long)]
+    plot: Option<PathBuf>,
+    #[arg(long)]
+    json: bool,
+}
+
+impl Cosim {
+    pub fn run(self) -> Result<()> {
+        let Cosim { fmu, loads, frame, step, output, gauge, plot, json: as_json } = self;
+        if !(step.is_finite() && step > 0.0) {
+            anyhow::bail!("--step must be a positive number of seconds, found {step}");
+        }
+        let loaded = tibiafmu::fmi::LoadedFmu::open(&fmu).with_context(|| format!("loading {}", fmu.display()))?;
+        let inputs: Vec<String> =
+            loaded.md.variables.iter().filter(|v| v.causality == model_description::Causality::Input).map(|v| v.name.clone()).collect();
+        let table = LoadTable::from_file(&loads, frame, &inputs).with_context(|| format!("load table {}", loads.display()))?;
+        let run = tibiafmu::fmi::simulate(&loaded, &table, step).context("co-simulation")?;
+        if let Some(path) = &output {
+            let mut csv = run.names.join(",");
+            csv.push('\n');
+            for r in &run.rows {
+                csv.push_str(&r.iter().map(|v| format!("{v:.9e}")).collect::<Vec<_>>().join(","));
+                csv.push('\n');
+            }
+            write_atomic(path, csv.as_bytes())?;
+            eprintln!("wrote {} ({} rows)", path.display(), run.rows.len());
+        }
+        let col = |q: &str| {
+            run.names.iter().position(|n| n == &format!("{gauge}.{q}")).ok_or_else(|| anyhow::anyhow!("the FMU has no gauge `{gauge}`"))
+        };
+        let (a, b, c) = (col("principal_max")?, col("principal_min")?, col("shear_max")?);
+        let max = |i: usize| run.rows.iter().map(|r| r[i]).fold(f64::NEG_INFINITY, f64::max);
+        let min = |i: usize| run.rows.iter().map(|r| r[i]).fold(f64::INFINITY, f64::min);
+        let peaks = json!({"principal_max": max(a), "principal_min": min(b), "shear_max": max(c)});
+        if let Some(p) = &plot {
+            let t: Vec<f64> = run.rows.iter().map(|r| r[0]).collect();
+            let series: Vec<(String, Vec<f64>)> = [(a, "max principal"), (b, "min principal"), (c, "max shear")]
+                .iter()
+                .map(|(i, n)| (n.to_string(), run.rows.iter().map(|r| r[*i]).collect()))
+                .collect();
+            tibiafmu::report::strains_svg(
+                p,
+                &format!("{gauge} strains through the FMU ({})", loads.file_name().and_then(|n| n.to_str()).unwrap_or("loads")),
+                &t,
+                &series,
+            )
+            .map_err(|e| anyhow::anyhow!("plot {}: {e}", p.display()))?;
+            eprintln!("wrote {}", p.display());
+        }
+        let seed = json!({"principal_max": 305.0, "principal_min": -645.0, "shear_max": 948.0});
+        if as_json {
+            print_json(
+                &json!({"fmu": fmu.display().to_string(), "steps": run.rows.len() - 1, "step_s": step, "gauge": gauge, "peaks_microstrain": peaks, "seed002_table3_simulation": seed}),
+            );
+        } else {
+            println!("{gauge}, peaks over the run [microstrain]      this FMU   seed 002 table 3 (simulation / in vivo range)");
+            println!("  max principal strain                        {:>8.1}   305 / 394-840", peaks["principal_max"].as_f64().unwrap());
+            println!(
+                "  min principal strain                        {:>8.1}   -645 / -434 to -672",
+                peaks["principal_min"].as_f64().unwrap()
+            );
+            println!("  max shear strain                            {:>8.1}   948 / 829-1183", peaks["shear_max"].as_f64().unwrap());
+        }
+        Ok(())
+    }
+}

@@ -1,0 +1,166 @@
+//! `tibiafmu simulate`: the reduced model's time response to a load table, in process (no FMU).
+
+use std::path::PathBuf;
+
+use anyhow::{Context, Result};
+use clap::Args;
+use serde_json::json;
+
+use super::output::{print_json, write_atomic};
+use super::reduce::{reduce_body, reduction_settings, ReductionArgs, SolidArgs};
+
+use super::{build, ModelArgs};
+use tibiafmu::cosim::{variables, Role, GAUGE_QUANTITIES};
+use tibiafmu::reduction::ReducedModel;
+use tibiafmu::runtime::{Hold, LoadFrame, LoadTable, Outputs, Simulation};
+
+#[derive(Args)]
+pub struct Simulate {
+    #[command(flatten)]
+    model: ModelArgs,
+    #[command(flatten)]
+    reduction: ReductionArgs,
+    #[command(flatten)]
+    solid: SolidArgs,
+    /// Use this reduced model file instead of reducing the subject.
+    #[arg(long)]
+    reduced: Option<PathBuf>,
+    /// Load table (CSV).
+    #[arg(long)]
+    loads: PathBuf,
+    /// Layout of the load table.
+    #[arg(long, value_enum, default_value_t = LoadFrame::Body)]
+    frame: LoadFrame,
+    /// Communication step [s].
+    #[arg(long, default_value_t = 1e-3)]
+    step: f64,
+    /// Inputs between steps: `first` = linear between table rows (exact first-order
+    /// hold), `zero` = held at the value at the step's start (what a master does that
+    /// sets inputs without derivatives).
+    #[arg(long, value_enum, default_value_t = HoldArg::First)]
+    hold: HoldArg,
+    /// Start from the static (inertia-relief) deflection under the first row's loads
+    /// instead of at rest, so the run does not ring at the start.
+    #[arg(long)]
+    start_in_equilibrium: bool,
+    /// Output table (CSV, strains in microstrain, accelerations in m/s²).
+    #[arg(short = 'o', long)]
+    output: Option<PathBuf>,
+}
+
+impl Simulate {
+    pub fn run(self) -> Result<()> {
+        let Simulate { model: args, reduction, solid, reduced, loads, frame, step, hold, start_in_equilibrium, output } = self;
+        let rm = match &reduced {
+            Some(p) => ReducedModel::from_json(&std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?)
+                .with_context(|| format!("reduced model {}", p.display()))?,
+            None => {
+                let (subject, model) = build(&args, None)?;
+                let mut settings = reduction_settings(&args, &reduction, &subject, &model)?;
+                solid.apply(&mut settings)?;
+                reduce_body(&subject, &settings)?.0
+            }
+        };
+        let table = LoadTable::from_file(&loads, frame, &rm.inputs).with_context(|| format!("load table {}", loads.display()))?;
+        if !(step.is_finite() && step > 0.0) {
+            anyhow::bail!("--step must be a positive number of seconds, found {step}");
+        }
+        let run = simulate(rm, &table, step, hold, start_in_equilibrium)?;
+        if let Some(path) = &output {
+            write_atomic(path, run.csv.as_bytes())?;
+            eprintln!("wrote {} ({} rows)", path.display(), run.rows);
+        }
+        if args.json {
+            print_json(&json!({"step_s": step, "steps": run.rows - 1, "gauges": run.peaks}));
+        } else {
+            println!("peak strains over {:.3} s at h = {step} s [microstrain]:", run.duration);
+            for (name, p) in run.peaks.as_object().unwrap() {
+                println!(
+                    "  {name:<28} principal max {:>8.1}  principal min {:>8.1}  max shear {:>8.1}  axial [{:>8.1}, {:>8.1}]",
+                    p["principal_max"].as_f64().unwrap(),
+                    p["principal_min"].as_f64().unwrap(),
+                    p["shear_max"].as_f64().unwrap(),
+                    p["axial_min"].as_f64().unwrap(),
+                    p["axial_max"].as_f64().unwrap()
+                );
+            }
+        }
+        Ok(())
+    }
+}
+
+#[derive(Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+enum HoldArg {
+    Zero,
+    First,
+}
+
+struct Run {
+    csv: String,
+    rows: usize,
+    duration: f64,
+    peaks: serde_json::Value,
+}
+
+/// Steps the reduced model through a load table, with first-order hold (exact for the table's
+/// piecewise-linear interpolation) or zero-order hold. Numbers are written in full precision.
+fn simulate(rm: ReducedModel, table: &LoadTable, step: f64, hold: HoldArg, equilibrium: bool) -> Result<Run> {
+    // the CSV's columns are the FMU's outputs, in the same order and with the same names
+    let columns: Vec<String> = variables(&rm).into_iter().filter(|v| v.role == Role::Output).map(|v| v.name).collect();
+    let gauge_names: Vec<String> = rm.gauges.iter().map(|g| g.name.clone()).collect();
+    let mut sim = Simulation::new(rm)?;
+    let (t0, t1) = (table.time[0], *table.time.last().unwrap());
+    let n = ((t1 - t0) / step).round() as usize;
+    let q = GAUGE_QUANTITIES;
+    let mut csv = format!("t,{}", columns.join(","));
+    csv.push('\n');
+    let ni = table.names.len();
+    let (mut u0, mut u1) = (vec![0.0; ni], vec![0.0; ni]);
+    let mut out = Outputs::default();
+    let mut ext = vec![[f64::INFINITY, f64::NEG_INFINITY]; gauge_names.len() * q.len()];
+    if equilibrium {
+        table.at(t0, &mut u0);
+        sim.equilibrate(&u0);
+    }
+    for k in 0..=n {
+        let t = t0 + k as f64 * step;
+        table.at(t, &mut u0);
+        sim.outputs(&u0, &mut out);
+        csv.push_str(&format!("{t}"));
+        for (gi, r) in out.gauges.iter().enumerate() {
+            for (qi, v) in [r.axial, r.hoop, r.shear, r.principal_max, r.principal_min, r.shear_max].into_iter().enumerate() {
+                let v = v * 1e6;
+                let e = &mut ext[gi * q.len() + qi];
+                e[0] = e[0].min(v);
+                e[1] = e[1].max(v);
+                csv.push_str(&format!(",{v}"));
+            }
+        }
+        for a in &out.sensors {
+            csv.push_str(&format!(",{},{},{}", a[0], a[1], a[2]));
+        }
+        for d in &out.interface {
+            csv.push_str(&format!(",{d}"));
+        }
+        csv.push('\n');
+        if k < n {
+            match hold {
+                HoldArg::First => {
+                    table.at(t + step, &mut u1);
+                    sim.step(step, Hold::First, &u0, Some(&u1))?;
+                }
+                HoldArg::Zero => sim.step(step, Hold::Zero, &u0, None)?,
+            }
+        }
+    }
+    let mut peaks = serde_json::Map::new();
+    for (gi, g) in gauge_names.iter().enumerate() {
+        let e = |qi: usize| ext[gi * q.len() + qi];
+        peaks.insert(
+            g.clone(),
+            json!({"principal_max": e(3)[1], "principal_min": e(4)[0], "shear_max": e(5)[1],
+                   "axial_max": e(0)[1], "axial_min": e(0)[0], "hoop_max": e(1)[1], "hoop_min": e(1)[0], "shear_strain_min": e(2)[0], "shear_strain_max": e(2)[1]}),
+        );
+    }
+    Ok(Run { csv, rows: n + 1, duration: t1 - t0, peaks: serde_json::Value::Object(peaks) })
+}
