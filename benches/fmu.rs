@@ -10,7 +10,7 @@ use std::hint::black_box;
 use std::process::Command;
 use std::time::Instant;
 
-use tibiafmu::cosim::{Role, Slave};
+use tibiafmu::cosim::{Role, Slave, TibiaSlave};
 use tibiafmu::fmi::LoadedFmu;
 use tibiafmu::reduction::{ReducedModel, ReductionSettings};
 
@@ -40,10 +40,10 @@ fn main() {
     let rm = ReducedModel::build(&s, &ReductionSettings::for_subject(&s)).unwrap();
     let dir = tempfile::tempdir().unwrap();
     let fmu_path = dir.path().join("tibia.fmu");
-    tibiafmu::fmi::package(&rm, &target.join("libtibiafmu_fmu.so"), &fmu_path).unwrap();
+    tibiafmu::fmi::package(&rm.to_json(), &target.join("libtibiafmu_fmu.so"), &fmu_path).unwrap();
 
     let inputs: Vec<Vec<f64>> = (0..1000).map(|k| (0..12).map(|j| 500.0 * ((k * (j + 3)) as f64 * 0.01).sin()).collect()).collect();
-    let mut slave = Slave::new(rm).unwrap();
+    let mut slave = TibiaSlave::new(rm).unwrap();
     let outs: Vec<usize> = slave.variables().iter().enumerate().filter(|(_, v)| v.role == Role::Output).map(|(i, _)| i).collect();
     let in_process = median_ns(30, 1000, |k| {
         for (j, u) in inputs[k % 1000].iter().enumerate() {

@@ -29,6 +29,7 @@ pub mod material;
 pub mod polygon;
 pub mod reduction;
 pub mod report;
+pub mod rosette;
 pub mod runtime;
 pub mod section;
 pub mod solid;

@@ -580,7 +580,7 @@ fn simulate(rm: ReducedModel, table: &LoadTable, step: f64, hold: HoldArg, equil
     let mut sim = Simulation::new(rm)?;
     let (t0, t1) = (table.time[0], *table.time.last().unwrap());
     let n = ((t1 - t0) / step).round() as usize;
-    let q = ["axial", "hoop", "shear", "principal_max", "principal_min", "shear_max"];
+    let q = tibiafmu::rosette::QUANTITIES;
     let mut csv = String::from("t");
     for g in &gauge_names {
         for c in q {
@@ -931,7 +931,8 @@ fn run(cli: Cli) -> Result<()> {
                 Some(l) => l,
                 None => tibiafmu::fmi::find_library()?,
             };
-            let md = tibiafmu::fmi::package_leg(&res, &library, &output).with_context(|| format!("packaging {}", output.display()))?;
+            let md =
+                tibiafmu::fmi::package(&res.to_json(), &library, &output).with_context(|| format!("packaging {}", output.display()))?;
             let count = |c: model_description::Causality| md.variables.iter().filter(|v| v.causality == c).count();
             let summary = json!({
                 "fmu": output.display().to_string(), "guid": md.guid, "model_identifier": md.model_identifier, "model": "leg",
@@ -961,7 +962,7 @@ fn run(cli: Cli) -> Result<()> {
                 Some(l) => l,
                 None => tibiafmu::fmi::find_library()?,
             };
-            let md = tibiafmu::fmi::package(&rm, &library, &output).with_context(|| format!("packaging {}", output.display()))?;
+            let md = tibiafmu::fmi::package(&rm.to_json(), &library, &output).with_context(|| format!("packaging {}", output.display()))?;
             let count = |c: model_description::Causality| md.variables.iter().filter(|v| v.causality == c).count();
             let summary = json!({
                 "fmu": output.display().to_string(), "guid": md.guid, "model_identifier": md.model_identifier,

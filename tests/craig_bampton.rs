@@ -4,12 +4,13 @@
 use nalgebra::{DMatrix, DVector};
 
 use tibiafmu::beam::free_free;
-use tibiafmu::beam::{gauge_rows, Rosette};
+use tibiafmu::beam::gauge_rows;
 use tibiafmu::beam::{BeamModel, ModelOptions};
 use tibiafmu::material::Materials;
 use tibiafmu::polygon::ellipse;
 use tibiafmu::reduction::joint_ports;
 use tibiafmu::reduction::{craig_bampton, full_mass_properties, reduced_mass_properties, ModeSelection, RIGID_MODES};
+use tibiafmu::rosette::Rosette;
 use tibiafmu::subject::{Gauge, GaugeKind, Joints, MaterialSection, PrecomputedSection, Side, Station, Subject};
 
 fn default_model() -> (Subject, BeamModel) {

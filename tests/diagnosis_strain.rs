@@ -57,7 +57,7 @@ fn quasi_static_strains_match_the_fmus_reduced_model_through_the_walk() {
     sim.equilibrate(&u0);
     let mut t = t0;
     let mut out = Outputs::default();
-    let mut samples: Vec<(f64, Vec<tibiafmu::beam::Rosette>)> = Vec::new();
+    let mut samples: Vec<(f64, Vec<tibiafmu::rosette::Rosette>)> = Vec::new();
     let t_end = 1.98;
     while t <= t_end + 1e-9 {
         let mut u = [0.0; 12];

@@ -130,7 +130,7 @@ fn bad_arguments_are_refused_with_a_logged_reason() {
     // NULL pointers with a non-zero count
     let i = started("null");
     let api_status = unsafe {
-        let lib = libloading::Library::new(fmu.dir.join("binaries/linux64/tibiafmu.so")).unwrap();
+        let lib = libloading::Library::new(fmu.dir.join("binaries/linux64/tibiafmu_beam.so")).unwrap();
         let get: libloading::Symbol<unsafe extern "C" fn(fmi2Component, *const u32, usize, *mut f64) -> fmi2Status> =
             lib.get(b"fmi2GetReal\0").unwrap();
         get(i.raw(), std::ptr::null(), 1, std::ptr::null_mut())
@@ -320,12 +320,12 @@ fn failed_packaging_leaves_no_file() {
     let rm = tibiafmu::reduction::ReducedModel::build(&s, &tibiafmu::reduction::ReductionSettings::for_subject(&s)).unwrap();
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("tibia.fmu");
-    let e = tibiafmu::fmi::package(&rm, std::path::Path::new("/nonexistent/libtibiafmu_fmu.so"), &out).unwrap_err();
+    let e = tibiafmu::fmi::package(&rm.to_json(), std::path::Path::new("/nonexistent/libtibiafmu_fmu.so"), &out).unwrap_err();
     assert!(e.to_string().contains("/nonexistent/libtibiafmu_fmu.so"), "{e}");
     assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 0, "nothing written, not even a temporary file");
     // a good packaging replaces an existing file in one step and leaves nothing else
     std::fs::write(&out, b"old").unwrap();
-    tibiafmu::fmi::package(&rm, &support::fmu_library(), &out).unwrap();
+    tibiafmu::fmi::package(&rm.to_json(), &support::fmu_library(), &out).unwrap();
     assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 1);
     assert!(LoadedFmu::open(&out).is_ok());
     // the CLI reports the package
@@ -340,7 +340,7 @@ fn failed_packaging_leaves_no_file() {
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
     assert_eq!(v["inputs"], 12);
-    assert_eq!(v["model_identifier"], "tibiafmu");
+    assert_eq!(v["model_identifier"], "tibiafmu_beam");
     assert!(v["guid"].as_str().unwrap().starts_with('{'));
 }
 

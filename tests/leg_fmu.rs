@@ -191,8 +191,8 @@ fn corrupt_leg_resources_are_refused_naming_the_field() {
     let (_, res) = support::leg_fmu();
     let good = res.to_json();
     assert_eq!(LegResource::from_json(&good).unwrap(), res);
-    let (slave, hash) = tibiafmu::cosim::Slave::from_resource(&good).unwrap();
-    assert!(matches!(slave, tibiafmu::cosim::Slave::Leg(_)) && hash == res.content_hash);
+    let (slave, hash) = tibiafmu::cosim::from_resource(&good).unwrap();
+    assert!(slave.about().identifier == tibiafmu::cosim::LegSlave::IDENTIFIER && hash == res.content_hash);
     let edit = |f: &dyn Fn(&mut serde_json::Value)| {
         let mut v: serde_json::Value = serde_json::from_str(&good).unwrap();
         f(&mut v);
@@ -206,7 +206,7 @@ fn corrupt_leg_resources_are_refused_naming_the_field() {
     assert!(e.starts_with("content_hash"), "{e}");
     let e = edit(&|v| v["defaults"]["flesh"]["b1"] = serde_json::Value::String("x".into()));
     assert!(e.contains("defaults.flesh.b1"), "{e}");
-    assert!(tibiafmu::cosim::Slave::from_resource("{}").is_err());
+    assert!(tibiafmu::cosim::from_resource("{}").is_err());
 }
 
 #[test]

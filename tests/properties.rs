@@ -2,8 +2,8 @@
 //! we thought of.
 
 use proptest::prelude::*;
-use tibiafmu::beam::Rosette;
 use tibiafmu::polygon::{ellipse, Polygon};
+use tibiafmu::rosette::Rosette;
 use tibiafmu::subject::MaterialSection;
 
 proptest! {

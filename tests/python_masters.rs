@@ -6,6 +6,8 @@ mod support;
 use std::path::Path;
 use std::process::Command;
 
+use tibiafmu::cosim::Slave;
+
 fn run(cmd: &mut Command) {
     let out = cmd.output().unwrap_or_else(|e| panic!("{cmd:?}: {e}"));
     assert!(out.status.success(), "{cmd:?} failed:\n{}\n{}", String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr));
@@ -43,7 +45,7 @@ fn fmpy_and_libcosim_run_the_fmu_like_the_in_process_simulation() {
         .arg(&solid));
     let reduced = dir.path().join("solid_reduced.json");
     let mut zip = zip::ZipArchive::new(std::fs::File::open(&solid).unwrap()).unwrap();
-    let mut entry = zip.by_name(&format!("resources/{}", tibiafmu::fmi::RESOURCE_FILE)).unwrap();
+    let mut entry = zip.by_name(&format!("resources/{}", tibiafmu::cosim::RESOURCE_FILE)).unwrap();
     let mut text = String::new();
     std::io::Read::read_to_string(&mut entry, &mut text).unwrap();
     std::fs::write(&reduced, text).unwrap();

@@ -65,7 +65,7 @@ pub struct Instance {
     /// Enabled categories, indexed like [`CATEGORIES`].
     pub enabled: [bool; 4],
     pub state: State,
-    pub slave: Slave,
+    pub slave: Box<dyn Slave>,
     pub start_time: f64,
     pub stop_time: Option<f64>,
 }

@@ -1,9 +1,10 @@
 //! FMI 2.0 Co-Simulation exports of the tibiafmu FMU: all 34 functions a CS FMU has.
 //!
 //! Each export is a thin shim: catch panics, check pointers, check the call sequence
-//! ([`instance::allowed`]), convert arguments, call the core's `cosim::Slave`. No global
-//! mutable state: every instance owns everything it uses, so instances on different threads
-//! are independent.
+//! ([`instance::allowed`]), convert arguments, call the core's `cosim::Slave`. One library
+//! serves every model (the beam, the solid twin, the leg): the resource file says which, and
+//! each FMU carries it under its own model identifier. No global mutable state: every
+//! instance owns everything it uses, so instances on different threads are independent.
 
 #![allow(non_snake_case, clippy::missing_safety_doc)]
 
@@ -15,11 +16,8 @@ use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::ptr;
 
 use instance::{allowed, log_raw, Instance, CATEGORIES, FATAL, INITIALIZATION_MODE, INSTANTIATED, STEP_COMPLETE, TERMINATED};
-use tibiafmu::cosim::Slave;
+use tibiafmu::cosim::{from_resource, RESOURCE_FILE};
 use tibiafmu::fmi::types::*;
-
-/// Name of the reduced model inside `resources/`.
-pub const RESOURCE_FILE: &str = "reduced.json";
 
 /// `&[T]` from a C array; an empty array may be NULL.
 unsafe fn slice<'a, T>(p: *const T, n: usize) -> Option<&'a [T]> {
@@ -157,7 +155,7 @@ unsafe fn instantiate(
         Ok(t) => t,
         Err(e) => return fail(&format!("cannot read the reduced model {}: {e}", file.display())),
     };
-    let (slave, hash) = match Slave::from_resource(&text) {
+    let (slave, hash) = match from_resource(&text) {
         Ok(r) => r,
         Err(e) => return fail(&format!("corrupt reduced model {}: {e}", file.display())),
     };

@@ -5,45 +5,15 @@
 //! station, axial strain `ε = u1' − s2 ψ3' − s3 ψ2'` (stretch and both curvatures at the
 //! surface point `s`), and engineering shear strain along the hoop direction `t = Y × n`:
 //! torsion `θ1' |∇φ|` from the section's computed Prandtl stress function at that point, plus
-//! the beam's transverse shear strain projected on `t`. Hoop strain is `−ν ε` (free surface,
-//! uniaxial stress). Values at a station node average the two adjacent elements.
+//! the beam's transverse shear strain projected on `t`. The hoop strain (`−ν ε`, free surface)
+//! and the principal strains follow in [`crate::rosette`]. Values at a station node average
+//! the two adjacent elements.
 
 use nalgebra::{DMatrix, RowDVector, SVector};
-use serde::{Deserialize, Serialize};
 
 use crate::beam::{local_axes, BeamModel};
 use crate::section::prandtl_torsion;
 use crate::subject::{GaugeKind, Subject};
-
-/// Rosette quantities of seed 002 table 3 (strain, dimensionless).
-#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
-pub struct Rosette {
-    pub axial: f64,
-    pub hoop: f64,
-    pub shear: f64,
-    pub principal_max: f64,
-    pub principal_min: f64,
-    /// Maximum engineering shear strain, `ε1 − ε2`.
-    pub shear_max: f64,
-}
-
-impl Rosette {
-    /// Principal and maximum shear strains from the in-plane strains (standard Mohr formulas).
-    ///
-    /// # Example
-    /// ```
-    /// use tibiafmu::beam::Rosette;
-    /// // uniaxial compression with Poisson expansion: principal strains are the components
-    /// let r = Rosette::from_components(-600e-6, 180e-6, 0.0);
-    /// assert!((r.principal_min + 600e-6).abs() < 1e-15 && (r.principal_max - 180e-6).abs() < 1e-15);
-    /// assert!((r.shear_max - 780e-6).abs() < 1e-15);
-    /// ```
-    pub fn from_components(axial: f64, hoop: f64, shear: f64) -> Rosette {
-        let c = 0.5 * (axial + hoop);
-        let r = ((0.5 * (axial - hoop)).powi(2) + (0.5 * shear).powi(2)).sqrt();
-        Rosette { axial, hoop, shear, principal_max: c + r, principal_min: c - r, shear_max: 2.0 * r }
-    }
-}
 
 /// Rows of the strain-displacement operator for one gauge (each 1 × 6N).
 #[derive(Clone, Debug)]

@@ -8,13 +8,13 @@
 
 use nalgebra::{DMatrix, DVector};
 
-use crate::cosim::{Role, SlaveError, Variable};
+use crate::cosim::{check_input_derivative, check_set, identity_derivative, snapshot, About, Role, Slave, SlaveError, Variable};
 use crate::leg::LegStateSpace;
 use crate::leg::{LegParameters, LegResource};
 use crate::runtime::LtiStep;
 
-const SNAPSHOT_MAGIC: &[u8; 8] = b"TIBIALEG";
-const SNAPSHOT_VERSION: u32 = 1;
+/// Magic of the leg's state blobs, and what it is called in messages.
+const SNAPSHOT: (&[u8; 8], &str) = (b"TIBIALEG", "tibiafmu leg");
 
 /// Parameter names, units and descriptions, in [`params_to_vec`] order.
 const PARAMETERS: [(&str, &str, &str); 16] = [
@@ -75,7 +75,7 @@ fn params_from_vec(v: &[f64]) -> LegParameters {
 }
 
 /// The variables of a leg resource: inputs, parameters, gauge strains, accelerations.
-pub fn leg_variables(res: &LegResource) -> Vec<Variable> {
+fn leg_variables(res: &LegResource) -> Vec<Variable> {
     let mut v = Vec::new();
     let var = |name: String, description: String, role, unit, start, min| Variable {
         name,
@@ -123,6 +123,7 @@ pub fn leg_variables(res: &LegResource) -> Vec<Variable> {
     v
 }
 
+/// A running leg slave.
 pub struct LegSlave {
     res: LegResource,
     vars: Vec<Variable>,
@@ -144,6 +145,9 @@ pub struct LegSlave {
 }
 
 impl LegSlave {
+    /// The C identifier of the model.
+    pub const IDENTIFIER: &'static str = "tibiafmu_leg";
+
     pub fn new(res: LegResource) -> Result<LegSlave, SlaveError> {
         let r = res.size;
         let arrays = res.array_matrices();
@@ -171,10 +175,6 @@ impl LegSlave {
         };
         s.rebuild()?;
         Ok(s)
-    }
-
-    pub fn variables(&self) -> &[Variable] {
-        &self.vars
     }
 
     pub fn resource(&self) -> &LegResource {
@@ -208,35 +208,67 @@ impl LegSlave {
         Ok(self.ss.as_ref().expect("just built"))
     }
 
-    pub fn time(&self) -> f64 {
+    /// Blobs: time, inputs, slopes, parameters, state.
+    fn layout<'a>(&self, sizes: &'a [(&'static str, usize); 2]) -> snapshot::Layout<'a> {
+        let (ni, nx) = (sizes[0].1, sizes[1].1);
+        snapshot::Layout { magic: SNAPSHOT.0, what: SNAPSHOT.1, sizes, values: 1 + 2 * ni + PARAMETERS.len() + nx }
+    }
+
+    fn sizes(&self) -> [(&'static str, usize); 2] {
+        [("inputs", self.inputs.len()), ("states", self.x.len())]
+    }
+
+    fn parse_snapshot(&self, b: &[u8]) -> Result<Vec<f64>, SlaveError> {
+        let sizes = self.sizes();
+        Ok(snapshot::read(&self.layout(&sizes), b)?)
+    }
+}
+
+impl Slave for LegSlave {
+    fn about(&self) -> About {
+        let res = &self.res;
+        About {
+            identifier: Self::IDENTIFIER,
+            name: format!("tibiafmu leg {}", res.subject_id),
+            description: format!(
+                "Viscoelastic lower leg of subject {} (seed 001: tibia, fibula, flesh, interosseous ligament, elastic end supports), {} reduced coordinates with relaxing-spring internal variables, driven by knee/ankle loads and a shaker force, reporting tibia gauge strains and accelerations",
+                res.subject_id, res.size
+            ),
+            notes: vec![
+                format!(
+                    "Seed 001's leg: bones are bending beams (x anterior, z right, y from the ankle toward the knee); loads act transversely on the tibia's end nodes, and the shaker pushes at the anteromedial midshaft along the outward radial direction. Strains are bending axial strains in microstrain. Mesh: {} stations, {} tie-ins around each section, {} flesh layers; content hash {}.",
+                    res.mesh[0], res.mesh[1], res.mesh[2], res.content_hash
+                ),
+                "All parameters are tunable: a change rebuilds the state space (the relaxing-spring internal variables carry over) before the next step. Defaults are seed run 8.".into(),
+            ],
+        }
+    }
+
+    fn variables(&self) -> &[Variable] {
+        &self.vars
+    }
+
+    fn time(&self) -> f64 {
         self.time
     }
 
-    pub fn set_time(&mut self, t: f64) {
+    fn set_time(&mut self, t: f64) {
         self.time = t;
     }
 
     /// Ends initialization: the parameters must form valid laws.
-    pub fn initialize(&mut self) -> Result<(), SlaveError> {
+    fn initialize(&mut self) -> Result<(), SlaveError> {
         self.rebuild()?;
         self.initialized = true;
         Ok(())
     }
 
-    pub fn set(&mut self, vr: usize, value: f64) -> Result<(), SlaveError> {
-        let var = self.vars.get(vr).ok_or(SlaveError::UnknownVariable(vr))?;
-        if var.role == Role::Output {
-            return Err(SlaveError::NotSettable(var.name.clone()));
-        }
-        if !value.is_finite() {
-            return Err(SlaveError::NotFinite(var.name.clone(), value));
-        }
+    /// A parameter change marks the state space stale (rebuilt before the next read or step).
+    fn set(&mut self, vr: usize, value: f64) -> Result<(), SlaveError> {
+        check_set(&self.vars, vr, value, self.initialized)?;
         if vr < self.n_inputs() {
             self.inputs[vr] = value;
             return Ok(());
-        }
-        if value < 0.0 {
-            return Err(SlaveError::OutOfRange(var.name.clone(), value, 0.0, f64::INFINITY));
         }
         let k = vr - self.n_inputs();
         if self.params[k] != value {
@@ -246,7 +278,7 @@ impl LegSlave {
         Ok(())
     }
 
-    pub fn get(&mut self, vr: usize) -> Result<f64, SlaveError> {
+    fn get(&mut self, vr: usize) -> Result<f64, SlaveError> {
         if vr < self.n_inputs() {
             return Ok(self.inputs[vr]);
         }
@@ -267,14 +299,13 @@ impl LegSlave {
         Ok((ss.c.row(s) * &self.x)[0] + (ss.d.row(s) * &self.inputs)[0])
     }
 
-    pub fn set_input_derivative(&mut self, vr: usize, order: i32, value: f64) -> Result<(), SlaveError> {
-        crate::cosim::check_input_derivative(&self.vars, vr, order, value)?;
+    fn set_input_derivative(&mut self, vr: usize, order: i32, value: f64) -> Result<(), SlaveError> {
+        check_input_derivative(&self.vars, vr, order, value)?;
         self.slopes[vr] = value;
         Ok(())
     }
 
-    /// Exact step of h: inputs held, or linear with the set slopes (first-order hold).
-    pub fn do_step(&mut self, h: f64) -> Result<(), SlaveError> {
+    fn do_step(&mut self, h: f64) -> Result<(), SlaveError> {
         self.rebuild()?;
         // masters compute h as a difference of times, which wobbles in the last bits from step
         // to step: a step within 1e-10 relative of the cached one reuses its exponential
@@ -300,18 +331,9 @@ impl LegSlave {
         Ok(())
     }
 
-    pub fn directional_derivative(&mut self, unknown: usize, known: usize) -> Result<f64, SlaveError> {
-        if unknown >= self.vars.len() {
-            return Err(SlaveError::UnknownVariable(unknown));
-        }
-        if known >= self.vars.len() {
-            return Err(SlaveError::UnknownVariable(known));
-        }
-        if known >= self.n_inputs() {
-            return Err(SlaveError::NotAnInput(self.vars[known].name.clone()));
-        }
-        if unknown < self.first_output() {
-            return Ok(if unknown == known { 1.0 } else { 0.0 });
+    fn directional_derivative(&mut self, unknown: usize, known: usize) -> Result<f64, SlaveError> {
+        if let Some(d) = identity_derivative(&self.vars, unknown, known)? {
+            return Ok(d);
         }
         let o = unknown - self.first_output();
         let ng = self.res.gauges.len();
@@ -321,7 +343,7 @@ impl LegSlave {
         Ok(self.ss()?.d[(o - ng, known)])
     }
 
-    pub fn output_derivative(&mut self, vr: usize) -> Result<f64, SlaveError> {
+    fn output_derivative(&mut self, vr: usize) -> Result<f64, SlaveError> {
         if vr < self.first_output() || vr >= self.vars.len() {
             return Err(SlaveError::UnknownVariable(vr));
         }
@@ -337,7 +359,7 @@ impl LegSlave {
         Ok((ss.c.row(s) * xdot)[0] + (ss.d.row(s) * du)[0])
     }
 
-    pub fn reset(&mut self) -> Result<(), SlaveError> {
+    fn reset(&mut self) -> Result<(), SlaveError> {
         let defaults = params_to_vec(&self.res.defaults);
         if defaults != self.params {
             self.params = defaults;
@@ -352,53 +374,21 @@ impl LegSlave {
         Ok(())
     }
 
-    pub fn snapshot(&self) -> Vec<u8> {
-        let mut b = Vec::new();
-        b.extend_from_slice(SNAPSHOT_MAGIC);
-        b.extend_from_slice(&SNAPSHOT_VERSION.to_le_bytes());
-        b.extend_from_slice(&(self.inputs.len() as u32).to_le_bytes());
-        b.extend_from_slice(&(self.x.len() as u32).to_le_bytes());
-        for v in
-            std::iter::once(&self.time).chain(self.inputs.iter()).chain(self.slopes.iter()).chain(self.params.iter()).chain(self.x.iter())
-        {
-            b.extend_from_slice(&v.to_le_bytes());
-        }
-        b
+    fn snapshot(&self) -> Vec<u8> {
+        let sizes = self.sizes();
+        let values = std::iter::once(self.time)
+            .chain(self.inputs.iter().copied())
+            .chain(self.slopes.iter().copied())
+            .chain(self.params.iter().copied())
+            .chain(self.x.iter().copied());
+        snapshot::write(&self.layout(&sizes), values)
     }
 
-    fn parse_snapshot(&self, b: &[u8]) -> Result<Vec<f64>, SlaveError> {
-        let err = |m: String| SlaveError::Snapshot(m);
-        if b.len() < 20 || &b[..8] != SNAPSHOT_MAGIC {
-            return Err(err("not a tibiafmu leg state (bad magic header)".into()));
-        }
-        let word = |i: usize| u32::from_le_bytes(b[i..i + 4].try_into().expect("4 bytes"));
-        if word(8) != SNAPSHOT_VERSION {
-            return Err(err(format!("state version {} is not {SNAPSHOT_VERSION}", word(8))));
-        }
-        let (ni, nx) = (word(12) as usize, word(16) as usize);
-        if ni != self.inputs.len() || nx != self.x.len() {
-            return Err(err(format!(
-                "state is for {ni} inputs and {nx} states, this model has {} and {}",
-                self.inputs.len(),
-                self.x.len()
-            )));
-        }
-        let need = 20 + 8 * (1 + 2 * ni + PARAMETERS.len() + nx);
-        if b.len() != need {
-            return Err(err(format!("state has {} bytes, expected {need}", b.len())));
-        }
-        let vals: Vec<f64> = b[20..].chunks_exact(8).map(|c| f64::from_le_bytes(c.try_into().expect("8 bytes"))).collect();
-        if vals.iter().any(|v| !v.is_finite()) {
-            return Err(err("state holds non-finite numbers".into()));
-        }
-        Ok(vals)
-    }
-
-    pub fn check_snapshot(&self, b: &[u8]) -> Result<(), SlaveError> {
+    fn check_snapshot(&self, b: &[u8]) -> Result<(), SlaveError> {
         self.parse_snapshot(b).map(|_| ())
     }
 
-    pub fn restore(&mut self, b: &[u8]) -> Result<(), SlaveError> {
+    fn restore(&mut self, b: &[u8]) -> Result<(), SlaveError> {
         let v = self.parse_snapshot(b)?;
         let ni = self.inputs.len();
         let np = PARAMETERS.len();

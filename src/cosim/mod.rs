@@ -1,5 +1,250 @@
+//! The models an FMU carries, as co-simulation slaves independent of any co-simulation
+//! standard: named real variables (inputs, parameters, outputs) addressed by index, an exact
+//! step, the exact partial derivatives of outputs with respect to inputs, and a state blob
+//! ([`snapshot`]). The FMI 2.0 shim in `fmu/` maps [`Slave`] one to one; nothing here knows
+//! FMI.
+//!
+//! A model is a file here with an `impl Slave`: the Timoshenko beam ([`TibiaSlave`]) and the
+//! solid twin ([`SolidSlave`]) run the same modal machinery over the same reduced-model file
+//! and differ in who they say they are; the viscoelastic leg ([`LegSlave`]) is a state space.
+//! [`from_resource`] tells them apart by the resource file's `format` (and the solid by its
+//! settings). Every slave's `set` starts with [`check_set`] and every state blob is one
+//! format, so the refusals an FMU user meets are the same whichever model is inside.
+
 mod leg;
-pub use leg::{leg_variables, LegSlave};
+mod modal;
+pub mod snapshot;
+mod solid;
 mod tibia;
-pub(crate) use tibia::check_input_derivative;
-pub use tibia::{variables, Role, Slave, SlaveError, TibiaSlave, Variable, GAUGE_QUANTITIES};
+
+pub use leg::LegSlave;
+pub use modal::{ModalBody, ModalSlave};
+pub use snapshot::SnapshotError;
+pub use solid::{SolidBody, SolidSlave};
+pub use tibia::{BeamBody, TibiaSlave};
+
+use crate::leg::LegResource;
+use crate::reduction::ReducedModel;
+use crate::runtime::StepError;
+
+/// Name of the resource file an FMU carries (in its `resources/`): the reduced model of the
+/// beam or the solid twin, or the leg's resource, told apart by its `format` field.
+pub const RESOURCE_FILE: &str = "reduced.json";
+
+/// What a variable is for.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Role {
+    Input,
+    /// Tunable parameter: may change between steps.
+    Parameter,
+    Output,
+}
+
+/// One real variable of the slave.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Variable {
+    pub name: String,
+    pub description: String,
+    pub role: Role,
+    /// Unit name: `N`, `N.m`, `m/s2`, `m`, `rad`, `ustrain`, `1`, `Pa`, `1/s`, ...
+    pub unit: &'static str,
+    pub start: Option<f64>,
+    pub min: Option<f64>,
+    pub max: Option<f64>,
+    /// For outputs: whether they depend directly (feedthrough) on the inputs.
+    pub feedthrough: bool,
+    /// For parameters: may change during the run (else only before initialization ends).
+    pub tunable: bool,
+}
+
+/// Who a slave is, for the people who receive it: the names and the text of an FMU's
+/// description and documentation page.
+#[derive(Clone, Debug, PartialEq)]
+pub struct About {
+    /// A C identifier naming the model (an FMU's `modelIdentifier` and library name).
+    pub identifier: &'static str,
+    /// Human name, with the subject: `tibiafmu solid subject01`.
+    pub name: String,
+    /// One sentence: the body, its reduction, what drives it and what it reports.
+    pub description: String,
+    /// Paragraphs of plain text for the documentation: frame, conventions, provenance.
+    pub notes: Vec<String>,
+}
+
+/// Why a variable access or step was refused.
+#[derive(Debug, PartialEq, thiserror::Error)]
+pub enum SlaveError {
+    #[error("value reference {0} does not exist")]
+    UnknownVariable(usize),
+    #[error("variable `{0}` is an output and cannot be set")]
+    NotSettable(String),
+    #[error("variable `{0}`: value {1} is not finite")]
+    NotFinite(String, f64),
+    #[error("variable `{0}`: value {1} is outside [{2}, {3}]")]
+    OutOfRange(String, f64, f64, f64),
+    #[error("input derivatives of order {0} are not supported (only 1)")]
+    DerivativeOrder(i32),
+    #[error("variable `{0}` is not an input")]
+    NotAnInput(String),
+    #[error("parameter `{0}` is fixed: it can only be set before initialization ends")]
+    Fixed(String),
+    #[error(transparent)]
+    Step(#[from] StepError),
+    #[error("snapshot: {0}")]
+    Snapshot(#[from] SnapshotError),
+    #[error("{0}")]
+    Invalid(String),
+}
+
+/// A running model. Value references are indices into [`Slave::variables`].
+pub trait Slave: Send {
+    /// Who this model is.
+    fn about(&self) -> About;
+    fn variables(&self) -> &[Variable];
+    fn time(&self) -> f64;
+    fn set_time(&mut self, t: f64);
+    /// Ends initialization: fixed parameters freeze; the parameters must form a valid model.
+    fn initialize(&mut self) -> Result<(), SlaveError>;
+    /// Sets an input or parameter, after [`check_set`].
+    fn set(&mut self, vr: usize, value: f64) -> Result<(), SlaveError>;
+    /// Current value of any variable (outputs for the current state and inputs).
+    fn get(&mut self, vr: usize) -> Result<f64, SlaveError>;
+    /// Sets dⁿu/dtⁿ of an input for the next step, after [`check_input_derivative`] (order 1:
+    /// a linearly varying input).
+    fn set_input_derivative(&mut self, vr: usize, order: i32, value: f64) -> Result<(), SlaveError>;
+    /// Advances from the current time by h, exactly: inputs held, or linear with the slopes
+    /// set (first-order hold). Slopes apply to this step only.
+    fn do_step(&mut self, h: f64) -> Result<(), SlaveError>;
+    /// ∂unknown/∂known at constant state, `known` an input ([`identity_derivative`] first).
+    fn directional_derivative(&mut self, unknown: usize, known: usize) -> Result<f64, SlaveError>;
+    /// d/dt of an output now (order 1).
+    fn output_derivative(&mut self, vr: usize) -> Result<f64, SlaveError>;
+    /// Back to the start values at rest, before initialization.
+    fn reset(&mut self) -> Result<(), SlaveError>;
+    /// The complete dynamic state as a blob ([`snapshot`]).
+    fn snapshot(&self) -> Vec<u8>;
+    /// Checks that bytes are a state this slave can restore.
+    fn check_snapshot(&self, b: &[u8]) -> Result<(), SlaveError>;
+    /// Restores a state taken from any slave of the same model.
+    fn restore(&mut self, b: &[u8]) -> Result<(), SlaveError>;
+}
+
+/// Reads a resource file (the beam's or the solid twin's reduced model, or the leg's) and
+/// returns its slave and the content hash an FMU's GUID derives from.
+pub fn from_resource(text: &str) -> Result<(Box<dyn Slave>, String), String> {
+    #[derive(serde::Deserialize)]
+    struct Head {
+        format: String,
+    }
+    let head: Head = serde_json::from_str(text).map_err(|e| format!("format: {e}"))?;
+    if head.format == crate::leg::FORMAT {
+        let res = LegResource::from_json(text)?;
+        let hash = res.content_hash.clone();
+        let s = LegSlave::new(res).map_err(|e| format!("leg model rejected: {e}"))?;
+        return Ok((Box::new(s), hash));
+    }
+    let rm = ReducedModel::from_json(text).map_err(|e| e.to_string())?;
+    let hash = rm.content_hash.clone();
+    let slave: Result<Box<dyn Slave>, SlaveError> = if SolidBody::is_of(&rm) {
+        SolidSlave::new(rm).map(|s| Box::new(s) as Box<dyn Slave>)
+    } else {
+        TibiaSlave::new(rm).map(|s| Box::new(s) as Box<dyn Slave>)
+    };
+    Ok((slave.map_err(|e| format!("reduced model rejected: {e}"))?, hash))
+}
+
+/// The check every slave's `set` starts with: the variable exists and is not an output, the
+/// value is finite and inside the declared range, and a fixed parameter is set only before
+/// initialization ends.
+pub(crate) fn check_set(vars: &[Variable], vr: usize, value: f64, initialized: bool) -> Result<(), SlaveError> {
+    let var = vars.get(vr).ok_or(SlaveError::UnknownVariable(vr))?;
+    if var.role == Role::Output {
+        return Err(SlaveError::NotSettable(var.name.clone()));
+    }
+    if !value.is_finite() {
+        return Err(SlaveError::NotFinite(var.name.clone(), value));
+    }
+    let (lo, hi) = (var.min.unwrap_or(f64::NEG_INFINITY), var.max.unwrap_or(f64::INFINITY));
+    if value < lo || value > hi {
+        return Err(SlaveError::OutOfRange(var.name.clone(), value, lo, hi));
+    }
+    if var.role == Role::Parameter && !var.tunable && initialized {
+        return Err(SlaveError::Fixed(var.name.clone()));
+    }
+    Ok(())
+}
+
+/// Checks a `set_input_derivative` call: an input, order 1, a finite value.
+pub(crate) fn check_input_derivative(vars: &[Variable], vr: usize, order: i32, value: f64) -> Result<(), SlaveError> {
+    let var = vars.get(vr).ok_or(SlaveError::UnknownVariable(vr))?;
+    if var.role != Role::Input {
+        return Err(SlaveError::NotAnInput(var.name.clone()));
+    }
+    if order != 1 {
+        return Err(SlaveError::DerivativeOrder(order));
+    }
+    if !value.is_finite() {
+        return Err(SlaveError::NotFinite(var.name.clone(), value));
+    }
+    Ok(())
+}
+
+/// The part of ∂unknown/∂known every slave shares: both variables exist and `known` is an
+/// input; an unknown that is not an output is a coordinate of its own (`Some(δ)`). `None`:
+/// an output, which the model answers.
+pub(crate) fn identity_derivative(vars: &[Variable], unknown: usize, known: usize) -> Result<Option<f64>, SlaveError> {
+    let u = vars.get(unknown).ok_or(SlaveError::UnknownVariable(unknown))?;
+    let k = vars.get(known).ok_or(SlaveError::UnknownVariable(known))?;
+    if k.role != Role::Input {
+        return Err(SlaveError::NotAnInput(k.name.clone()));
+    }
+    Ok((u.role != Role::Output).then_some(if unknown == known { 1.0 } else { 0.0 }))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn var(name: &str, role: Role, min: Option<f64>, max: Option<f64>, tunable: bool) -> Variable {
+        let (description, unit, start, feedthrough) = (String::new(), "1", None, false);
+        Variable { name: name.into(), description, role, unit, start, min, max, feedthrough, tunable }
+    }
+
+    #[test]
+    fn set_refuses_outputs_non_finite_out_of_range_and_late_fixed_values() {
+        let vars = [
+            var("u", Role::Input, None, None, false),
+            var("zeta", Role::Parameter, Some(0.0), Some(0.99), true),
+            var("flag", Role::Parameter, Some(0.0), Some(1.0), false),
+            var("b", Role::Parameter, Some(0.0), None, true),
+            var("y", Role::Output, None, None, false),
+        ];
+        assert_eq!(check_set(&vars, 0, -1e300, true), Ok(()));
+        assert_eq!(check_set(&vars, 5, 0.0, false), Err(SlaveError::UnknownVariable(5)));
+        assert_eq!(check_set(&vars, 4, 0.0, false), Err(SlaveError::NotSettable("y".into())));
+        assert!(matches!(check_set(&vars, 0, f64::NAN, false), Err(SlaveError::NotFinite(..))));
+        assert_eq!(check_set(&vars, 1, 1.5, false), Err(SlaveError::OutOfRange("zeta".into(), 1.5, 0.0, 0.99)));
+        // a range open above reads [min, inf]
+        assert_eq!(check_set(&vars, 3, -1.0, false), Err(SlaveError::OutOfRange("b".into(), -1.0, 0.0, f64::INFINITY)));
+        assert_eq!(check_set(&vars, 3, 1e12, true), Ok(()));
+        assert_eq!(check_set(&vars, 2, 1.0, false), Ok(()));
+        assert_eq!(check_set(&vars, 2, 1.0, true), Err(SlaveError::Fixed("flag".into())));
+        assert_eq!(check_set(&vars, 1, 0.5, true), Ok(()), "tunable after initialization");
+    }
+
+    #[test]
+    fn derivatives_of_non_outputs_are_the_identity_and_only_inputs_are_known() {
+        let vars = [
+            var("u", Role::Input, None, None, false),
+            var("p", Role::Parameter, None, None, true),
+            var("y", Role::Output, None, None, false),
+        ];
+        assert_eq!(identity_derivative(&vars, 0, 0), Ok(Some(1.0)));
+        assert_eq!(identity_derivative(&vars, 1, 0), Ok(Some(0.0)));
+        assert_eq!(identity_derivative(&vars, 2, 0), Ok(None));
+        assert_eq!(identity_derivative(&vars, 2, 1), Err(SlaveError::NotAnInput("p".into())));
+        assert_eq!(identity_derivative(&vars, 3, 0), Err(SlaveError::UnknownVariable(3)));
+        assert_eq!(check_input_derivative(&vars, 0, 2, 1.0), Err(SlaveError::DerivativeOrder(2)));
+        assert_eq!(check_input_derivative(&vars, 1, 1, 1.0), Err(SlaveError::NotAnInput("p".into())));
+    }
+}

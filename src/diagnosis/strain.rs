@@ -19,8 +19,8 @@
 
 use nalgebra::DMatrix;
 
-use crate::beam::Rosette;
 use crate::reduction::input_names;
+use crate::rosette::Rosette;
 use crate::runtime::{LoadFrame, LoadTable};
 use crate::subject::{GaugeKind, Subject};
 
@@ -70,7 +70,7 @@ pub fn predict(infl: &[GaugeInfluence], s: &StrainSample) -> f64 {
     let g = &infl[s.gauge];
     let dot = |r: &[f64; 12]| r.iter().zip(&s.loads).map(|(a, b)| a * b).sum::<f64>();
     let (axial, shear) = (dot(&g.axial), dot(&g.shear));
-    let r = Rosette::from_components(axial, -g.poisson * axial, shear);
+    let r = Rosette::at_free_surface(axial, shear, g.poisson);
     1e6 * match s.component {
         StrainComponent::Axial => r.axial,
         StrainComponent::Hoop => r.hoop,

@@ -7,7 +7,4 @@ mod package;
 pub mod types;
 
 pub use driver::{simulate, unzip, DriverError, FmuState, Instance, LoadedFmu, Run};
-pub use package::{
-    find_library, leg_model_description, model_description, package, package_leg, PackageError, LIBRARY_FILE, MODEL_IDENTIFIER,
-    RESOURCE_FILE,
-};
+pub use package::{find_library, model_description, package, PackageError, LIBRARY_FILE};

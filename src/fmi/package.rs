@@ -1,7 +1,12 @@
-//! Packaging a reduced model as an FMI 2.0 Co-Simulation FMU: `modelDescription.xml`
-//! generated from the slave's variables, the shared library, the reduced model as resource,
-//! and a documentation page, zipped atomically (temporary file + rename: a failure leaves no
-//! partial `.fmu`).
+//! Packaging a model as an FMI 2.0 Co-Simulation FMU: `modelDescription.xml` generated from
+//! the slave's variables and identity ([`About`]), the shared library under the model's
+//! identifier (`binaries/linux64/<modelIdentifier>.so`: one library serves every model), the
+//! resource file, and a documentation page, zipped atomically (temporary file + rename: a
+//! failure leaves no partial `.fmu`).
+//!
+//! The packager reads the resource as the FMU will ([`from_resource`]), so it packages only
+//! what an instance accepts, and it knows no model: a new model brings its slave, not a
+//! packager.
 
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -11,18 +16,11 @@ use model_description::{
     Unit, Variability,
 };
 
-use crate::cosim::leg_variables;
-use crate::cosim::{variables, Role};
+use crate::cosim::{from_resource, About, Role, Slave, Variable, RESOURCE_FILE};
 use crate::fmi::types::guid_from_hash;
-use crate::leg::LegResource;
-use crate::reduction::ReducedModel;
 
-/// The FMU's model identifier (also the shared library's name inside `binaries/linux64/`).
-pub const MODEL_IDENTIFIER: &str = "tibiafmu";
 /// File name of the cdylib as cargo builds it.
 pub const LIBRARY_FILE: &str = "libtibiafmu_fmu.so";
-/// Name of the reduced model inside `resources/` (the FMU reads it at fmi2Instantiate).
-pub const RESOURCE_FILE: &str = "reduced.json";
 
 #[derive(Debug, thiserror::Error)]
 pub enum PackageError {
@@ -32,6 +30,8 @@ pub enum PackageError {
     Io(String),
     #[error("modelDescription.xml: {0}")]
     ModelDescription(String),
+    #[error("the resource is refused: {0}")]
+    Resource(String),
 }
 
 fn base(kg: i32, m: i32, s: i32, rad: i32) -> BaseUnit {
@@ -61,26 +61,12 @@ fn real_type(u: &str) -> (&'static str, &'static str) {
     }
 }
 
-/// The model description of a reduced model's FMU.
-pub fn model_description(rm: &ReducedModel, unix_seconds: u64) -> ModelDescription {
-    let description = format!(
-        "Flexible tibia of subject {}: Craig-Bampton reduced Timoshenko beam ({} modal coordinates), driven by knee and ankle joint loads, reporting periosteal gauge strains, accelerations and port displacements",
-        rm.subject_id,
-        rm.n_modes()
-    );
-    describe(&variables(rm), format!("tibiafmu {}", rm.subject_id), guid_from_hash(&rm.content_hash), description, unix_seconds)
+/// The model description of a slave's FMU (`content_hash`: its resource's, the GUID's source).
+pub fn model_description(slave: &dyn Slave, content_hash: &str, unix_seconds: u64) -> ModelDescription {
+    describe(slave.variables(), &slave.about(), guid_from_hash(content_hash), unix_seconds)
 }
 
-/// The model description of the viscoelastic leg's FMU.
-pub fn leg_model_description(res: &LegResource, unix_seconds: u64) -> ModelDescription {
-    let description = format!(
-        "Viscoelastic lower leg of subject {} (seed 001: tibia, fibula, flesh, interosseous ligament, elastic end supports), {} reduced coordinates with relaxing-spring internal variables, driven by knee/ankle loads and a shaker force, reporting tibia gauge strains and accelerations",
-        res.subject_id, res.size
-    );
-    describe(&leg_variables(res), format!("tibiafmu leg {}", res.subject_id), guid_from_hash(&res.content_hash), description, unix_seconds)
-}
-
-fn describe(vars: &[crate::cosim::Variable], model_name: String, guid: String, description: String, unix_seconds: u64) -> ModelDescription {
+fn describe(vars: &[Variable], about: &About, guid: String, unix_seconds: u64) -> ModelDescription {
     let inputs: Vec<usize> = vars.iter().enumerate().filter(|(_, v)| v.role == Role::Input).map(|(i, _)| i + 1).collect();
     // microstrain: dimensionless, factor 1e-6 to the SI base
     let ustrain = unit("ustrain", BaseUnit { factor: 1e-6, ..base(0, 0, 0, 0) });
@@ -137,10 +123,10 @@ fn describe(vars: &[crate::cosim::Variable], model_name: String, guid: String, d
         })
         .collect();
     ModelDescription {
-        model_name,
-        model_identifier: MODEL_IDENTIFIER.into(),
+        model_name: about.name.clone(),
+        model_identifier: about.identifier.into(),
         guid,
-        description,
+        description: about.description.clone(),
         author: "tibiafmu".into(),
         version: env!("CARGO_PKG_VERSION").into(),
         generation_tool: format!("tibiafmu {}", env!("CARGO_PKG_VERSION")),
@@ -188,41 +174,14 @@ pub fn find_library() -> Result<PathBuf, PackageError> {
     Err(PackageError::LibraryNotFound(format!("looked for {}", tried.join(", "))))
 }
 
-fn documentation(rm: &ReducedModel, md: &ModelDescription) -> String {
-    let rows = variable_rows(md);
-    let esc = html_escape;
-    let mp = &rm.mass_properties;
-    format!(
-        "<!DOCTYPE html>\n<html><head><meta charset=\"utf-8\"><title>{name}</title></head><body>\n<h1>{name}</h1>\n<p>{desc}.</p>\n\
-<p>Body frame: origin at the ankle joint centre, +Y along the long axis toward the knee, +X anterior, +Z right. Inputs are the loads <em>on the tibia</em> at the joint centres (N, N·m, body axes). The body floats: the rigid-body part of unbalanced loads accelerates the frame (reported in the accelerations), the deformation is computed in the floating frame (inertia relief). Strains in microstrain.</p>\n\
-<p>Subject <code>{subject}</code>, content hash <code>{hash}</code>, {modes} modal coordinates (6 rigid-body), damping ratio {zeta}. Mass {m:.4} kg, centre of mass ({cx:.4}, {cy:.4}, {cz:.4}) m.</p>\n\
-<p>Capabilities: variable communication step size, input interpolation (first-order hold, exact), output derivatives of order 1, FMU state get/set/serialise, directional derivatives (exact: the system is linear).</p>\n\
-<table border=\"1\"><tr><th>vr</th><th>name</th><th>causality</th><th>type</th><th>description</th></tr>\n{rows}</table>\n</body></html>\n",
-        name = esc(&md.model_name),
-        desc = esc(&md.description),
-        subject = esc(&rm.subject_id),
-        hash = rm.content_hash,
-        modes = rm.n_modes(),
-        zeta = rm.settings.damping_ratio,
-        m = mp.mass,
-        cx = mp.center_of_mass[0],
-        cy = mp.center_of_mass[1],
-        cz = mp.center_of_mass[2],
-    )
-}
-
-/// Writes the `.fmu` for a reduced model, atomically.
-pub fn package(rm: &ReducedModel, library: &Path, out: &Path) -> Result<ModelDescription, PackageError> {
-    let md = model_description(rm, now());
-    let doc = documentation(rm, &md);
-    write_fmu(&md, library, &rm.to_json(), &doc, out)
-}
-
-/// Writes the `.fmu` of the viscoelastic leg, atomically.
-pub fn package_leg(res: &LegResource, library: &Path, out: &Path) -> Result<ModelDescription, PackageError> {
-    let md = leg_model_description(res, now());
-    let doc = leg_documentation(res, &md);
-    write_fmu(&md, library, &res.to_json(), &doc, out)
+/// Writes the `.fmu` of a resource file's text (the beam's or the solid twin's reduced model,
+/// or the leg's resource), atomically.
+pub fn package(resource: &str, library: &Path, out: &Path) -> Result<ModelDescription, PackageError> {
+    let (slave, hash) = from_resource(resource).map_err(PackageError::Resource)?;
+    let about = slave.about();
+    let md = describe(slave.variables(), &about, guid_from_hash(&hash), now());
+    let doc = documentation(&about, &md);
+    write_fmu(&md, library, resource, &doc, out)
 }
 
 fn now() -> u64 {
@@ -233,34 +192,30 @@ fn html_escape(s: &str) -> String {
     s.replace('&', "&amp;").replace('<', "&lt;").replace('>', "&gt;")
 }
 
-fn variable_rows(md: &ModelDescription) -> String {
+/// The documentation page: the model's identity and notes, what the FMU can do, and every
+/// variable with its unit.
+fn documentation(about: &About, md: &ModelDescription) -> String {
     let esc = html_escape;
+    let notes: String = about.notes.iter().map(|n| format!("<p>{}</p>\n", esc(n))).collect();
+    let unit = |declared: Option<&str>| md.types.iter().find(|t| Some(t.name.as_str()) == declared).and_then(|t| t.unit.clone());
     let mut rows = String::new();
     for v in &md.variables {
         rows.push_str(&format!(
-            "<tr><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td></tr>\n",
+            "<tr><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td></tr>\n",
             v.value_reference,
             esc(&v.name),
             format!("{:?}", v.causality).to_lowercase(),
             v.declared_type.as_deref().unwrap_or(""),
+            esc(&unit(v.declared_type.as_deref()).unwrap_or_default()),
             esc(&v.description)
         ));
     }
-    rows
-}
-
-fn leg_documentation(res: &LegResource, md: &ModelDescription) -> String {
-    let esc = |s: &str| s.replace('&', "&amp;").replace('<', "&lt;").replace('>', "&gt;");
     format!(
-        "<!DOCTYPE html>\n<html><head><meta charset=\"utf-8\"><title>{name}</title></head><body>\n<h1>{name}</h1>\n<p>{desc}.</p>\n\
-<p>Seed 001's leg: bones are bending beams (x anterior, z right, y from the ankle toward the knee); loads act transversely on the tibia's end nodes, and the shaker pushes at the anteromedial midshaft along the outward radial direction. Strains are bending axial strains in microstrain. Mesh {mesh:?} (stations, tie-ins, layers), content hash <code>{hash}</code>.</p>\n\
-<p>All parameters are tunable: a change rebuilds the state space (the relaxing-spring internal variables carry over) before the next step. Defaults are seed run 8.</p>\n\
-<table border=\"1\"><tr><th>vr</th><th>name</th><th>causality</th><th>type</th><th>description</th></tr>\n{rows}</table>\n</body></html>\n",
+        "<!DOCTYPE html>\n<html><head><meta charset=\"utf-8\"><title>{name}</title></head><body>\n<h1>{name}</h1>\n<p>{desc}.</p>\n{notes}\
+<p>Capabilities: variable communication step size, input interpolation (first-order hold, exact), output derivatives of order 1, FMU state get/set/serialise, directional derivatives (exact: the system is linear).</p>\n\
+<table border=\"1\"><tr><th>vr</th><th>name</th><th>causality</th><th>type</th><th>unit</th><th>description</th></tr>\n{rows}</table>\n</body></html>\n",
         name = esc(&md.model_name),
         desc = esc(&md.description),
-        mesh = res.mesh,
-        hash = res.content_hash,
-        rows = variable_rows(md),
     )
 }
 
@@ -276,7 +231,7 @@ fn write_fmu(md: &ModelDescription, library: &Path, resource: &str, doc: &str, o
         let zerr = |e: zip::result::ZipError| PackageError::Io(format!("{}: {e}", out.display()));
         for (name, bytes) in [
             ("modelDescription.xml", xml.as_bytes()),
-            (&format!("binaries/linux64/{MODEL_IDENTIFIER}.so") as &str, &so[..]),
+            (&format!("binaries/linux64/{}.so", md.model_identifier) as &str, &so[..]),
             (&format!("resources/{RESOURCE_FILE}"), resource.as_bytes()),
             ("documentation/index.html", doc.as_bytes()),
         ] {

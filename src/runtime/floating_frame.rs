@@ -6,9 +6,9 @@
 //! the loads minus their d'Alembert inertia-relief forces, so unbalanced loads give bounded
 //! deformation. Elastic modes step exactly ([`crate::runtime`]).
 
-use crate::beam::Rosette;
 use crate::reduction::ReducedModel;
 use crate::reduction::RIGID_MODES;
+use crate::rosette::Rosette;
 use crate::runtime::{Hold, ModalState, ModalSystem, StepError, Stepper};
 
 /// What the body reports at one instant.
@@ -97,7 +97,7 @@ impl Simulation {
         out.gauges.resize(m.gauges.len(), Rosette::default());
         for (o, g) in out.gauges.iter_mut().zip(&m.gauges) {
             let axial = elastic(&g.axial, p);
-            *o = Rosette::from_components(axial, -g.poisson * axial, elastic(&g.shear, p));
+            *o = Rosette::at_free_surface(axial, elastic(&g.shear, p), g.poisson);
         }
         out.sensors.resize(m.sensors.len(), [0.0; 3]);
         for (o, s) in out.sensors.iter_mut().zip(&m.sensors) {

@@ -37,7 +37,7 @@ pub fn default_fmu() -> PathBuf {
         let dir = target_dir().join("test-fmus");
         std::fs::create_dir_all(&dir).unwrap();
         let out = dir.join(format!("default-{}.fmu", std::process::id()));
-        tibiafmu::fmi::package(&rm, &fmu_library(), &out).unwrap();
+        tibiafmu::fmi::package(&rm.to_json(), &fmu_library(), &out).unwrap();
         out
     })
     .clone()
@@ -59,7 +59,7 @@ pub fn leg_fmu() -> (PathBuf, tibiafmu::leg::LegResource) {
         let dir = target_dir().join("test-fmus");
         std::fs::create_dir_all(&dir).unwrap();
         let out = dir.join(format!("leg-{}.fmu", std::process::id()));
-        tibiafmu::fmi::package_leg(&res, &fmu_library(), &out).unwrap();
+        tibiafmu::fmi::package(&res.to_json(), &fmu_library(), &out).unwrap();
         (out, res)
     })
     .clone()
