@@ -315,6 +315,32 @@ fn logging_follows_set_debug_logging() {
 }
 
 #[test]
+fn the_beam_fmu_says_it_is_the_beam_and_documents_every_unit() {
+    let fmu = open();
+    assert_eq!(fmu.md.model_identifier, "tibiafmu_beam");
+    assert!(fmu.dir.join("binaries/linux64/tibiafmu_beam.so").is_file());
+    assert_eq!(fmu.md.model_name, "tibiafmu default-adult-right-tibia");
+    assert!(fmu.md.description.contains("Timoshenko beam"), "{}", fmu.md.description);
+    let doc = support::check_documentation_units(&fmu);
+    assert!(doc.contains("Timoshenko beam, 1 element(s) per segment") && !doc.contains("solid"), "{doc}");
+    let unit = |name: &str| {
+        let vr = fmu.vr(name).unwrap();
+        doc.lines().find(|l| l.starts_with(&format!("<tr><td>{vr}</td>"))).unwrap().split("</td><td>").nth(4).unwrap().to_string()
+    };
+    for (name, u) in [
+        ("knee.force.x", "N"),
+        ("ankle.moment.z", "N.m"),
+        ("damping_ratio", "1"),
+        ("anteromedial_midshaft.shear_max", "ustrain"),
+        ("medial_malleolus.acceleration.x", "m/s2"),
+        ("knee.displacement.x", "m"),
+        ("knee.rotation.z", "rad"),
+    ] {
+        assert_eq!(unit(name), u, "{name}");
+    }
+}
+
+#[test]
 fn failed_packaging_leaves_no_file() {
     let s = tibiafmu::subject::default_subject();
     let rm = tibiafmu::reduction::ReducedModel::build(&s, &tibiafmu::reduction::ReductionSettings::for_subject(&s)).unwrap();

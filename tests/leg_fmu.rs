@@ -187,6 +187,25 @@ fn the_fmu_resource_matches_the_unreduced_leg() {
 }
 
 #[test]
+fn the_leg_fmu_says_it_is_the_leg_and_documents_every_unit() {
+    let (path, res) = support::leg_fmu();
+    let fmu = LoadedFmu::open(&path).unwrap();
+    assert_eq!(fmu.md.model_identifier, "tibiafmu_leg");
+    assert!(fmu.dir.join("binaries/linux64/tibiafmu_leg.so").is_file());
+    assert_eq!(fmu.md.model_name, format!("tibiafmu leg {}", res.subject_id));
+    let doc = support::check_documentation_units(&fmu);
+    assert!(doc.contains("Seed 001's leg") && doc.contains(&res.content_hash), "{doc}");
+    for (name, u) in [("support.rotational_stiffness", "N.m/rad"), ("flesh.B3", "1/s"), ("bone.B1", "Pa"), ("shaker.force", "N")] {
+        let vr = fmu.vr(name).unwrap();
+        assert!(
+            doc.contains(&format!("<tr><td>{vr}</td><td>{name}</td><td>"))
+                && doc.lines().any(|l| l.starts_with(&format!("<tr><td>{vr}</td>")) && l.contains(&format!("</td><td>{u}</td><td>"))),
+            "{name}"
+        );
+    }
+}
+
+#[test]
 fn corrupt_leg_resources_are_refused_naming_the_field() {
     let (_, res) = support::leg_fmu();
     let good = res.to_json();

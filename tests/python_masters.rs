@@ -35,7 +35,7 @@ fn fmpy_and_libcosim_run_the_fmu_like_the_in_process_simulation() {
     ]));
     let fmu = support::default_fmu();
     let leg = leg_references(&target.join("test-fmus"));
-    check_with_masters(&python, &fmu, None, Some(&leg));
+    check_with_masters(&python, &fmu, "tibiafmu_beam", None, Some(&leg));
     // The solid twin (coarse lofted mesh, sparse Craig–Bampton) in the same file format must
     // pass the same checks; its in-process reference reads the FMU's own reduced model.
     let dir = tempfile::tempdir().unwrap();
@@ -49,14 +49,28 @@ fn fmpy_and_libcosim_run_the_fmu_like_the_in_process_simulation() {
     let mut text = String::new();
     std::io::Read::read_to_string(&mut entry, &mut text).unwrap();
     std::fs::write(&reduced, text).unwrap();
-    check_with_masters(&python, &solid, Some(&reduced), None);
+    // it says it is the solid twin, not the beam
+    let loaded = tibiafmu::fmi::LoadedFmu::open(&solid).unwrap();
+    assert_eq!(loaded.md.model_identifier, "tibiafmu_solid");
+    assert!(loaded.dir.join("binaries/linux64/tibiafmu_solid.so").is_file());
+    assert_eq!(loaded.md.model_name, "tibiafmu solid default-adult-right-tibia");
+    assert!(
+        loaded.md.description.contains("solid (tetrahedral) twin") && !loaded.md.description.contains("beam"),
+        "{}",
+        loaded.md.description
+    );
+    let doc = support::check_documentation_units(&loaded);
+    assert!(doc.contains("Solid twin: linear tetrahedra") && !doc.contains("Timoshenko"), "{doc}");
+    check_with_masters(&python, &solid, "tibiafmu_solid", Some(&reduced), None);
 }
 
-/// fmpy validation and simulation, libcosim, against `tibiafmu simulate` in process; with
-/// `leg` (FMU, inputs, reference) the leg FMU's tests run too.
+/// fmpy validation and simulation, libcosim, against `tibiafmu simulate` in process (the FMU's
+/// model identifier: `identifier`); with `leg` (FMU, inputs, reference) the leg FMU's tests
+/// run too.
 fn check_with_masters(
     python: &Path,
     fmu: &Path,
+    identifier: &str,
     reduced: Option<&Path>,
     leg: Option<&(std::path::PathBuf, std::path::PathBuf, std::path::PathBuf)>,
 ) {
@@ -78,6 +92,7 @@ fn check_with_masters(
     let mut cmd = Command::new(python);
     cmd.args(["-m", "pytest", "-q", "-p", "no:cacheprovider"])
         .env("TIBIAFMU_FMU", fmu)
+        .env("TIBIAFMU_MODEL_IDENTIFIER", identifier)
         .env("TIBIAFMU_LOADS", &loads)
         .env("TIBIAFMU_REF_FOH", &foh)
         .env("TIBIAFMU_REF_ZOH", &zoh);

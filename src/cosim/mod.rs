@@ -156,7 +156,7 @@ pub fn from_resource(text: &str) -> Result<(Box<dyn Slave>, String), String> {
 /// The check every slave's `set` starts with: the variable exists and is not an output, the
 /// value is finite and inside the declared range, and a fixed parameter is set only before
 /// initialization ends.
-pub(crate) fn check_set(vars: &[Variable], vr: usize, value: f64, initialized: bool) -> Result<(), SlaveError> {
+pub fn check_set(vars: &[Variable], vr: usize, value: f64, initialized: bool) -> Result<(), SlaveError> {
     let var = vars.get(vr).ok_or(SlaveError::UnknownVariable(vr))?;
     if var.role == Role::Output {
         return Err(SlaveError::NotSettable(var.name.clone()));
@@ -175,7 +175,7 @@ pub(crate) fn check_set(vars: &[Variable], vr: usize, value: f64, initialized: b
 }
 
 /// Checks a `set_input_derivative` call: an input, order 1, a finite value.
-pub(crate) fn check_input_derivative(vars: &[Variable], vr: usize, order: i32, value: f64) -> Result<(), SlaveError> {
+pub fn check_input_derivative(vars: &[Variable], vr: usize, order: i32, value: f64) -> Result<(), SlaveError> {
     let var = vars.get(vr).ok_or(SlaveError::UnknownVariable(vr))?;
     if var.role != Role::Input {
         return Err(SlaveError::NotAnInput(var.name.clone()));
@@ -192,7 +192,7 @@ pub(crate) fn check_input_derivative(vars: &[Variable], vr: usize, order: i32, v
 /// The part of ∂unknown/∂known every slave shares: both variables exist and `known` is an
 /// input; an unknown that is not an output is a coordinate of its own (`Some(δ)`). `None`:
 /// an output, which the model answers.
-pub(crate) fn identity_derivative(vars: &[Variable], unknown: usize, known: usize) -> Result<Option<f64>, SlaveError> {
+pub fn identity_derivative(vars: &[Variable], unknown: usize, known: usize) -> Result<Option<f64>, SlaveError> {
     let u = vars.get(unknown).ok_or(SlaveError::UnknownVariable(unknown))?;
     let k = vars.get(known).ok_or(SlaveError::UnknownVariable(known))?;
     if k.role != Role::Input {
@@ -230,6 +230,32 @@ mod tests {
         assert_eq!(check_set(&vars, 2, 1.0, false), Ok(()));
         assert_eq!(check_set(&vars, 2, 1.0, true), Err(SlaveError::Fixed("flag".into())));
         assert_eq!(check_set(&vars, 1, 0.5, true), Ok(()), "tunable after initialization");
+    }
+
+    #[test]
+    fn a_state_blob_restores_only_into_a_slave_of_its_own_model() {
+        use crate::reduction::{ReductionSettings, SolidSettings};
+        let s = crate::subject::default_subject();
+        let rm = ReducedModel::build(&s, &ReductionSettings::for_subject(&s)).unwrap();
+        // the same modal data labelled as the solid twin's: the file's settings say which body
+        let mut solid_rm = rm.clone();
+        let mesh = crate::solid::LoftOptions::level(0);
+        solid_rm.settings.solid = Some(SolidSettings { mesh, coupling: crate::solid::Coupling::Rigid, mesh_file: None });
+        assert!(TibiaSlave::new(solid_rm.clone()).is_err() && SolidSlave::new(rm.clone()).is_err());
+        let (solid, _) = from_resource(&solid_rm.to_json()).unwrap();
+        assert_eq!(solid.about().identifier, "tibiafmu_solid");
+        let (mut beam, hash) = from_resource(&rm.to_json()).unwrap();
+        assert_eq!((beam.about().identifier, hash.as_str()), ("tibiafmu_beam", rm.content_hash.as_str()));
+        let b = beam.snapshot();
+        assert_eq!(&b[..8], b"TIBIAFMU");
+        assert_eq!(solid.check_snapshot(&b), Err(SlaveError::Snapshot(SnapshotError::Magic("tibiafmu solid"))));
+        beam.restore(&b).unwrap();
+        // the damping ratio (the second value) must lie in [0, 1)
+        for z in [1.0, -0.1] {
+            let mut bad = b.clone();
+            bad[20 + 8..20 + 16].copy_from_slice(&f64::to_le_bytes(z));
+            assert!(matches!(beam.check_snapshot(&bad), Err(SlaveError::Snapshot(SnapshotError::Invalid(_)))), "{z}");
+        }
     }
 
     #[test]

@@ -1,6 +1,6 @@
-//! The Timoshenko beam as a slave: the reduced-model file of the beam on the modal machinery
-//! of [`ModalSlave`]. Its identity says it is the beam (seed 000's model of the tibia, reduced
-//! by Craig–Bampton with the six inertia-relief vectors by default).
+//! The Timoshenko beam as a slave (Thomsen 1990, seed 000; Craig–Bampton reduced, seed 002):
+//! the beam's reduced-model file on the modal machinery of [`ModalSlave`]. What is the beam's
+//! own is its identity: its name, its description and its state blobs (magic `TIBIAFMU`).
 
 use crate::cosim::modal::common_notes;
 use crate::cosim::{About, ModalBody, ModalSlave};

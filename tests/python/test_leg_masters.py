@@ -43,6 +43,7 @@ def test_fmpy_reads_the_leg_interface():
     from fmpy import read_model_description
     md = read_model_description(FMU, validate=True)
     assert md.fmiVersion == "2.0"
+    assert md.coSimulation.modelIdentifier == "tibiafmu_leg", md.coSimulation.modelIdentifier
     v = {x.name: x for x in md.modelVariables}
     for n in ["knee.force.x", "ankle.moment.z", "shaker.force"]:
         assert v[n].causality == "input", n

@@ -2,7 +2,7 @@
 (libcosimpy). Both must reproduce the in-process `tibiafmu simulate` to 1e-9 relative.
 
 Run by tests/python_masters.rs, which builds the FMU, writes the in-process references and
-sets TIBIAFMU_FMU, TIBIAFMU_LOADS, TIBIAFMU_REF_FOH, TIBIAFMU_REF_ZOH.
+sets TIBIAFMU_FMU, TIBIAFMU_MODEL_IDENTIFIER, TIBIAFMU_LOADS, TIBIAFMU_REF_FOH, TIBIAFMU_REF_ZOH.
 """
 import os
 
@@ -78,6 +78,7 @@ def test_fmpy_reads_the_interface():
     md = read_model_description(FMU, validate=True)
     assert md.fmiVersion == "2.0"
     cs = md.coSimulation
+    assert cs.modelIdentifier == os.environ["TIBIAFMU_MODEL_IDENTIFIER"], cs.modelIdentifier
     assert cs.canHandleVariableCommunicationStepSize and cs.canInterpolateInputs and cs.canGetAndSetFMUstate
     names = [v.name for v in md.modelVariables]
     for n in INPUTS + STATE_OUTPUTS + ["damping_ratio", "medial_malleolus.acceleration.x"]:

@@ -64,3 +64,22 @@ pub fn leg_fmu() -> (PathBuf, tibiafmu::leg::LegResource) {
     })
     .clone()
 }
+
+/// Checks that an unpacked FMU's documentation page lists every variable of its model
+/// description, in value-reference order, with the unit of its declared type; returns the
+/// page.
+#[allow(dead_code)]
+pub fn check_documentation_units(fmu: &tibiafmu::fmi::LoadedFmu) -> String {
+    let doc = std::fs::read_to_string(fmu.dir.join("documentation/index.html")).unwrap();
+    let rows: Vec<Vec<&str>> = doc
+        .lines()
+        .filter_map(|l| l.strip_prefix("<tr><td>")?.strip_suffix("</td></tr>"))
+        .map(|r| r.split("</td><td>").collect())
+        .collect();
+    assert_eq!(rows.len(), fmu.md.variables.len(), "one row per variable");
+    for (row, v) in rows.iter().zip(&fmu.md.variables) {
+        let unit = fmu.md.types.iter().find(|t| Some(&t.name) == v.declared_type.as_ref()).and_then(|t| t.unit.clone()).unwrap();
+        assert_eq!((row[0], row[1], row[4]), (v.value_reference.to_string().as_str(), v.name.as_str(), unit.as_str()), "{row:?}");
+    }
+    doc
+}
