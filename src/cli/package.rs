@@ -51,7 +51,7 @@ impl Package {
             Some(l) => l,
             None => tibiafmu::fmi::find_library()?,
         };
-        let md = tibiafmu::fmi::package(&rm, &library, &output).with_context(|| format!("packaging {}", output.display()))?;
+        let md = tibiafmu::fmi::package(&rm.to_json(), &library, &output).with_context(|| format!("packaging {}", output.display()))?;
         let count = |c: model_description::Causality| md.variables.iter().filter(|v| v.causality == c).count();
         let summary = json!({
             "fmu": output.display().to_string(), "guid": md.guid, "model_identifier": md.model_identifier,
@@ -99,7 +99,7 @@ impl Package {
             Some(l) => l,
             None => tibiafmu::fmi::find_library()?,
         };
-        let md = tibiafmu::fmi::package_leg(&res, &library, &output).with_context(|| format!("packaging {}", output.display()))?;
+        let md = tibiafmu::fmi::package(&res.to_json(), &library, &output).with_context(|| format!("packaging {}", output.display()))?;
         let count = |c: model_description::Causality| md.variables.iter().filter(|v| v.causality == c).count();
         let summary = json!({
             "fmu": output.display().to_string(), "guid": md.guid, "model_identifier": md.model_identifier, "model": "leg",

@@ -10,7 +10,7 @@ use super::output::{print_json, write_atomic};
 use super::reduce::{reduce_body, reduction_settings, ReductionArgs, SolidArgs};
 
 use super::{build, ModelArgs};
-use tibiafmu::cosim::{variables, Role, GAUGE_QUANTITIES};
+use tibiafmu::cosim::{modal_variables, Role};
 use tibiafmu::reduction::ReducedModel;
 use tibiafmu::runtime::{Hold, LoadFrame, LoadTable, Outputs, Simulation};
 
@@ -106,12 +106,12 @@ struct Run {
 /// piecewise-linear interpolation) or zero-order hold. Numbers are written in full precision.
 fn simulate(rm: ReducedModel, table: &LoadTable, step: f64, hold: HoldArg, equilibrium: bool) -> Result<Run> {
     // the CSV's columns are the FMU's outputs, in the same order and with the same names
-    let columns: Vec<String> = variables(&rm).into_iter().filter(|v| v.role == Role::Output).map(|v| v.name).collect();
+    let columns: Vec<String> = modal_variables(&rm).into_iter().filter(|v| v.role == Role::Output).map(|v| v.name).collect();
     let gauge_names: Vec<String> = rm.gauges.iter().map(|g| g.name.clone()).collect();
     let mut sim = Simulation::new(rm)?;
     let (t0, t1) = (table.time[0], *table.time.last().unwrap());
     let n = ((t1 - t0) / step).round() as usize;
-    let q = GAUGE_QUANTITIES;
+    let q = tibiafmu::rosette::QUANTITIES;
     let mut csv = format!("t,{}", columns.join(","));
     csv.push('\n');
     let ni = table.names.len();
