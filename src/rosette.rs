@@ -65,6 +65,59 @@ impl Rosette {
     }
 }
 
+/// One row of seed 002 table 3: peak strains at the anteromedial tibial midshaft during
+/// walking [µε] (`None` where the study did not report the figure).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct PublishedPeaks {
+    pub study: &'static str,
+    /// Measured on a living subject (else a simulation).
+    pub in_vivo: bool,
+    pub principal_max: f64,
+    pub principal_min: f64,
+    pub shear_max: Option<f64>,
+}
+
+/// Seed 002 table 3 (transcribed in `../shared/data/flexible_multibody_gait.json`): four in
+/// vivo studies, a generic flexible model and the seed's own MRI-based flexible tibia.
+pub const SEED002_TABLE3: [PublishedPeaks; 6] = [
+    PublishedPeaks { study: "Lanyon et al. (in vivo)", in_vivo: true, principal_max: 395.0, principal_min: -434.0, shear_max: Some(829.0) },
+    PublishedPeaks { study: "Burr et al. (in vivo)", in_vivo: true, principal_max: 437.0, principal_min: -544.0, shear_max: Some(871.0) },
+    PublishedPeaks {
+        study: "Milgrom et al. [39] (in vivo)",
+        in_vivo: true,
+        principal_max: 840.0,
+        principal_min: -454.0,
+        shear_max: Some(1183.0),
+    },
+    PublishedPeaks { study: "Milgrom et al. [40] (in vivo)", in_vivo: true, principal_max: 394.0, principal_min: -672.0, shear_max: None },
+    PublishedPeaks {
+        study: "Al Nazer et al. (generic flexible model)",
+        in_vivo: false,
+        principal_max: 490.0,
+        principal_min: -588.0,
+        shear_max: Some(1078.0),
+    },
+    PublishedPeaks {
+        study: "seed model (MRI flexible tibia)",
+        in_vivo: false,
+        principal_max: 305.0,
+        principal_min: -645.0,
+        shear_max: Some(948.0),
+    },
+];
+
+/// The seed's own simulation (the last row of [`SEED002_TABLE3`]).
+pub const SEED002_SIMULATION: PublishedPeaks = SEED002_TABLE3[5];
+
+/// The span `[smallest, largest]` of one figure over the in vivo rows of [`SEED002_TABLE3`].
+pub fn seed002_in_vivo_range(figure: impl Fn(&PublishedPeaks) -> Option<f64>) -> [f64; 2] {
+    SEED002_TABLE3
+        .iter()
+        .filter(|r| r.in_vivo)
+        .filter_map(figure)
+        .fold([f64::INFINITY, f64::NEG_INFINITY], |[lo, hi], v| [lo.min(v), hi.max(v)])
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

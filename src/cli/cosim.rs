@@ -8,6 +8,7 @@ use clap::Args;
 use serde_json::json;
 
 use super::output::{print_json, write_atomic};
+use tibiafmu::rosette::{seed002_in_vivo_range, SEED002_SIMULATION};
 use tibiafmu::runtime::{LoadFrame, LoadTable};
 
 #[derive(Args)]
@@ -79,19 +80,30 @@ impl Cosim {
             .map_err(|e| anyhow::anyhow!("plot {}: {e}", p.display()))?;
             eprintln!("wrote {}", p.display());
         }
-        let seed = json!({"principal_max": 305.0, "principal_min": -645.0, "shear_max": 948.0});
+        let sim = SEED002_SIMULATION;
+        let seed = json!({"principal_max": sim.principal_max, "principal_min": sim.principal_min, "shear_max": sim.shear_max});
         if as_json {
             print_json(
                 &json!({"fmu": fmu.display().to_string(), "steps": run.rows.len() - 1, "step_s": step, "gauge": gauge, "peaks_microstrain": peaks, "seed002_table3_simulation": seed}),
             );
         } else {
+            let [max_lo, max_hi] = seed002_in_vivo_range(|r| Some(r.principal_max));
+            let [min_lo, min_hi] = seed002_in_vivo_range(|r| Some(r.principal_min));
+            let [shear_lo, shear_hi] = seed002_in_vivo_range(|r| r.shear_max);
+            let shear_sim = sim.shear_max.unwrap_or(f64::NAN);
             println!("{gauge}, peaks over the run [microstrain]      this FMU   seed 002 table 3 (simulation / in vivo range)");
-            println!("  max principal strain                        {:>8.1}   305 / 394-840", peaks["principal_max"].as_f64().unwrap());
+            let p = |q: &str| peaks[q].as_f64().unwrap_or(f64::NAN);
             println!(
-                "  min principal strain                        {:>8.1}   -645 / -434 to -672",
-                peaks["principal_min"].as_f64().unwrap()
+                "  max principal strain                        {:>8.1}   {} / {max_lo}-{max_hi}",
+                p("principal_max"),
+                sim.principal_max
             );
-            println!("  max shear strain                            {:>8.1}   948 / 829-1183", peaks["shear_max"].as_f64().unwrap());
+            println!(
+                "  min principal strain                        {:>8.1}   {} / {min_hi} to {min_lo}",
+                p("principal_min"),
+                sim.principal_min
+            );
+            println!("  max shear strain                            {:>8.1}   {shear_sim} / {shear_lo}-{shear_hi}", p("shear_max"));
         }
         Ok(())
     }
