@@ -1,4 +1,4 @@
-//! Shared by the FMU tests: build the FMU shared library and package the default subject once.
+//! Shared by the FMU and CLI tests: build the FMU shared library and package the default subject once.
 
 use std::path::PathBuf;
 use std::sync::OnceLock;

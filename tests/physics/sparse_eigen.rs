@@ -12,7 +12,7 @@ use tibiafmu::sparse::Ordering;
 use tibiafmu::sparse::{lowest_modes, EigenOptions, ModeRequest, SparseEigenError};
 use tibiafmu::sparse::{Analysis, PencilPattern};
 
-#[path = "../benches/scipy_reference.rs"]
+#[path = "../../benches/scipy_reference.rs"]
 mod scipy_reference;
 
 /// 1D linear FE on nodes `x` (both ends fixed): interior stiffness and consistent mass.

@@ -10,7 +10,7 @@ use tibiafmu::estimation::{calibrate, CalibrationOptions, FrequencyData};
 fn reductions_reproduce_the_seeds_findings() {
     let s = tibiafmu::subject::default_subject();
     let m = BeamModel::build(&s, ModelOptions::default()).unwrap();
-    let data = FrequencyData::from_json(include_str!("../examples/data/thomsen1990_measured.json")).unwrap();
+    let data = FrequencyData::from_json(include_str!("../../examples/data/thomsen1990_measured.json")).unwrap();
     let cal = calibrate(&m, &s.materials, &data, &CalibrationOptions::default()).unwrap();
     let rows = reductions::run(&m.sections, [0.23, 0.23], m.options, &cal.values).unwrap();
     let range = |v: &str| rows.iter().find(|r| r.variant == v).unwrap().abs_change_range_pct;
@@ -36,10 +36,10 @@ fn reductions_reproduce_the_seeds_findings() {
 #[test]
 fn readme_example_subject_is_the_shipped_file() {
     // The README's complete example must be exactly examples/data/minimal_subject.json.
-    let readme = include_str!("../README.md");
+    let readme = include_str!("../../README.md");
     let block = readme.split("<!-- minimal-subject -->\n```json\n").nth(1).unwrap().split("```").next().unwrap();
     let a: serde_json::Value = serde_json::from_str(block).unwrap();
-    let b: serde_json::Value = serde_json::from_str(include_str!("../examples/data/minimal_subject.json")).unwrap();
+    let b: serde_json::Value = serde_json::from_str(include_str!("../../examples/data/minimal_subject.json")).unwrap();
     assert_eq!(a, b);
     let s = tibiafmu::subject::Subject::from_json(block).unwrap();
     BeamModel::build(&s, ModelOptions::default()).unwrap();

@@ -1,6 +1,6 @@
 //! The FMU through its C ABI, loaded with the libloading driver as any master would.
 
-mod support;
+use crate::support;
 
 use tibiafmu::fmi::types::*;
 use tibiafmu::fmi::{DriverError, LoadedFmu};

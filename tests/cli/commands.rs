@@ -1,7 +1,7 @@
 //! The `tibiafmu` command line as users call it: one JSON document on stdout with `--json`,
 //! clear errors (exit code 1, no panic) on bad input.
 
-mod support;
+use crate::support;
 
 use std::process::Command;
 

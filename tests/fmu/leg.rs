@@ -2,7 +2,7 @@
 //! time-domain response reproduces the frequency-domain FRF of the same reduced leg, tunable
 //! parameters change the response as the FRF says, invalid laws are refused with fmi2Error.
 
-mod support;
+use crate::support;
 
 use nalgebra::{Complex, DMatrix};
 use tibiafmu::fmi::{Instance, LoadedFmu};

@@ -1,7 +1,7 @@
 //! Runs tests/python/test_masters.py (fmpy and libcosim against the packaged FMU) in a venv
 //! this test creates itself (`target/python-venv`, pinned fmpy and libcosimpy from PyPI).
 
-mod support;
+use crate::support;
 
 use std::path::Path;
 use std::process::Command;

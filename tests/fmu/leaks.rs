@@ -1,7 +1,7 @@
 //! No leak over 1000 instantiate/free cycles of the FMU (valgrind memcheck, definite and
 //! indirect leaks are errors; the one possibly-lost block is std's main-thread handle).
 
-mod support;
+use crate::support;
 
 use std::process::Command;
 

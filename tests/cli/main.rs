@@ -1,0 +1,6 @@
+//! The `tibiafmu` command line, run as a user runs it (the built binary in a child process).
+
+#[path = "../support/mod.rs"]
+mod support;
+
+mod commands;

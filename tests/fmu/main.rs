@@ -1,0 +1,11 @@
+//! The packaged FMUs as masters see them: the C ABI through the libloading driver, the leg
+//! variant, leaks under valgrind, and other masters (fmpy, libcosim). The FMU library is built
+//! and the default FMUs are packaged once for the whole binary (`support`).
+
+#[path = "../support/mod.rs"]
+mod support;
+
+mod abi;
+mod leaks;
+mod leg;
+mod python_masters;

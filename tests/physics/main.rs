@@ -1,0 +1,17 @@
+//! The mechanics against independent truths: closed forms, the full FE model, finer meshes,
+//! other solvers and the seeds' measured tables. One test binary (one link of the library);
+//! one module per subject of the physics. Reference tables are read from `tests/data/` and
+//! `examples/data/` (provenance: `tests/data/README.md`).
+
+mod beam_closed_forms;
+mod calibration;
+mod craig_bampton;
+mod frf;
+mod leg;
+mod properties;
+mod reduced_model;
+mod reductions;
+mod simulation;
+mod solid;
+mod sparse_eigen;
+mod subject_file;
