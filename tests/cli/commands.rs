@@ -42,7 +42,7 @@ fn modes_json() {
 
 #[test]
 fn calibrate_json_has_the_documented_shape() {
-    let data = concat!(env!("CARGO_MANIFEST_DIR"), "/../shared/data/thomsen1990_excised_tibia.json");
+    let data = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data/thomsen1990_excised_tibia.json");
     let v = json(&["calibrate", "--subject", "default", "--data", data, "--json"]);
     for key in ["parameters", "modes", "rms_deviation_pct", "max_abs_deviation_pct", "iterations", "objective", "predicted"] {
         assert!(!v[key].is_null(), "missing {key}");
@@ -58,7 +58,7 @@ fn calibrate_json_has_the_documented_shape() {
     for k in ["type", "measured_hz", "sd_hz", "model_hz", "deviation_pct"] {
         assert!(!m[k].is_null(), "{k} in {m}");
     }
-    // the bundled copy of table 1 gives the same fit as the shared transcription
+    // the bundled copy of table 1 gives the same fit as the whole transcription
     let b = json(&["calibrate", "--data", "thomsen1990", "--json"]);
     assert_eq!(b["rms_deviation_pct"], v["rms_deviation_pct"]);
 }

@@ -158,9 +158,7 @@ fn measurement_file_errors_name_the_field() {
         assert!(e.contains(needle), "{text}: {e}");
     }
     // seed 000's transcription reads as it is
-    let seed = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../shared/data/thomsen1990_excised_tibia.json"))
-        .or_else(|_| std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/examples/data/thomsen1990_measured.json")))
-        .unwrap();
+    let seed = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data/thomsen1990_excised_tibia.json")).unwrap();
     assert_eq!(M::from_json(&seed).unwrap().frequencies.len(), 7);
 }
 

@@ -12,8 +12,8 @@ use tibiafmu::material::MaterialValues;
 const LABELS: [&str; 7] = ["FML-1", "FAP-1", "T-1", "FML-2", "FAP-2", "FML-3", "FAP-3"];
 
 fn thomsen() -> FrequencyData {
-    let p = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../shared/data/thomsen1990_excised_tibia.json");
-    FrequencyData::from_json(&std::fs::read_to_string(p).expect("../shared/data is beside the repository")).unwrap()
+    let p = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/data/thomsen1990_excised_tibia.json");
+    FrequencyData::from_json(&std::fs::read_to_string(p).expect("tests/data/thomsen1990_excised_tibia.json")).unwrap()
 }
 
 fn model() -> (tibiafmu::subject::Subject, BeamModel) {

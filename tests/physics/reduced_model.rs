@@ -66,7 +66,7 @@ fn damping_overrides() {
 #[test]
 fn opensim_load_table_maps_to_body_inputs() {
     let rm = default_reduced();
-    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../shared/data/gait2392_walk_tibia_r_joint_loads.csv");
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/examples/data/gait2392_walk_tibia_r_joint_loads.csv");
     let t = LoadTable::from_file(path.as_ref(), LoadFrame::OpensimTibia, &rm.inputs).unwrap();
     assert_eq!(t.time.len(), 151);
     assert!((t.time[0] - 0.5).abs() < 1e-12 && (t.time[150] - 1.999).abs() < 1e-9);
@@ -116,7 +116,7 @@ fn reduce_and_simulate_commands() {
     let leftovers: Vec<_> = std::fs::read_dir(&dir).unwrap().filter_map(|e| e.ok()).filter(|e| e.file_name() != "reduced.json").collect();
     assert!(leftovers.is_empty());
 
-    let loads = concat!(env!("CARGO_MANIFEST_DIR"), "/../shared/data/gait2392_walk_tibia_r_joint_loads.csv");
+    let loads = concat!(env!("CARGO_MANIFEST_DIR"), "/examples/data/gait2392_walk_tibia_r_joint_loads.csv");
     let csv = dir.join("out.csv");
     let (code, out, err) = tibiafmu(&[
         "simulate",
