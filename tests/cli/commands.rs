@@ -136,7 +136,7 @@ fn frf_json_tibia_and_leg_runs() {
 
 #[test]
 fn package_the_leg_variant() {
-    // the command; the JSON summary counts 9 inputs, 16 parameters and the outputs
+    // the README's command; the JSON summary counts 9 inputs, 16 parameters and the outputs
     // (one axial strain per gauge, two accelerometers), and a bad --model is a clear error
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("leg.fmu");

@@ -50,7 +50,7 @@ const FAST: DiagnoseOptions = DiagnoseOptions { max_iterations: 30, prior_width_
 fn a_withheld_support_spring_is_named_and_closes_the_held_out_gap() {
     // Truth: knee held by 3·10⁵ N/m, E1 4 % off its prior. The library subset includes the
     // right effect and three that cannot mimic it. The support must top the ranking, be named,
-    // and close ≥ 70 % of the held-out χ² (the bar for the bench median).
+    // and close ≥ 70 % of the held-out χ² (the bar for the bench's median held-out shrink).
     let (s, sections) = setup();
     let data = synthetic(&s, &sections, Knobs { knee_support: 3e5, ..Default::default() }, 1.04);
     let model = TibiaModel::new(&s, sections, 1);

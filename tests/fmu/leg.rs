@@ -62,7 +62,7 @@ fn stepped_sine(fmu: &LoadedFmu, inst: &Instance, f: f64, settle: f64) -> f64 {
 
 #[test]
 fn time_domain_through_the_abi_reproduces_the_frf_and_parameters_retune_it() {
-    // Tolerances from the issue: peak frequency within 1 %, amplitudes (and so the peak's)
+    // The leg FMU's tolerances: peak frequency within 1 %, amplitudes (and so the peak's)
     // within 3 %. The FMU steps its state space exactly, so the only differences are the
     // 50 ms fit window and a transient not fully decayed after 100 ms.
     let (path, res) = support::leg_fmu();
@@ -170,7 +170,7 @@ fn invalid_laws_and_values_are_refused_with_fmi2_error() {
 fn the_fmu_resource_matches_the_unreduced_leg() {
     // The FMU's reduced arrays (basis trained on runs 6 and 8 for all nine inputs) against
     // the unreduced banded solve of run 8 (the FMU's defaults), drive-point accelerance every
-    // 5 Hz to 1 kHz: within 1 % of the peak (the issue's reduced-vs-unreduced tolerance).
+    // 5 Hz to 1 kHz: within 1 % of the peak (the leg's reduced-vs-unreduced tolerance).
     // Measured: 0.002 %. With the time-domain test above this ties the FMU's stepped response
     // to the unreduced FRF.
     let (_, res) = support::leg_fmu();

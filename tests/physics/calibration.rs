@@ -92,7 +92,7 @@ fn recovers_a_known_modulus() {
 
 #[test]
 fn fits_thomsen_table1_better_than_the_seed() {
-    // Acceptance (issue 2): RMS <= 2 %, max |dev| <= 4 % (seed table 3: ~3 % and 6 %), every
+    // Better than the seed's fit: RMS <= 2 %, max |dev| <= 4 % (seed table 3: ~3 % and 6 %), every
     // parameter within 3 prior sd, posterior sd below prior sd, and the calibrated model's
     // mode order equal to table 1's.
     let (s, m) = model();

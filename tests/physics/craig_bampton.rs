@@ -21,7 +21,7 @@ fn default_model() -> (Subject, BeamModel) {
 
 #[test]
 fn reduced_free_free_frequencies_match_the_full_model_below_the_cutoff() {
-    // Issue 3: every elastic free-free frequency below the cutoff within 0.5 %.
+    // Every elastic free-free frequency below the cutoff within 0.5 %.
     let (s, m) = default_model();
     let v = s.materials.values();
     let full = free_free(&m, &v).unwrap();
@@ -107,7 +107,7 @@ fn full_static_clamped_ankle(m: &BeamModel, v: &tibiafmu::material::MaterialValu
 
 #[test]
 fn clamped_static_knee_load_matches_the_full_model() {
-    // Issue 3: ankle clamped, static knee load: tip displacement and every gauge strain within
+    // Ankle clamped, static knee load: tip displacement and every gauge strain within
     // 1 % of the full FE (constraint modes are exact static shapes, so we get ~1e-9), and the
     // strains recovered from modal coordinates equal D applied to the full displacement field.
     let (s, m) = default_model();

@@ -22,7 +22,7 @@ fn modal(run: usize, f: &[f64]) -> Frf {
 
 #[test]
 fn modal_matches_the_unreduced_complex_solve() {
-    // Issue 5: reduced vs unreduced within 1 % up to 1 kHz (the modal sum with the static
+    // Reduced vs unreduced within 1 % up to 1 kHz (the modal sum with the static
     // residual is exact to round-off here, since bone is the only viscoelastic material).
     let f = sweep(1000.0, 60);
     for run in 1..=3 {
@@ -75,7 +75,7 @@ fn time_domain_internal_variables_reproduce_the_frf() {
     // below 1 % of the peak response), and stepping it exactly (h = 20 µs,
     // first-order hold) with a sine at each sweep frequency around the first two peaks gives,
     // after the transient, the FRF's peak frequencies within 1 % and amplitudes within 3 %
-    // (issue 5's criterion for the leg FMU).
+    // (the bounds the leg FMU is held to in tests/fmu/leg.rs).
     use tibiafmu::runtime::Lti;
     let (t, p, n) = setup(3);
     let td = t.time_domain(&p, n, 5000.0).unwrap();

@@ -78,7 +78,7 @@ fn seed_mesh_counts() {
 
 #[test]
 fn reduced_matches_unreduced_to_one_percent() {
-    // Issue 5: reduced vs unreduced complex FRF within 1 % up to 1 kHz. The basis is trained
+    // Reduced vs unreduced complex FRF within 1 % up to 1 kHz. The basis is trained
     // once per end condition (every 5 Hz on the seed's laws) and checked on a sweep whose
     // points are all off the training grid (f = 1.3 + 4k Hz): everywhere within 1 % of the
     // peak response, and within 1 % pointwise above 100 Hz (below, the accelerance is 0.1-1 %

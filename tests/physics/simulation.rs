@@ -67,7 +67,7 @@ fn knee_load(fx: f64, fy: f64) -> Vec<f64> {
 
 #[test]
 fn step_and_swept_sine_match_the_full_fe_transient() {
-    // Issue 3: within 1 % at the gauges (error relative to the peak strain of the run).
+    // Within 1 % of the full FE at the gauges (error relative to the peak strain of the run).
     // Balanced loads (knee and ankle equal and opposite) and unbalanced ones alike. The model's
     // band ends near 3 kHz (free-free modes to 3 kHz exact to 0.5 %): an ideal step rings every
     // mode of the full FE up to 200 kHz (3 % gauge error over the first 2 ms), which no
@@ -126,7 +126,7 @@ fn step_and_swept_sine_match_the_full_fe_transient() {
 #[test]
 fn exact_stepping_is_independent_of_the_step_size() {
     // Held inputs that change only at multiples of 10 ms: h = 1e-5 s and h = 1e-2 s agree at
-    // the shared time points to 1e-9 relative (issue 3).
+    // the shared time points to 1e-9 relative (exact stepping has no step-size error).
     let (_, _, rm) = setup();
     let inputs = |k: usize| -> Vec<f64> {
         let mut u = knee_load(200.0 * ((k % 3) as f64 - 1.0), -1500.0 + 300.0 * (k % 2) as f64);

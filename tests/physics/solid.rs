@@ -354,7 +354,7 @@ fn subspace_iteration_matches_the_dense_generalized_eigensolver() {
 #[test]
 fn solid_twin_matches_the_beam_in_bending_and_midshaft_strains() {
     // Default subject, medium mesh (level 1, 25 kDOF). Free-free bending frequencies of the
-    // first two orders in both planes within 5 % of the beam (the criterion; measured
+    // first two orders in both planes within 5 % of the beam (the twin's bound; measured
     // 0.1-3.3 %); torsion converges from above (linear tets are stiff in twist: the section
     // rotation θ(y)·r is bilinear), so level 0 > level 1 > beam. Midshaft axial strains under
     // the same knee loads (ankle clamped) within 5 % of the beam (measured 0.4-3.5 %).
@@ -413,7 +413,7 @@ fn solid_twin_matches_the_beam_in_bending_and_midshaft_strains() {
 
 #[test]
 fn solid_twin_matches_the_section_fe_beam_in_the_first_six_modes() {
-    // The criterion on the converged solid: free-free frequencies of the first six
+    // The twin's bound on the converged solid: free-free frequencies of the first six
     // elastic modes within 5 % of the beam. The solid converges from above, so it is
     // Richardson-extrapolated from levels 0 and 1 (h ratio 2, O(h²): f1 + (f1 − f0)/3), which
     // the CI can afford; the level 1-2 extrapolation of the README agrees with it to 1 %.

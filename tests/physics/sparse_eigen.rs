@@ -382,11 +382,11 @@ fn split_off_mass_terms_give_the_same_counts_and_modes() {
 
 #[test]
 fn the_17k_dof_tibia_matches_scipy_eigsh() {
-    // Issue 7's reference check: the fixed-interface block of the default subject's lofted
+    // The independent reference: the fixed-interface block of the default subject's lofted
     // solid twin at seed 002's size (17 553 unknowns; marrow slabs split off for the Sturm
     // check, as the solid reduction does), lowest 10 modes, against scipy's shift-invert
     // ARPACK `eigsh(K, 10, M, sigma=0)` on the same matrices. Both converge to ~1e-12; 1e-8
-    // is the issue's bound for the dense comparison.
+    // is the bound of the dense comparisons above.
     let o = tibiafmu::solid::LoftOptions { sectors: 20, cortex_layers: 2, interior_layers: 2, axial_divisions: 2 };
     let (k, m, _, terms) = scipy_reference::tibia_fixed_interface(&o);
     assert_eq!(k.nrows(), 17553);
