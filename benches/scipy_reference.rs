@@ -1,4 +1,4 @@
-//! The scipy reference shared by `benches/sparse_eigen.rs` and `tests/sparse_eigen.rs`: the
+//! The scipy reference shared by `benches/sparse_eigen.rs` and `tests/physics/sparse_eigen.rs`: the
 //! tibia's fixed-interface matrices, written as .npy for `benches/scipy_eigsh.py`, run in a
 //! venv this code creates (`target/scipy-venv`, scipy pinned, from PyPI).
 #![allow(dead_code)]

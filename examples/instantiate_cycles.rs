@@ -1,5 +1,5 @@
 //! Instantiates and frees an FMU many times through the C ABI, with a few steps each: run it
-//! under valgrind to check that nothing leaks (tests/fmu_leaks.rs does).
+//! under valgrind to check that nothing leaks (tests/fmu/leaks.rs does).
 //!
 //! `cargo run --release --example instantiate_cycles -- tibia.fmu 1000`
 

@@ -43,7 +43,7 @@ print("fmpy: valid")
 
 /// The Python to use, or None (with a printed note) if it lacks fmpy.
 fn python() -> Option<PathBuf> {
-    // the workspace's test venv (made by tests/python_masters.rs) if it exists
+    // the workspace's test venv (made by tests/fmu/python_masters.rs) if it exists
     let workspace = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../target/release/python-venv/bin/python");
     let py = std::env::var_os("FMPY_PYTHON").map(PathBuf::from).unwrap_or_else(|| {
         if workspace.is_file() {

@@ -1,7 +1,7 @@
 //! Lowest modes of the solid tibia: shift-invert subspace iteration over a sparse Cholesky of
 //! `K − σM` (σ < 0 so the free-free operator is positive definite; seed 000's reference
 //! method), with Rayleigh–Ritz at every step. Used for the solid/beam twin comparison; checked
-//! against the dense solve on small meshes (tests/solid.rs). The general sparse eigensolver
+//! against the dense solve on small meshes (tests/physics/solid.rs). The general sparse eigensolver
 //! (with Sturm-sequence checks) is `sparse_eigen` on the sparse branch.
 //!
 //! Also: mode labels for a lofted bone (which way its sections move), so the twin table can

@@ -1,7 +1,7 @@
 """The leg variant of the FMU in fmpy (validation, interface, simulate_fmu) and libcosim
 (libcosimpy): both must reproduce the in-process leg slave to 1e-9 relative.
 
-Run by tests/python_masters.rs, which packages the leg FMU, writes an input table (shaker
+Run by tests/fmu/python_masters.rs, which packages the leg FMU, writes an input table (shaker
 sine and knee force at every step time) and the in-process reference, and sets
 TIBIAFMU_LEG_FMU, TIBIAFMU_LEG_INPUTS, TIBIAFMU_LEG_REF.
 """
@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 FMU = os.environ.get("TIBIAFMU_LEG_FMU")
-pytestmark = pytest.mark.skipif(FMU is None, reason="TIBIAFMU_LEG_FMU not set (run through cargo test --test python_masters)")
+pytestmark = pytest.mark.skipif(FMU is None, reason="TIBIAFMU_LEG_FMU not set (run through cargo test --test fmu -- python_masters)")
 
 
 def table():

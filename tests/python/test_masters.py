@@ -1,7 +1,7 @@
 """The packaged FMU in the masters users run: fmpy (validation + simulate_fmu) and libcosim
 (libcosimpy). Both must reproduce the in-process `tibiafmu simulate` to 1e-9 relative.
 
-Run by tests/python_masters.rs, which builds the FMU, writes the in-process references and
+Run by tests/fmu/python_masters.rs, which builds the FMU, writes the in-process references and
 sets TIBIAFMU_FMU, TIBIAFMU_MODEL_IDENTIFIER, TIBIAFMU_LOADS, TIBIAFMU_REF_FOH, TIBIAFMU_REF_ZOH.
 """
 import os
