@@ -12,8 +12,8 @@ use tibiafmu::material::MaterialValues;
 const LABELS: [&str; 7] = ["FML-1", "FAP-1", "T-1", "FML-2", "FAP-2", "FML-3", "FAP-3"];
 
 fn thomsen() -> FrequencyData {
-    let p = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../shared/data/thomsen1990_excised_tibia.json");
-    FrequencyData::from_json(&std::fs::read_to_string(p).expect("../shared/data is beside the repository")).unwrap()
+    let p = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/data/thomsen1990_excised_tibia.json");
+    FrequencyData::from_json(&std::fs::read_to_string(p).expect("tests/data/thomsen1990_excised_tibia.json")).unwrap()
 }
 
 fn model() -> (tibiafmu::subject::Subject, BeamModel) {
@@ -92,7 +92,7 @@ fn recovers_a_known_modulus() {
 
 #[test]
 fn fits_thomsen_table1_better_than_the_seed() {
-    // Acceptance (issue 2): RMS <= 2 %, max |dev| <= 4 % (seed table 3: ~3 % and 6 %), every
+    // Better than the seed's fit: RMS <= 2 %, max |dev| <= 4 % (seed table 3: ~3 % and 6 %), every
     // parameter within 3 prior sd, posterior sd below prior sd, and the calibrated model's
     // mode order equal to table 1's.
     let (s, m) = model();
