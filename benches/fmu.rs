@@ -12,7 +12,7 @@ use std::time::Instant;
 
 use tibiafmu::cosim::{Role, Slave, TibiaSlave};
 use tibiafmu::fmi::LoadedFmu;
-use tibiafmu::reduction::{ReducedModel, ReductionSettings};
+use tibiafmu::reduction::{reduce, ReductionSettings};
 
 fn median_ns(reps: usize, steps: usize, mut f: impl FnMut(usize)) -> f64 {
     for k in 0..steps {
@@ -37,7 +37,7 @@ fn main() {
     assert!(Command::new(&cargo).args(["build", "--release", "-p", "tibiafmu-fmu"]).current_dir(root).status().unwrap().success());
     let target = std::path::Path::new(root).join("target/release");
     let s = tibiafmu::subject::default_subject();
-    let rm = ReducedModel::build(&s, &ReductionSettings::for_subject(&s)).unwrap();
+    let rm = reduce(&s, &ReductionSettings::for_subject(&s)).unwrap();
     let dir = tempfile::tempdir().unwrap();
     let fmu_path = dir.path().join("tibia.fmu");
     tibiafmu::fmi::package(&rm.to_json(), &target.join("libtibiafmu_fmu.so"), &fmu_path).unwrap();

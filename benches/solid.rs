@@ -6,7 +6,7 @@
 use std::time::Instant;
 
 use tibiafmu::reduction::SolidSettings;
-use tibiafmu::reduction::{ReducedModel, ReductionSettings};
+use tibiafmu::reduction::{reduce, ReductionSettings};
 use tibiafmu::solid::LoftOptions;
 use tibiafmu::solid::SolidModel;
 use tibiafmu::solid::{Coupling, Tied};
@@ -32,7 +32,7 @@ fn main() {
         settings.inertia_relief_vectors = false;
         settings.solid = Some(SolidSettings { mesh: o, coupling: Coupling::Rigid, mesh_file: None });
         let t3 = Instant::now();
-        let rm = ReducedModel::build(&s, &settings).unwrap();
+        let rm = reduce(&s, &settings).unwrap();
         let reduction = t3.elapsed().as_secs_f64();
         let rss = tibiafmu::sparse::peak_rss_bytes().map_or(f64::NAN, |b| b as f64 / 1e9);
         println!(

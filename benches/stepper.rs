@@ -495,7 +495,7 @@ fn main() {
 /// The shipped default reduced model (`ReductionSettings::for_subject`): one FOH step plus the
 /// outputs (5 gauges, 3 sensors, port displacements), as `fmi2DoStep` + `fmi2GetReal` will do.
 fn default_model_section() {
-    use tibiafmu::reduction::{ReducedModel, ReductionSettings};
+    use tibiafmu::reduction::{reduce, ReductionSettings};
     use tibiafmu::runtime::{Outputs, Simulation};
     let s = tibiafmu::subject::default_subject();
     for (label, modes) in [("default (cutoff 3 kHz)", None), ("seed 002 size (10 fixed-interface modes)", Some(10))] {
@@ -504,7 +504,7 @@ fn default_model_section() {
             settings.modes = tibiafmu::reduction::ModeSpec::Count(n);
             settings.inertia_relief_vectors = false;
         }
-        let rm = ReducedModel::build(&s, &settings).unwrap();
+        let rm = reduce(&s, &settings).unwrap();
         let n = rm.n_modes();
         let mut sim = Simulation::new(rm).unwrap();
         let mut out = Outputs::default();

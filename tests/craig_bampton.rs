@@ -8,9 +8,9 @@ use tibiafmu::beam::gauge_rows;
 use tibiafmu::beam::{BeamModel, ModelOptions};
 use tibiafmu::material::Materials;
 use tibiafmu::polygon::ellipse;
-use tibiafmu::reduction::joint_ports;
 use tibiafmu::reduction::{craig_bampton, full_mass_properties, reduced_mass_properties, ModeSelection, RIGID_MODES};
 use tibiafmu::rosette::Rosette;
+use tibiafmu::subject::joint_ports;
 use tibiafmu::subject::{Gauge, GaugeKind, Joints, MaterialSection, PrecomputedSection, Side, Station, Subject};
 
 fn default_model() -> (Subject, BeamModel) {

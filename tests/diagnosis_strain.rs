@@ -9,7 +9,7 @@ use tibiafmu::diagnosis::strain::{self, GAIT2392};
 use tibiafmu::diagnosis::tibia_model::TibiaModel;
 use tibiafmu::diagnosis::{diagnose, DiagnoseOptions, Problem};
 use tibiafmu::estimation::{Measurements, StrainComponent};
-use tibiafmu::reduction::{ReducedModel, ReductionSettings};
+use tibiafmu::reduction::{reduce, ReductionSettings};
 use tibiafmu::runtime::Hold;
 use tibiafmu::runtime::{Outputs, Simulation};
 
@@ -42,12 +42,12 @@ fn quasi_static_strains_match_the_fmus_reduced_model_through_the_walk() {
     let b = s.materials.priors().map(|p| p.mean);
     let infl = strain::influence(&model, b, &Knobs::default()).unwrap();
     let obs = strain::observations(&s, &data).unwrap();
-    let rm = ReducedModel::build(&s, &ReductionSettings::for_subject(&s)).unwrap();
+    let rm = reduce(&s, &ReductionSettings::for_subject(&s)).unwrap();
     let gauge_index: Vec<usize> = s.gauges.iter().map(|g| rm.gauges.iter().position(|x| x.name == g.name).unwrap()).collect();
     let mut sim = Simulation::new(rm).unwrap();
     // step the walk at 1 ms from equilibrium at its first sample, reading at every sample time
     let table = {
-        let inputs = tibiafmu::reduction::input_names(&tibiafmu::reduction::joint_ports(&s));
+        let inputs = tibiafmu::reduction::input_names(&tibiafmu::subject::joint_ports(&s));
         let csv = std::fs::read_to_string("examples/data/gait2392_walk_tibia_r_joint_loads.csv").unwrap();
         tibiafmu::runtime::LoadTable::parse(&csv, tibiafmu::runtime::LoadFrame::OpensimTibia, &inputs).unwrap()
     };

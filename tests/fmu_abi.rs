@@ -343,7 +343,7 @@ fn the_beam_fmu_says_it_is_the_beam_and_documents_every_unit() {
 #[test]
 fn failed_packaging_leaves_no_file() {
     let s = tibiafmu::subject::default_subject();
-    let rm = tibiafmu::reduction::ReducedModel::build(&s, &tibiafmu::reduction::ReductionSettings::for_subject(&s)).unwrap();
+    let rm = tibiafmu::reduction::reduce(&s, &tibiafmu::reduction::ReductionSettings::for_subject(&s)).unwrap();
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("tibia.fmu");
     let e = tibiafmu::fmi::package(&rm.to_json(), std::path::Path::new("/nonexistent/libtibiafmu_fmu.so"), &out).unwrap_err();

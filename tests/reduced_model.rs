@@ -3,12 +3,12 @@
 
 use std::process::Command;
 
-use tibiafmu::reduction::{content_hash, ReducedModel, ReductionSettings};
+use tibiafmu::reduction::{content_hash, reduce, ReducedModel, ReductionSettings};
 use tibiafmu::runtime::{LoadFrame, LoadTable};
 
 fn default_reduced() -> ReducedModel {
     let s = tibiafmu::subject::default_subject();
-    ReducedModel::build(&s, &ReductionSettings::for_subject(&s)).unwrap()
+    reduce(&s, &ReductionSettings::for_subject(&s)).unwrap()
 }
 
 #[test]
@@ -53,14 +53,14 @@ fn damping_overrides() {
     let s = tibiafmu::subject::default_subject();
     let mut settings = ReductionSettings::for_subject(&s);
     settings.damping_overrides = vec![(7, 0.05)];
-    let rm = ReducedModel::build(&s, &settings).unwrap();
+    let rm = reduce(&s, &settings).unwrap();
     assert_eq!(rm.modes[7].damping_ratio, 0.05);
     assert_eq!(rm.modes[8].damping_ratio, 0.02);
     settings.damping_overrides = vec![(2, 0.05)];
-    assert!(ReducedModel::build(&s, &settings).unwrap_err().to_string().contains("rigid"));
+    assert!(reduce(&s, &settings).unwrap_err().to_string().contains("rigid"));
     settings.damping_overrides = vec![];
     settings.damping_ratio = f64::NAN;
-    assert!(ReducedModel::build(&s, &settings).unwrap_err().to_string().contains("damping_ratio"));
+    assert!(reduce(&s, &settings).unwrap_err().to_string().contains("damping_ratio"));
 }
 
 #[test]

@@ -7,7 +7,7 @@ use tibiafmu::beam::free_free;
 use tibiafmu::beam::gauge_rows;
 use tibiafmu::beam::{BeamModel, ModelOptions};
 use tibiafmu::reduction::RIGID_MODES;
-use tibiafmu::reduction::{ReducedModel, ReductionSettings};
+use tibiafmu::reduction::{reduce, ReducedModel, ReductionSettings};
 use tibiafmu::runtime::{Hold, ModalState, ModalSystem, Stepper};
 use tibiafmu::runtime::{Outputs, Simulation};
 use tibiafmu::subject::Subject;
@@ -15,7 +15,7 @@ use tibiafmu::subject::Subject;
 fn setup() -> (Subject, BeamModel, ReducedModel) {
     let s = tibiafmu::subject::default_subject();
     let m = BeamModel::build(&s, ModelOptions::default()).unwrap();
-    let rm = ReducedModel::build(&s, &ReductionSettings::for_subject(&s)).unwrap();
+    let rm = reduce(&s, &ReductionSettings::for_subject(&s)).unwrap();
     (s, m, rm)
 }
 
@@ -77,7 +77,7 @@ fn step_and_swept_sine_match_the_full_fe_transient() {
     let (s, m, _) = setup();
     let mut settings = ReductionSettings::for_subject(&s);
     settings.modes = tibiafmu::reduction::ModeSpec::CutoffHz(5000.0);
-    let rm = ReducedModel::build(&s, &settings).unwrap();
+    let rm = reduce(&s, &settings).unwrap();
     let mut full = FullReference::new(&s, &m);
     let mut red = Simulation::new(rm).unwrap();
     let h = 2e-5;

@@ -3,13 +3,13 @@
 
 use nalgebra::{DMatrix, DVector, Matrix3, Vector3};
 use tibiafmu::beam::BeamModel;
-use tibiafmu::reduction::Port;
 use tibiafmu::solid::TransverselyIsotropic;
 use tibiafmu::solid::{averaging_map, face_weights, Coupling, Spider, Tied};
 use tibiafmu::solid::{family_of, lowest_modes};
 use tibiafmu::solid::{loft, prism_to_tets, write_gmsh22, LoftOptions};
 use tibiafmu::solid::{read_gmsh, TetMesh};
 use tibiafmu::solid::{rigid_body_modes, spmv, to_dense, SolidMaterial, SolidModel};
+use tibiafmu::subject::Port;
 
 /// A box [0,a]×[0,l]×[0,b] of nx×ny×nz hexahedra, each split into 2 prisms → 6 tets by the
 /// mesher's own rule; node sets "bottom" (y = 0) and "top" (y = l).
@@ -466,12 +466,12 @@ fn solid_reduced_model_matches_the_full_solid() {
     // every gauge strain equal to the full solve to 1e-6 (constraint modes are the exact static
     // shapes); mass properties equal the full model's to 1e-10.
     use tibiafmu::reduction::SolidSettings;
-    use tibiafmu::reduction::{ReducedModel, ReductionSettings};
+    use tibiafmu::reduction::{reduce, ReducedModel, ReductionSettings};
     let s = tibiafmu::subject::default_subject();
     let mut settings = ReductionSettings::for_subject(&s);
     settings.inertia_relief_vectors = false;
     settings.solid = Some(SolidSettings { mesh: LoftOptions::level(0), coupling: Coupling::Rigid, mesh_file: None });
-    let rm = ReducedModel::build(&s, &settings).unwrap();
+    let rm = reduce(&s, &settings).unwrap();
     let back = ReducedModel::from_json(&rm.to_json()).unwrap();
     assert_eq!(back.n_modes(), rm.n_modes());
     let sm = SolidModel::from_subject(&s, &LoftOptions::level(0)).unwrap();
@@ -537,8 +537,8 @@ fn imported_mesh_reduces_like_the_lofted_one_and_bad_meshes_are_refused() {
     // ports from its node sets, long axis from the stations) must give the same reduced model
     // as the lofted one when marrow (which a file does not carry) is given no mass: elastic
     // frequencies and gauge rows to 1e-8 relative.
+    use tibiafmu::reduction::{reduce, ModeSpec, ReductionSettings};
     use tibiafmu::reduction::{MeshFile, SolidSettings};
-    use tibiafmu::reduction::{ModeSpec, ReducedModel, ReductionSettings};
     let s = tibiafmu::subject::default_subject();
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("twin.msh");
@@ -549,10 +549,10 @@ fn imported_mesh_reduces_like_the_lofted_one_and_bad_meshes_are_refused() {
     settings.modes = ModeSpec::Count(12);
     settings.materials[4] = 0.0;
     settings.solid = Some(SolidSettings { mesh: LoftOptions::level(0), coupling: Coupling::Averaging, mesh_file: None });
-    let lofted = ReducedModel::build(&s, &settings).unwrap();
+    let lofted = reduce(&s, &settings).unwrap();
     let file = MeshFile::new(path.to_str().unwrap(), 1.0).unwrap();
     settings.solid = Some(SolidSettings { mesh: LoftOptions::level(0), coupling: Coupling::Averaging, mesh_file: Some(file) });
-    let imported = ReducedModel::build(&s, &settings).unwrap();
+    let imported = reduce(&s, &settings).unwrap();
     assert_ne!(lofted.content_hash, imported.content_hash);
     for (a, b) in lofted.modes.iter().zip(&imported.modes).filter(|(a, _)| !a.rigid) {
         assert!((a.f_hz - b.f_hz).abs() < 1e-8 * a.f_hz, "{} vs {}", a.f_hz, b.f_hz);
@@ -566,7 +566,7 @@ fn imported_mesh_reduces_like_the_lofted_one_and_bad_meshes_are_refused() {
         coupling: Coupling::Averaging,
         mesh_file: Some(MeshFile::new(path_mm.to_str().unwrap(), 1e-3).unwrap()),
     });
-    let scaled = ReducedModel::build(&s, &settings).unwrap();
+    let scaled = reduce(&s, &settings).unwrap();
     assert!((scaled.modes[6].f_hz - imported.modes[6].f_hz).abs() < 1e-6 * imported.modes[6].f_hz);
     // refusals name the problem
     let text = write_gmsh22(&l.mesh);
@@ -580,7 +580,7 @@ fn imported_mesh_reduces_like_the_lofted_one_and_bad_meshes_are_refused() {
             coupling: Coupling::Averaging,
             mesh_file: Some(MeshFile::new(p.to_str().unwrap(), 1.0).unwrap()),
         });
-        let err = ReducedModel::build(&s, &settings).expect_err("refused").to_string();
+        let err = reduce(&s, &settings).expect_err("refused").to_string();
         assert!(err.contains(expect) && err.contains("solid.mesh_file"), "{err}");
     }
 }

@@ -295,8 +295,9 @@ fn sparse_craig_bampton_equals_the_dense_reduction_of_the_beam_model() {
     // 1e-8 relative (both are exact projections onto the same subspace; the difference is
     // solver round-off), and the same fixed-interface frequencies.
     use tibiafmu::beam::{BeamModel, ModelOptions};
-    use tibiafmu::reduction::{attach, joint_ports};
+    use tibiafmu::reduction::attach;
     use tibiafmu::reduction::{craig_bampton, ModeSelection, RIGID_MODES};
+    use tibiafmu::subject::joint_ports;
     let s = tibiafmu::subject::default_subject();
     let model = BeamModel::build(&s, ModelOptions::default()).unwrap();
     let v = s.materials.values();

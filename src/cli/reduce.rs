@@ -168,13 +168,8 @@ pub(super) fn reduce_body(
     subject: &Subject,
     settings: &ReductionSettings,
 ) -> Result<(ReducedModel, Option<tibiafmu::reduction::ReductionReport>)> {
-    Ok(match &settings.solid {
-        Some(sol) => {
-            let (rm, r) = tibiafmu::reduction::build_reporting(subject, settings, sol, true).context("reducing the solid model")?;
-            (rm, Some(r))
-        }
-        None => (ReducedModel::build(subject, settings).context("reducing the model")?, None),
-    })
+    let what = if settings.solid.is_some() { "reducing the solid model" } else { "reducing the model" };
+    tibiafmu::reduction::reduce_reporting(subject, settings, true).context(what)
 }
 
 #[derive(Args, Clone)]

@@ -234,9 +234,9 @@ mod tests {
 
     #[test]
     fn a_state_blob_restores_only_into_a_slave_of_its_own_model() {
-        use crate::reduction::{ReductionSettings, SolidSettings};
+        use crate::reduction::{reduce, ReductionSettings, SolidSettings};
         let s = crate::subject::default_subject();
-        let rm = ReducedModel::build(&s, &ReductionSettings::for_subject(&s)).unwrap();
+        let rm = reduce(&s, &ReductionSettings::for_subject(&s)).unwrap();
         // the same modal data labelled as the solid twin's: the file's settings say which body
         let mut solid_rm = rm.clone();
         let mesh = crate::solid::LoftOptions::level(0);

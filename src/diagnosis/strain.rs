@@ -248,7 +248,7 @@ pub fn series_labels(obs: &[Observation]) -> Vec<String> {
 pub fn observations(subject: &Subject, data: &Measurements) -> Result<Vec<Observation>, DiagnosisError> {
     let mut obs = Vec::new();
     let field = |i: usize, k: &str, reason: String| MeasurementError::Field { field: format!("strains[{i}].{k}"), reason };
-    let inputs = input_names(&crate::reduction::joint_ports(subject));
+    let inputs = input_names(&crate::subject::joint_ports(subject));
     for (i, s) in data.strains.iter().enumerate() {
         let gauge = subject.gauges.iter().position(|g| g.name == s.gauge).ok_or_else(|| {
             let known: Vec<&str> = subject.gauges.iter().map(|g| g.name.as_str()).collect();

@@ -18,8 +18,8 @@ use crate::beam::{gauge_sites, GaugeSite};
 use crate::beam::{BeamModel, ModelError, ModelOptions, PhysicsScales};
 use crate::linalg::{generalized_symmetric, EigenError};
 use crate::material::{MaterialId, MaterialValues};
-use crate::reduction::{joint_ports, Port};
 use crate::section::{cowper_shear_coefficient, StationSection};
+use crate::subject::{joint_ports, Port};
 use crate::subject::{MaterialSection, Subject};
 
 use super::effects::Knobs;

@@ -17,7 +17,8 @@ use nalgebra::DMatrix;
 use crate::beam::BeamModel;
 use crate::linalg::{generalized_symmetric, EigenError};
 use crate::material::MaterialValues;
-use crate::reduction::{attach, Attachment, InterfaceError, Port};
+use crate::reduction::{attach, Attachment, InterfaceError};
+use crate::subject::Port;
 
 /// How many fixed-interface modes to keep.
 #[derive(Clone, Copy, Debug, PartialEq)]

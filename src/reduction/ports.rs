@@ -1,27 +1,13 @@
-//! Interface ports: 6-DOF nodes (knee, ankle, later muscle attachments) tied rigidly to the
-//! bone, where joint loads enter and the Craig–Bampton boundary lies.
-//!
-//! For the beam model each port is attached to the nearest beam node through a rigid offset:
-//! that node's DOFs become functions of the port's (`u_n = u_p + θ_p × (x_n − x_p)`,
-//! `θ_n = θ_p`). A solid mesh will tie a port to many surface nodes the same way (RBE2).
+//! The beam's tie to the ports ([`crate::subject::Port`]): each port is attached to the
+//! nearest beam node through a rigid offset, so that node's DOFs become functions of the
+//! port's (`u_n = u_p + θ_p × (x_n − x_p)`, `θ_n = θ_p`). The solid ties a port to many
+//! surface nodes the same way (RBE2, [`crate::solid`]).
 
 use nalgebra::DMatrix;
 use serde::{Deserialize, Serialize};
 
 use crate::beam::BeamModel;
-use crate::subject::Subject;
-
-/// A named interface point in the body frame [m].
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct Port {
-    pub name: String,
-    pub position: [f64; 3],
-}
-
-/// The subject's standard ports: knee then ankle joint centre.
-pub fn joint_ports(subject: &Subject) -> Vec<Port> {
-    vec![Port { name: "knee".into(), position: subject.joints.knee }, Port { name: "ankle".into(), position: subject.joints.ankle }]
-}
+use crate::subject::Port;
 
 /// A port tied to a beam node.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]

@@ -9,16 +9,15 @@
 use serde::{Deserialize, Serialize};
 use sha2::{Digest, Sha256};
 
-use crate::beam::{gauge_rows, modal_rows, sensor_rows, RecoveryError};
-use crate::beam::{BeamModel, ModelError, ModelOptions};
-use crate::material::MaterialValues;
-use crate::reduction::{craig_bampton, reduced_mass_properties, MassProperties, ModeSelection, ReductionError, RIGID_MODES};
-use crate::reduction::{joint_ports, Port};
-use crate::section::{SectionOptions, ShearMethod, TorsionMethod};
+use crate::beam::{ModelError, RecoveryError};
+use crate::reduction::{MassProperties, ReductionError, RIGID_MODES};
+use crate::section::{ShearMethod, TorsionMethod};
+use crate::solid::{Coupling, LoftOptions};
+use crate::subject::Port;
 use crate::subject::{GaugeKind, Subject};
 
-pub const FORMAT: &str = "tibiafmu-reduced";
-pub const VERSION: u32 = 1;
+pub const REDUCED_MODEL_FORMAT: &str = "tibiafmu-reduced";
+pub const REDUCED_MODEL_VERSION: u32 = 1;
 /// Default modal damping ratio (seed 000 measured 1.7–2.5 %).
 pub const DEFAULT_DAMPING: f64 = 0.02;
 
@@ -50,10 +49,44 @@ pub struct ReductionSettings {
     pub shear: ShearMethod,
     /// Material values used (E1, E2, rho1, rho2, rho3), e.g. the calibrated ones.
     pub materials: [f64; 5],
-    /// Reduce the subject's solid (tetrahedral) twin instead of the beam
-    /// ([`crate::reduction`]); absent for the beam.
+    /// Reduce the subject's solid (tetrahedral) twin instead of the beam; absent for the beam.
     #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub solid: Option<crate::reduction::SolidSettings>,
+    pub solid: Option<SolidSettings>,
+}
+
+/// How the solid twin is meshed and tied (stored in the reduced model's settings).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SolidSettings {
+    /// Density of the lofted twin (ignored when `mesh_file` is given).
+    pub mesh: LoftOptions,
+    pub coupling: Coupling,
+    /// An imported mesh instead of the lofted twin.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub mesh_file: Option<MeshFile>,
+}
+
+/// A user's tetrahedral mesh (Gmsh `.msh` or Abaqus `.inp`): element sets `cortical` (and
+/// optionally `cancellous`) name the materials, node sets `knee` and `ankle` the metaphysis
+/// surfaces the ports hold. The bone's long axis is taken per tet from the subject's stations
+/// (the line through the section centroids at the tet's height).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MeshFile {
+    pub path: String,
+    /// Metres per file unit (1e-3 for a mesh in millimetres).
+    pub scale: f64,
+    /// SHA-256 of the file's bytes, so the reduced model's content hash covers the mesh.
+    pub sha256: String,
+}
+
+impl MeshFile {
+    /// Describes a mesh file (hashing its contents).
+    pub fn new(path: &str, scale: f64) -> Result<MeshFile, String> {
+        let bytes = std::fs::read(path).map_err(|e| format!("{path}: {e}"))?;
+        let sha256 = Sha256::digest(&bytes).iter().map(|b| format!("{b:02x}")).collect();
+        Ok(MeshFile { path: path.into(), scale, sha256 })
+    }
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
@@ -157,7 +190,7 @@ pub enum ReducedModelError {
 
 /// The modes of a reduced model (ω² ascending, the first six rigid) with the settings'
 /// damping ratios, overrides checked.
-pub(crate) fn mode_table(omega2: &[f64], settings: &ReductionSettings) -> Result<Vec<ModeInfo>, ReducedModelError> {
+pub(super) fn mode_table(omega2: &[f64], settings: &ReductionSettings) -> Result<Vec<ModeInfo>, ReducedModelError> {
     let n = omega2.len();
     let mut modes: Vec<ModeInfo> = (0..n)
         .map(|i| {
@@ -184,7 +217,7 @@ pub(crate) fn mode_table(omega2: &[f64], settings: &ReductionSettings) -> Result
     Ok(modes)
 }
 
-fn invalid(field: impl Into<String>, reason: impl Into<String>) -> ReducedModelError {
+pub(super) fn invalid(field: impl Into<String>, reason: impl Into<String>) -> ReducedModelError {
     ReducedModelError::Invalid { field: field.into(), reason: reason.into() }
 }
 
@@ -197,75 +230,6 @@ pub fn content_hash(subject: &Subject, settings: &ReductionSettings) -> String {
 }
 
 impl ReducedModel {
-    /// Builds the beam model of a subject and reduces it.
-    pub fn build(subject: &Subject, settings: &ReductionSettings) -> Result<ReducedModel, ReducedModelError> {
-        if let Some(solid) = &settings.solid {
-            return crate::reduction::build(subject, settings, solid);
-        }
-        let zeta_ok = |z: f64| z.is_finite() && (0.0..1.0).contains(&z);
-        if !zeta_ok(settings.damping_ratio) {
-            return Err(invalid("damping_ratio", format!("must lie in [0, 1), found {}", settings.damping_ratio)));
-        }
-        let options = ModelOptions {
-            elements_per_segment: settings.elements_per_segment,
-            section: SectionOptions { torsion: settings.torsion, shear: settings.shear, ..Default::default() },
-            ..Default::default()
-        };
-        let model = BeamModel::build(subject, options)?;
-        let values = MaterialValues::from_vec(settings.materials);
-        let ports = joint_ports(subject);
-        let selection = match settings.modes {
-            ModeSpec::Count(n) => ModeSelection::Count(n),
-            ModeSpec::CutoffHz(f) => ModeSelection::CutoffHz(f),
-        };
-        let cb = craig_bampton(&model, &values, &ports, selection, settings.inertia_relief_vectors)?;
-        let n = cb.n_modes();
-        let modes = mode_table(&cb.omega2[..n], settings)?;
-        let gauges = gauge_rows(subject, &model)?
-            .into_iter()
-            .map(|g| GaugeModal {
-                axial: modal_rows(&g.axial, &cb.phi),
-                shear: modal_rows(&g.shear, &cb.phi),
-                name: g.name,
-                kind: g.kind,
-                poisson: g.poisson,
-            })
-            .collect();
-        let sensors = sensor_rows(subject, &model)
-            .into_iter()
-            .map(|s| SensorModal { rows: s.rows.clone().map(|r| modal_rows(&r, &cb.phi)), name: s.name })
-            .collect();
-        let mut rm = ReducedModel {
-            format: FORMAT.into(),
-            version: VERSION,
-            subject_id: subject.id.clone(),
-            content_hash: content_hash(subject, settings),
-            settings: settings.clone(),
-            ports: cb
-                .attachments
-                .iter()
-                .map(|a| PortInfo { name: a.port.name.clone(), position: a.port.position, node: a.node, offset: a.offset })
-                .collect(),
-            inputs: input_names(&ports),
-            modes,
-            input_matrix: (0..n).map(|i| cb.boundary.column(i).iter().copied().collect()).collect(),
-            interface: (0..cb.boundary.nrows()).map(|r| cb.boundary.row(r).iter().copied().collect()).collect(),
-            gauges,
-            sensors,
-            mass_properties: reduced_mass_properties(&model, &values, &cb),
-            fixed_interface_hz: cb.fixed_interface_hz.clone(),
-        };
-        // Rigid-body motion strains nothing: clear round-off in the rigid columns of the strain
-        // rows so a drifting frame can never leak into strains.
-        for g in &mut rm.gauges {
-            for i in 0..RIGID_MODES {
-                g.axial[i] = 0.0;
-                g.shear[i] = 0.0;
-            }
-        }
-        Ok(rm)
-    }
-
     pub fn to_json(&self) -> String {
         serde_json::to_string(self).expect("reduced models serialise")
     }
@@ -285,11 +249,11 @@ impl ReducedModel {
 
     /// Structural checks: sizes agree, numbers finite, damping in range.
     pub fn validate(&self) -> Result<(), ReducedModelError> {
-        if self.format != FORMAT {
-            return Err(invalid("format", format!("expected \"{FORMAT}\", found \"{}\"", self.format)));
+        if self.format != REDUCED_MODEL_FORMAT {
+            return Err(invalid("format", format!("expected \"{REDUCED_MODEL_FORMAT}\", found \"{}\"", self.format)));
         }
-        if self.version != VERSION {
-            return Err(invalid("version", format!("this build reads version {VERSION}, found {}", self.version)));
+        if self.version != REDUCED_MODEL_VERSION {
+            return Err(invalid("version", format!("this build reads version {REDUCED_MODEL_VERSION}, found {}", self.version)));
         }
         let (n, ni) = (self.modes.len(), self.inputs.len());
         if n < RIGID_MODES || ni != 6 * self.ports.len() {

@@ -9,60 +9,22 @@
 //! false): the modes are pure Craig–Bampton.
 
 use nalgebra::DMatrix;
-use serde::{Deserialize, Serialize};
 
 use crate::material::MaterialValues;
-use crate::reduction::joint_ports;
-use crate::reduction::sparse_craig_bampton;
+use crate::reduction::reduced_model::{invalid, mode_table};
 use crate::reduction::{
-    content_hash, input_names, GaugeModal, ModeSpec, PortInfo, ReducedModel, ReducedModelError, ReductionSettings, SensorModal, FORMAT,
-    VERSION,
+    content_hash, input_names, GaugeModal, MeshFile, ModeSpec, PortInfo, ReducedModel, ReducedModelError, ReductionSettings, SensorModal,
+    SolidSettings, REDUCED_MODEL_FORMAT, REDUCED_MODEL_VERSION,
 };
-use crate::reduction::{MassProperties, RIGID_MODES};
+use crate::reduction::{sparse_craig_bampton, ReductionReport};
+use crate::reduction::{MassProperties, CUTOFF_FACTOR, RIGID_MODES};
 use crate::solid::TransverselyIsotropic;
 use crate::solid::{gauge_rows, joint_spiders};
 use crate::solid::{loft, LoftOptions, CANCELLOUS, CORTICAL};
-use crate::solid::{Coupling, Tied};
-use crate::solid::{SolidMaterial, SolidModel};
+use crate::solid::{SolidMaterial, SolidModel, Tied};
 use crate::sparse::LowRankMass;
 use crate::sparse::{EigenOptions, ModeRequest};
-use crate::subject::Subject;
-
-/// How the solid twin is meshed and tied (stored in the reduced model's settings).
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct SolidSettings {
-    /// Density of the lofted twin (ignored when `mesh_file` is given).
-    pub mesh: LoftOptions,
-    pub coupling: Coupling,
-    /// An imported mesh instead of the lofted twin.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub mesh_file: Option<MeshFile>,
-}
-
-/// A user's tetrahedral mesh (Gmsh `.msh` or Abaqus `.inp`): element sets `cortical` (and
-/// optionally `cancellous`) name the materials, node sets `knee` and `ankle` the metaphysis
-/// surfaces the ports hold. The bone's long axis is taken per tet from the subject's stations
-/// (the line through the section centroids at the tet's height).
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct MeshFile {
-    pub path: String,
-    /// Metres per file unit (1e-3 for a mesh in millimetres).
-    pub scale: f64,
-    /// SHA-256 of the file's bytes, so the reduced model's content hash covers the mesh.
-    pub sha256: String,
-}
-
-impl MeshFile {
-    /// Describes a mesh file (hashing its contents).
-    pub fn new(path: &str, scale: f64) -> Result<MeshFile, String> {
-        use sha2::{Digest, Sha256};
-        let bytes = std::fs::read(path).map_err(|e| format!("{path}: {e}"))?;
-        let sha256 = Sha256::digest(&bytes).iter().map(|b| format!("{b:02x}")).collect();
-        Ok(MeshFile { path: path.into(), scale, sha256 })
-    }
-}
+use crate::subject::{joint_ports, Subject};
 
 /// Reads and assembles an imported mesh with the subject's materials at `values`.
 pub fn imported_model(subject: &Subject, file: &MeshFile, values: &MaterialValues) -> Result<SolidModel, ReducedModelError> {
@@ -127,10 +89,6 @@ pub fn imported_model(subject: &Subject, file: &MeshFile, values: &MaterialValue
     SolidModel::assemble(mesh, axis, mats, vec![], values.rho[2]).map_err(|e| invalid(f, e.to_string()))
 }
 
-fn invalid(field: &str, reason: impl Into<String>) -> ReducedModelError {
-    ReducedModelError::Invalid { field: field.into(), reason: reason.into() }
-}
-
 /// The subject's solid twin with the material values of the settings (E1, E2, ρ1, ρ2, ρ3).
 pub fn solid_model(subject: &Subject, mesh: &LoftOptions, values: &MaterialValues) -> Result<SolidModel, ReducedModelError> {
     let lofted = loft(subject, mesh).map_err(|e| invalid("solid.mesh", e.to_string()))?;
@@ -193,21 +151,14 @@ pub fn tied_terms(terms: &[LowRankMass], tied: &Tied) -> Vec<LowRankMass> {
         .collect()
 }
 
-/// Reduces the solid twin of a subject.
-pub fn build(subject: &Subject, settings: &ReductionSettings, solid: &SolidSettings) -> Result<ReducedModel, ReducedModelError> {
-    build_reporting(subject, settings, solid, false).map(|(rm, _)| rm)
-}
-
-/// As [`build`], with a progress bar on stderr if asked, and the reduction's time and memory.
-pub fn build_reporting(
+/// Reduces the solid twin of a subject (the damping ratio already checked), with a progress
+/// bar on stderr if asked; returns the reduction's time and memory too.
+pub(super) fn reduce_solid(
     subject: &Subject,
     settings: &ReductionSettings,
     solid: &SolidSettings,
     progress: bool,
-) -> Result<(ReducedModel, crate::reduction::ReductionReport), ReducedModelError> {
-    if !(settings.damping_ratio.is_finite() && (0.0..1.0).contains(&settings.damping_ratio)) {
-        return Err(invalid("damping_ratio", format!("must lie in [0, 1), found {}", settings.damping_ratio)));
-    }
+) -> Result<(ReducedModel, ReductionReport), ReducedModelError> {
     if settings.inertia_relief_vectors {
         return Err(invalid("inertia_relief_vectors", "not available for the solid model; set it to false"));
     }
@@ -222,7 +173,7 @@ pub fn build_reporting(
     let nb = tied.n_boundary;
     let request = match settings.modes {
         ModeSpec::Count(n) => ModeRequest::Count(n),
-        ModeSpec::CutoffHz(f) => ModeRequest::BelowOmega2((2.0 * std::f64::consts::PI * crate::reduction::CUTOFF_FACTOR * f).powi(2)),
+        ModeSpec::CutoffHz(f) => ModeRequest::BelowOmega2((2.0 * std::f64::consts::PI * CUTOFF_FACTOR * f).powi(2)),
     };
     // METIS ordering (the default): on the tibia it fills 37 % less than AMD or the axial
     // dissection; the marrow slabs apart, so the Sturm check factors K's pattern plus a border
@@ -271,7 +222,7 @@ pub fn build_reporting(
             std::array::from_fn(|k| project(&t.iter().zip(bary).map(|(&node, w)| (3 * node + k, w)).collect::<Vec<_>>()));
         sensors.push(SensorModal { name: a.name.clone(), rows });
     }
-    let modes = crate::reduction::mode_table(&orth.omega2[..n], settings)?;
+    let modes = mode_table(&orth.omega2[..n], settings)?;
     // Mass properties of the full solid (the Craig–Bampton basis holds the rigid-body modes
     // exactly, so the reduced model's are the same).
     let r = model.rigid_body_modes();
@@ -294,8 +245,8 @@ pub fn build_reporting(
         })
         .collect();
     let rm = ReducedModel {
-        format: FORMAT.into(),
-        version: VERSION,
+        format: REDUCED_MODEL_FORMAT.into(),
+        version: REDUCED_MODEL_VERSION,
         subject_id: subject.id.clone(),
         content_hash: content_hash(subject, settings),
         settings: settings.clone(),

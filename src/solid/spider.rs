@@ -15,9 +15,9 @@
 
 use nalgebra::{DMatrix, Vector3};
 
-use crate::reduction::Port;
 use crate::solid::TetMesh;
 use crate::solid::{rigid_fit, skew, Sparse};
+use crate::subject::Port;
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "lowercase")]

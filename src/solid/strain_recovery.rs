@@ -11,10 +11,10 @@ use faer::linalg::solvers::Solve;
 use faer::sparse::Triplet;
 use faer::{Mat, Side};
 
-use crate::reduction::joint_ports;
 use crate::solid::{face_weights, Coupling, Spider, SpiderError, Tied};
 use crate::solid::{SolidModel, Sparse};
 use crate::solid::{ANKLE, KNEE};
+use crate::subject::joint_ports;
 use crate::subject::{GaugeKind, Subject};
 
 /// Sparse strain rows of one gauge: (dof, value) pairs over the full solid DOFs.
@@ -115,7 +115,7 @@ fn patch_extrapolation(model: &SolidModel, patch: &[usize], x: [f64; 3]) -> Opti
     Some(rows.iter().map(|(e, a, w)| (*e, first.dot(a) * *w)).collect())
 }
 
-/// The knee and ankle ports (`interface::joint_ports`) tied to the mesh's `knee` / `ankle`
+/// The knee and ankle ports ([`joint_ports`]) tied to the mesh's `knee` / `ankle`
 /// node sets.
 pub fn joint_spiders(subject: &Subject, model: &SolidModel, coupling: Coupling) -> Result<Vec<Spider>, SpiderError> {
     joint_ports(subject)

@@ -6,5 +6,8 @@ pub use file::{
     Side, Station, Subject, SubjectError, FORMAT, VERSION,
 };
 mod leg;
+
 pub(crate) use leg::{bracket, ray_exit};
 pub use leg::{default_leg, FibulaSection, LegGeometry, LegStation};
+mod ports;
+pub use ports::{joint_ports, Port};

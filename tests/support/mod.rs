@@ -33,7 +33,7 @@ pub fn default_fmu() -> PathBuf {
     static FMU: OnceLock<PathBuf> = OnceLock::new();
     FMU.get_or_init(|| {
         let s = tibiafmu::subject::default_subject();
-        let rm = tibiafmu::reduction::ReducedModel::build(&s, &tibiafmu::reduction::ReductionSettings::for_subject(&s)).unwrap();
+        let rm = tibiafmu::reduction::reduce(&s, &tibiafmu::reduction::ReductionSettings::for_subject(&s)).unwrap();
         let dir = target_dir().join("test-fmus");
         std::fs::create_dir_all(&dir).unwrap();
         let out = dir.join(format!("default-{}.fmu", std::process::id()));
