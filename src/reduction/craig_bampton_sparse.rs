@@ -162,7 +162,7 @@ pub fn sparse_craig_bampton(
     let (kii, kib) = split(k, &interior, boundary);
     let (mii, _) = split(m, &interior, boundary);
     let ordering = opts.ordering.restricted(&interior, n).ok_or(SparseReductionError::Ordering(n))?;
-    let pattern = PencilPattern::new(kii.as_ref(), mii.as_ref())?;
+    let pattern = PencilPattern::new(kii.as_ref(), mii.as_ref()).map_err(FactorError::from)?;
     drop((kii, mii));
     // the mass terms on the interior unknowns
     let mut new_index = vec![usize::MAX; n];

@@ -185,7 +185,7 @@ pub fn lowest_modes(
     opts: &EigenOptions,
 ) -> Result<GeneralizedModes, SparseEigenError> {
     let t0 = Instant::now();
-    let pattern = PencilPattern::new(k.as_ref(), m.as_ref())?;
+    let pattern = PencilPattern::new(k.as_ref(), m.as_ref()).map_err(FactorError::from)?;
     let (sturm, own) = analyses(&pattern, &opts.mass_terms, &opts.ordering, opts.par())?;
     let mut report = SolveReport { analysis_s: t0.elapsed().as_secs_f64(), ..Default::default() };
     let plan = Plan::new(&pattern, &sturm, request, opts, &mut report)?;

@@ -1,5 +1,5 @@
 mod factor;
-pub use factor::{inner, submatrix, symmetric_times, tall_times, Analysis, Cholesky, FactorError, PencilPattern};
+pub use factor::{Analysis, Cholesky, FactorError};
 mod lanczos;
 pub(crate) use lanczos::{analyses, cholesky_of_k, Plan};
 pub use lanczos::{
@@ -7,5 +7,9 @@ pub use lanczos::{
 };
 mod ordering;
 pub use ordering::{metis_nested_dissection, nested_dissection, permutation, Ordering, METIS_LIMIT};
+mod pattern;
+pub use pattern::{submatrix, PatternError, PencilPattern};
+mod products;
+pub use products::{inner, symmetric_times, tall_times};
 mod sturm;
 pub use sturm::{BorderedPencil, LowRankMass, Sturm};
