@@ -206,6 +206,34 @@ impl Polygon {
             .unwrap_or((0, f64::INFINITY))
     }
 
+    /// Distance from `p` to the polygon's boundary.
+    pub fn distance_to_boundary(&self, p: [f64; 2]) -> f64 {
+        self.nearest_edge(p).1
+    }
+
+    /// How far the ray from `origin` along the unit vector `dir` runs before it leaves the
+    /// polygon: the farthest crossing (the contours are star-shaped about the origins used),
+    /// None when it crosses no edge. An edge end within 1e-12 of its length counts as hit, so a
+    /// ray through a vertex is not lost between the two edges that share it.
+    pub fn ray_exit(&self, origin: [f64; 2], dir: [f64; 2]) -> Option<f64> {
+        let mut best: Option<f64> = None;
+        for i in 0..self.len() {
+            let (a, b) = self.edge(i);
+            let (ax, az) = (a[0] - origin[0], a[1] - origin[1]);
+            let e = [b[0] - a[0], b[1] - a[1]];
+            let den = dir[0] * e[1] - dir[1] * e[0];
+            if den.abs() < 1e-300 {
+                continue;
+            }
+            let s = (ax * e[1] - az * e[0]) / den;
+            let u = (ax * dir[1] - az * dir[0]) / den;
+            if (-1e-12..=1.0 + 1e-12).contains(&u) && s > 0.0 && best.is_none_or(|b| s > b) {
+                best = Some(s);
+            }
+        }
+        best
+    }
+
     /// The polygon translated by `d` and scaled about the origin by `s` (x, z separately).
     pub fn transformed(&self, scale: [f64; 2], shift: [f64; 2]) -> Polygon {
         Polygon(self.0.iter().map(|p| [p[0] * scale[0] + shift[0], p[1] * scale[1] + shift[1]]).collect())
@@ -281,6 +309,17 @@ mod tests {
         let p = Polygon(vec![[0.0, 0.0], [1.0, 1.0], [1.0, 0.0], [0.0, 1.0]]);
         assert!(matches!(p.validate(), Err(PolygonError::SelfIntersecting(..))));
         assert!(ellipse(1.0, 2.0, [0.0, 0.0], 20).validate().is_ok());
+    }
+
+    #[test]
+    fn ray_exit_on_a_circle() {
+        let c = ellipse(0.01, 0.01, [0.0, 0.0], 400);
+        let s = c.ray_exit([0.0, 0.0], [0.3f64.cos(), 0.3f64.sin()]).unwrap();
+        assert!((s - 0.01).abs() < 1e-6);
+        // from off-centre, and no exit from outside along a ray pointing away
+        let s = c.ray_exit([0.002, 0.0], [1.0, 0.0]).unwrap();
+        assert!((s - 0.008).abs() < 1e-9);
+        assert!(c.ray_exit([0.02, 0.0], [1.0, 0.0]).is_none());
     }
 
     #[test]

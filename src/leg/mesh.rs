@@ -17,7 +17,7 @@ use crate::leg::{hex_to_tets, tetrahedron, TetArrays};
 use crate::material::MaterialValues;
 use crate::polygon::Polygon;
 use crate::subject::Subject;
-use crate::subject::{bracket, ray_exit, LegGeometry};
+use crate::subject::{bracket, LegGeometry};
 
 /// How fine the leg mesh is.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
@@ -159,6 +159,14 @@ fn fibula_section(leg: &LegGeometry, i: usize, v: &MaterialValues) -> BoneSectio
     }
 }
 
+/// Where the ray from `origin` at angle `t` (from +x toward +z) leaves `poly`, intersected in
+/// the frame of the origin.
+fn exit_point(poly: &Polygon, origin: [f64; 2], t: f64) -> Option<[f64; 2]> {
+    let d = [t.cos(), t.sin()];
+    let local = poly.transformed([1.0, 1.0], [-origin[0], -origin[1]]);
+    local.ray_exit([0.0, 0.0], d).map(|s| [origin[0] + s * d[0], origin[1] + s * d[1]])
+}
+
 fn lerp2(a: [f64; 2], b: [f64; 2], t: f64) -> [f64; 2] {
     [a[0] + t * (b[0] - a[0]), a[1] + t * (b[1] - a[1])]
 }
@@ -221,14 +229,14 @@ impl LegMesh {
             let mut loop_pts = Vec::with_capacity(m);
             for k in 0..n_t {
                 let t = phi + alpha + (tau - 2.0 * alpha) * k as f64 / (n_t - 1) as f64;
-                let hit = |p: &Polygon| ray_exit(p, ts.centroid, t);
+                let hit = |p: &Polygon| exit_point(p, ts.centroid, t);
                 let (a, b) = (hit(periosteal[ti]), hit(periosteal[ti + 1]));
                 let (Some(a), Some(b)) = (a, b) else { return Err(serr("tibia contour not star-shaped about its centroid".into())) };
                 loop_pts.push((lerp2(a, b, tt), Bone::Tibia));
             }
             for k in 0..n_f {
                 let t = phi + std::f64::consts::PI + beta + (tau - 2.0 * beta) * k as f64 / (n_f - 1) as f64;
-                let hit = |p: &Polygon| ray_exit(p, [0.0, 0.0], t);
+                let hit = |p: &Polygon| exit_point(p, [0.0, 0.0], t);
                 let (a, b) = (hit(&la.fibula.periosteal), hit(&lb.fibula.periosteal));
                 let (Some(a), Some(b)) = (a, b) else { return Err(serr("fibula contour not star-shaped about its centre".into())) };
                 let p = lerp2(a, b, lt);
@@ -259,7 +267,7 @@ impl LegMesh {
                 } else {
                     (u1[1] + u2[1]).atan2(u1[0] + u2[0])
                 };
-                let (a, b) = (ray_exit(&la.skin, p, t), ray_exit(&lb.skin, p, t));
+                let (a, b) = (exit_point(&la.skin, p, t), exit_point(&lb.skin, p, t));
                 let (Some(a), Some(b)) = (a, b) else {
                     return Err(serr(format!("the skin does not enclose the {bone:?} at [{:.4}, {:.4}] m", p[0], p[1])));
                 };

@@ -1,3 +1,4 @@
+mod mesh;
 mod properties;
 pub use properties::{
     analyse_stations, cowper_shear_coefficient, from_contours, Principal, SectionError, SectionMaterials, SectionOptions, ShearMethod,

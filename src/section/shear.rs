@@ -37,9 +37,7 @@
 //!
 //! Linear triangles: the energy converges as h², and so does k.
 
-use spade::{AngleLimit, ConstrainedDelaunayTriangulation, Point2, RefinementParameters, Triangulation};
-
-use super::torsion::{shape_gradients, skyline_cholesky, skyline_solve, MAX_TRIANGLES, MIN_ANGLE_DEG};
+use super::mesh::{self, shape_gradients, Skyline, Triangles};
 use crate::polygon::Polygon;
 
 /// The axial elastic constants of one material, as the flexure problem sees them: longitudinal
@@ -90,60 +88,21 @@ pub fn mesh_section(
     if !(target_edge.is_finite() && target_edge > 0.0) {
         return Err(ShearError::InvalidTargetEdge(target_edge));
     }
-    let mut points = Vec::new();
-    let mut edges = Vec::new();
-    let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
-    for ring in rings {
-        let (start, n) = (points.len(), ring.len());
-        for p in &ring.0 {
-            points.push(Point2::new(p[0], p[1]));
-            for k in 0..2 {
-                lo[k] = lo[k].min(p[k]);
-                hi[k] = hi[k].max(p[k]);
-            }
-        }
-        edges.extend((0..n).map(|i| [start + i, start + (i + 1) % n]));
-    }
-    let n_input = points.len();
-    let mut conflicts = 0usize;
-    let mut cdt: ConstrainedDelaunayTriangulation<Point2<f64>> =
-        ConstrainedDelaunayTriangulation::try_bulk_load_cdt(points, edges, |_| conflicts += 1)
-            .map_err(|e| ShearError::MeshFailed(format!("{e:?}")))?;
-    if conflicts > 0 || cdt.num_vertices() != n_input {
-        return Err(ShearError::MeshFailed("contour edges overlap or vertices coincide".into()));
-    }
-    let max_area = 3f64.sqrt() / 4.0 * target_edge * target_edge;
     // The whole convex hull is refined (holes and concavities too), so budget for its box.
-    let expected = (hi[0] - lo[0]) * (hi[1] - lo[1]) / max_area;
-    if expected > MAX_TRIANGLES {
-        return Err(ShearError::MeshFailed(format!("target edge {target_edge} m would need ~{expected:.0} triangles")));
-    }
-    let params = RefinementParameters::<f64>::new()
-        .with_angle_limit(AngleLimit::from_deg(MIN_ANGLE_DEG))
-        .with_max_allowed_area(max_area)
-        .with_max_additional_vertices(4 * expected as usize + 10 * n_input + 100);
-    if !cdt.refine(params).refinement_complete {
-        return Err(ShearError::MeshFailed("refinement ran out of vertices".into()));
-    }
-    let mut index = vec![usize::MAX; cdt.num_vertices()];
-    let mut mesh = SectionMesh { nodes: Vec::new(), triangles: Vec::new(), material: Vec::new() };
-    for face in cdt.inner_faces() {
-        let v = face.vertices();
-        let p = v.map(|v| v.position());
-        let centroid = [(p[0].x + p[1].x + p[2].x) / 3.0, (p[0].y + p[1].y + p[2].y) / 3.0];
-        let Some(m) = material_at(centroid) else { continue };
-        let mut tri = [0; 3];
-        for (k, v) in v.iter().enumerate() {
-            let i = v.fix().index();
-            if index[i] == usize::MAX {
-                index[i] = mesh.nodes.len();
-                mesh.nodes.push([v.position().x, v.position().y]);
-            }
-            tri[k] = index[i];
+    let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
+    for p in rings.iter().flat_map(|r| &r.0) {
+        for k in 0..2 {
+            lo[k] = lo[k].min(p[k]);
+            hi[k] = hi[k].max(p[k]);
         }
-        mesh.triangles.push(tri);
-        mesh.material.push(m);
     }
+    let box_area = (hi[0] - lo[0]) * (hi[1] - lo[1]);
+    let cdt = mesh::triangulate(rings, target_edge, box_area, false).map_err(ShearError::MeshFailed)?;
+    let Triangles { nodes, triangles, tags, .. } = cdt.triangles(|p| {
+        let centroid = [(p[0][0] + p[1][0] + p[2][0]) / 3.0, (p[0][1] + p[1][1] + p[2][1]) / 3.0];
+        material_at(centroid)
+    });
+    let mesh = SectionMesh { nodes, triangles, material: tags };
     if mesh.triangles.is_empty() {
         return Err(ShearError::MeshFailed("no triangle lies in the section".into()));
     }
@@ -301,21 +260,7 @@ pub fn solve_flexure(mesh: &SectionMesh, materials: &[Elastic]) -> Result<Flexur
         dof[i] = Some(k);
     }
     let m = n - 1;
-    let mut first: Vec<usize> = (0..m).collect();
-    for t in triangles {
-        for &a in t {
-            for &b in t {
-                if let (Some(i), Some(j)) = (dof[a], dof[b]) {
-                    first[i] = first[i].min(j);
-                }
-            }
-        }
-    }
-    let mut start = vec![0usize; m + 1];
-    for i in 0..m {
-        start[i + 1] = start[i] + (i - first[i] + 1);
-    }
-    let mut l = vec![0.0; start[m]];
+    let mut l = Skyline::new(m, triangles, &dof);
     let mut rhs = [vec![0.0; m], vec![0.0; m]];
     for (t, &mat) in triangles.iter().zip(material) {
         let (b, c, area2) = shape_gradients(tri_pts(t));
@@ -349,13 +294,13 @@ pub fn solve_flexure(mesh: &SectionMesh, materials: &[Elastic]) -> Result<Flexur
             for q in 0..3 {
                 let Some(j) = dof[t[q]] else { continue };
                 if j <= i {
-                    l[start[i] + j - first[i]] += g * (b[p] * b[q] + c[p] * c[q]) / (4.0 * a);
+                    l.add(i, j, g * (b[p] * b[q] + c[p] * c[q]) / (4.0 * a));
                 }
             }
         }
     }
-    skyline_cholesky(&mut l, &start, &first).map_err(|e| ShearError::SolveFailed(e.to_string()))?;
-    let w: Vec<Vec<f64>> = rhs.iter().map(|f| skyline_solve(&l, &start, &first, f)).collect();
+    l.factor().map_err(|reason| ShearError::SolveFailed(format!("linear solve failed: {reason}")))?;
+    let w: Vec<Vec<f64>> = rhs.iter().map(|f| l.solve(f)).collect();
     let warp = |jc: usize, node: usize| dof[node].map_or(0.0, |k| w[jc][k]);
 
     let (mut h, mut q) = ([[0.0; 2]; 2], [[0.0; 2]; 2]);

@@ -19,19 +19,10 @@
 //! so |τ| = G θ' |∇φ| and the torque is T = G θ' K. (A solid circle gives φ = (R² − r²)/2,
 //! τ_yx = G θ' z, τ_yz = −G θ' x: the rigid rotation u = θ'y ŷ × r.)
 
-use std::collections::HashSet;
 use std::f64::consts::PI;
 
-use spade::{AngleLimit, ConstrainedDelaunayTriangulation, Point2, RefinementParameters, Triangulation};
-
+use super::mesh::{self, shape_gradients, Skyline, Triangles};
 use crate::polygon::{AreaMoments, Polygon, PolygonError};
-
-/// Minimum triangle angle asked of the refinement: 25° keeps linear elements accurate and the
-/// refinement terminates reliably (limits above ~30° may not).
-pub(super) const MIN_ANGLE_DEG: f64 = 25.0;
-
-/// Refuse meshes beyond this many triangles (a target edge far too small for the section).
-pub(super) const MAX_TRIANGLES: f64 = 2.0e6;
 
 /// A triangulated section region and its Prandtl stress function.
 #[derive(Clone, Debug)]
@@ -202,81 +193,24 @@ struct Mesh {
 }
 
 fn triangulate(outer: &Polygon, hole: Option<&Polygon>, h: f64) -> Result<Mesh, TorsionError> {
-    let mut points = Vec::new();
-    let mut edges = Vec::new();
-    for ring in std::iter::once(outer).chain(hole) {
-        let (start, n) = (points.len(), ring.len());
-        points.extend(ring.0.iter().map(|p| Point2::new(p[0], p[1])));
-        edges.extend((0..n).map(|i| [start + i, start + (i + 1) % n]));
-    }
-    let n_input = points.len();
-    let mut conflicts = 0usize;
-    let mut cdt: ConstrainedDelaunayTriangulation<Point2<f64>> =
-        ConstrainedDelaunayTriangulation::try_bulk_load_cdt(points, edges, |_| conflicts += 1)
-            .map_err(|e| TorsionError::MeshFailed(format!("{e:?}")))?;
-    if conflicts > 0 || cdt.num_vertices() != n_input {
-        return Err(TorsionError::MeshFailed("contour edges overlap or vertices coincide".into()));
-    }
+    let rings: Vec<&Polygon> = std::iter::once(outer).chain(hole).collect();
+    let n_input: usize = rings.iter().map(|r| r.len()).sum();
+    let cdt = mesh::triangulate(&rings, h, material_moments(outer, hole).a, true).map_err(TorsionError::MeshFailed)?;
+    let Triangles { nodes, triangles, index, .. } = cdt.triangles(|_| Some(()));
 
-    let max_area = 3f64.sqrt() / 4.0 * h * h; // equilateral triangle of edge h
-    let expected = material_moments(outer, hole).a / max_area;
-    if expected > MAX_TRIANGLES {
-        return Err(TorsionError::MeshFailed(format!("target edge {h} m would need ~{expected:.0} triangles")));
-    }
-    // Spade's `exclude_outer_faces` drops every face of even winding number: the outside and,
-    // because the hole contour is a second constraint loop, the hole interior too.
-    let params = RefinementParameters::<f64>::new()
-        .exclude_outer_faces(true)
-        .with_angle_limit(AngleLimit::from_deg(MIN_ANGLE_DEG))
-        .with_max_allowed_area(max_area)
-        .with_max_additional_vertices(4 * expected as usize + 10 * n_input + 100);
-    let result = cdt.refine(params);
-    if !result.refinement_complete {
-        return Err(TorsionError::MeshFailed("refinement ran out of vertices".into()));
-    }
-    let excluded: HashSet<_> = result.excluded_faces.into_iter().collect();
-
-    // Renumber the vertices used by material triangles.
-    let mut index = vec![usize::MAX; cdt.num_vertices()];
-    let mut nodes = Vec::new();
-    let mut triangles = Vec::new();
-    for face in cdt.inner_faces() {
-        if excluded.contains(&face.fix()) {
-            continue;
-        }
-        let mut tri = [0; 3];
-        for (k, v) in face.vertices().iter().enumerate() {
-            let i = v.fix().index();
-            if index[i] == usize::MAX {
-                index[i] = nodes.len();
-                let p = v.position();
-                nodes.push([p.x, p.y]);
-            }
-            tri[k] = index[i];
-        }
-        triangles.push(tri);
-    }
-
-    // Contour nodes are exactly those on constraint edges (refinement splits constraint edges
-    // into constraint edges). Input vertices keep their indices (bulk loading preserves order,
-    // refinement only inserts), so they are classified by index; split points by distance.
+    // Input vertices are classified by index, split points by distance.
     let mut kind = vec![NodeKind::Interior; nodes.len()];
-    for edge in cdt.undirected_edges() {
-        if !edge.is_constraint_edge() {
+    for spade_index in cdt.contour_vertices() {
+        let i = index[spade_index];
+        if i == usize::MAX || kind[i] != NodeKind::Interior {
             continue;
         }
-        for v in edge.vertices() {
-            let (spade_index, i) = (v.fix().index(), index[v.fix().index()]);
-            if i == usize::MAX || kind[i] != NodeKind::Interior {
-                continue;
-            }
-            let on_hole = match hole {
-                None => false,
-                Some(_) if spade_index < n_input => spade_index >= outer.len(),
-                Some(hp) => polygon_distance(nodes[i], hp) < polygon_distance(nodes[i], outer),
-            };
-            kind[i] = if on_hole { NodeKind::Hole } else { NodeKind::Outer };
-        }
+        let on_hole = match hole {
+            None => false,
+            Some(_) if spade_index < n_input => spade_index >= outer.len(),
+            Some(hp) => polygon_distance(nodes[i], hp) < polygon_distance(nodes[i], outer),
+        };
+        kind[i] = if on_hole { NodeKind::Hole } else { NodeKind::Outer };
     }
     if !kind.contains(&NodeKind::Interior) && hole.is_none() {
         return Err(TorsionError::MeshFailed("no interior node: target edge too coarse".into()));
@@ -286,8 +220,8 @@ fn triangulate(outer: &Polygon, hole: Option<&Polygon>, h: f64) -> Result<Mesh, 
 
 /// Assembles and solves the FE system with a profile (skyline) Cholesky factorisation.
 ///
-/// Interior nodes are numbered along the section's major principal axis, which keeps the profile
-/// about one mesh strip wide; the hole unknown comes last (its row is full but only one).
+/// Interior nodes are numbered along the section's major principal axis; the hole unknown
+/// comes last (its row is full but only one).
 fn solve(mesh: Mesh, outer: &Polygon, hole: Option<&Polygon>) -> Result<TorsionSolution, TorsionError> {
     let Mesh { nodes, triangles, kind } = mesh;
     let n = nodes.len();
@@ -313,24 +247,7 @@ fn solve(mesh: Mesh, outer: &Polygon, hole: Option<&Polygon>) -> Result<TorsionS
         }
     }
 
-    // Profile: row i holds columns first[i]..=i of the lower triangle.
-    let mut first: Vec<usize> = (0..m).collect();
-    for t in &triangles {
-        for &a in t {
-            for &b in t {
-                if let (Some(i), Some(j)) = (dof[a], dof[b]) {
-                    if j < first[i] {
-                        first[i] = j;
-                    }
-                }
-            }
-        }
-    }
-    let mut start = vec![0usize; m + 1];
-    for i in 0..m {
-        start[i + 1] = start[i] + (i - first[i] + 1);
-    }
-    let mut l = vec![0.0; start[m]];
+    let mut l = Skyline::new(m, &triangles, &dof);
     let mut f = vec![0.0; m];
 
     for t in &triangles {
@@ -345,7 +262,7 @@ fn solve(mesh: Mesh, outer: &Polygon, hole: Option<&Polygon>) -> Result<TorsionS
             for bb in 0..3 {
                 let Some(j) = dof[t[bb]] else { continue };
                 if j <= i {
-                    l[start[i] + j - first[i]] += (b[a] * b[bb] + c[a] * c[bb]) / (4.0 * area);
+                    l.add(i, j, (b[a] * b[bb] + c[a] * c[bb]) / (4.0 * area));
                 }
             }
         }
@@ -354,77 +271,13 @@ fn solve(mesh: Mesh, outer: &Polygon, hole: Option<&Polygon>) -> Result<TorsionS
         f[m - 1] += 2.0 * h.moments().a;
     }
 
-    skyline_cholesky(&mut l, &start, &first)?;
-    let u = skyline_solve(&l, &start, &first, &f);
+    l.factor().map_err(TorsionError::SolveFailed)?;
+    let u = l.solve(&f);
 
     let phi: Vec<f64> = dof.iter().map(|d| d.map_or(0.0, |d| u[d])).collect();
     let hole_value = if has_hole { u[m - 1] } else { 0.0 };
     let torsion_constant = f.iter().zip(&u).map(|(a, b)| a * b).sum();
     Ok(TorsionSolution { nodes, triangles, phi, hole_value, torsion_constant })
-}
-
-/// In-place Cholesky L Lᵀ of a symmetric positive definite profile matrix (lower rows).
-pub(super) fn skyline_cholesky(l: &mut [f64], start: &[usize], first: &[usize]) -> Result<(), TorsionError> {
-    for i in 0..first.len() {
-        let fi = first[i];
-        for j in fi..=i {
-            let fj = first[j];
-            let k0 = fi.max(fj);
-            let (ri, rj, len) = (start[i] + k0 - fi, start[j] + k0 - fj, j - k0);
-            let s = dot(&l[ri..ri + len], &l[rj..rj + len]);
-            let idx = start[i] + j - fi;
-            let v = l[idx] - s;
-            if j < i {
-                l[idx] = v / l[start[j + 1] - 1];
-            } else if v > 0.0 {
-                l[idx] = v.sqrt();
-            } else {
-                return Err(TorsionError::SolveFailed(format!("matrix not positive definite at row {i}")));
-            }
-        }
-    }
-    Ok(())
-}
-
-/// Solves L Lᵀ u = f with the factor from `skyline_cholesky`.
-pub(super) fn skyline_solve(l: &[f64], start: &[usize], first: &[usize], f: &[f64]) -> Vec<f64> {
-    let m = first.len();
-    let mut u = f.to_vec();
-    for i in 0..m {
-        let row = &l[start[i]..start[i + 1]];
-        let s = dot(&row[..row.len() - 1], &u[first[i]..i]);
-        u[i] = (u[i] - s) / row[row.len() - 1];
-    }
-    for i in (0..m).rev() {
-        let row = &l[start[i]..start[i + 1]];
-        u[i] /= row[row.len() - 1];
-        let ui = u[i];
-        for (uk, lk) in u[first[i]..i].iter_mut().zip(row) {
-            *uk -= lk * ui;
-        }
-    }
-    u
-}
-
-/// Dot product with four partial sums, so the compiler can vectorise the factorisation's inner loop.
-fn dot(a: &[f64], b: &[f64]) -> f64 {
-    let mut s = [0.0; 4];
-    let (ca, cb) = (a.chunks_exact(4), b.chunks_exact(4));
-    let tail: f64 = ca.remainder().iter().zip(cb.remainder()).map(|(x, y)| x * y).sum();
-    for (x, y) in ca.zip(cb) {
-        for k in 0..4 {
-            s[k] += x[k] * y[k];
-        }
-    }
-    (s[0] + s[1]) + (s[2] + s[3]) + tail
-}
-
-/// Linear-triangle shape function gradients: ∂N_i/∂x = b_i / 2A, ∂N_i/∂z = c_i / 2A, with the
-/// signed doubled area 2A (positive counter-clockwise).
-pub(super) fn shape_gradients(p: [[f64; 2]; 3]) -> ([f64; 3], [f64; 3], f64) {
-    let b = [p[1][1] - p[2][1], p[2][1] - p[0][1], p[0][1] - p[1][1]];
-    let c = [p[2][0] - p[1][0], p[0][0] - p[2][0], p[1][0] - p[0][0]];
-    (b, c, b[0] * c[1] - b[1] * c[0])
 }
 
 fn orient(a: [f64; 2], b: [f64; 2], c: [f64; 2]) -> f64 {

@@ -93,32 +93,11 @@ fn field_err(field: impl Into<String>, reason: impl Into<String>) -> LoftError {
     LoftError::Field { field: field.into(), reason: reason.into() }
 }
 
-/// Where the ray from `c` along `d` leaves the polygon: the farthest crossing's distance.
-fn ray_exit(p: &Polygon, c: [f64; 2], d: [f64; 2]) -> Option<f64> {
-    let n = p.len();
-    let mut best: Option<f64> = None;
-    for i in 0..n {
-        let (a, b) = (p.0[i], p.0[(i + 1) % n]);
-        let (ax, az) = (a[0] - c[0], a[1] - c[1]);
-        let e = [b[0] - a[0], b[1] - a[1]];
-        let den = d[0] * e[1] - d[1] * e[0];
-        if den.abs() < 1e-300 {
-            continue;
-        }
-        let s = (ax * e[1] - az * e[0]) / den;
-        let u = (ax * d[1] - az * d[0]) / den;
-        if (-1e-12..=1.0 + 1e-12).contains(&u) && s > 0.0 && best.is_none_or(|b| s > b) {
-            best = Some(s);
-        }
-    }
-    best
-}
-
 /// `n` points equally spaced in arc length around a counter-clockwise polygon, starting where
 /// the +x ray from `c` leaves it.
 fn resample(poly: &Polygon, c: [f64; 2], n: usize) -> Option<Vec<[f64; 2]>> {
     let p = poly.counter_clockwise();
-    let s0 = ray_exit(&p, c, [1.0, 0.0])?;
+    let s0 = p.ray_exit(c, [1.0, 0.0])?;
     let start = [c[0] + s0, c[1]];
     let m = p.len();
     // the edge holding the start point
@@ -172,7 +151,8 @@ fn station_rings(subject: &Subject, i: usize, o: &LoftOptions) -> Result<Station
     let ray = |poly: &Polygon, q: [f64; 2], name: &str| -> Result<f64, LoftError> {
         let d = [q[0] - centre[0], q[1] - centre[1]];
         let len = (d[0] * d[0] + d[1] * d[1]).sqrt();
-        let s = ray_exit(poly, centre, [d[0] / len, d[1] / len])
+        let s = poly
+            .ray_exit(centre, [d[0] / len, d[1] / len])
             .ok_or_else(|| field_err(format!("{f}.contours.{name}"), "the contour is not star-shaped about the section centroid"))?;
         Ok(s / len)
     };

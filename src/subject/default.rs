@@ -125,24 +125,7 @@ fn contours_at(d: &Dimensions, s: f64) -> Contours {
 /// leaves the polygon.
 fn surface_point(p: &Polygon, t: f64) -> [f64; 2] {
     let d = [t.cos(), t.sin()];
-    let n = p.len();
-    let mut best = [0.0, 0.0];
-    let mut best_s = 0.0;
-    for i in 0..n {
-        let (a, b) = (p.0[i], p.0[(i + 1) % n]);
-        let e = [b[0] - a[0], b[1] - a[1]];
-        let den = d[0] * e[1] - d[1] * e[0];
-        if den.abs() < 1e-300 {
-            continue;
-        }
-        let s = (a[0] * e[1] - a[1] * e[0]) / den;
-        let u = (a[0] * d[1] - a[1] * d[0]) / den;
-        if (0.0..=1.0).contains(&u) && s > best_s {
-            best_s = s;
-            best = [s * d[0], s * d[1]];
-        }
-    }
-    best
+    p.ray_exit([0.0, 0.0], d).map_or([0.0, 0.0], |s| [s * d[0], s * d[1]])
 }
 
 /// The default subject.

@@ -303,7 +303,7 @@ impl Subject {
         let outer = st.contours.as_ref().map(|c| &c.periosteal).or(st.properties.as_ref().and_then(|p| p.periosteal.as_ref()));
         match outer {
             Some(poly) if on_surface => {
-                let d = distance_to_boundary(poly, point);
+                let d = poly.distance_to_boundary(point);
                 if d > 1.0e-3 {
                     return Err(field_err(
                         format!("{f}.point"),
@@ -406,9 +406,4 @@ pub fn describe_json_error(e: &serde_path_to_error::Error<serde_json::Error>) ->
     } else {
         format!("{path}: {}", e.inner())
     }
-}
-
-/// Distance from a point to the nearest edge of a polygon.
-pub fn distance_to_boundary(poly: &Polygon, p: [f64; 2]) -> f64 {
-    poly.nearest_edge(p).1
 }

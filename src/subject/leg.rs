@@ -161,29 +161,6 @@ pub(crate) fn bracket(ys: &[f64], y: f64) -> (usize, f64) {
     (n - 2, 1.0)
 }
 
-/// Where the ray from `origin` along angle `t` (from +x toward +z) leaves `poly` (the farthest
-/// crossing; contours here are star-shaped about the origins used).
-pub(crate) fn ray_exit(poly: &Polygon, origin: [f64; 2], t: f64) -> Option<[f64; 2]> {
-    let d = [t.cos(), t.sin()];
-    let n = poly.len();
-    let mut best: Option<f64> = None;
-    for i in 0..n {
-        let (a, b) = (poly.0[i], poly.0[(i + 1) % n]);
-        let (a, b) = ([a[0] - origin[0], a[1] - origin[1]], [b[0] - origin[0], b[1] - origin[1]]);
-        let e = [b[0] - a[0], b[1] - a[1]];
-        let den = d[0] * e[1] - d[1] * e[0];
-        if den.abs() < 1e-300 {
-            continue;
-        }
-        let s = (a[0] * e[1] - a[1] * e[0]) / den;
-        let u = (a[0] * d[1] - a[1] * d[0]) / den;
-        if (-1e-12..=1.0 + 1e-12).contains(&u) && s > 0.0 && best.is_none_or(|b| s > b) {
-            best = Some(s);
-        }
-    }
-    best.map(|s| [origin[0] + s * d[0], origin[1] + s * d[1]])
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -193,12 +170,5 @@ mod tests {
         let l = default_leg(0.36);
         l.validate(0.0, 0.36).unwrap();
         assert!(l.validate(0.0, 0.40).is_err());
-    }
-
-    #[test]
-    fn ray_exit_on_a_circle() {
-        let c = ellipse(0.01, 0.01, [0.0, 0.0], 400);
-        let p = ray_exit(&c, [0.0, 0.0], 0.3).unwrap();
-        assert!(((p[0] * p[0] + p[1] * p[1]).sqrt() - 0.01).abs() < 1e-6);
     }
 }

@@ -2,12 +2,12 @@ mod default;
 pub use default::{default_subject, default_subject_with, station_heights, Dimensions, Profile, LENGTH};
 mod file;
 pub use file::{
-    describe_json_error, distance_to_boundary, Accelerometer, Contours, Gauge, GaugeKind, Joints, MaterialSection, PrecomputedSection,
-    Side, Station, Subject, SubjectError, FORMAT, VERSION,
+    describe_json_error, Accelerometer, Contours, Gauge, GaugeKind, Joints, MaterialSection, PrecomputedSection, Side, Station, Subject,
+    SubjectError, FORMAT, VERSION,
 };
 mod leg;
 
-pub(crate) use leg::{bracket, ray_exit};
+pub(crate) use leg::bracket;
 pub use leg::{default_leg, FibulaSection, LegGeometry, LegStation};
 mod ports;
 pub use ports::{joint_ports, Port};
