@@ -10,9 +10,10 @@
 //! `K_e = Y_d · k_dev + Y_h · k_hyd`, which lets the viscoelastic law scale the
 //! deviatoric and hydrostatic parts independently without re-integrating.
 //!
-//! DOF order is `x0 y0 z0 x1 y1 z1 … x3 y3 z3`. Strains are in Voigt order
-//! `(xx, yy, zz, yz, zx, xy)` with *engineering* shear strains (γ = 2ε), so the
-//! strain energy density is `½ εᵀ D ε` with
+//! The geometry (shape-function gradients, B, consistent mass, the refusal of bad tets) is the
+//! solid element's ([`crate::solid::gradients`]): DOF order `x0 y0 z0 … x3 y3 z3`, Voigt order
+//! `(xx, yy, zz, yz, zx, xy)` with *engineering* shear strains (γ = 2ε), so the strain energy
+//! density is `½ εᵀ D ε` with
 //!
 //! ```text
 //! D_dev = [ 2/3 −1/3 −1/3 ]            D_hyd = (1/3)·ones(3×3) ⊕ 0
@@ -22,12 +23,11 @@
 //!
 //! (shear: σ_yz = Y_d ε_yz = Y_d γ_yz / 2, hence the ½).
 
-use nalgebra::{Matrix3, SMatrix, Vector3};
+use nalgebra::SMatrix;
 
-/// 12×12 element array (4 nodes × 3 DOF).
-pub type Mat12 = SMatrix<f64, 12, 12>;
+use crate::solid::{b_matrix, gradients, mass, Mat12, TetError};
+
 type Mat6 = SMatrix<f64, 6, 6>;
-type Mat6x12 = SMatrix<f64, 6, 12>;
 
 /// Geometric arrays of one tetrahedron, all at unit modulus / unit density.
 #[derive(Debug, Clone, PartialEq)]
@@ -42,85 +42,15 @@ pub struct TetArrays {
     pub volume: f64,
 }
 
-/// Why a tetrahedron was refused.
-#[derive(Debug, thiserror::Error, PartialEq)]
-pub enum TetError {
-    /// |signed volume| is negligible against the cube of the longest edge.
-    #[error("degenerate tetrahedron (signed volume {0:e})")]
-    Degenerate(f64),
-    /// Negative orientation; carries the signed volume.
-    #[error("inverted tetrahedron (signed volume {0:e})")]
-    Inverted(f64),
-    /// A vertex coordinate is NaN or infinite.
-    #[error("non-finite vertex coordinate")]
-    NotFinite,
-}
-
-/// Relative threshold on `6V / L³` below which a tet counts as flat: well above
-/// round-off (~1e-16) yet far below any usable mesh element.
-const DEGENERATE_RTOL: f64 = 1e-12;
-
 /// Arrays of one tetrahedron with vertices `p[0..4]`, positively oriented:
 /// `(p1−p0)·((p2−p0)×(p3−p0)) > 0`.
 pub fn tetrahedron(p: [[f64; 3]; 4]) -> Result<TetArrays, TetError> {
-    if p.iter().flatten().any(|c| !c.is_finite()) {
-        return Err(TetError::NotFinite);
-    }
-    let v: [Vector3<f64>; 4] = p.map(Vector3::from);
-    // x = p0 + J ξ with ξ = (N1, N2, N3): columns of J are the edges from p0.
-    let j = Matrix3::from_columns(&[v[1] - v[0], v[2] - v[0], v[3] - v[0]]);
-    let det = j.determinant();
-    let volume = det / 6.0;
-    let mut l_max: f64 = 0.0;
-    for a in 0..4 {
-        for b in a + 1..4 {
-            l_max = l_max.max((v[a] - v[b]).norm());
-        }
-    }
-    if det.abs() <= DEGENERATE_RTOL * l_max.powi(3) {
-        return Err(TetError::Degenerate(volume));
-    }
-    if det < 0.0 {
-        return Err(TetError::Inverted(volume));
-    }
-    // ξ = J⁻¹ (x − p0), so ∇N_i (i = 1..3) are the rows of J⁻¹ and ∇N_0 = −Σ.
-    let jinv = j.try_inverse().ok_or(TetError::Degenerate(volume))?;
-    let g = |i: usize| jinv.row(i).transpose();
-    let grad = [-(g(0) + g(1) + g(2)), g(0), g(1), g(2)];
-
-    let b = strain_displacement(&grad);
+    let (grad, volume) = gradients(&p)?;
+    let b = b_matrix(&grad);
     let (d_dev, d_hyd) = unit_moduli();
     let k_dev = (b.transpose() * d_dev * b) * volume;
     let k_hyd = (b.transpose() * d_hyd * b) * volume;
-
-    let mut mass = Mat12::zeros();
-    for a in 0..4 {
-        for c in 0..4 {
-            let m = volume / 20.0 * if a == c { 2.0 } else { 1.0 };
-            for d in 0..3 {
-                mass[(3 * a + d, 3 * c + d)] = m;
-            }
-        }
-    }
-    Ok(TetArrays { k_dev, k_hyd, mass, volume })
-}
-
-/// Constant B (6×12), Voigt `(xx, yy, zz, yz, zx, xy)`, engineering shear.
-fn strain_displacement(grad: &[Vector3<f64>; 4]) -> Mat6x12 {
-    let mut b = Mat6x12::zeros();
-    for (a, g) in grad.iter().enumerate() {
-        let (x, y, z) = (3 * a, 3 * a + 1, 3 * a + 2);
-        b[(0, x)] = g.x;
-        b[(1, y)] = g.y;
-        b[(2, z)] = g.z;
-        b[(3, y)] = g.z; // γ_yz = ∂u_y/∂z + ∂u_z/∂y
-        b[(3, z)] = g.y;
-        b[(4, x)] = g.z; // γ_zx = ∂u_z/∂x + ∂u_x/∂z
-        b[(4, z)] = g.x;
-        b[(5, x)] = g.y; // γ_xy = ∂u_x/∂y + ∂u_y/∂x
-        b[(5, y)] = g.x;
-    }
-    b
+    Ok(TetArrays { k_dev, k_hyd, mass: mass(volume, 1.0), volume })
 }
 
 /// `(D_dev, D_hyd)` at `Y_d = Y_h = 1` in engineering-shear Voigt form.
@@ -165,7 +95,7 @@ pub fn hex_to_tets(parity: bool) -> [[usize; 4]; 5] {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use nalgebra::SVector;
+    use nalgebra::{Matrix3, SVector, Vector3};
 
     type Vec12 = SVector<f64, 12>;
 
@@ -284,7 +214,7 @@ mod tests {
             let n = (b - a).cross(&(c - a));
             grad[i] = n / (v[i] - a).dot(&n);
         }
-        let b = strain_displacement(&grad);
+        let b = b_matrix(&grad);
         let mut d = Mat6::zeros();
         for r in 0..3 {
             for c in 0..3 {

@@ -1,10 +1,12 @@
+mod bending_beam;
+pub use bending_beam::{bending_element, curvatures};
 mod flesh_tetrahedron;
-pub use flesh_tetrahedron::{hex_to_tets, tetrahedron, Mat12, TetArrays, TetError};
+pub use flesh_tetrahedron::{hex_to_tets, tetrahedron, TetArrays};
 mod mesh;
 pub use mesh::{Bone, BoneSection, Hex, LegMesh, MeshDensity, MeshError, NodeKind, Tissue};
 mod model;
-pub use model::{bending_element, coefficients, supports_of, LegArrays, LegError, LegModel, Parts, ARRAY_NAMES};
-pub(crate) use model::{finish, mounted};
+pub(crate) use model::mounted;
+pub use model::{coefficients, supports_of, LegArrays, LegError, LegModel, Parts, ARRAY_NAMES};
 mod reduction;
 pub use reduction::{ReducedLeg, ReductionSettings};
 mod resource;

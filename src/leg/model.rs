@@ -5,9 +5,8 @@
 //! ```
 //!
 //! with s = jω (seed eq. 1, 4, 5): the geometric arrays are formed once at unit moduli, so a
-//! run is a set of eight scalar coefficients per frequency. Bones are the seed's 8-DOF beams
-//! (bending in two planes; Hermite cubics, second moments and area linear along each element,
-//! Appendix I), node DOFs `[u_x, u_x', u_z, u_z']`. Flesh tie-in points follow their bone
+//! run is a set of eight scalar coefficients per frequency. Bones are the seed's 8-DOF bending
+//! beams ([`bending_element`]), node DOFs `[u_x, u_x', u_z, u_z']`. Flesh tie-in points follow their bone
 //! section rigidly: `u = (u_x, −a_x u_x' − a_z u_z', u_z)` for an arm `(a_x, a_z)` (plane
 //! sections stay plane and normal); the hexahedra are split into five constant-strain
 //! tetrahedra with deviatoric and hydrostatic arrays per tissue.
@@ -18,10 +17,10 @@
 
 use nalgebra::{Complex, DVector};
 
-use crate::leg::{Bone, LegMesh, NodeKind, Tissue};
+use crate::leg::{bending_element, curvatures, Bone, LegMesh, NodeKind, Tissue};
 use crate::linalg::{combine, factor, residual, SymBand};
-use crate::viscoelastic::{peaks, Frf, SensorMount};
 use crate::viscoelastic::{ElasticSupports, EndConditions, LegRun};
+use crate::viscoelastic::{Frf, SensorMount};
 
 type C = Complex<f64>;
 
@@ -82,41 +81,6 @@ fn dev_hyd(law: Option<crate::viscoelastic::ThreeParameterSolid>, s: C) -> (C, C
         Some(l) => (l.deviatoric(s), C::new(l.hydrostatic(), 0.0)),
         None => (C::new(0.0, 0.0), C::new(0.0, 0.0)),
     }
-}
-
-/// 8-DOF bending element (seed Appendix I) at unit E: stiffness and mass, DOFs
-/// `[u_x0, u_x0', u_z0, u_z0', u_x1, u_x1', u_z1, u_z1']`, I and ρA linear along the element.
-pub fn bending_element(l: f64, i0: [f64; 3], i1: [f64; 3], mu0: f64, mu1: f64) -> ([[f64; 8]; 8], [[f64; 8]; 8]) {
-    // Gauss-Legendre, 4 points: exact for the mass (degree 7) and the stiffness (degree 3)
-    let g = [(-0.861_136_311_594_052_6, 0.347_854_845_137_453_9), (-0.339_981_043_584_856_3, 0.652_145_154_862_546_1)];
-    let pts: Vec<(f64, f64)> = g.iter().flat_map(|&(x, w)| [((1.0 + x) / 2.0, w / 2.0), ((1.0 - x) / 2.0, w / 2.0)]).collect();
-    let (xi, zi) = ([0usize, 1, 4, 5], [2usize, 3, 6, 7]);
-    let mut k = [[0.0; 8]; 8];
-    let mut m = [[0.0; 8]; 8];
-    for (e, w) in pts {
-        let n = [
-            1.0 - 3.0 * e * e + 2.0 * e.powi(3),
-            l * (e - 2.0 * e * e + e.powi(3)),
-            3.0 * e * e - 2.0 * e.powi(3),
-            l * (e.powi(3) - e * e),
-        ];
-        let d2 = [(-6.0 + 12.0 * e) / (l * l), (-4.0 + 6.0 * e) / l, (6.0 - 12.0 * e) / (l * l), (-2.0 + 6.0 * e) / l];
-        let ii: Vec<f64> = (0..3).map(|c| i0[c] + e * (i1[c] - i0[c])).collect();
-        let mu = mu0 + e * (mu1 - mu0);
-        for a in 0..4 {
-            for b in 0..4 {
-                let kk = w * l * d2[a] * d2[b];
-                k[xi[a]][xi[b]] += kk * ii[0];
-                k[zi[a]][zi[b]] += kk * ii[1];
-                k[xi[a]][zi[b]] += kk * ii[2];
-                k[zi[a]][xi[b]] += kk * ii[2];
-                let mm = w * l * mu * n[a] * n[b];
-                m[xi[a]][xi[b]] += mm;
-                m[zi[a]][zi[b]] += mm;
-            }
-        }
-    }
-    (k, m)
 }
 
 /// Adds both bones' bending stiffness (at E = 1) and mass of elements `elements` (element j
@@ -232,7 +196,7 @@ impl LegModel {
                                     if da < db {
                                         continue;
                                     }
-                                    let blk = |arr: &crate::leg::Mat12| {
+                                    let blk = |arr: &crate::solid::Mat12| {
                                         let mut s = 0.0;
                                         for r in 0..3 {
                                             for c in 0..3 {
@@ -351,7 +315,7 @@ impl LegModel {
         let share = 1.0 / elems.len() as f64;
         for (e, xi) in elems {
             let l = self.mesh.y[e + 1] - self.mesh.y[e];
-            let d2 = [(-6.0 + 12.0 * xi) / (l * l), (-4.0 + 6.0 * xi) / l, (6.0 - 12.0 * xi) / (l * l), (-2.0 + 6.0 * xi) / l];
+            let d2 = curvatures(l, xi);
             let (n0, n1) = (e * self.per_station, (e + 1) * self.per_station);
             for (plane, a) in [(0usize, arm[0]), (2, arm[1])] {
                 let dofs = [n0 + plane, n0 + plane + 1, n1 + plane, n1 + plane + 1];
@@ -421,7 +385,7 @@ impl LegModel {
             };
             out.push(-(w * w) * y);
         }
-        Ok(finish(f_hz, out))
+        Ok(Frf::from_complex(f_hz, out))
     }
 
     /// Total mass [kg] (rigid translation along x through the mass array).
@@ -462,11 +426,6 @@ pub(crate) fn mounted(m: &SensorMount, w: f64, cu: C, cv: C) -> C {
     let g = -(w * w) * m.mass * k / (k - w * w * m.mass);
     let u = cu - cv * g * cu / (1.0 + g * cv);
     t * u
-}
-
-pub(crate) fn finish(f_hz: &[f64], c: Vec<C>) -> Frf {
-    let a: Vec<f64> = c.iter().map(|z| z.norm()).collect();
-    Frf { peaks: peaks(f_hz, &a), f_hz: f_hz.to_vec(), accelerance: a, complex: c }
 }
 
 /// Elastic supports of a run, if any.

@@ -18,7 +18,7 @@
 
 use nalgebra::{Complex, DMatrix, DVector};
 
-use crate::leg::{coefficients, finish, mounted, LegError, LegModel};
+use crate::leg::{coefficients, mounted, LegError, LegModel};
 use crate::linalg::{combine, factor, residual, SymBand};
 use crate::viscoelastic::LegRun;
 use crate::viscoelastic::{Frf, SensorMount};
@@ -157,6 +157,6 @@ impl ReducedLeg {
             };
             out.push(-(w * w) * y);
         }
-        Ok(finish(f_hz, out))
+        Ok(Frf::from_complex(f_hz, out))
     }
 }

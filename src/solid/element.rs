@@ -6,10 +6,27 @@
 
 use nalgebra::{Matrix3, Matrix6, SMatrix, Vector3};
 
-use crate::leg::TetError;
-
+/// 12×12 element array (4 nodes × 3 DOF).
 pub type Mat12 = SMatrix<f64, 12, 12>;
 pub type Mat6x12 = SMatrix<f64, 6, 12>;
+
+/// Why a tetrahedron was refused.
+#[derive(Debug, thiserror::Error, PartialEq)]
+pub enum TetError {
+    /// |signed volume| is negligible against the cube of the longest edge.
+    #[error("degenerate tetrahedron (signed volume {0:e})")]
+    Degenerate(f64),
+    /// Negative orientation; carries the signed volume.
+    #[error("inverted tetrahedron (signed volume {0:e})")]
+    Inverted(f64),
+    /// A vertex coordinate is NaN or infinite.
+    #[error("non-finite vertex coordinate")]
+    NotFinite,
+}
+
+/// Relative threshold on `6V / L³` below which a tet counts as flat: well above
+/// round-off (~1e-16) yet far below any usable mesh element.
+const DEGENERATE_RTOL: f64 = 1e-12;
 
 /// Signed volume ×6: `(p1−p0)·((p2−p0)×(p3−p0))`.
 pub fn vol6(p: &[[f64; 3]; 4]) -> f64 {
@@ -17,27 +34,35 @@ pub fn vol6(p: &[[f64; 3]; 4]) -> f64 {
     (v[1] - v[0]).dot(&(v[2] - v[0]).cross(&(v[3] - v[0])))
 }
 
-/// Shape-function gradients (rows) and volume of a positively oriented tet.
+/// Shape-function gradients (rows) and volume of a positively oriented tet:
+/// `(p1−p0)·((p2−p0)×(p3−p0)) > 0`.
 pub fn gradients(p: &[[f64; 3]; 4]) -> Result<([Vector3<f64>; 4], f64), TetError> {
     if p.iter().flatten().any(|c| !c.is_finite()) {
         return Err(TetError::NotFinite);
     }
     let v = p.map(Vector3::from);
+    // x = p0 + J ξ with ξ = (N1, N2, N3): columns of J are the edges from p0.
     let j = Matrix3::from_columns(&[v[1] - v[0], v[2] - v[0], v[3] - v[0]]);
     let det = j.determinant();
-    let l = (1..4).map(|i| (v[i] - v[0]).norm()).fold(0.0, f64::max).max((v[2] - v[1]).norm()).max((v[3] - v[1]).norm());
-    if det.abs() <= 1e-12 * l.powi(3) {
-        return Err(TetError::Degenerate(det / 6.0));
+    let volume = det / 6.0;
+    let mut l_max: f64 = 0.0;
+    for a in 0..4 {
+        for b in a + 1..4 {
+            l_max = l_max.max((v[a] - v[b]).norm());
+        }
+    }
+    if det.abs() <= DEGENERATE_RTOL * l_max.powi(3) {
+        return Err(TetError::Degenerate(volume));
     }
     if det < 0.0 {
-        return Err(TetError::Inverted(det / 6.0));
+        return Err(TetError::Inverted(volume));
     }
-    // ξ = J⁻¹ (x − p0): the rows of J⁻¹ are ∇N1..∇N3.
-    let ji = j.try_inverse().expect("non-degenerate");
+    // ξ = J⁻¹ (x − p0), so ∇N_i (i = 1..3) are the rows of J⁻¹ and ∇N_0 = −Σ.
+    let ji = j.try_inverse().ok_or(TetError::Degenerate(volume))?;
     let g1 = ji.row(0).transpose();
     let g2 = ji.row(1).transpose();
     let g3 = ji.row(2).transpose();
-    Ok(([-(g1 + g2 + g3), g1, g2, g3], det / 6.0))
+    Ok(([-(g1 + g2 + g3), g1, g2, g3], volume))
 }
 
 /// Strain-displacement matrix `ε = B u_e`.

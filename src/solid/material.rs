@@ -6,8 +6,8 @@
 //! axial strain under axial stress). The transverse Poisson ratio follows from isotropy in the
 //! transverse plane, `ν_TT = E_T / (2 G_TT) − 1`.
 //!
-//! Voigt order `(xx, yy, zz, yz, zx, xy)` with engineering shear strains, as in
-//! [`crate::leg`]. In the local frame the long axis is the third axis.
+//! Voigt order `(xx, yy, zz, yz, zx, xy)` with engineering shear strains, as in the element
+//! ([`crate::solid::b_matrix`]). In the local frame the long axis is the third axis.
 //!
 //! # Seed 002's constants (decided once, here)
 //! Seed 002 prints "E = 17 GPa and G = 10 GPa in the longitudinal direction, 5 and 3.5 GPa

@@ -1,5 +1,5 @@
 mod element;
-pub use element::{b_matrix, barycentric, gradients, mass, stiffness, strain_tensor, vol6, Mat12, Mat6x12};
+pub use element::{b_matrix, barycentric, gradients, mass, stiffness, strain_tensor, vol6, Mat12, Mat6x12, TetError};
 mod loft;
 pub use loft::{loft, prism_to_tets, write_gmsh22, LoftError, LoftOptions, LoftedMesh, MarrowSlab, ANKLE, CANCELLOUS, CORTICAL, KNEE};
 mod material;

@@ -1,6 +1,8 @@
 mod frf;
-pub use frf::{peaks, seed_bone_law, sweep, tibia_only, DrivePoint, Frf, FrfError, Peak, PinnedTibia, SensorMount, Supports, TimeDomain};
+pub use frf::{peaks, sweep, Frf, Peak, SensorMount};
+mod pinned_tibia;
+pub use pinned_tibia::{DrivePoint, FrfError, PinnedTibia, Supports, TimeDomain};
 mod seed_runs;
-pub use seed_runs::{seed_run, ElasticSupports, EndConditions, LegRun, ELASTIC_SUPPORTS};
+pub use seed_runs::{seed_bone_law, seed_run, tibia_only, ElasticSupports, EndConditions, LegRun, ELASTIC_SUPPORTS};
 mod three_parameter_solid;
 pub use three_parameter_solid::{StandardLinearSolid, ThreeParameterSolid};

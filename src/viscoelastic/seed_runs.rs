@@ -1,6 +1,6 @@
 //! Seed 001's eight parameter runs (tables 1-4), read from the bundled transcription
-//! `examples/data/johnson_leg_runs.json`. This is the one place where the ambiguous tables
-//! are interpreted.
+//! `examples/data/johnson_leg_runs.json`. This is the one place where the tables are read and
+//! where the ambiguous ones are interpreted.
 //!
 //! **Units of tables 2 and 3** (flesh, ligament). The columns are headed `B1 (GPa) x 10^4`,
 //! `B2 (GPa) x 10^7`, `B4 (GPa) x 10^7`. We read them as "the printed number is the value
@@ -74,7 +74,24 @@ pub struct LegRun {
     pub ends: EndConditions,
 }
 
-const JOHNSON_RUNS: &str = include_str!("../../examples/data/johnson_leg_runs.json");
+/// The bundled transcription of seed 001's tables (`examples/data/johnson_leg_runs.json`).
+const SEED_001_TABLES: &str = include_str!("../../examples/data/johnson_leg_runs.json");
+
+/// Bone law of seed 001 run `n` (table 1; B1, B2, B4 printed in GPa).
+pub fn seed_bone_law(run: usize) -> Result<ThreeParameterSolid, String> {
+    let v: serde_json::Value = serde_json::from_str(SEED_001_TABLES).map_err(|e| e.to_string())?;
+    let row = v["bone_table1"]
+        .as_array()
+        .and_then(|t| t.iter().find(|r| r["run"] == run))
+        .ok_or_else(|| format!("seed 001 has runs 1-8, not {run}"))?;
+    let g = |k: &str| row[k].as_f64().ok_or_else(|| format!("bone_table1 run {run}: `{k}` missing"));
+    Ok(ThreeParameterSolid { b1: g("B1_GPa")? * 1e9, b2: g("B2_GPa")? * 1e9, b3: g("B3_per_s")?, b4: g("B4_GPa")? * 1e9 })
+}
+
+/// Runs 1-3 are the tibia alone on pinned ends; 4-8 add flesh, fibula and ligament.
+pub fn tibia_only(run: usize) -> bool {
+    (1..=3).contains(&run)
+}
 
 /// "3.65" or "3.65 x 10^3" as a number.
 fn printed(v: &serde_json::Value) -> Result<f64, String> {
@@ -100,8 +117,8 @@ pub fn seed_run(run: usize) -> Result<LegRun, String> {
     if !(1..=8).contains(&run) {
         return Err(format!("seed 001 has runs 1-8, not {run}"));
     }
-    let v: serde_json::Value = serde_json::from_str(JOHNSON_RUNS).map_err(|e| e.to_string())?;
-    let bone = crate::viscoelastic::seed_bone_law(run)?;
+    let v: serde_json::Value = serde_json::from_str(SEED_001_TABLES).map_err(|e| e.to_string())?;
+    let bone = seed_bone_law(run)?;
     let t2 = &v["flesh_table2_as_printed"];
     let t3 = &v["ligament_table3_as_printed"];
     let (flesh, ligament) = match run {
