@@ -12,7 +12,7 @@ fn reductions_reproduce_the_seeds_findings() {
     let m = BeamModel::build(&s, ModelOptions::default()).unwrap();
     let data = FrequencyData::from_json(include_str!("../examples/data/thomsen1990_measured.json")).unwrap();
     let cal = calibrate(&m, &s.materials, &data, &CalibrationOptions::default()).unwrap();
-    let rows = reductions::run(&m.sections, [0.23, 0.23], m.options, &cal.values).unwrap();
+    let rows = reductions::run_variants(&m.sections, [0.23, 0.23], m.options, &cal.values).unwrap();
     let range = |v: &str| rows.iter().find(|r| r.variant == v).unwrap().abs_change_range_pct;
     // (a) cancellous stiffness is negligible for flexure: seed <= 0.6 %, we allow 1 %
     assert!(range("a")[1] < 1.0, "(a) {:?}", range("a"));

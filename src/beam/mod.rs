@@ -9,4 +9,4 @@ pub use strain_recovery::{gauge_rows, gauge_sites, modal_rows, sensor_rows, Gaug
 mod timoshenko_element;
 pub use timoshenko_element::{local_mass, local_stiffness, plane_bending, plane_strain_rows, Inertias, Mat12, Rigidities, StiffnessParts};
 mod variants;
-pub use variants::{run, FrequencyChange, ReductionError, VariantResult, FLEXURAL_LABELS};
+pub use variants::{run_variants, FrequencyChange, VariantError, VariantResult, FLEXURAL_LABELS};

@@ -168,3 +168,21 @@ pub fn classify(
         .collect();
     Ok(ModalAnalysis { rigid_eigenvalues: eigenvalues[..6].to_vec(), modes })
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn defining_property_on_the_free_free_tibia() {
+        // The real model: six zero eigenvalues and a spectrum spanning 1e6..1e12.
+        let s = crate::subject::default_subject();
+        let model = BeamModel::build(&s, Default::default()).unwrap();
+        let v = s.materials.values();
+        let (k, m) = (model.stiffness(&v), model.mass(&v));
+        let e = generalized_symmetric(&k, &m).unwrap();
+        crate::linalg::check_pairs(&k, &m, &e, 1e-12);
+        // rigid-body eigenvalues at round-off level: |λ| < 1e-12 λmax
+        assert!(e.values[..6].iter().all(|l| l.abs() < 1e-12 * e.values[k.nrows() - 1]));
+    }
+}

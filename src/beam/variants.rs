@@ -30,7 +30,7 @@ pub struct VariantResult {
 }
 
 #[derive(Debug, thiserror::Error)]
-pub enum ReductionError {
+pub enum VariantError {
     #[error(transparent)]
     Model(#[from] ModelError),
     #[error(transparent)]
@@ -40,12 +40,12 @@ pub enum ReductionError {
 }
 
 /// Runs every variant against the full model built from the same analysed sections.
-pub fn run(
+pub fn run_variants(
     sections: &[StationSection],
     g_over_e: [f64; 2],
     base: ModelOptions,
     values: &MaterialValues,
-) -> Result<Vec<VariantResult>, ReductionError> {
+) -> Result<Vec<VariantResult>, VariantError> {
     let full = BeamModel::from_sections(sections.to_vec(), g_over_e, base)?;
     let full_modes = free_free(&full, values)?;
     Variant::ALL
@@ -56,11 +56,11 @@ pub fn run(
             let changes = FLEXURAL_LABELS
                 .iter()
                 .map(|&l| {
-                    let f0 = full_modes.by_label(l).ok_or(ReductionError::MissingMode("full", l.into()))?.f_hz;
-                    let f1 = modes.by_label(l).ok_or(ReductionError::MissingMode(v.letter(), l.into()))?.f_hz;
+                    let f0 = full_modes.by_label(l).ok_or(VariantError::MissingMode("full", l.into()))?.f_hz;
+                    let f1 = modes.by_label(l).ok_or(VariantError::MissingMode(v.letter(), l.into()))?.f_hz;
                     Ok(FrequencyChange { label: l.into(), full_hz: f0, reduced_hz: f1, change_pct: 100.0 * (f1 - f0) / f0 })
                 })
-                .collect::<Result<Vec<_>, ReductionError>>()?;
+                .collect::<Result<Vec<_>, VariantError>>()?;
             let abs: Vec<f64> = changes.iter().map(|c| c.change_pct.abs()).collect();
             let range = [abs.iter().cloned().fold(f64::INFINITY, f64::min), abs.iter().cloned().fold(0.0, f64::max)];
             Ok(VariantResult { variant: v.letter(), description: v.description(), changes, abs_change_range_pct: range })

@@ -29,7 +29,7 @@ impl Reductions {
             None => subject.materials.values(),
         };
         let g = [subject.materials.compact.g_over_e, subject.materials.cancellous.g_over_e];
-        let rows = tibiafmu::beam::run(&model.sections, g, model.options, &values)?;
+        let rows = tibiafmu::beam::run_variants(&model.sections, g, model.options, &values)?;
         if args.json {
             print_json(&json!({"subject": subject.id, "variants": rows}));
         } else {

@@ -137,7 +137,7 @@ pub fn from_resource(text: &str) -> Result<(Box<dyn Slave>, String), String> {
         format: String,
     }
     let head: Head = serde_json::from_str(text).map_err(|e| format!("format: {e}"))?;
-    if head.format == crate::leg::FORMAT {
+    if head.format == crate::leg::LEG_RESOURCE_FORMAT {
         let res = LegResource::from_json(text)?;
         let hash = res.content_hash.clone();
         let s = LegSlave::new(res).map_err(|e| format!("leg model rejected: {e}"))?;

@@ -26,7 +26,7 @@ use crate::estimation::{fit, Fit, Forward, Parameter};
 use crate::leg::mounted;
 use crate::leg::LegTest;
 use crate::leg::MeshDensity;
-use crate::linalg::{combine, factor, residual, SymBand};
+use crate::linalg::SymBand;
 use crate::subject::Subject;
 use crate::viscoelastic::SensorMount;
 use crate::viscoelastic::{EndConditions, LegRun};
@@ -463,8 +463,8 @@ fn sweep(
                 .collect();
             let used: Vec<usize> = (0..ARRAYS).filter(|&g| coef[g].norm() > 0.0).collect();
             let parts: Vec<(C, &SymBand<f64>)> = used.iter().map(|&g| (coef[g], &arrays[g])).collect();
-            let d = combine(&parts);
-            let fac = factor(&d);
+            let d = SymBand::combine(&parts);
+            let fac = d.factor();
             let varied: Vec<usize> = (0..ARRAYS).filter(|&g| dcoef.iter().any(|dc| dc[g].norm() > 0.0)).collect();
             let mut out: Vec<Option<(C, Vec<C>)>> = Vec::with_capacity(channels.len());
             for (ci, ch) in channels.iter().enumerate() {
@@ -474,7 +474,7 @@ fn sweep(
                 }
                 let x = fac.solve(&ch.drive);
                 if ci == 0 || out.iter().all(|o| o.is_none()) {
-                    let res = residual(&d, &x, &ch.drive);
+                    let res = d.residual(&x, &ch.drive);
                     if !(res < 1e-8) {
                         return Err(DiagnosisError::Data(format!("leg model: the solve at {f} Hz lost accuracy (residual {res:e})")));
                     }

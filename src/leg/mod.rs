@@ -10,7 +10,7 @@ pub use model::{coefficients, supports_of, LegArrays, LegError, LegModel, Parts,
 mod reduction;
 pub use reduction::{ReducedLeg, ReductionSettings};
 mod resource;
-pub use resource::{LegParameters, LegResource, FORMAT, VERSION};
+pub use resource::{LegParameters, LegResource, LEG_RESOURCE_FORMAT, LEG_RESOURCE_VERSION};
 mod shaker_test;
 pub use shaker_test::{seed_training, LegTest, SensorSite};
 mod time_domain;

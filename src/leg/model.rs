@@ -18,7 +18,7 @@
 use nalgebra::{Complex, DVector};
 
 use crate::leg::{bending_element, curvatures, Bone, LegMesh, NodeKind, Tissue};
-use crate::linalg::{combine, factor, residual, SymBand};
+use crate::linalg::SymBand;
 use crate::viscoelastic::{ElasticSupports, EndConditions, LegRun};
 use crate::viscoelastic::{Frf, SensorMount};
 
@@ -368,10 +368,10 @@ impl LegModel {
             let w = 2.0 * std::f64::consts::PI * fr;
             let coef = coefficients(run, C::new(0.0, w));
             let parts: Vec<(C, &SymBand<f64>)> = coef.iter().copied().zip(arrays.iter().copied()).collect();
-            let d = combine(&parts);
-            let fac = factor(&d);
+            let d = SymBand::combine(&parts);
+            let fac = d.factor();
             let u = fac.solve(&f);
-            let res = residual(&d, &u, &f);
+            let res = d.residual(&u, &f);
             if !(res < 1e-8) {
                 return Err(LegError::Inaccurate { f_hz: fr, residual: res });
             }

@@ -19,7 +19,7 @@
 use nalgebra::{Complex, DMatrix, DVector};
 
 use crate::leg::{coefficients, mounted, LegError, LegModel};
-use crate::linalg::{combine, factor, residual, SymBand};
+use crate::linalg::SymBand;
 use crate::viscoelastic::LegRun;
 use crate::viscoelastic::{Frf, SensorMount};
 
@@ -63,12 +63,12 @@ impl ReducedLeg {
                 let w = 2.0 * std::f64::consts::PI * fr;
                 let c = coefficients(law, C::new(0.0, w));
                 let parts: Vec<(C, &SymBand<f64>)> = c.iter().copied().zip(arrays.iter().copied()).collect();
-                let d = combine(&parts);
-                let fac = factor(&d);
+                let d = SymBand::combine(&parts);
+                let fac = d.factor();
                 for b in inputs {
                     let f: Vec<C> = b.iter().map(|&v| C::new(v, 0.0)).collect();
                     let u = fac.solve(&f);
-                    let res = residual(&d, &u, &f);
+                    let res = d.residual(&u, &f);
                     solves += 1;
                     if !(res < 1e-8) {
                         return Err(LegError::Inaccurate { f_hz: fr, residual: res });

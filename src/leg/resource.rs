@@ -21,8 +21,8 @@ use crate::subject::Subject;
 use crate::viscoelastic::ThreeParameterSolid;
 use crate::viscoelastic::{seed_run, ElasticSupports, EndConditions, LegRun};
 
-pub const FORMAT: &str = "tibiafmu-leg";
-pub const VERSION: u32 = 1;
+pub const LEG_RESOURCE_FORMAT: &str = "tibiafmu-leg";
+pub const LEG_RESOURCE_VERSION: u32 = 1;
 
 /// The tunable laws and supports of the leg FMU.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
@@ -134,8 +134,8 @@ impl LegResource {
             red.project(&test.sensor(crate::leg::SensorSite::Skin)?).as_slice().to_vec(),
         ];
         let mut res = LegResource {
-            format: FORMAT.into(),
-            version: VERSION,
+            format: LEG_RESOURCE_FORMAT.into(),
+            version: LEG_RESOURCE_VERSION,
             subject_id: subject.id.clone(),
             content_hash: String::new(),
             mesh: [density.stations, density.around, density.layers],
@@ -169,11 +169,11 @@ impl LegResource {
     pub fn from_json(text: &str) -> Result<LegResource, String> {
         let de = &mut serde_json::Deserializer::from_str(text);
         let r: LegResource = serde_path_to_error::deserialize(de).map_err(|e| format!("{}: {}", e.path(), e.inner()))?;
-        if r.format != FORMAT {
-            return Err(format!("format: `{}` is not `{FORMAT}`", r.format));
+        if r.format != LEG_RESOURCE_FORMAT {
+            return Err(format!("format: `{}` is not `{LEG_RESOURCE_FORMAT}`", r.format));
         }
-        if r.version != VERSION {
-            return Err(format!("version: {} is not {VERSION}", r.version));
+        if r.version != LEG_RESOURCE_VERSION {
+            return Err(format!("version: {} is not {LEG_RESOURCE_VERSION}", r.version));
         }
         let n = r.size;
         let check = |field: &str, v: &[Vec<f64>], len: usize| -> Result<(), String> {

@@ -102,53 +102,79 @@ impl SymBand<f64> {
     }
 }
 
-/// `Σ c_g A_g` of real banded arrays with complex coefficients (same n and b).
-pub fn combine(parts: &[(C, &SymBand<f64>)]) -> SymBand<C> {
-    let (n, b) = (parts[0].1.n, parts[0].1.b);
-    let mut out = SymBand { n, b, data: vec![C::new(0.0, 0.0); n * (b + 1)] };
-    for (c, a) in parts {
-        assert!(a.n == n && a.b == b, "arrays of different shapes");
-        for (o, v) in out.data.iter_mut().zip(&a.data) {
-            *o += c * v;
+impl SymBand<C> {
+    /// `Σ c_g A_g` of real banded arrays with complex coefficients (same n and b).
+    pub fn combine(parts: &[(C, &SymBand<f64>)]) -> SymBand<C> {
+        let (n, b) = (parts[0].1.n, parts[0].1.b);
+        let mut out = SymBand { n, b, data: vec![C::new(0.0, 0.0); n * (b + 1)] };
+        for (c, a) in parts {
+            assert!(a.n == n && a.b == b, "arrays of different shapes");
+            for (o, v) in out.data.iter_mut().zip(&a.data) {
+                *o += c * v;
+            }
         }
+        out
     }
-    out
+
+    /// The `L D Lᵀ` factors, without pivoting (see the module comment: callers check residuals).
+    pub fn factor(&self) -> BandFactor {
+        let (n, b) = (self.n, self.b);
+        let w = b + 1;
+        let mut l = self.data.clone();
+        for k in 0..n {
+            let p = l[k * w];
+            let end = (k + b + 1).min(n);
+            for i in k + 1..end {
+                let lik = l[i * w + i - k] / p;
+                if lik == C::new(0.0, 0.0) {
+                    continue;
+                }
+                // row i, columns k+1..=i: a(i, j) -= l_ik a(j, k)
+                for j in k + 1..=i {
+                    let ajk = l[j * w + j - k];
+                    l[i * w + i - j] -= lik * ajk;
+                }
+            }
+            for i in k + 1..end {
+                l[i * w + i - k] /= p;
+            }
+        }
+        BandFactor { n, b, l }
+    }
+
+    /// `|A x − f| / |f|`.
+    pub fn residual(&self, x: &[C], f: &[C]) -> f64 {
+        let (n, b, w) = (self.n, self.b, self.b + 1);
+        let mut r: Vec<C> = f.iter().map(|v| -v).collect();
+        for i in 0..n {
+            for j in i.saturating_sub(b)..=i {
+                let v = self.data[i * w + i - j];
+                r[i] += v * x[j];
+                if i != j {
+                    r[j] += v * x[i];
+                }
+            }
+        }
+        let norm = |v: &[C]| v.iter().map(|z| z.norm_sqr()).sum::<f64>().sqrt();
+        norm(&r) / norm(f).max(f64::MIN_POSITIVE)
+    }
+
+    /// Factors and solves `A x = f`; returns `x` and its relative residual.
+    pub fn solve_checked(&self, f: &[C]) -> (Vec<C>, f64) {
+        let x = self.factor().solve(f);
+        let r = self.residual(&x, f);
+        (x, r)
+    }
 }
 
 /// `L D Lᵀ` factors of a complex-symmetric band matrix (unit `L` below, `D` on the diagonal).
-pub struct Factor {
+pub struct BandFactor {
     n: usize,
     b: usize,
     l: Vec<C>,
 }
 
-/// Factors without pivoting (see the module comment: callers check residuals).
-pub fn factor(a: &SymBand<C>) -> Factor {
-    let (n, b) = (a.n, a.b);
-    let w = b + 1;
-    let mut l = a.data.clone();
-    for k in 0..n {
-        let p = l[k * w];
-        let end = (k + b + 1).min(n);
-        for i in k + 1..end {
-            let lik = l[i * w + i - k] / p;
-            if lik == C::new(0.0, 0.0) {
-                continue;
-            }
-            // row i, columns k+1..=i: a(i, j) -= l_ik a(j, k)
-            for j in k + 1..=i {
-                let ajk = l[j * w + j - k];
-                l[i * w + i - j] -= lik * ajk;
-            }
-        }
-        for i in k + 1..end {
-            l[i * w + i - k] /= p;
-        }
-    }
-    Factor { n, b, l }
-}
-
-impl Factor {
+impl BandFactor {
     pub fn solve(&self, f: &[C]) -> Vec<C> {
         let (n, b, w) = (self.n, self.b, self.b + 1);
         let l = &self.l;
@@ -172,30 +198,6 @@ impl Factor {
         }
         x
     }
-}
-
-/// `|A x − f| / |f|`.
-pub fn residual(a: &SymBand<C>, x: &[C], f: &[C]) -> f64 {
-    let (n, b, w) = (a.n, a.b, a.b + 1);
-    let mut r: Vec<C> = f.iter().map(|v| -v).collect();
-    for i in 0..n {
-        for j in i.saturating_sub(b)..=i {
-            let v = a.data[i * w + i - j];
-            r[i] += v * x[j];
-            if i != j {
-                r[j] += v * x[i];
-            }
-        }
-    }
-    let norm = |v: &[C]| v.iter().map(|z| z.norm_sqr()).sum::<f64>().sqrt();
-    norm(&r) / norm(f).max(f64::MIN_POSITIVE)
-}
-
-/// Factors and solves `A x = f`; returns `x` and its relative residual.
-pub fn solve(a: &SymBand<C>, f: &[C]) -> (Vec<C>, f64) {
-    let x = factor(a).solve(f);
-    let r = residual(a, &x, f);
-    (x, r)
 }
 
 #[cfg(test)]
@@ -230,7 +232,7 @@ mod tests {
             }
         }
         let f: Vec<C> = (0..n).map(|i| C::new(i as f64, 1.0)).collect();
-        let (x, res) = solve(&a, &f);
+        let (x, res) = a.solve_checked(&f);
         assert!(res < 1e-12, "{res}");
         let dense = DMatrix::from_fn(n, n, |i, j| {
             let (i, j) = if i >= j { (i, j) } else { (j, i) };

@@ -6,7 +6,8 @@
 //!
 //! faer 0.24's `self_adjoint_eigen` was tried first and rejected: on the free-free tibia (six
 //! zero eigenvalues) it returned eigenvectors with residuals `|Kφ - λMφ|` of order 1e4 where
-//! nalgebra gives 1e-5; the test below on the real model guards against such a regression.
+//! nalgebra gives 1e-5; `check_pairs` on the real model (the beam's free-free tibia, in
+//! `beam::modes`) guards against such a regression.
 
 use nalgebra::{DMatrix, SymmetricEigen};
 
@@ -56,23 +57,26 @@ pub fn generalized_symmetric(k: &DMatrix<f64>, m: &DMatrix<f64>) -> Result<Eigen
     Ok(Eigen { values, vectors })
 }
 
+/// Asserts the defining property of every pair: `|Kφ − λMφ| ≤ tol · max|λ| · |Mφ|`,
+/// `ΦᵀMΦ = I` to 1e-9, eigenvalues ascending.
+#[cfg(test)]
+pub(crate) fn check_pairs(k: &DMatrix<f64>, m: &DMatrix<f64>, e: &Eigen, tol: f64) {
+    let n = k.nrows();
+    let scale = e.values.iter().fold(0.0f64, |a, v| a.max(v.abs()));
+    for i in 0..n {
+        let phi = e.vectors.column(i);
+        let r = k * phi - (m * phi) * e.values[i];
+        // residual relative to the spectrum's scale: backward stability of symmetric QR
+        assert!(r.norm() <= tol * scale * (m * phi).norm(), "pair {i}: residual {}", r.norm());
+    }
+    let g = e.vectors.transpose() * m * &e.vectors;
+    assert!((g - DMatrix::<f64>::identity(n, n)).norm() < 1e-9);
+    assert!(e.values.windows(2).all(|w| w[0] <= w[1]));
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    fn check_pairs(k: &DMatrix<f64>, m: &DMatrix<f64>, e: &Eigen, tol: f64) {
-        let n = k.nrows();
-        let scale = e.values.iter().fold(0.0f64, |a, v| a.max(v.abs()));
-        for i in 0..n {
-            let phi = e.vectors.column(i);
-            let r = k * phi - (m * phi) * e.values[i];
-            // residual relative to the spectrum's scale: backward stability of symmetric QR
-            assert!(r.norm() <= tol * scale * (m * phi).norm(), "pair {i}: residual {}", r.norm());
-        }
-        let g = e.vectors.transpose() * m * &e.vectors;
-        assert!((g - DMatrix::<f64>::identity(n, n)).norm() < 1e-9);
-        assert!(e.values.windows(2).all(|w| w[0] <= w[1]));
-    }
 
     #[test]
     fn defining_property_on_random_spd_pair() {
@@ -88,18 +92,5 @@ mod tests {
         let m = &b * b.transpose() + DMatrix::<f64>::identity(n, n) * 2.0;
         let e = generalized_symmetric(&k, &m).unwrap();
         check_pairs(&k, &m, &e, 1e-12);
-    }
-
-    #[test]
-    fn defining_property_on_the_free_free_tibia() {
-        // The real model: six zero eigenvalues and a spectrum spanning 1e6..1e12.
-        let s = crate::subject::default_subject();
-        let model = crate::beam::BeamModel::build(&s, Default::default()).unwrap();
-        let v = s.materials.values();
-        let (k, m) = (model.stiffness(&v), model.mass(&v));
-        let e = generalized_symmetric(&k, &m).unwrap();
-        check_pairs(&k, &m, &e, 1e-12);
-        // rigid-body eigenvalues at round-off level: |λ| < 1e-12 λmax
-        assert!(e.values[..6].iter().all(|l| l.abs() < 1e-12 * e.values[k.nrows() - 1]));
     }
 }

@@ -21,10 +21,10 @@
 
 use crate::material::Materials;
 use crate::polygon::Polygon;
-use crate::subject::{Accelerometer, Contours, Gauge, GaugeKind, Joints, Side, Station, Subject, FORMAT, VERSION};
+use crate::subject::{Accelerometer, Contours, Gauge, GaugeKind, Joints, Side, Station, Subject, SUBJECT_FORMAT, SUBJECT_VERSION};
 
 /// Length of the default tibia [m].
-pub const LENGTH: f64 = 0.36;
+pub const DEFAULT_LENGTH: f64 = 0.36;
 /// Vertices per contour.
 const VERTICES: usize = 48;
 
@@ -136,7 +136,8 @@ pub fn default_subject() -> Subject {
 /// A tibia of the default's construction with other dimensions.
 pub fn default_subject_with(d: &Dimensions) -> Subject {
     let ys = station_heights();
-    let stations: Vec<Station> = ys.iter().map(|&y| Station { y, contours: Some(contours_at(d, y / LENGTH)), properties: None }).collect();
+    let stations: Vec<Station> =
+        ys.iter().map(|&y| Station { y, contours: Some(contours_at(d, y / DEFAULT_LENGTH)), properties: None }).collect();
     let side = Side::Right;
     let medial = side.medial_z();
     let station_at = |y: f64| ys.iter().position(|&v| (v - y).abs() < 1e-9).expect("station exists");
@@ -175,8 +176,8 @@ pub fn default_subject_with(d: &Dimensions) -> Subject {
         acc("tibial_tuberosity", station_at(0.324), 0.0, true),
     ];
     Subject {
-        format: FORMAT.into(),
-        version: VERSION,
+        format: SUBJECT_FORMAT.into(),
+        version: SUBJECT_VERSION,
         id: "default-adult-right-tibia".into(),
         side,
         description: "Adult right tibia, 360 mm, from published average dimensions; materials and priors of Thomsen (1990) table 2".into(),
@@ -187,10 +188,10 @@ pub fn default_subject_with(d: &Dimensions) -> Subject {
         ],
         materials: Materials::thomsen1990(),
         stations,
-        joints: Joints { knee: [0.0, LENGTH, 0.0], ankle: [0.0, 0.0, 0.0] },
+        joints: Joints { knee: [0.0, DEFAULT_LENGTH, 0.0], ankle: [0.0, 0.0, 0.0] },
         gauges,
         accelerometers,
-        leg: Some(crate::subject::default_leg(LENGTH)),
+        leg: Some(crate::subject::default_leg(DEFAULT_LENGTH)),
     }
 }
 

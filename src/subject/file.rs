@@ -13,9 +13,9 @@ use crate::material::{Materials, Prior};
 use crate::polygon::Polygon;
 
 /// The `format` tag every subject file carries.
-pub const FORMAT: &str = "tibiafmu-subject";
+pub const SUBJECT_FORMAT: &str = "tibiafmu-subject";
 /// The subject file version this build reads and writes.
-pub const VERSION: u32 = 1;
+pub const SUBJECT_VERSION: u32 = 1;
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -212,11 +212,11 @@ impl Subject {
 
     /// Checks every field; the error names the first one at fault.
     pub fn validate(&self) -> Result<(), SubjectError> {
-        if self.format != FORMAT {
-            return Err(field_err("format", format!("expected \"{FORMAT}\", found \"{}\"", self.format)));
+        if self.format != SUBJECT_FORMAT {
+            return Err(field_err("format", format!("expected \"{SUBJECT_FORMAT}\", found \"{}\"", self.format)));
         }
-        if self.version != VERSION {
-            return Err(field_err("version", format!("this build reads version {VERSION}, found {}", self.version)));
+        if self.version != SUBJECT_VERSION {
+            return Err(field_err("version", format!("this build reads version {SUBJECT_VERSION}, found {}", self.version)));
         }
         if self.id.trim().is_empty() {
             return Err(field_err("id", "must not be empty"));

@@ -1,9 +1,9 @@
 mod default;
-pub use default::{default_subject, default_subject_with, station_heights, Dimensions, Profile, LENGTH};
+pub use default::{default_subject, default_subject_with, station_heights, Dimensions, Profile, DEFAULT_LENGTH};
 mod file;
 pub use file::{
     describe_json_error, Accelerometer, Contours, Gauge, GaugeKind, Joints, MaterialSection, PrecomputedSection, Side, Station, Subject,
-    SubjectError, FORMAT, VERSION,
+    SubjectError, SUBJECT_FORMAT, SUBJECT_VERSION,
 };
 mod leg;
 
