@@ -33,29 +33,15 @@ unsafe impl GlobalAlloc for Counting {
 #[global_allocator]
 static GLOBAL: Counting = Counting;
 
-const N_IN: usize = 12;
-const H: f64 = 1e-3;
+#[path = "../src/runtime/stepper_fixture.rs"]
+mod stepper_fixture;
+use stepper_fixture::{tibia_like_modes, Lcg, INPUTS as N_IN};
 
-/// Deterministic pseudo-random numbers in [-1, 1).
-struct Lcg(u64);
-impl Lcg {
-    fn next(&mut self) -> f64 {
-        self.0 = self.0.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
-        ((self.0 >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0
-    }
-}
+const H: f64 = 1e-3;
 
 /// 6 rigid-body modes + 22 elastic modes, 400–5000 Hz (geometric), ζ = 0.02, 12 inputs.
 fn tibia_like() -> ModalSystem {
-    let mut omega = vec![0.0; 6];
-    let mut zeta = vec![0.0; 6];
-    for k in 0..22 {
-        let f = 400.0 * (5000.0f64 / 400.0).powf(k as f64 / 21.0);
-        omega.push(2.0 * PI * f);
-        zeta.push(0.02);
-    }
-    let mut rng = Lcg(42);
-    let input = (0..omega.len() * N_IN).map(|_| rng.next()).collect();
+    let (omega, zeta, input) = tibia_like_modes();
     ModalSystem::new(omega, zeta, input, N_IN).unwrap()
 }
 

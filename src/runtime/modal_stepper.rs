@@ -650,6 +650,7 @@ fn phi2(z: f64) -> f64 {
 #[allow(clippy::needless_range_loop)]
 mod tests {
     use super::*;
+    use crate::runtime::stepper_fixture::{tibia_like_modes, Lcg, INPUTS};
     use std::f64::consts::PI;
 
     // ---------------------------------------------------------------- helpers
@@ -733,27 +734,10 @@ mod tests {
         (aa + bb * t + p.re, bb + v.re)
     }
 
-    /// Deterministic pseudo-random numbers in [-1, 1).
-    struct Lcg(u64);
-    impl Lcg {
-        fn next(&mut self) -> f64 {
-            self.0 = self.0.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
-            ((self.0 >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0
-        }
-    }
-
     /// Tibia-like system: 6 rigid modes + 22 elastic modes 400–5000 Hz, ζ = 0.02, 12 inputs.
     fn tibia_like() -> ModalSystem {
-        let mut omega = vec![0.0; 6];
-        let mut zeta = vec![0.0; 6];
-        for k in 0..22 {
-            let f = 400.0 * (5000.0f64 / 400.0).powf(k as f64 / 21.0);
-            omega.push(2.0 * PI * f);
-            zeta.push(0.02);
-        }
-        let mut rng = Lcg(42);
-        let input = (0..28 * 12).map(|_| rng.next()).collect();
-        ModalSystem::new(omega, zeta, input, 12).unwrap()
+        let (omega, zeta, input) = tibia_like_modes();
+        ModalSystem::new(omega, zeta, input, INPUTS).unwrap()
     }
 
     fn rel(a: f64, b: f64, scale: f64) -> f64 {
