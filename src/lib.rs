@@ -2,18 +2,20 @@
 //!
 //! Each folder is one chapter of the physics; its `mod.rs` re-exports the folder's public
 //! names, so `tibiafmu::beam::BeamModel` does not move when a file inside does. Layers, from
-//! the ground up (a folder imports only from folders above it in this list):
+//! the ground up (a folder imports only from folders before it in this list):
 //!
 //! - `polygon`, `material`, `rosette`: plane polygons, the three materials, a gauge's strains;
-//! - `subject`: the subject file (contours, joints, gauges, leg) and the embedded default;
+//! - `subject`: the subject file (contours, joints and their ports, gauges, leg) and the
+//!   embedded default;
 //! - `section`, `linalg`, `sparse`: section properties; dense and sparse linear algebra;
-//! - `beam`, `solid`, `viscoelastic`, `leg`: the four bodies (Timoshenko beam, solid twin,
-//!   seed 001's viscoelastic tibia and leg);
-//! - `estimation`: measurements, one Gauss–Newton with priors and Laplace evidence, calibration;
+//! - `beam`, `solid`: the Timoshenko beam (seed 000) and its solid twin (seed 002);
 //! - `reduction`: Craig–Bampton of the beam or the solid into the reduced-model file;
 //! - `runtime`: exact steppers, the floating frame, load tables;
+//! - `viscoelastic`, `leg`: seed 001's viscoelastic tibia and leg (their time domains are
+//!   stepped by `runtime`'s exact LTI stepper);
+//! - `estimation`: measurements, one Gauss–Newton with priors and Laplace evidence, calibration;
 //! - `cosim`: the slaves an FMU drives (no FMI in it); `fmi`: the FMI 2.0 C types, the
-//!   packager and a libloading master; `diagnosis`: the sim-to-real gap; `report`: plots.
+//!   packager and a libloading master; `report`: plots; `diagnosis`: the sim-to-real gap.
 //!
 //! The mechanics folders never import `cosim`, `fmi` or `diagnosis`; `cosim` never imports
 //! `fmi`. See `README.md` for the tour.

@@ -1,10 +1,15 @@
+//! The reduced models in time, what an FMU's step runs: exact steppers for uncoupled modal
+//! oscillators and for general linear systems (inputs held or linear over a step), the
+//! reduced tibia in its floating frame, and joint-load tables.
+
 mod floating_frame;
-pub use floating_frame::{Outputs, Simulation};
 mod load_table;
-pub use load_table::{LoadError, LoadFrame, LoadTable};
 mod lti_stepper;
-pub use lti_stepper::{Lti, LtiStep};
 mod modal_stepper;
 #[cfg(test)]
 mod stepper_fixture;
+
+pub use floating_frame::{Outputs, Simulation};
+pub use load_table::{LoadError, LoadFrame, LoadTable};
+pub use lti_stepper::{Lti, LtiStep};
 pub use modal_stepper::{Discretisation, Hold, ModalState, ModalSystem, StepError, Stepper, CACHE_SIZE};
