@@ -341,6 +341,11 @@ impl LegMesh {
             .collect()
     }
 
+    /// The mesh station nearest to height `y`.
+    pub fn nearest_station(&self, y: f64) -> usize {
+        (0..self.y.len()).min_by(|&a, &b| (self.y[a] - y).abs().total_cmp(&(self.y[b] - y).abs())).unwrap_or(0)
+    }
+
     /// Free flesh nodes per station.
     pub fn flesh_nodes_per_station(&self) -> usize {
         self.density.around * self.density.layers

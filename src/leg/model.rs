@@ -391,9 +391,8 @@ impl LegModel {
     /// Total mass [kg] (rigid translation along x through the mass array).
     pub fn total_mass(&self) -> f64 {
         // a unit translation: u_x = 1 on bone nodes and flesh x DOFs (held DOFs excluded)
-        let n = self.ndof();
         let per = self.per_station;
-        let bones = if self.parts == Parts::Leg { 2 } else { 1 };
+        let bones = self.bones();
         let mut full = vec![0.0; self.per_station * self.mesh.y.len()];
         for (d, v) in full.iter_mut().enumerate() {
             let r = d % per;
@@ -411,7 +410,6 @@ impl LegModel {
         }
         let x: Vec<f64> = self.free.iter().map(|&d| full[d]).collect();
         let y = self.arrays.mass.mul_vec(&x);
-        let _ = n;
         x.iter().zip(&y).map(|(a, b)| a * b).sum()
     }
 }

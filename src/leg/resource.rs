@@ -123,8 +123,7 @@ impl LegResource {
         let mut gauge_rows = Vec::new();
         for g in &subject.gauges {
             let yg = subject.stations[g.station].y;
-            let st =
-                (0..model.mesh.y.len()).min_by(|&a, &b| (model.mesh.y[a] - yg).abs().total_cmp(&(model.mesh.y[b] - yg).abs())).unwrap_or(0);
+            let st = model.mesh.nearest_station(yg);
             gauges.push(g.name.clone());
             gauge_rows.push(red.project(&model.tibia_axial_strain(st, g.point)).as_slice().to_vec());
         }

@@ -86,7 +86,7 @@ impl LegTest {
 fn site(subject: &Subject, mesh: &LegMesh, gauge: &str) -> Result<(usize, [f64; 2]), LegError> {
     let g = subject.gauge(gauge).ok_or_else(|| LegError::Mesh(format!("subject has no gauge `{gauge}`")))?;
     let yg = subject.stations[g.station].y;
-    let station = (0..mesh.y.len()).min_by(|&a, &b| (mesh.y[a] - yg).abs().total_cmp(&(mesh.y[b] - yg).abs())).unwrap_or(0);
+    let station = mesh.nearest_station(yg);
     let c = mesh.tibia[station].centroid;
     let (dx, dz) = (g.point[0] - c[0], g.point[1] - c[1]);
     let n = (dx * dx + dz * dz).sqrt();

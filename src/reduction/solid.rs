@@ -21,7 +21,7 @@ use crate::reduction::{MassProperties, CUTOFF_FACTOR, RIGID_MODES};
 use crate::solid::TransverselyIsotropic;
 use crate::solid::{gauge_rows, joint_spiders};
 use crate::solid::{loft, LoftOptions, CANCELLOUS, CORTICAL};
-use crate::solid::{SolidMaterial, SolidModel, Tied};
+use crate::solid::{SolidMaterial, SolidModel, Spider, Tied};
 use crate::sparse::LowRankMass;
 use crate::sparse::{EigenOptions, ModeRequest};
 use crate::subject::{joint_ports, Subject};
@@ -74,9 +74,7 @@ pub fn imported_model(subject: &Subject, file: &MeshFile, values: &MaterialValue
             }
         })
         .collect();
-    let m = &subject.materials;
-    let cortical = SolidMaterial { elastic: TransverselyIsotropic::from_beam(&m.compact, values.e[0]), density: values.rho[0] };
-    let cancellous = SolidMaterial { elastic: TransverselyIsotropic::from_beam(&m.cancellous, values.e[1]), density: values.rho[1] };
+    let (cortical, cancellous) = bone_materials(subject, values);
     let mats = mesh
         .element_sets
         .iter()
@@ -89,12 +87,34 @@ pub fn imported_model(subject: &Subject, file: &MeshFile, values: &MaterialValue
     SolidModel::assemble(mesh, axis, mats, vec![], values.rho[2]).map_err(|e| invalid(f, e.to_string()))
 }
 
-/// The subject's solid twin with the material values of the settings (E1, E2, ρ1, ρ2, ρ3).
-pub fn solid_model(subject: &Subject, mesh: &LoftOptions, values: &MaterialValues) -> Result<SolidModel, ReducedModelError> {
-    let lofted = loft(subject, mesh).map_err(|e| invalid("solid.mesh", e.to_string()))?;
+/// Cortical and cancellous bone of the solid at the material values (E1, E2, ρ1, ρ2, ρ3).
+fn bone_materials(subject: &Subject, values: &MaterialValues) -> (SolidMaterial, SolidMaterial) {
     let m = &subject.materials;
     let cortical = SolidMaterial { elastic: TransverselyIsotropic::from_beam(&m.compact, values.e[0]), density: values.rho[0] };
     let cancellous = SolidMaterial { elastic: TransverselyIsotropic::from_beam(&m.cancellous, values.e[1]), density: values.rho[1] };
+    (cortical, cancellous)
+}
+
+/// The solid twin of the settings (lofted or imported) with its knee and ankle spiders, and
+/// the tie `u = T w` they make.
+fn tied_twin(
+    subject: &Subject,
+    solid: &SolidSettings,
+    values: &MaterialValues,
+) -> Result<(SolidModel, Vec<Spider>, Tied), ReducedModelError> {
+    let model = match &solid.mesh_file {
+        Some(file) => imported_model(subject, file, values)?,
+        None => solid_model(subject, &solid.mesh, values)?,
+    };
+    let spiders = joint_spiders(subject, &model, solid.coupling).map_err(|e| invalid("solid.coupling", e.to_string()))?;
+    let tied = Tied::new(&model.mesh.nodes, &spiders).map_err(|e| invalid("solid.coupling", e.to_string()))?;
+    Ok((model, spiders, tied))
+}
+
+/// The subject's solid twin with the material values of the settings (E1, E2, ρ1, ρ2, ρ3).
+pub fn solid_model(subject: &Subject, mesh: &LoftOptions, values: &MaterialValues) -> Result<SolidModel, ReducedModelError> {
+    let lofted = loft(subject, mesh).map_err(|e| invalid("solid.mesh", e.to_string()))?;
+    let (cortical, cancellous) = bone_materials(subject, values);
     SolidModel::from_lofted(lofted, &[(CORTICAL, cortical), (CANCELLOUS, cancellous)], values.rho[2])
         .map_err(|e| invalid("solid", e.to_string()))
 }
@@ -108,12 +128,7 @@ pub fn free_free(
     values: &MaterialValues,
     count: usize,
 ) -> Result<Vec<(String, f64)>, ReducedModelError> {
-    let model = match &solid.mesh_file {
-        Some(file) => imported_model(subject, file, values)?,
-        None => solid_model(subject, &solid.mesh, values)?,
-    };
-    let spiders = joint_spiders(subject, &model, solid.coupling).map_err(|e| invalid("solid.coupling", e.to_string()))?;
-    let tied = Tied::new(&model.mesh.nodes, &spiders).map_err(|e| invalid("solid.coupling", e.to_string()))?;
+    let (model, _, tied) = tied_twin(subject, solid, values)?;
     // σ below zero: the free-free K is singular (six rigid-body modes)
     let modes = crate::solid::lowest_modes(&tied.congruence(&model.k), &tied.congruence(&model.m), count + RIGID_MODES, -1e4, 1e-9)
         .map_err(|e| invalid("solid", e.to_string()))?;
@@ -163,12 +178,7 @@ pub(super) fn reduce_solid(
         return Err(invalid("inertia_relief_vectors", "not available for the solid model; set it to false"));
     }
     let values = MaterialValues::from_vec(settings.materials);
-    let model = match &solid.mesh_file {
-        Some(file) => imported_model(subject, file, &values)?,
-        None => solid_model(subject, &solid.mesh, &values)?,
-    };
-    let spiders = joint_spiders(subject, &model, solid.coupling).map_err(|e| invalid("solid.coupling", e.to_string()))?;
-    let tied = Tied::new(&model.mesh.nodes, &spiders).map_err(|e| invalid("solid.coupling", e.to_string()))?;
+    let (model, spiders, tied) = tied_twin(subject, solid, &values)?;
     let (kw, mw) = (tied.congruence(&model.k), tied.congruence(&model.m));
     let nb = tied.n_boundary;
     let request = match settings.modes {

@@ -22,7 +22,7 @@
 use std::f64::consts::PI;
 
 use super::mesh::{self, shape_gradients, Skyline, Triangles};
-use crate::polygon::{AreaMoments, Polygon, PolygonError};
+use crate::polygon::{orient, AreaMoments, Polygon, PolygonError};
 
 /// A triangulated section region and its Prandtl stress function.
 #[derive(Clone, Debug)]
@@ -278,10 +278,6 @@ fn solve(mesh: Mesh, outer: &Polygon, hole: Option<&Polygon>) -> Result<TorsionS
     let hole_value = if has_hole { u[m - 1] } else { 0.0 };
     let torsion_constant = f.iter().zip(&u).map(|(a, b)| a * b).sum();
     Ok(TorsionSolution { nodes, triangles, phi, hole_value, torsion_constant })
-}
-
-fn orient(a: [f64; 2], b: [f64; 2], c: [f64; 2]) -> f64 {
-    (b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0])
 }
 
 fn segment_distance(p: [f64; 2], a: [f64; 2], b: [f64; 2]) -> f64 {

@@ -19,6 +19,7 @@
 //! kept to the seed's 50 mm section diameter (its most proximal digitised section lies below
 //! the ~75 mm plateau rim). The calibration never touches the geometry.
 
+use super::leg::piecewise_linear;
 use crate::material::Materials;
 use crate::polygon::Polygon;
 use crate::subject::{Accelerometer, Contours, Gauge, GaugeKind, Joints, Side, Station, Subject, SUBJECT_FORMAT, SUBJECT_VERSION};
@@ -34,17 +35,7 @@ pub struct Profile(pub Vec<(f64, f64)>);
 
 impl Profile {
     fn at(&self, s: f64) -> f64 {
-        let t = &self.0;
-        if s <= t[0].0 {
-            return t[0].1;
-        }
-        for w in t.windows(2) {
-            let ((s0, v0), (s1, v1)) = (w[0], w[1]);
-            if s <= s1 {
-                return v0 + (v1 - v0) * (s - s0) / (s1 - s0);
-            }
-        }
-        t[t.len() - 1].1
+        piecewise_linear(&self.0, s)
     }
 }
 

@@ -99,7 +99,9 @@ impl LegGeometry {
     }
 }
 
-fn lerp(t: &[(f64, f64)], s: f64) -> f64 {
+/// The piecewise-linear function through the knots `(s, value)` (s ascending) at `s`, held
+/// constant beyond the first and last knot.
+pub(super) fn piecewise_linear(t: &[(f64, f64)], s: f64) -> f64 {
     if s <= t[0].0 {
         return t[0].1;
     }
@@ -130,7 +132,7 @@ pub fn default_leg(length: f64) -> LegGeometry {
     let stations = (0..=12)
         .map(|i| {
             let s = i as f64 / 12.0;
-            let mm = |t: &[(f64, f64)]| lerp(t, s) * 1e-3;
+            let mm = |t: &[(f64, f64)]| piecewise_linear(t, s) * 1e-3;
             let r = mm(&fib_r);
             let inner = r - mm(&fib_wall);
             LegStation {

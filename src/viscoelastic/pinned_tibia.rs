@@ -12,7 +12,7 @@
 use nalgebra::{Complex, DMatrix, DVector};
 
 use crate::beam::BeamModel;
-use crate::linalg::{generalized_symmetric, EigenError};
+use crate::linalg::{generalized_symmetric, Eigen, EigenError};
 use crate::material::MaterialValues;
 use crate::runtime::Lti;
 use crate::viscoelastic::{Frf, SensorMount, ThreeParameterSolid};
@@ -125,6 +125,13 @@ impl PinnedTibia {
         DVector::from_iterator(self.free.len(), self.free.iter().map(|&d| b[d]))
     }
 
+    /// The pinned modes of the relaxed bone and how many lie at or below `cutoff_hz`.
+    fn pinned_modes(&self, cutoff_hz: f64) -> Result<(Eigen, usize), FrfError> {
+        let eig = generalized_symmetric(&self.k, &self.m)?;
+        let keep = eig.values.iter().take_while(|&&l| l.sqrt() / (2.0 * std::f64::consts::PI) <= cutoff_hz).count();
+        Ok((eig, keep))
+    }
+
     fn e(&self, w: f64) -> Complex<f64> {
         self.law.beam_modulus(Complex::new(0.0, w)) / self.relaxed
     }
@@ -156,8 +163,7 @@ impl PinnedTibia {
             ));
         }
         let b = self.load(p, ndof);
-        let eig = generalized_symmetric(&self.k, &self.m)?;
-        let keep = eig.values.iter().take_while(|&&l| l.sqrt() / (2.0 * std::f64::consts::PI) <= cutoff_hz).count();
+        let (eig, keep) = self.pinned_modes(cutoff_hz)?;
         // participation (φᵀb)² and the residual flexibility bᵀ(K⁻¹ − Σ φφᵀ/ω²)b
         let part: Vec<f64> = (0..keep).map(|i| eig.vectors.column(i).dot(&b).powi(2)).collect();
         let flex = b.dot(&self.k.clone().cholesky().ok_or(FrfError::Singular)?.solve(&b));
@@ -194,8 +200,7 @@ impl PinnedTibia {
             return Err(FrfError::Method("the modal time domain is built for pinned supports only".into()));
         }
         let b = self.load(p, ndof);
-        let eig = generalized_symmetric(&self.k, &self.m)?;
-        let keep = eig.values.iter().take_while(|&&l| l.sqrt() / (2.0 * std::f64::consts::PI) <= cutoff_hz).count();
+        let (eig, keep) = self.pinned_modes(cutoff_hz)?;
         let sls = self.law.standard_linear_solid();
         let r = (sls.unrelaxed - sls.relaxed) / sls.relaxed;
         let mut a = DMatrix::zeros(3 * keep, 3 * keep);
