@@ -30,7 +30,7 @@ use crate::subject::{joint_ports, Subject};
 pub fn imported_model(subject: &Subject, file: &MeshFile, values: &MaterialValues) -> Result<SolidModel, ReducedModelError> {
     let f = "solid.mesh_file";
     if !(file.scale.is_finite() && file.scale > 0.0) {
-        return Err(invalid(&format!("{f}.scale"), format!("must be a positive number, found {}", file.scale)));
+        return Err(invalid(format!("{f}.scale"), format!("must be a positive number, found {}", file.scale)));
     }
     let text = std::fs::read_to_string(&file.path).map_err(|e| invalid(f, format!("{}: {e}", file.path)))?;
     let lower = file.path.to_ascii_lowercase();
