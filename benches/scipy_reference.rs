@@ -18,8 +18,8 @@ use tibiafmu::sparse::LowRankMass;
 pub type Fixed = (SparseColMat<usize, f64>, SparseColMat<usize, f64>, Vec<[f64; 3]>, Vec<LowRankMass>);
 
 /// The tibia's fixed-interface problem: the solid twin of the default subject, knee and ankle
-/// ports tied by rigid spiders (as `solid_reduction::build`), ports held: K_II, M_II, and one
-/// point per row (the node, for the geometric ordering).
+/// ports tied by rigid spiders (as the solid reduction in `reduction::reduce`), ports held:
+/// K_II, M_II, and one point per row (the node, for the geometric ordering).
 pub fn tibia_fixed_interface(o: &LoftOptions) -> Fixed {
     let s = tibiafmu::subject::default_subject();
     let model = SolidModel::from_subject(&s, o).unwrap();

@@ -12,7 +12,7 @@
 //! - **tibia**: the default subject's lofted solid twin (`solid_mesh::loft`, transversely
 //!   isotropic cortical and cancellous tets, marrow as rigid slab masses), knee and ankle
 //!   ports tied by rigid spiders and held: the interior block K_II, M_II of the Craig–Bampton
-//!   fixed-interface problem, exactly as `solid_reduction::build` forms it.
+//!   fixed-interface problem, exactly as the solid reduction (`reduction::reduce`) forms it.
 //! - **tube**: a hollow cylinder of bone-like proportions (length 360 mm, radii 12 / 7 mm — a
 //!   tibial shaft), structured hexahedra in (r, θ, z) split into 5 linear tetrahedra each,
 //!   isotropic E = 17 GPa, ν = 0.3, ρ = 1900 kg/m³, consistent mass. Fixed interface: both end
