@@ -137,7 +137,7 @@ pub fn from_resource(text: &str) -> Result<(Box<dyn Slave>, String), String> {
         format: String,
     }
     let head: Head = serde_json::from_str(text).map_err(|e| format!("format: {e}"))?;
-    if head.format == crate::leg::FORMAT {
+    if head.format == crate::leg::LEG_RESOURCE_FORMAT {
         let res = LegResource::from_json(text)?;
         let hash = res.content_hash.clone();
         let s = LegSlave::new(res).map_err(|e| format!("leg model rejected: {e}"))?;
@@ -234,9 +234,9 @@ mod tests {
 
     #[test]
     fn a_state_blob_restores_only_into_a_slave_of_its_own_model() {
-        use crate::reduction::{ReductionSettings, SolidSettings};
+        use crate::reduction::{reduce, ReductionSettings, SolidSettings};
         let s = crate::subject::default_subject();
-        let rm = ReducedModel::build(&s, &ReductionSettings::for_subject(&s)).unwrap();
+        let rm = reduce(&s, &ReductionSettings::for_subject(&s)).unwrap();
         // the same modal data labelled as the solid twin's: the file's settings say which body
         let mut solid_rm = rm.clone();
         let mesh = crate::solid::LoftOptions::level(0);

@@ -19,12 +19,13 @@
 //! kept to the seed's 50 mm section diameter (its most proximal digitised section lies below
 //! the ~75 mm plateau rim). The calibration never touches the geometry.
 
+use super::leg::piecewise_linear;
 use crate::material::Materials;
 use crate::polygon::Polygon;
-use crate::subject::{Accelerometer, Contours, Gauge, GaugeKind, Joints, Side, Station, Subject, FORMAT, VERSION};
+use crate::subject::{Accelerometer, Contours, Gauge, GaugeKind, Joints, Side, Station, Subject, SUBJECT_FORMAT, SUBJECT_VERSION};
 
 /// Length of the default tibia [m].
-pub const LENGTH: f64 = 0.36;
+pub const DEFAULT_LENGTH: f64 = 0.36;
 /// Vertices per contour.
 const VERTICES: usize = 48;
 
@@ -34,17 +35,7 @@ pub struct Profile(pub Vec<(f64, f64)>);
 
 impl Profile {
     fn at(&self, s: f64) -> f64 {
-        let t = &self.0;
-        if s <= t[0].0 {
-            return t[0].1;
-        }
-        for w in t.windows(2) {
-            let ((s0, v0), (s1, v1)) = (w[0], w[1]);
-            if s <= s1 {
-                return v0 + (v1 - v0) * (s - s0) / (s1 - s0);
-            }
-        }
-        t[t.len() - 1].1
+        piecewise_linear(&self.0, s)
     }
 }
 
@@ -125,24 +116,7 @@ fn contours_at(d: &Dimensions, s: f64) -> Contours {
 /// leaves the polygon.
 fn surface_point(p: &Polygon, t: f64) -> [f64; 2] {
     let d = [t.cos(), t.sin()];
-    let n = p.len();
-    let mut best = [0.0, 0.0];
-    let mut best_s = 0.0;
-    for i in 0..n {
-        let (a, b) = (p.0[i], p.0[(i + 1) % n]);
-        let e = [b[0] - a[0], b[1] - a[1]];
-        let den = d[0] * e[1] - d[1] * e[0];
-        if den.abs() < 1e-300 {
-            continue;
-        }
-        let s = (a[0] * e[1] - a[1] * e[0]) / den;
-        let u = (a[0] * d[1] - a[1] * d[0]) / den;
-        if (0.0..=1.0).contains(&u) && s > best_s {
-            best_s = s;
-            best = [s * d[0], s * d[1]];
-        }
-    }
-    best
+    p.ray_exit([0.0, 0.0], d).map_or([0.0, 0.0], |s| [s * d[0], s * d[1]])
 }
 
 /// The default subject.
@@ -153,7 +127,8 @@ pub fn default_subject() -> Subject {
 /// A tibia of the default's construction with other dimensions.
 pub fn default_subject_with(d: &Dimensions) -> Subject {
     let ys = station_heights();
-    let stations: Vec<Station> = ys.iter().map(|&y| Station { y, contours: Some(contours_at(d, y / LENGTH)), properties: None }).collect();
+    let stations: Vec<Station> =
+        ys.iter().map(|&y| Station { y, contours: Some(contours_at(d, y / DEFAULT_LENGTH)), properties: None }).collect();
     let side = Side::Right;
     let medial = side.medial_z();
     let station_at = |y: f64| ys.iter().position(|&v| (v - y).abs() < 1e-9).expect("station exists");
@@ -192,8 +167,8 @@ pub fn default_subject_with(d: &Dimensions) -> Subject {
         acc("tibial_tuberosity", station_at(0.324), 0.0, true),
     ];
     Subject {
-        format: FORMAT.into(),
-        version: VERSION,
+        format: SUBJECT_FORMAT.into(),
+        version: SUBJECT_VERSION,
         id: "default-adult-right-tibia".into(),
         side,
         description: "Adult right tibia, 360 mm, from published average dimensions; materials and priors of Thomsen (1990) table 2".into(),
@@ -204,10 +179,10 @@ pub fn default_subject_with(d: &Dimensions) -> Subject {
         ],
         materials: Materials::thomsen1990(),
         stations,
-        joints: Joints { knee: [0.0, LENGTH, 0.0], ankle: [0.0, 0.0, 0.0] },
+        joints: Joints { knee: [0.0, DEFAULT_LENGTH, 0.0], ankle: [0.0, 0.0, 0.0] },
         gauges,
         accelerometers,
-        leg: Some(crate::subject::default_leg(LENGTH)),
+        leg: Some(crate::subject::default_leg(DEFAULT_LENGTH)),
     }
 }
 

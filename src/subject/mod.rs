@@ -1,10 +1,19 @@
+//! The subject: one person's tibia as a file (section contours along the long axis, the
+//! materials with their priors, joint centres and the ports there, gauge and accelerometer
+//! sites, and for seed 001 the leg around it), plus the embedded default subject built from
+//! published dimensions (seed 000's tibia). Every model starts from a validated subject.
+
 mod default;
-pub use default::{default_subject, default_subject_with, station_heights, Dimensions, Profile, LENGTH};
 mod file;
-pub use file::{
-    describe_json_error, distance_to_boundary, Accelerometer, Contours, Gauge, GaugeKind, Joints, MaterialSection, PrecomputedSection,
-    Side, Station, Subject, SubjectError, FORMAT, VERSION,
-};
 mod leg;
-pub(crate) use leg::{bracket, ray_exit};
+mod ports;
+
+pub use default::{default_subject, default_subject_with, station_heights, Dimensions, Profile, DEFAULT_LENGTH};
+pub use file::{
+    describe_json_error, Accelerometer, Contours, Gauge, GaugeKind, Joints, MaterialSection, PrecomputedSection, Side, Station, Subject,
+    SubjectError, SUBJECT_FORMAT, SUBJECT_VERSION,
+};
 pub use leg::{default_leg, FibulaSection, LegGeometry, LegStation};
+pub use ports::{joint_ports, Port};
+
+pub(crate) use leg::bracket;
