@@ -10,7 +10,11 @@ fn main() {
     let s = tibiafmu::subject::default_subject();
     let m = BeamModel::build(&s, ModelOptions::default()).unwrap();
     let g = s.gauge("anteromedial_midshaft").unwrap();
-    let p = DrivePoint { node: m.station_node(g.station), arm: g.point, direction: [0.7071, 0.0, -0.7071] };
+    let p = DrivePoint {
+        node: m.station_node(g.station),
+        arm: g.point,
+        direction: [std::f64::consts::FRAC_1_SQRT_2, 0.0, -std::f64::consts::FRAC_1_SQRT_2],
+    };
     let t = PinnedTibia::new(&m, &s.materials.values(), seed_bone_law(3).unwrap()).unwrap();
     let f = sweep(1000.0, 1000);
     let time = |mut run: Box<dyn FnMut()>| {

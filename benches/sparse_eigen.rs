@@ -42,7 +42,7 @@ struct Tube {
 
 /// `nr` radial, `nt` circumferential (even), `nz` axial hexahedra.
 fn tube(nr: usize, nt: usize, nz: usize) -> Tube {
-    assert!(nt % 2 == 0, "even circumferential count keeps the 5-tet split conforming");
+    assert!(nt.is_multiple_of(2), "even circumferential count keeps the 5-tet split conforming");
     let node = |i: usize, j: usize, k: usize| i + (nr + 1) * ((j % nt) + nt * k);
     let mut coords = vec![[0.0; 3]; (nr + 1) * nt * (nz + 1)];
     for k in 0..=nz {

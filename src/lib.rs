@@ -20,6 +20,8 @@
 //! The mechanics folders never import `cosim`, `fmi` or `diagnosis`; `cosim` never imports
 //! `fmi`. See `README.md` for the tour.
 
+#![allow(clippy::neg_cmp_op_on_partial_ord, reason = "`!(x < tol)` is how checks here refuse NaN as well as values out of range")]
+
 pub mod beam;
 pub mod cosim;
 pub mod diagnosis;

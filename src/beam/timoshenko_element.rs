@@ -181,8 +181,8 @@ pub fn local_mass(l: f64, i: &Inertias, shape_c: [f64; 2]) -> Mat12 {
     scatter2(&mut m, [0, 6], [[2.0 * ma, ma], [ma, 2.0 * ma]]);
     let mt = i.rho_ip * l / 6.0;
     scatter2(&mut m, [3, 9], [[2.0 * mt, mt], [mt, 2.0 * mt]]);
-    for p in 0..2 {
-        let (_, m4) = plane_bending(l, 0.0, None, i.rho_a, i.rho_i[p], shape_c[p]);
+    for (p, &c) in shape_c.iter().enumerate() {
+        let (_, m4) = plane_bending(l, 0.0, None, i.rho_a, i.rho_i[p], c);
         scatter_plane(&mut m, p, &m4);
     }
     m

@@ -397,12 +397,12 @@ impl LegModel {
         for (d, v) in full.iter_mut().enumerate() {
             let r = d % per;
             *v = if r < 4 * bones {
-                if r % 4 == 0 {
+                if r.is_multiple_of(4) {
                     1.0
                 } else {
                     0.0
                 }
-            } else if (r - 4 * bones) % 3 == 0 {
+            } else if (r - 4 * bones).is_multiple_of(3) {
                 1.0
             } else {
                 0.0

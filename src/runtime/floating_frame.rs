@@ -101,9 +101,9 @@ impl Simulation {
         }
         out.sensors.resize(m.sensors.len(), [0.0; 3]);
         for (o, s) in out.sensors.iter_mut().zip(&m.sensors) {
-            for k in 0..3 {
-                let rigid: f64 = s.rows[k][..RIGID_MODES].iter().zip(&self.g[..RIGID_MODES]).map(|(a, b)| a * b).sum();
-                o[k] = rigid + elastic(&s.rows[k], &self.acc[..ne]);
+            for (ok, row) in o.iter_mut().zip(&s.rows) {
+                let rigid: f64 = row[..RIGID_MODES].iter().zip(&self.g[..RIGID_MODES]).map(|(a, b)| a * b).sum();
+                *ok = rigid + elastic(row, &self.acc[..ne]);
             }
         }
         out.interface.resize(m.interface.len(), 0.0);

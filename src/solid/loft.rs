@@ -316,8 +316,8 @@ pub fn loft(subject: &Subject, o: &LoftOptions) -> Result<LoftedMesh, LoftError>
                     slab.volume += vol;
                     for a in 0..3 {
                         slab.first_moment[a] += f1[a];
-                        for b in 0..3 {
-                            slab.second_moment[a][b] += f2[a][b];
+                        for (s, f) in slab.second_moment[a].iter_mut().zip(&f2[a]) {
+                            *s += f;
                         }
                     }
                     marrow_nodes.extend(t);

@@ -474,6 +474,7 @@ struct BlockLanczos;
 impl BlockLanczos {
     /// Tracks the `nev` largest θ; returns, once at least the first `need` have converged, every
     /// leading converged θ (descending) with its M-orthonormal Ritz vector.
+    #[allow(clippy::too_many_arguments, reason = "the factor, the pencil, the request and the scratch of one Lanczos run")]
     fn run(
         chol: &Cholesky<'_>,
         m: &PencilPattern,

@@ -101,6 +101,7 @@ impl BorderedPencil {
         let scale = diag_k.iter().sum::<f64>() / diag_k.len().max(1) as f64;
         let mut aux: Vec<Vec<(usize, f64)>> = vec![Vec::new(); rank];
         let (mut col_ptr, mut row_idx, mut k, mut m, mut kind) = (vec![0], Vec::new(), Vec::new(), Vec::new(), Vec::new());
+        #[allow(clippy::needless_range_loop, reason = "compressed columns: j and p index parallel arrays")]
         for j in 0..n {
             for p in pencil.col_ptr[j]..pencil.col_ptr[j + 1] {
                 if pencil.k[p] != 0.0 || m0[p].abs() > 1e-12 * max_m {

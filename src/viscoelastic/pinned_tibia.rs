@@ -174,8 +174,8 @@ impl PinnedTibia {
                 let w = 2.0 * std::f64::consts::PI * f;
                 let e = self.e(w);
                 let mut h = Complex::new(residual, 0.0) / e;
-                for i in 0..keep {
-                    h += part[i] / (e * eig.values[i] - w * w);
+                for (p, lambda) in part.iter().zip(eig.values.iter()).take(keep) {
+                    h += p / (e * lambda - w * w);
                 }
                 -(w * w) * h
             })

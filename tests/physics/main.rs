@@ -3,6 +3,12 @@
 //! one module per subject of the physics. Reference tables are read from `tests/data/` and
 //! `examples/data/` (provenance: `tests/data/README.md`).
 
+#![allow(
+    clippy::needless_range_loop,
+    clippy::type_complexity,
+    reason = "comparisons walk parallel arrays (frequencies, modes) by index; load cases are tables of closures"
+)]
+
 mod beam_closed_forms;
 mod calibration;
 mod craig_bampton;
