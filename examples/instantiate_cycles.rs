@@ -1,5 +1,6 @@
-//! Instantiates and frees an FMU many times through the C ABI, with a few steps each: run it
-//! under valgrind to check that nothing leaks (tests/fmu/leaks.rs does).
+//! Instantiates and frees an FMU many times through the C ABI, with a few steps each and FMU
+//! states left for fmi2FreeInstance to free: run it under valgrind to check that nothing
+//! leaks (tests/fmu/leaks.rs does).
 //!
 //! `cargo run --release --example instantiate_cycles -- tibia.fmu 1000`
 
@@ -20,9 +21,14 @@ fn main() {
         i.do_step(0.0, 1e-3).unwrap();
         let s = i.get_state().unwrap();
         i.free_state(s).unwrap();
+        // states the master never frees (one got, one deserialised): fmi2FreeInstance frees them
+        let kept = i.get_state().unwrap();
+        let bytes = i.serialize_state(&kept).unwrap();
+        i.deserialize_state(&bytes).unwrap();
         if k % 100 == 0 {
-            // an error path too: a NaN input
+            // an error path too: a NaN input, then a state taken in the error state
             let _ = i.set_real(&[fy], &[f64::NAN]);
+            let _ = i.get_state();
         }
     }
     println!("{cycles} instantiate/free cycles done");

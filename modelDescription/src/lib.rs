@@ -1,8 +1,8 @@
 //! FMI 2.0 Co-Simulation `modelDescription.xml` for the tibia FMU: written from
 //! plain Rust values and read back into the same values.
 //!
-//! Only what the tibia FMU needs is modelled: Real variables, units, Real
-//! simple types, log categories and the default experiment. `ModelStructure`
+//! Only what the tibia FMU needs is modelled: Real and Boolean variables, units,
+//! Real simple types, log categories and the default experiment. `ModelStructure`
 //! is derived from the variables on writing (see [`ModelDescription::to_xml`]),
 //! so it cannot disagree with them.
 
@@ -160,11 +160,31 @@ pub enum Initial {
     Calculated,
 }
 
-/// A Real `<ScalarVariable>` (the project needs no other type).
+/// The type element of a `<ScalarVariable>` (the project needs no others).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
+pub enum VariableType {
+    #[default]
+    Real,
+    /// `start` is 0 (false) or 1 (true); no unit, declared type, min or max.
+    Boolean,
+}
+
+impl VariableType {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            VariableType::Real => "Real",
+            VariableType::Boolean => "Boolean",
+        }
+    }
+}
+
+/// A `<ScalarVariable>`: Real, or Boolean ([`VariableType`]).
 #[derive(Debug, Clone, PartialEq)]
 pub struct ScalarVariable {
     pub name: String,
     pub value_reference: u32,
+    /// Value references are unique per type (FMI 2.0).
+    pub variable_type: VariableType,
     /// Empty = attribute omitted.
     pub description: String,
     pub causality: Causality,
@@ -174,6 +194,7 @@ pub struct ScalarVariable {
     pub declared_type: Option<String>,
     /// Overrides the declared type's unit.
     pub unit: Option<String>,
+    /// For a Boolean: 0 = false, 1 = true.
     pub start: Option<f64>,
     pub min: Option<f64>,
     pub max: Option<f64>,
@@ -189,6 +210,7 @@ impl ScalarVariable {
         ScalarVariable {
             name: name.to_string(),
             value_reference,
+            variable_type: VariableType::Real,
             description: String::new(),
             causality,
             variability,
@@ -285,7 +307,7 @@ impl ModelDescription {
     }
 
     /// Parses a modelDescription.xml. Does not validate (call [`Self::validate`]);
-    /// fails on anything it cannot hold, e.g. non-Real variables.
+    /// fails on anything it cannot hold, e.g. Integer or String variables.
     /// `InitialUnknowns` and `Derivatives` are not read (they are derived on writing);
     /// attributes this crate does not model (nominal, displayUnit on variables,
     /// dependenciesKind, ...) are dropped.

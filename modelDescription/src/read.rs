@@ -5,7 +5,7 @@ use quick_xml::Reader;
 
 use crate::{
     parse_f64, BaseUnit, Causality, CoSimulationCapabilities, DefaultExperiment, DisplayUnit, Error, Initial, LogCategory,
-    ModelDescription, RealType, ScalarVariable, Unit, Variability,
+    ModelDescription, RealType, ScalarVariable, Unit, Variability, VariableType,
 };
 
 fn err(msg: impl Into<String>) -> Error {
@@ -245,15 +245,32 @@ fn read_variable(sv: &Node, index: usize) -> Result<ScalarVariable, Error> {
         None => None,
         Some(s) => Some(Initial::parse(s).ok_or_else(|| bad("initial", s))?),
     };
+    let value_reference = sv.int("valueReference", &ctx)?.ok_or_else(|| err(format!("{ctx}: missing valueReference")))?;
+    if let Some(b) = sv.child("Boolean") {
+        let start = match b.get("start").map(str::trim) {
+            None => None,
+            Some("true") | Some("1") => Some(1.0),
+            Some("false") | Some("0") => Some(0.0),
+            Some(s) => return Err(err(format!("{ctx}: start=\"{s}\" is not a boolean"))),
+        };
+        return Ok(ScalarVariable {
+            variable_type: VariableType::Boolean,
+            description: sv.string("description"),
+            initial,
+            start,
+            ..ScalarVariable::new(&name, value_reference, causality, variability)
+        });
+    }
     let real = match sv.child("Real") {
         Some(r) => r,
         None => {
             let other = sv.children.first().map_or("none", |c| c.name.as_str());
-            return Err(err(format!("{ctx}: type {other} is not supported (only Real)")));
+            return Err(err(format!("{ctx}: type {other} is not supported (only Real and Boolean)")));
         }
     };
     Ok(ScalarVariable {
-        value_reference: sv.int("valueReference", &ctx)?.ok_or_else(|| err(format!("{ctx}: missing valueReference")))?,
+        value_reference,
+        variable_type: VariableType::Real,
         description: sv.string("description"),
         causality,
         variability,

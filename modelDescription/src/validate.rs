@@ -3,7 +3,7 @@
 
 use std::collections::{HashMap, HashSet};
 
-use crate::{Causality as C, Error, Initial, ModelDescription, ScalarVariable, Variability as V};
+use crate::{Causality as C, Error, Initial, ModelDescription, ScalarVariable, Variability as V, VariableType};
 
 fn field(field: impl Into<String>, message: impl Into<String>) -> Error {
     Error::Field { field: field.into(), message: message.into() }
@@ -166,7 +166,7 @@ fn check_variables(md: &ModelDescription, units: &HashMap<&str, HashSet<&str>>, 
         return Err(field("ModelVariables", "must hold at least one variable (schema)"));
     }
     let mut names: HashMap<&str, usize> = HashMap::new();
-    let mut vrs: HashMap<u32, &str> = HashMap::new();
+    let mut vrs: HashMap<(VariableType, u32), &str> = HashMap::new();
     let mut independent: Option<&str> = None;
     for (i, v) in md.variables.iter().enumerate() {
         if !is_structured_name(&v.name) {
@@ -175,8 +175,7 @@ fn check_variables(md: &ModelDescription, units: &HashMap<&str, HashSet<&str>>, 
         if let Some(first) = names.insert(v.name.as_str(), i + 1) {
             return Err(var(v, format!("name used twice (variables {first} and {})", i + 1)));
         }
-        // Every variable is Real, so "unique per type" is unique over all.
-        if let Some(other) = vrs.insert(v.value_reference, v.name.as_str()) {
+        if let Some(other) = vrs.insert((v.variable_type, v.value_reference), v.name.as_str()) {
             return Err(var(v, format!("valueReference {} is already used by \"{other}\"", v.value_reference)));
         }
         check_text(&format!("variable \"{}\" description", v.name), &v.description, true)?;
@@ -189,6 +188,7 @@ fn check_variables(md: &ModelDescription, units: &HashMap<&str, HashSet<&str>>, 
         check_combination(v)?;
         check_start(v)?;
         check_range(v)?;
+        check_boolean(v)?;
         if let Some(u) = &v.unit {
             if !units.contains_key(u.as_str()) {
                 return Err(var(v, format!("unit \"{u}\" is not in UnitDefinitions")));
@@ -305,6 +305,24 @@ fn check_range(v: &ScalarVariable) -> Result<(), Error> {
         }
     }
     Ok(())
+}
+
+/// A Boolean carries only a start value, and that is false or true.
+fn check_boolean(v: &ScalarVariable) -> Result<(), Error> {
+    if v.variable_type != VariableType::Boolean {
+        return Ok(());
+    }
+    for (what, given) in
+        [("min", v.min.is_some()), ("max", v.max.is_some()), ("unit", v.unit.is_some()), ("declaredType", v.declared_type.is_some())]
+    {
+        if given {
+            return Err(var(v, format!("a Boolean has no {what}")));
+        }
+    }
+    match v.start {
+        Some(s) if s != 0.0 && s != 1.0 => Err(var(v, format!("Boolean start {s} is neither 0 (false) nor 1 (true)"))),
+        _ => Ok(()),
+    }
 }
 
 /// Output dependencies at communication points may only name knowns: inputs

@@ -7,7 +7,7 @@ use quick_xml::events::{BytesDecl, BytesEnd, BytesStart, Event};
 use quick_xml::name::QName;
 use quick_xml::Writer;
 
-use crate::{format_f64, Causality, Error, Initial, ModelDescription, ScalarVariable};
+use crate::{format_f64, Causality, Error, Initial, ModelDescription, ScalarVariable, VariableType};
 
 /// Attribute-value escaping that also keeps tab/CR/LF, which an XML parser
 /// would otherwise normalise to spaces.
@@ -221,14 +221,20 @@ pub(crate) fn to_xml(md: &ModelDescription) -> Result<String, Error> {
                 .attr("variability", v.variability.as_str())
                 .opt("initial", v.initial.map(Initial::as_str)),
         )?;
-        w.empty(
-            El::new("Real")
-                .opt("declaredType", v.declared_type.as_deref())
-                .opt("unit", v.unit.as_deref())
-                .opt_num("min", v.min)
-                .opt_num("max", v.max)
-                .opt_num("start", v.start),
-        )?;
+        match v.variable_type {
+            VariableType::Real => w.empty(
+                El::new("Real")
+                    .opt("declaredType", v.declared_type.as_deref())
+                    .opt("unit", v.unit.as_deref())
+                    .opt_num("min", v.min)
+                    .opt_num("max", v.max)
+                    .opt_num("start", v.start),
+            )?,
+            VariableType::Boolean => {
+                let start = v.start.map(|s| if s != 0.0 { "true" } else { "false" });
+                w.empty(El::new("Boolean").opt("start", start))?
+            }
+        }
         w.end("ScalarVariable")?;
     }
     w.end("ModelVariables")?;

@@ -156,6 +156,31 @@ fn reads_defaults_and_ignores_unmodelled_parts() {
     md.validate().unwrap();
 }
 
+// A Boolean is written as `<Boolean start="true|false"/>` and read back, also in the 1/0
+// spelling other tools use; its start must be a boolean.
+#[test]
+fn booleans_round_trip() {
+    let md = common::variations();
+    let xml = md.to_xml().unwrap();
+    pos(&xml, "<ScalarVariable name=\"start_in_equilibrium\" valueReference=\"909\" causality=\"parameter\" variability=\"fixed\">\n      <Boolean start=\"false\"/>");
+    pos(&xml, "<Boolean start=\"true\"/>");
+    let back = ModelDescription::from_xml(&xml).unwrap();
+    let b = back.variable("switch").unwrap();
+    assert_eq!((b.variable_type, b.value_reference, b.start), (VariableType::Boolean, 0, Some(1.0)));
+    assert_eq!(back.variable("knee.force.x").unwrap().variable_type, VariableType::Real);
+    let other = |start: &str| {
+        format!(
+            r#"<fmiModelDescription fmiVersion="2.0" modelName="m" guid="g"><CoSimulation modelIdentifier="m"/>
+            <ModelVariables><ScalarVariable name="b" valueReference="1" causality="parameter" variability="fixed"><Boolean start="{start}"/></ScalarVariable></ModelVariables>
+            <ModelStructure/></fmiModelDescription>"#
+        )
+    };
+    assert_eq!(ModelDescription::from_xml(&other("1")).unwrap().variables[0].start, Some(1.0));
+    assert_eq!(ModelDescription::from_xml(&other("0")).unwrap().variables[0].start, Some(0.0));
+    let e = ModelDescription::from_xml(&other("yes")).unwrap_err().to_string();
+    assert!(e.contains("\"b\": start=\"yes\" is not a boolean"), "{e}");
+}
+
 // What this crate cannot hold must be refused by name, not dropped.
 #[test]
 fn refuses_what_it_cannot_represent() {

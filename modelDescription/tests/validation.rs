@@ -16,8 +16,18 @@ fn local(name: &str, vr: u32, variability: Variability) -> ScalarVariable {
     ScalarVariable::new(name, vr, Causality::Local, variability)
 }
 
+/// A Boolean parameter sharing value reference 0 with the Real `knee.force.x` (legal: value
+/// references are unique per type).
+fn boolean_parameter() -> ScalarVariable {
+    ScalarVariable {
+        variable_type: VariableType::Boolean,
+        start: Some(1.0),
+        ..ScalarVariable::new("flag", 0, Causality::Parameter, Variability::Fixed)
+    }
+}
+
 const CASES: &[Case] = &[
-    // Identity of variables (value references: unique per type, all Real here).
+    // Identity of variables (value references: unique per type).
     (
         "duplicate name",
         |md| v(md, "knee.force.y").name = "knee.force.x".into(),
@@ -188,6 +198,30 @@ const CASES: &[Case] = &[
     ("start outside range", |md| v(md, "damping_ratio").start = Some(1.5), &["\"damping_ratio\"", "start 1.5 is outside [min, max]"]),
     ("start not finite", |md| v(md, "knee.force.x").start = Some(f64::NAN), &["\"knee.force.x\"", "start must be finite"]),
     ("max NaN", |md| v(md, "knee.force.x").max = Some(f64::NAN), &["\"knee.force.x\"", "max is NaN"]),
+    // Booleans: a start of false or true, nothing else.
+    (
+        "Boolean start neither false nor true",
+        |md| md.variables.push(ScalarVariable { variable_type: VariableType::Boolean, start: Some(0.5), ..boolean_parameter() }),
+        &["\"flag\"", "Boolean start 0.5 is neither 0 (false) nor 1 (true)"],
+    ),
+    (
+        "Boolean with max",
+        |md| md.variables.push(ScalarVariable { max: Some(1.0), ..boolean_parameter() }),
+        &["\"flag\"", "a Boolean has no max"],
+    ),
+    (
+        "Boolean with a declared type",
+        |md| md.variables.push(ScalarVariable { declared_type: Some("Strain".into()), ..boolean_parameter() }),
+        &["\"flag\"", "a Boolean has no declaredType"],
+    ),
+    (
+        "duplicate Boolean value reference",
+        |md| {
+            md.variables.push(boolean_parameter());
+            md.variables.push(ScalarVariable { name: "flag2".into(), ..boolean_parameter() });
+        },
+        &["variable \"flag2\": valueReference 0 is already used by \"flag\""],
+    ),
     // References to units and types.
     (
         "unknown unit",

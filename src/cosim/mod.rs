@@ -31,6 +31,9 @@ use crate::runtime::StepError;
 /// beam or the solid twin, or the leg's resource, told apart by its `format` field.
 pub const RESOURCE_FILE: &str = "reduced.json";
 
+/// Largest resource file read (placeholder until the reader checks it).
+pub const RESOURCE_LIMIT: u64 = 256 << 20;
+
 /// What a variable is for.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Role {

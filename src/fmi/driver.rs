@@ -6,7 +6,7 @@ use std::ffi::{c_char, c_void, CStr, CString};
 use std::path::{Path, PathBuf};
 use std::sync::Mutex;
 
-use model_description::{Causality, ModelDescription};
+use model_description::{Causality, ModelDescription, VariableType};
 
 use crate::fmi::types::*;
 use crate::runtime::LoadTable;
@@ -301,6 +301,20 @@ impl Instance<'_> {
         self.check("fmi2GetReal", unsafe { (self.fmu.api.get_real)(self.c, vr.as_ptr(), vr.len(), v.as_mut_ptr()) })
     }
 
+    pub fn set_boolean(&self, vr: &[fmi2ValueReference], v: &[bool]) -> Result<(), DriverError> {
+        assert_eq!(vr.len(), v.len());
+        let b: Vec<fmi2Boolean> = v.iter().map(|&x| if x { fmi2True } else { fmi2False }).collect();
+        self.check("fmi2SetBoolean", unsafe { (self.fmu.api.set_boolean)(self.c, vr.as_ptr(), vr.len(), b.as_ptr()) })
+    }
+
+    pub fn get_boolean(&self, vr: &[fmi2ValueReference], v: &mut [bool]) -> Result<(), DriverError> {
+        assert_eq!(vr.len(), v.len());
+        let mut b = vec![fmi2False; vr.len()];
+        self.check("fmi2GetBoolean", unsafe { (self.fmu.api.get_boolean)(self.c, vr.as_ptr(), vr.len(), b.as_mut_ptr()) })?;
+        v.iter_mut().zip(&b).for_each(|(x, &y)| *x = y != fmi2False);
+        Ok(())
+    }
+
     pub fn set_real_input_derivatives(&self, vr: &[fmi2ValueReference], order: &[i32], v: &[f64]) -> Result<(), DriverError> {
         self.check("fmi2SetRealInputDerivatives", unsafe {
             (self.fmu.api.set_real_input_derivatives)(self.c, vr.as_ptr(), vr.len(), order.as_ptr(), v.as_ptr())
@@ -423,11 +437,13 @@ pub struct Run {
 }
 
 /// The standard call sequence: instantiate, setup, initialise, then per step set the inputs
-/// (with their slopes, when the FMU can interpolate inputs), do the step, read every output.
+/// (with their slopes, when the FMU can interpolate inputs), do the step, read every Real
+/// output.
 pub fn simulate(fmu: &LoadedFmu, table: &LoadTable, step: f64) -> Result<Run, DriverError> {
     let inst = fmu.instantiate("tibiafmu-driver", false)?;
     let inputs: Vec<fmi2ValueReference> = table.names.iter().map(|n| fmu.vr(n)).collect::<Result<_, _>>()?;
-    let outputs: Vec<&model_description::ScalarVariable> = fmu.md.variables.iter().filter(|v| v.causality == Causality::Output).collect();
+    let outputs: Vec<&model_description::ScalarVariable> =
+        fmu.md.variables.iter().filter(|v| v.causality == Causality::Output && v.variable_type == VariableType::Real).collect();
     let out_vr: Vec<fmi2ValueReference> = outputs.iter().map(|v| v.value_reference).collect();
     let (t0, t1) = (table.time[0], *table.time.last().unwrap());
     let n = ((t1 - t0) / step).round() as usize;

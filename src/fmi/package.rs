@@ -109,6 +109,7 @@ fn describe(vars: &[Variable], about: &About, guid: String, unix_seconds: u64) -
             ScalarVariable {
                 name: v.name.clone(),
                 value_reference: i as u32,
+                variable_type: model_description::VariableType::Real,
                 description: v.description.clone(),
                 causality,
                 variability,

@@ -372,15 +372,32 @@ fn failed_packaging_leaves_no_file() {
 
 #[test]
 fn start_in_equilibrium_through_the_abi() {
-    // A fixed parameter: set before initialization ends, refused after; with it the run
-    // starts at the static deflection under the initial loads and does not ring.
+    // A fixed Boolean parameter: set before initialization ends, refused after; with it the
+    // run starts at the static deflection under the initial loads and does not ring.
     let fmu = open();
     let (flag, fy, ax) =
         (fmu.vr("start_in_equilibrium").unwrap(), fmu.vr("knee.force.y").unwrap(), fmu.vr("anteromedial_midshaft.axial").unwrap());
     let v = fmu.md.variable("start_in_equilibrium").unwrap();
     assert_eq!(v.variability, model_description::Variability::Fixed);
+    assert_eq!((v.variable_type, v.start), (model_description::VariableType::Boolean, Some(0.0)));
+    assert_eq!((v.min, v.max, v.declared_type.as_deref()), (None, None, None));
     let i = fmu.instantiate("eq", false).unwrap();
-    i.set_real(&[flag], &[1.0]).unwrap();
+    // a Boolean is neither read nor set as a Real (0.5 used to be accepted)
+    let e = i.set_real(&[flag], &[0.5]).unwrap_err().to_string();
+    assert!(e.contains("`start_in_equilibrium` is a Boolean"), "{e}");
+    i.reset().unwrap();
+    i.enter_initialization_mode().unwrap();
+    assert!(i.get_real(&[flag], &mut [0.0]).unwrap_err().to_string().contains("is a Boolean"));
+    i.reset().unwrap();
+    let mut b = [true];
+    i.enter_initialization_mode().unwrap();
+    i.get_boolean(&[flag], &mut b).unwrap();
+    assert!(!b[0], "starts false");
+    i.reset().unwrap();
+    // and a Real is not a Boolean
+    assert!(i.set_boolean(&[fy], &[true]).unwrap_err().to_string().contains("is not a Boolean"));
+    i.reset().unwrap();
+    i.set_boolean(&[flag], &[true]).unwrap();
     i.enter_initialization_mode().unwrap();
     i.set_real(&[fy], &[-1500.0]).unwrap();
     i.exit_initialization_mode().unwrap();
@@ -393,7 +410,9 @@ fn start_in_equilibrium_through_the_abi() {
     let mut s1 = [0.0];
     i.get_real(&[ax], &mut s1).unwrap();
     assert!((s1[0] - s0[0]).abs() <= 1e-9 * s0[0].abs(), "{} vs {}", s1[0], s0[0]);
-    let e = i.set_real(&[flag], &[0.0]).unwrap_err().to_string();
+    i.get_boolean(&[flag], &mut b).unwrap();
+    assert!(b[0]);
+    let e = i.set_boolean(&[flag], &[false]).unwrap_err().to_string();
     assert!(e.contains("fixed"), "{e}");
 }
 
@@ -420,4 +439,284 @@ fn the_library_exports_exactly_the_34_fmi_functions() {
     ] {
         assert!(names.contains(&f), "{f} missing");
     }
+}
+
+/// All output value references of an FMU, and their values now (`None`: refused).
+fn outputs(fmu: &LoadedFmu, inst: &tibiafmu::fmi::Instance) -> Vec<Option<f64>> {
+    let outs = fmu.md.variables.iter().filter(|v| v.causality == model_description::Causality::Output);
+    outs.map(|v| {
+        let mut y = [0.0];
+        inst.get_real(&[v.value_reference], &mut y).ok().map(|_| y[0])
+    })
+    .collect()
+}
+
+/// The instance's current FMU state as bytes (GetFMUstate, serialise, free).
+fn blob(inst: &tibiafmu::fmi::Instance) -> Vec<u8> {
+    let s = inst.get_state().unwrap();
+    let b = inst.serialize_state(&s).unwrap();
+    inst.free_state(s).unwrap();
+    b
+}
+
+#[test]
+fn a_saved_state_recovers_the_instance_from_the_error_state() {
+    // FMI 2.0: after fmi2Error a master may restart from an FMU state saved before; the state
+    // functions are allowed in the error state. A state taken after initialization brings the
+    // instance back to stepComplete, one taken before it back to instantiated.
+    let fmu = open();
+    let (fy, ax) = (fmu.vr("knee.force.y").unwrap(), fmu.vr("anteromedial_midshaft.axial").unwrap());
+    let i = fmu.instantiate("recover", true).unwrap();
+    let unstarted = i.get_state().unwrap();
+    i.setup_experiment(0.0, None).unwrap();
+    i.enter_initialization_mode().unwrap();
+    i.exit_initialization_mode().unwrap();
+    i.set_real(&[fy], &[-1000.0]).unwrap();
+    let s = i.get_state().unwrap();
+    i.do_step(0.0, 1e-3).unwrap();
+    let mut first = [0.0];
+    i.get_real(&[ax], &mut first).unwrap();
+    // the reproducer: a step at the wrong time puts the instance in the error state
+    assert_eq!(status(i.do_step(5.0, 1e-3).unwrap_err()), fmi2Error);
+    assert_eq!(status(i.do_step(1e-3, 1e-3).unwrap_err()), fmi2Error, "in the error state");
+    // every state function works there
+    let bytes = i.serialize_state(&s).unwrap();
+    let copy = i.deserialize_state(&bytes).unwrap();
+    let in_error = i.get_state().unwrap();
+    i.set_state(&s).unwrap();
+    let log = i.messages().join("\n");
+    assert!(log.contains("fmi2SetFMUstate") && log.contains("stepComplete") && log.contains("error"), "{log}");
+    // restored: the same step again, bit-identically
+    i.do_step(0.0, 1e-3).unwrap();
+    let mut again = [0.0];
+    i.get_real(&[ax], &mut again).unwrap();
+    assert_eq!(again[0].to_bits(), first[0].to_bits());
+    // a deserialised copy restores the same way
+    assert!(i.do_step(7.0, 1e-3).is_err());
+    i.set_state(&copy).unwrap();
+    i.do_step(0.0, 1e-3).unwrap();
+    i.get_real(&[ax], &mut again).unwrap();
+    assert_eq!(again[0].to_bits(), first[0].to_bits());
+    // a refusal leaves the model as it was, so a state taken in the error state is one after
+    // the first step
+    i.set_state(&in_error).unwrap();
+    i.do_step(1e-3, 1e-3).unwrap();
+    // a state taken before initialization: back to instantiated, ready to initialise
+    i.set_state(&unstarted).unwrap();
+    assert!(i.messages().last().unwrap().contains("instantiated"), "{:?}", i.messages().last());
+    i.enter_initialization_mode().unwrap();
+    i.exit_initialization_mode().unwrap();
+    i.do_step(0.0, 1e-3).unwrap();
+    for st in [unstarted, s, copy, in_error] {
+        i.free_state(st).unwrap();
+    }
+}
+
+#[test]
+fn fmu_states_belong_to_their_instance() {
+    // An FMU state is memory of the instance that made it (freed with it by fmi2FreeInstance):
+    // another instance refuses it instead of reading memory it does not own; serialisation is
+    // how a state travels between instances.
+    let fmu = open();
+    let a = fmu.instantiate("a", false).unwrap();
+    let b = fmu.instantiate("b", false).unwrap();
+    let s = a.get_state().unwrap();
+    let e = b.set_state(&s).unwrap_err().to_string();
+    assert!(e.contains("not an FMU state of this instance"), "{e}");
+    let moved = b.deserialize_state(&a.serialize_state(&s).unwrap()).unwrap();
+    b.reset().unwrap();
+    b.set_state(&moved).unwrap();
+    a.free_state(s).unwrap();
+    b.free_state(moved).unwrap();
+}
+
+/// The beam's reduced model relabelled as the solid twin's (the same modal data; the
+/// settings say which body), packaged: the solid's slave through the ABI without meshing.
+fn solid_fmu() -> LoadedFmu {
+    let s = tibiafmu::subject::default_subject();
+    let mut rm = tibiafmu::reduction::ReducedModel::build(&s, &tibiafmu::reduction::ReductionSettings::for_subject(&s)).unwrap();
+    let mesh = tibiafmu::solid::LoftOptions::level(0);
+    rm.settings.solid = Some(tibiafmu::reduction::SolidSettings { mesh, coupling: tibiafmu::solid::Coupling::Rigid, mesh_file: None });
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("solid.fmu");
+    tibiafmu::fmi::package(&rm.to_json(), &support::fmu_library(), &path).unwrap();
+    let fmu = LoadedFmu::open(&path).unwrap();
+    assert_eq!(fmu.md.model_identifier, "tibiafmu_solid");
+    fmu
+}
+
+#[test]
+fn a_step_to_non_finite_outputs_is_refused_and_leaves_the_state() {
+    // A knee force of 1e200 N is a finite number SetReal accepts; the step it drives overflows.
+    // fmi2DoStep returns fmi2Error with a log naming what became non-finite, the state stays
+    // as it was, and no output read afterwards is non-finite.
+    for fmu in [open(), solid_fmu()] {
+        let id = fmu.md.model_identifier.clone();
+        let fy = fmu.vr("knee.force.y").unwrap();
+        let i = fmu.instantiate("huge", false).unwrap();
+        i.enter_initialization_mode().unwrap();
+        i.exit_initialization_mode().unwrap();
+        i.set_real(&[fy], &[-1000.0]).unwrap();
+        i.do_step(0.0, 1e-3).unwrap();
+        let strained = outputs(&fmu, &i);
+        i.set_real(&[fy], &[1e200]).unwrap();
+        let before = blob(&i);
+        let e = i.do_step(1e-3, 1e-3).unwrap_err();
+        let text = e.to_string();
+        assert_eq!(status(e), fmi2Error, "{id}");
+        assert!(text.contains("not finite") && text.contains("state is unchanged"), "{id}: {text}");
+        assert_eq!(blob(&i), before, "{id}: the state after the refused step");
+        let now = outputs(&fmu, &i);
+        assert!(now.iter().flatten().all(|y| y.is_finite()), "{id}: {now:?}");
+        // the strains depend on the state only: as after the first step
+        let ax = fmu
+            .md
+            .variables
+            .iter()
+            .filter(|v| v.causality == model_description::Causality::Output)
+            .position(|v| v.name.ends_with(".axial"));
+        assert_eq!(now[ax.unwrap()], strained[ax.unwrap()], "{id}");
+    }
+}
+
+#[test]
+fn directional_derivatives_check_every_value_reference() {
+    let fmu = open();
+    let i = fmu.instantiate("dd", false).unwrap();
+    i.enter_initialization_mode().unwrap();
+    i.exit_initialization_mode().unwrap();
+    let (ax, fx) = (fmu.vr("anteromedial_midshaft.axial").unwrap(), fmu.vr("knee.force.x").unwrap());
+    // no knowns: the unknowns still have to exist
+    let e = i.directional_derivative(&[4_000_000_000], &[], &[], &mut [0.0]).unwrap_err().to_string();
+    assert!(e.contains("value reference 4000000000 does not exist"), "{e}");
+    let i = fmu.instantiate("dd2", false).unwrap();
+    i.enter_initialization_mode().unwrap();
+    // no unknowns: the knowns still have to be inputs
+    let e = i.directional_derivative(&[], &[4_000_000_000], &[1.0], &mut []).unwrap_err().to_string();
+    assert!(e.contains("value reference 4000000000 does not exist"), "{e}");
+    let i = fmu.instantiate("dd3", false).unwrap();
+    i.enter_initialization_mode().unwrap();
+    let mut d = [f64::NAN];
+    i.directional_derivative(&[ax], &[], &[], &mut d).unwrap();
+    assert_eq!(d[0], 0.0, "an empty sum");
+    let e = i.directional_derivative(&[ax], &[fx], &[f64::NAN], &mut d).unwrap_err().to_string();
+    assert!(e.contains("not finite"), "{e}");
+}
+
+#[test]
+fn a_deserialised_state_is_checked_like_set_real() {
+    // SetReal caps damping_ratio at 0.99; a blob carrying 0.995 must be refused the same way
+    // (the damping ratio is the blob's second value, after the time: 20 bytes of header for a
+    // model with two sizes, then 8 bytes per value)
+    let fmu = open();
+    let i = fmu.instantiate("blob", false).unwrap();
+    i.enter_initialization_mode().unwrap();
+    i.exit_initialization_mode().unwrap();
+    let good = blob(&i);
+    let zeta = |b: &[u8]| f64::from_le_bytes(b[28..36].try_into().unwrap());
+    assert_eq!(zeta(&good), fmu.md.variable("damping_ratio").unwrap().start.unwrap());
+    let mut bad = good.clone();
+    bad[28..36].copy_from_slice(&0.995f64.to_le_bytes());
+    let e = i.deserialize_state(&bad).unwrap_err().to_string();
+    assert!(e.contains("damping_ratio") && e.contains("0.995") && e.contains("0.99]"), "{e}");
+    let i = fmu.instantiate("blob2", false).unwrap();
+    bad[28..36].copy_from_slice(&0.99f64.to_le_bytes());
+    let s = i.deserialize_state(&bad).unwrap();
+    i.set_state(&s).unwrap();
+    let mut z = [0.0];
+    i.get_real(&[fmu.vr("damping_ratio").unwrap()], &mut z).unwrap();
+    assert_eq!(z[0], 0.99);
+    i.free_state(s).unwrap();
+}
+
+/// `fmi2Instantiate` called directly, with a NULL or given instance name and no logger.
+fn instantiate_raw(fmu: &LoadedFmu, name: Option<&std::ffi::CStr>) -> bool {
+    let lib = unsafe { libloading::Library::new(fmu.dir.join("binaries/linux64/tibiafmu_beam.so")).unwrap() };
+    type Inst = unsafe extern "C" fn(
+        fmi2String,
+        fmi2Type,
+        fmi2String,
+        fmi2String,
+        *const fmi2CallbackFunctions,
+        fmi2Boolean,
+        fmi2Boolean,
+    ) -> fmi2Component;
+    let inst: libloading::Symbol<Inst> = unsafe { lib.get(b"fmi2Instantiate\0").unwrap() };
+    let free: libloading::Symbol<unsafe extern "C" fn(fmi2Component)> = unsafe { lib.get(b"fmi2FreeInstance\0").unwrap() };
+    let cb = fmi2CallbackFunctions {
+        logger: None,
+        allocateMemory: None,
+        freeMemory: None,
+        stepFinished: None,
+        componentEnvironment: std::ptr::null_mut(),
+    };
+    let guid = std::ffi::CString::new(fmu.md.guid.clone()).unwrap();
+    let uri = std::ffi::CString::new(format!("file://{}", fmu.dir.join("resources").display())).unwrap();
+    let c = unsafe {
+        inst(name.map_or(std::ptr::null(), |n| n.as_ptr()), fmi2CoSimulation, guid.as_ptr(), uri.as_ptr(), &cb, fmi2False, fmi2False)
+    };
+    unsafe { free(c) };
+    !c.is_null()
+}
+
+#[test]
+fn any_instance_name_with_a_visible_character_is_accepted() {
+    // FMI 2.0: instanceName is not NULL and has at least one character that is not white space
+    let fmu = open();
+    for name in ["?", "a b", "%s%n", "tibia[1]"] {
+        fmu.instantiate(name, false).unwrap_or_else(|e| panic!("`{name}`: {e}"));
+    }
+    for name in ["", "   ", "\t\n"] {
+        let Err(DriverError::Instantiate { log }) = fmu.instantiate(name, false) else { panic!("`{name}` accepted") };
+        assert!(log.iter().any(|m| m.contains("instanceName")), "{log:?}");
+    }
+    assert!(instantiate_raw(&fmu, Some(c"?")));
+    assert!(!instantiate_raw(&fmu, None), "NULL instanceName");
+}
+
+/// Instantiates with `resources` as the resource directory, on a thread: `Err` with the log,
+/// or a panic if fmi2Instantiate does not return within 20 s.
+fn instantiate_from(fmu: &LoadedFmu, resources: &std::path::Path) -> Result<(), Vec<String>> {
+    let (tx, rx) = std::sync::mpsc::channel();
+    let (guid, uri) = (fmu.md.guid.clone(), format!("file://{}", resources.display()));
+    let dir = fmu.dir.clone();
+    std::thread::spawn(move || {
+        let fmu = LoadedFmu::open_dir(&dir).unwrap();
+        let r = fmu.instantiate_with("hostile", &guid, &uri, false).map(|_| ()).map_err(|e| match e {
+            DriverError::Instantiate { log } => log,
+            other => vec![other.to_string()],
+        });
+        tx.send(r).ok();
+    });
+    rx.recv_timeout(std::time::Duration::from_secs(20)).expect("fmi2Instantiate blocked (read a FIFO or a device without bound)")
+}
+
+#[test]
+fn hostile_resource_files_are_refused_without_blocking_or_reading_without_bound() {
+    let fmu = open();
+    let refused = |dir: &std::path::Path, want: &str| {
+        let log = instantiate_from(&fmu, dir).expect_err("instantiated from a hostile resource").join("\n");
+        assert!(log.contains("reduced.json") && log.contains(want), "{want}: {log}");
+    };
+    // a FIFO nobody writes to: opening it for reading would wait for a writer forever
+    let fifo = tempfile::tempdir().unwrap();
+    let path = std::ffi::CString::new(fifo.path().join("reduced.json").to_str().unwrap()).unwrap();
+    assert_eq!(unsafe { libc::mkfifo(path.as_ptr(), 0o600) }, 0);
+    refused(fifo.path(), "not a regular file");
+    // a symlink to /dev/zero: an endless stream of NUL bytes
+    let zero = tempfile::tempdir().unwrap();
+    std::os::unix::fs::symlink("/dev/zero", zero.path().join("reduced.json")).unwrap();
+    refused(zero.path(), "not a regular file");
+    // a directory
+    let d = tempfile::tempdir().unwrap();
+    std::fs::create_dir(d.path().join("reduced.json")).unwrap();
+    refused(d.path(), "not a regular file");
+    // a regular file above the size limit (sparse: no disk used)
+    let big = tempfile::tempdir().unwrap();
+    std::fs::File::create(big.path().join("reduced.json")).unwrap().set_len(tibiafmu::cosim::RESOURCE_LIMIT + 1).unwrap();
+    refused(big.path(), "larger than");
+    // a symlink to the real resource is a regular file
+    let link = tempfile::tempdir().unwrap();
+    std::os::unix::fs::symlink(fmu.dir.join("resources/reduced.json"), link.path().join("reduced.json")).unwrap();
+    instantiate_from(&fmu, link.path()).unwrap();
 }

@@ -1,5 +1,6 @@
-//! No leak over 1000 instantiate/free cycles of the FMU (valgrind memcheck, definite and
-//! indirect leaks are errors; the one possibly-lost block is std's main-thread handle).
+//! No leak over 1000 instantiate/free cycles of the FMU, FMU states the master never frees
+//! included (valgrind memcheck, definite and indirect leaks are errors; the one possibly-lost
+//! block is std's main-thread handle).
 
 use crate::support;
 

@@ -269,3 +269,55 @@ fn leg_state_serialises_and_replays_bit_identically_and_sequences_are_checked() 
     inst.free_state(st).unwrap();
     other.free_state(st2).unwrap();
 }
+
+/// The instance's current FMU state as bytes (GetFMUstate, serialise, free).
+fn blob(inst: &Instance) -> Vec<u8> {
+    let s = inst.get_state().unwrap();
+    let b = inst.serialize_state(&s).unwrap();
+    inst.free_state(s).unwrap();
+    b
+}
+
+#[test]
+fn a_leg_step_to_non_finite_outputs_is_refused_and_leaves_the_state() {
+    // 1e308 N on the shaker is finite and accepted; the accelerations it drives overflow. The
+    // step is refused with fmi2Error naming the output, and the state stays as it was.
+    let (path, _) = support::leg_fmu();
+    let fmu = LoadedFmu::open(&path).unwrap();
+    let (u, g) = (fmu.vr("shaker.force").unwrap(), fmu.vr("anteromedial_midshaft.axial").unwrap());
+    let inst = fmu.instantiate("huge", false).unwrap();
+    inst.enter_initialization_mode().unwrap();
+    inst.exit_initialization_mode().unwrap();
+    inst.set_real(&[u], &[10.0]).unwrap();
+    inst.do_step(0.0, 1e-4).unwrap();
+    let mut strain = [0.0];
+    inst.get_real(&[g], &mut strain).unwrap();
+    inst.set_real(&[u], &[1e308]).unwrap();
+    let before = blob(&inst);
+    let e = inst.do_step(1e-4, 1e-4).unwrap_err().to_string();
+    assert!(e.contains("not finite") && e.contains("state is unchanged"), "{e}");
+    assert_eq!(blob(&inst), before);
+    let mut now = [0.0];
+    inst.get_real(&[g], &mut now).unwrap();
+    assert_eq!(now[0], strain[0], "the strain depends on the state only");
+    // the acceleration feeds the 1e308 N through: reading it is refused, not answered with inf
+    let e = inst.get_real(&[fmu.vr("drive_point.acceleration").unwrap()], &mut now).unwrap_err().to_string();
+    assert!(e.contains("not finite"), "{e}");
+}
+
+#[test]
+fn a_deserialised_leg_state_is_checked_like_set_real() {
+    // the leg's parameters are at least 0 through SetReal, and so through a blob (values:
+    // time, inputs, slopes, the 16 parameters, the state; 20 bytes of header)
+    let (path, res) = support::leg_fmu();
+    let fmu = LoadedFmu::open(&path).unwrap();
+    let inst = fmu.instantiate("blob", false).unwrap();
+    let good = blob(&inst);
+    let k = 1 + 2 * res.inputs.len() + 14; // support.translational_damping
+    let at = 20 + 8 * k;
+    assert_eq!(f64::from_le_bytes(good[at..at + 8].try_into().unwrap()), res.defaults.supports.translational_damping);
+    let mut bad = good.clone();
+    bad[at..at + 8].copy_from_slice(&(-1.0f64).to_le_bytes());
+    let e = inst.deserialize_state(&bad).unwrap_err().to_string();
+    assert!(e.contains("support.translational_damping") && e.contains("-1"), "{e}");
+}

@@ -66,8 +66,8 @@ pub fn leg_fmu() -> (PathBuf, tibiafmu::leg::LegResource) {
 }
 
 /// Checks that an unpacked FMU's documentation page lists every variable of its model
-/// description, in value-reference order, with the unit of its declared type; returns the
-/// page.
+/// description, in value-reference order, with the unit of its declared type (a Boolean: type
+/// `Boolean`, no unit); returns the page.
 #[allow(dead_code)]
 pub fn check_documentation_units(fmu: &tibiafmu::fmi::LoadedFmu) -> String {
     let doc = std::fs::read_to_string(fmu.dir.join("documentation/index.html")).unwrap();
@@ -78,7 +78,16 @@ pub fn check_documentation_units(fmu: &tibiafmu::fmi::LoadedFmu) -> String {
         .collect();
     assert_eq!(rows.len(), fmu.md.variables.len(), "one row per variable");
     for (row, v) in rows.iter().zip(&fmu.md.variables) {
-        let unit = fmu.md.types.iter().find(|t| Some(&t.name) == v.declared_type.as_ref()).and_then(|t| t.unit.clone()).unwrap();
+        // a Boolean has no declared type and no unit: the type column says Boolean
+        let unit = match v.variable_type {
+            model_description::VariableType::Boolean => {
+                assert_eq!(row[3], "Boolean", "{row:?}");
+                String::new()
+            }
+            model_description::VariableType::Real => {
+                fmu.md.types.iter().find(|t| Some(&t.name) == v.declared_type.as_ref()).and_then(|t| t.unit.clone()).unwrap()
+            }
+        };
         assert_eq!((row[0], row[1], row[4]), (v.value_reference.to_string().as_str(), v.name.as_str(), unit.as_str()), "{row:?}");
     }
     doc

@@ -91,7 +91,7 @@ pub fn tibia() -> ModelDescription {
 
 /// The tibia plus legal combinations it does not use itself (independent
 /// time, calculated parameters, constants, a discrete input, der(..) name,
-/// infinite bounds, dependencies on time and on nothing).
+/// infinite bounds, dependencies on time and on nothing, Booleans).
 pub fn variations() -> ModelDescription {
     let mut md = tibia();
     let local = |name: &str, vr, variability| ScalarVariable::new(name, vr, Causality::Local, variability);
@@ -121,5 +121,17 @@ pub fn variations() -> ModelDescription {
     md.variables[19].dependencies = Some(vec![]);
     md.default_experiment.as_mut().unwrap().tolerance = None;
     md.generation_date_and_time.clear();
+    // Booleans: a fixed parameter, and an input sharing value reference 0 with a Real
+    // (value references are unique per type)
+    md.variables.push(ScalarVariable {
+        variable_type: VariableType::Boolean,
+        start: Some(0.0),
+        ..ScalarVariable::new("start_in_equilibrium", 909, Causality::Parameter, Variability::Fixed)
+    });
+    md.variables.push(ScalarVariable {
+        variable_type: VariableType::Boolean,
+        start: Some(1.0),
+        ..ScalarVariable::new("switch", 0, Causality::Input, Variability::Discrete)
+    });
     md
 }
