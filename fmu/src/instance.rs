@@ -1,6 +1,7 @@
 //! One FMU instance: the FMI 2.0 Co-Simulation state machine, logging through the master's
-//! callback, and the core slave it drives.
+//! callback, the core slave it drives and the FMU states it has handed out.
 
+use std::collections::HashMap;
 use std::ffi::{CStr, CString};
 
 use tibiafmu::cosim::Slave;
@@ -30,10 +31,11 @@ pub mod allowed {
     pub const SET_REAL: State = INSTANTIATED | INITIALIZATION_MODE | STEP_COMPLETE;
     pub const GET_OTHER: State = GET_REAL;
     pub const SET_OTHER: State = SET_REAL;
-    pub const GET_FMU_STATE: State = ANY & !ERROR;
-    pub const SET_FMU_STATE: State = ANY & !ERROR;
+    // in the error state too: restoring a saved state is how a master recovers from fmi2Error
+    pub const GET_FMU_STATE: State = ANY;
+    pub const SET_FMU_STATE: State = ANY;
     pub const FREE_FMU_STATE: State = ANY;
-    pub const SERIALIZE: State = ANY & !ERROR;
+    pub const SERIALIZE: State = ANY;
     pub const DIRECTIONAL_DERIVATIVE: State = INITIALIZATION_MODE | STEP_COMPLETE | STEP_FAILED | TERMINATED | ERROR;
     pub const SET_INPUT_DERIVATIVES: State = INSTANTIATED | INITIALIZATION_MODE | STEP_COMPLETE;
     pub const GET_OUTPUT_DERIVATIVES: State = STEP_COMPLETE | STEP_FAILED | TERMINATED | ERROR;
@@ -68,7 +70,14 @@ pub struct Instance {
     pub slave: Box<dyn Slave>,
     pub start_time: f64,
     pub stop_time: Option<f64>,
+    /// The FMU states handed out and not yet freed, by address (the `fmi2FMUstate` the master
+    /// holds). They are freed with the instance.
+    pub states: HashMap<usize, Box<Snapshot>>,
 }
+
+/// An FMU state: the slave's blob ([`Slave::snapshot`]), which says for itself whether it was
+/// taken before or after initialization ended.
+pub struct Snapshot(pub Vec<u8>);
 
 impl Instance {
     /// Sends a message to the master's logger, with "%s" as the format so the text is never
@@ -92,6 +101,27 @@ impl Instance {
         self.log(fmi2Error, "logStatusError", &format!("{function}: {msg}"));
         self.state = ERROR;
         fmi2Error
+    }
+
+    /// Keeps a new FMU state and returns the pointer the master gets for it.
+    pub fn keep(&mut self, bytes: Vec<u8>) -> fmi2FMUstate {
+        let b = Box::new(Snapshot(bytes));
+        let p = &*b as *const Snapshot as fmi2FMUstate;
+        self.states.insert(p as usize, b);
+        p
+    }
+
+    /// The FMU state behind a pointer the master passed, if this instance handed it out and it
+    /// is not freed: any other pointer (another instance's state, a freed one, garbage) is
+    /// refused without being read.
+    pub fn state(&mut self, function: &str, p: fmi2FMUstate) -> Result<&mut Snapshot, fmi2Status> {
+        if p.is_null() {
+            return Err(self.fail(function, "FMUstate is NULL"));
+        }
+        if !self.states.contains_key(&(p as usize)) {
+            return Err(self.fail(function, "not an FMU state of this instance (freed, from another instance, or never handed out)"));
+        }
+        Ok(self.states.get_mut(&(p as usize)).expect("present"))
     }
 
     /// Checks the call sequence; on violation logs why and returns fmi2Error, which (as every

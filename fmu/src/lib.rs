@@ -1,22 +1,40 @@
 //! FMI 2.0 Co-Simulation exports of the tibiafmu FMU: all 34 functions a CS FMU has.
 //!
 //! Each export is a thin shim: catch panics, check pointers, check the call sequence
-//! ([`instance::allowed`]), convert arguments, call the core's `cosim::Slave`. One library
-//! serves every model (the beam, the solid twin, the leg): the resource file says which, and
-//! each FMU carries it under its own model identifier. No global mutable state: every
-//! instance owns everything it uses, so instances on different threads are independent.
+//! ([`instance::allowed`]), convert arguments, call the core's `cosim::Slave` (lists of
+//! values through `cosim::requests`). One library serves every model (the beam, the solid
+//! twin, the leg): the resource file says which, and each FMU carries it under its own model
+//! identifier. No global mutable state: every instance owns everything it uses, its FMU
+//! states included, so instances on different threads are independent.
+//!
+//! **Every refusal is fmi2Error**, logged, and leaves the instance in the error state, from
+//! which fmi2Reset, fmi2FreeInstance, the getters and fmi2SetFMUstate lead out. That includes a
+//! step whose state or outputs would not be finite (finite but absurd inputs): FMI 2.0 keeps
+//! fmi2Discard for a step the slave "computed successfully only a subinterval" of, which the
+//! master should retry with a shorter step; this step fails whole, for the inputs and at any
+//! step size, so a shorter step would not help and fmi2Discard would send a master retrying
+//! in vain. As for every fmi2Error the refused step changes nothing, so a master recovers by
+//! restoring a state saved before it (or by fmi2Reset) and setting sane inputs.
+//!
+//! **fmi2SetFMUstate** restores the slave and puts the instance into the phase the state was
+//! taken in: a state taken after initialization ended (in stepComplete, terminated, or the
+//! error state that followed) into stepComplete, ready to step from the state's time; one
+//! taken before into instantiated, or initializationMode if the instance is in it. A state
+//! belongs to the instance that handed it out and is freed with it by fmi2FreeInstance; it
+//! moves to another instance by serialisation.
 
 #![allow(non_snake_case, clippy::missing_safety_doc)]
 
 pub mod instance;
 pub mod uri;
 
-use std::ffi::{c_char, CStr, CString};
+use std::collections::HashMap;
+use std::ffi::{c_char, CStr};
 use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::ptr;
 
-use instance::{allowed, log_raw, Instance, CATEGORIES, FATAL, INITIALIZATION_MODE, INSTANTIATED, STEP_COMPLETE, TERMINATED};
-use tibiafmu::cosim::{from_resource, RESOURCE_FILE};
+use instance::{allowed, log_raw, state_name, Instance, CATEGORIES, FATAL, INITIALIZATION_MODE, INSTANTIATED, STEP_COMPLETE, TERMINATED};
+use tibiafmu::cosim::{from_resource, read_resource, requests, RESOURCE_FILE};
 use tibiafmu::fmi::types::*;
 
 /// `&[T]` from a C array; an empty array may be NULL.
@@ -130,13 +148,16 @@ unsafe fn instantiate(
         return ptr::null_mut();
     }
     let cb = *functions;
-    let name = if name.is_null() { CString::from(c"?") } else { CStr::from_ptr(name).to_owned() };
+    // NULL is logged under the empty name; any given name, "?" included, is the instance's own
+    let given = (!name.is_null()).then(|| CStr::from_ptr(name).to_owned());
+    let name = given.clone().unwrap_or_default();
     let fail = |msg: &str| {
         log_raw(&cb, &name, fmi2Error, "logStatusError", &format!("fmi2Instantiate: {msg}"));
         ptr::null_mut()
     };
-    if name.as_bytes().is_empty() || name.as_bytes() == b"?" {
-        return fail("instanceName is NULL or empty");
+    // FMI 2.0: not NULL, and at least one character that is not white space
+    if given.is_none_or(|n| n.to_bytes().iter().all(u8::is_ascii_whitespace)) {
+        return fail("instanceName is NULL, empty or white space only");
     }
     if fmu_type != fmi2CoSimulation {
         return fail(&format!("fmuType {fmu_type} requested; this FMU supports Co-Simulation (1) only"));
@@ -150,14 +171,13 @@ unsafe fn instantiate(
         Ok(d) => d,
         Err(e) => return fail(&format!("fmuResourceLocation `{location}`: {e}")),
     };
-    let file = dir.join(RESOURCE_FILE);
-    let text = match std::fs::read_to_string(&file) {
+    let text = match read_resource(&dir, RESOURCE_FILE) {
         Ok(t) => t,
-        Err(e) => return fail(&format!("cannot read the reduced model {}: {e}", file.display())),
+        Err(e) => return fail(&format!("cannot read the reduced model: {e}")),
     };
     let (slave, hash) = match from_resource(&text) {
         Ok(r) => r,
-        Err(e) => return fail(&format!("corrupt reduced model {}: {e}", file.display())),
+        Err(e) => return fail(&format!("corrupt reduced model {}: {e}", dir.join(RESOURCE_FILE).display())),
     };
     let expected = guid_from_hash(&hash);
     if guid != expected {
@@ -174,11 +194,13 @@ unsafe fn instantiate(
         slave,
         start_time: 0.0,
         stop_time: None,
+        states: HashMap::new(),
     });
     inst.event(&format!("fmi2Instantiate: loaded {} from {}", RESOURCE_FILE, dir.display()));
     Box::into_raw(inst) as fmi2Component
 }
 
+/// Frees the instance and every FMU state it handed out that the master did not free.
 #[no_mangle]
 pub unsafe extern "C" fn fmi2FreeInstance(c: fmi2Component) {
     if c.is_null() {
@@ -251,19 +273,22 @@ pub unsafe extern "C" fn fmi2Reset(c: fmi2Component) -> fmi2Status {
     })
 }
 
+/// fmi2OK, or the refusal logged as fmi2Error.
+fn status(inst: &mut Instance, function: &str, r: Result<(), tibiafmu::cosim::SlaveError>) -> fmi2Status {
+    match r {
+        Ok(()) => fmi2OK,
+        Err(e) => inst.fail(function, &e.to_string()),
+    }
+}
+
 #[no_mangle]
 pub unsafe extern "C" fn fmi2GetReal(c: fmi2Component, vr: *const fmi2ValueReference, nvr: usize, value: *mut fmi2Real) -> fmi2Status {
     with_instance(c, "fmi2GetReal", allowed::GET_REAL, |inst| {
         let (Some(vr), Some(value)) = (slice(vr, nvr), slice_mut(value, nvr)) else {
             return inst.fail("fmi2GetReal", "vr or value is NULL");
         };
-        for (r, v) in vr.iter().zip(value.iter_mut()) {
-            match inst.slave.get(*r as usize) {
-                Ok(x) => *v = x,
-                Err(e) => return inst.fail("fmi2GetReal", &e.to_string()),
-            }
-        }
-        fmi2OK
+        let r = requests::get_reals(&mut *inst.slave, vr, value);
+        status(inst, "fmi2GetReal", r)
     })
 }
 
@@ -273,23 +298,48 @@ pub unsafe extern "C" fn fmi2SetReal(c: fmi2Component, vr: *const fmi2ValueRefer
         let (Some(vr), Some(value)) = (slice(vr, nvr), slice(value, nvr)) else {
             return inst.fail("fmi2SetReal", "vr or value is NULL");
         };
-        // all or nothing: check every value before changing any
-        for (r, v) in vr.iter().zip(value) {
-            if !v.is_finite() {
-                let name = inst.slave.variables().get(*r as usize).map_or(format!("#{r}"), |v| v.name.clone());
-                return inst.fail("fmi2SetReal", &format!("refused non-finite value {v} for `{name}`"));
-            }
-        }
-        for (r, v) in vr.iter().zip(value) {
-            if let Err(e) = inst.slave.set(*r as usize, *v) {
-                return inst.fail("fmi2SetReal", &e.to_string());
-            }
-        }
-        fmi2OK
+        let r = requests::set_reals(&mut *inst.slave, vr, value);
+        status(inst, "fmi2SetReal", r)
     })
 }
 
-/// This FMU has Real variables only: other types are an error unless the array is empty.
+#[no_mangle]
+pub unsafe extern "C" fn fmi2GetBoolean(
+    c: fmi2Component,
+    vr: *const fmi2ValueReference,
+    nvr: usize,
+    value: *mut fmi2Boolean,
+) -> fmi2Status {
+    with_instance(c, "fmi2GetBoolean", allowed::GET_OTHER, |inst| {
+        let (Some(vr), Some(value)) = (slice(vr, nvr), slice_mut(value, nvr)) else {
+            return inst.fail("fmi2GetBoolean", "vr or value is NULL");
+        };
+        let mut b = vec![false; nvr];
+        let r = requests::get_booleans(&mut *inst.slave, vr, &mut b);
+        value.iter_mut().zip(&b).for_each(|(v, &x)| *v = if x { fmi2True } else { fmi2False });
+        status(inst, "fmi2GetBoolean", r)
+    })
+}
+
+#[no_mangle]
+pub unsafe extern "C" fn fmi2SetBoolean(
+    c: fmi2Component,
+    vr: *const fmi2ValueReference,
+    nvr: usize,
+    value: *const fmi2Boolean,
+) -> fmi2Status {
+    with_instance(c, "fmi2SetBoolean", allowed::SET_OTHER, |inst| {
+        let (Some(vr), Some(value)) = (slice(vr, nvr), slice(value, nvr)) else {
+            return inst.fail("fmi2SetBoolean", "vr or value is NULL");
+        };
+        // C truth: any value other than fmi2False is true
+        let b: Vec<bool> = value.iter().map(|&v| v != fmi2False).collect();
+        let r = requests::set_booleans(&mut *inst.slave, vr, &b);
+        status(inst, "fmi2SetBoolean", r)
+    })
+}
+
+/// This FMU has no Integer or String variables: an error unless the array is empty.
 fn no_variables_of_type(c: fmi2Component, function: &str, mask: instance::State, nvr: usize) -> fmi2Status {
     with_instance(c, function, mask, |inst| if nvr == 0 { fmi2OK } else { inst.fail(function, "this FMU has no variables of that type") })
 }
@@ -302,16 +352,6 @@ pub unsafe extern "C" fn fmi2GetInteger(
     _value: *mut fmi2Integer,
 ) -> fmi2Status {
     no_variables_of_type(c, "fmi2GetInteger", allowed::GET_OTHER, nvr)
-}
-
-#[no_mangle]
-pub unsafe extern "C" fn fmi2GetBoolean(
-    c: fmi2Component,
-    _vr: *const fmi2ValueReference,
-    nvr: usize,
-    _value: *mut fmi2Boolean,
-) -> fmi2Status {
-    no_variables_of_type(c, "fmi2GetBoolean", allowed::GET_OTHER, nvr)
 }
 
 #[no_mangle]
@@ -335,16 +375,6 @@ pub unsafe extern "C" fn fmi2SetInteger(
 }
 
 #[no_mangle]
-pub unsafe extern "C" fn fmi2SetBoolean(
-    c: fmi2Component,
-    _vr: *const fmi2ValueReference,
-    nvr: usize,
-    _value: *const fmi2Boolean,
-) -> fmi2Status {
-    no_variables_of_type(c, "fmi2SetBoolean", allowed::SET_OTHER, nvr)
-}
-
-#[no_mangle]
 pub unsafe extern "C" fn fmi2SetString(
     c: fmi2Component,
     _vr: *const fmi2ValueReference,
@@ -354,9 +384,6 @@ pub unsafe extern "C" fn fmi2SetString(
     no_variables_of_type(c, "fmi2SetString", allowed::SET_OTHER, nvr)
 }
 
-/// An FMU state: the slave's snapshot bytes.
-struct Snapshot(Vec<u8>);
-
 #[no_mangle]
 pub unsafe extern "C" fn fmi2GetFMUstate(c: fmi2Component, state: *mut fmi2FMUstate) -> fmi2Status {
     with_instance(c, "fmi2GetFMUstate", allowed::GET_FMU_STATE, |inst| {
@@ -365,34 +392,55 @@ pub unsafe extern "C" fn fmi2GetFMUstate(c: fmi2Component, state: *mut fmi2FMUst
         }
         let bytes = inst.slave.snapshot();
         if (*state).is_null() {
-            *state = Box::into_raw(Box::new(Snapshot(bytes))) as fmi2FMUstate;
-        } else {
-            (*(*state as *mut Snapshot)).0 = bytes; // reuse the master's state object
+            *state = inst.keep(bytes);
+            return fmi2OK;
         }
-        fmi2OK
+        // FMI 2.0: a non-NULL *FMUstate is a state handed out before, reused
+        match inst.state("fmi2GetFMUstate", *state) {
+            Ok(s) => {
+                s.0 = bytes;
+                fmi2OK
+            }
+            Err(status) => status,
+        }
     })
 }
 
 #[no_mangle]
 pub unsafe extern "C" fn fmi2SetFMUstate(c: fmi2Component, state: fmi2FMUstate) -> fmi2Status {
     with_instance(c, "fmi2SetFMUstate", allowed::SET_FMU_STATE, |inst| {
-        if state.is_null() {
-            return inst.fail("fmi2SetFMUstate", "FMUstate is NULL");
+        let bytes = match inst.state("fmi2SetFMUstate", state) {
+            Ok(s) => std::mem::take(&mut s.0),
+            Err(status) => return status,
+        };
+        let restored = inst.slave.restore(&bytes);
+        inst.states.get_mut(&(state as usize)).expect("checked").0 = bytes;
+        if let Err(e) = restored {
+            return inst.fail("fmi2SetFMUstate", &e.to_string());
         }
-        match inst.slave.restore(&(*(state as *const Snapshot)).0) {
-            Ok(()) => fmi2OK,
-            Err(e) => inst.fail("fmi2SetFMUstate", &e.to_string()),
-        }
+        let before = inst.state;
+        inst.state = match (inst.slave.is_initialized(), inst.state) {
+            (true, _) => STEP_COMPLETE,
+            (false, INITIALIZATION_MODE) => INITIALIZATION_MODE,
+            (false, _) => INSTANTIATED,
+        };
+        let (t, now, was) = (inst.slave.time(), state_name(inst.state), state_name(before));
+        inst.event(&format!("fmi2SetFMUstate: restored the state at t = {t}; the instance is in {now} (was {was})"));
+        fmi2OK
     })
 }
 
 #[no_mangle]
 pub unsafe extern "C" fn fmi2FreeFMUstate(c: fmi2Component, state: *mut fmi2FMUstate) -> fmi2Status {
-    with_instance(c, "fmi2FreeFMUstate", allowed::FREE_FMU_STATE, |_| {
-        if !state.is_null() && !(*state).is_null() {
-            drop(Box::from_raw(*state as *mut Snapshot));
-            *state = ptr::null_mut();
+    with_instance(c, "fmi2FreeFMUstate", allowed::FREE_FMU_STATE, |inst| {
+        if state.is_null() || (*state).is_null() {
+            return fmi2OK; // nothing to free
         }
+        if let Err(status) = inst.state("fmi2FreeFMUstate", *state) {
+            return status;
+        }
+        inst.states.remove(&(*state as usize));
+        *state = ptr::null_mut();
         fmi2OK
     })
 }
@@ -400,11 +448,16 @@ pub unsafe extern "C" fn fmi2FreeFMUstate(c: fmi2Component, state: *mut fmi2FMUs
 #[no_mangle]
 pub unsafe extern "C" fn fmi2SerializedFMUstateSize(c: fmi2Component, state: fmi2FMUstate, size: *mut usize) -> fmi2Status {
     with_instance(c, "fmi2SerializedFMUstateSize", allowed::SERIALIZE, |inst| {
-        if state.is_null() || size.is_null() {
-            return inst.fail("fmi2SerializedFMUstateSize", "FMUstate or size is NULL");
+        if size.is_null() {
+            return inst.fail("fmi2SerializedFMUstateSize", "size is NULL");
         }
-        *size = (*(state as *const Snapshot)).0.len();
-        fmi2OK
+        match inst.state("fmi2SerializedFMUstateSize", state) {
+            Ok(s) => {
+                *size = s.0.len();
+                fmi2OK
+            }
+            Err(status) => status,
+        }
     })
 }
 
@@ -416,15 +469,16 @@ pub unsafe extern "C" fn fmi2SerializeFMUstate(
     size: usize,
 ) -> fmi2Status {
     with_instance(c, "fmi2SerializeFMUstate", allowed::SERIALIZE, |inst| {
-        if state.is_null() {
-            return inst.fail("fmi2SerializeFMUstate", "FMUstate is NULL");
-        }
-        let bytes = &(*(state as *const Snapshot)).0;
         let Some(out) = slice_mut(serializedState as *mut u8, size) else {
             return inst.fail("fmi2SerializeFMUstate", "serializedState is NULL");
         };
+        let bytes = match inst.state("fmi2SerializeFMUstate", state) {
+            Ok(s) => &s.0,
+            Err(status) => return status,
+        };
         if size != bytes.len() {
-            return inst.fail("fmi2SerializeFMUstate", &format!("buffer of {size} bytes, the state needs {}", bytes.len()));
+            let msg = format!("buffer of {size} bytes, the state needs {}", bytes.len());
+            return inst.fail("fmi2SerializeFMUstate", &msg);
         }
         out.copy_from_slice(bytes);
         fmi2OK
@@ -445,10 +499,12 @@ pub unsafe extern "C" fn fmi2DeSerializeFMUstate(
         if let Err(e) = inst.slave.check_snapshot(bytes) {
             return inst.fail("fmi2DeSerializeFMUstate", &e.to_string());
         }
-        if !(*state).is_null() {
-            drop(Box::from_raw(*state as *mut Snapshot));
+        // *FMUstate is an output: a state of this instance is overwritten in place, any other
+        // pointer (NULL, uninitialised) replaced by a new state, never read or freed
+        match inst.states.get_mut(&(*state as usize)) {
+            Some(s) => s.0 = bytes.to_vec(),
+            None => *state = inst.keep(bytes.to_vec()),
         }
-        *state = Box::into_raw(Box::new(Snapshot(bytes.to_vec()))) as fmi2FMUstate;
         fmi2OK
     })
 }
@@ -469,17 +525,8 @@ pub unsafe extern "C" fn fmi2GetDirectionalDerivative(
         else {
             return inst.fail("fmi2GetDirectionalDerivative", "an array argument is NULL");
         };
-        for (u, d) in unk.iter().zip(du.iter_mut()) {
-            let mut sum = 0.0;
-            for (k, dv) in kn.iter().zip(dk) {
-                match inst.slave.directional_derivative(*u as usize, *k as usize) {
-                    Ok(p) => sum += p * dv,
-                    Err(e) => return inst.fail("fmi2GetDirectionalDerivative", &e.to_string()),
-                }
-            }
-            *d = sum;
-        }
-        fmi2OK
+        let r = requests::directional_derivatives(&mut *inst.slave, unk, kn, dk, du);
+        status(inst, "fmi2GetDirectionalDerivative", r)
     })
 }
 
@@ -495,12 +542,8 @@ pub unsafe extern "C" fn fmi2SetRealInputDerivatives(
         let (Some(vr), Some(order), Some(value)) = (slice(vr, nvr), slice(order, nvr), slice(value, nvr)) else {
             return inst.fail("fmi2SetRealInputDerivatives", "vr, order or value is NULL");
         };
-        for ((r, o), v) in vr.iter().zip(order).zip(value) {
-            if let Err(e) = inst.slave.set_input_derivative(*r as usize, *o, *v) {
-                return inst.fail("fmi2SetRealInputDerivatives", &e.to_string());
-            }
-        }
-        fmi2OK
+        let r = requests::set_input_derivatives(&mut *inst.slave, vr, order, value);
+        status(inst, "fmi2SetRealInputDerivatives", r)
     })
 }
 
@@ -516,16 +559,11 @@ pub unsafe extern "C" fn fmi2GetRealOutputDerivatives(
         let (Some(vr), Some(order), Some(value)) = (slice(vr, nvr), slice(order, nvr), slice_mut(value, nvr)) else {
             return inst.fail("fmi2GetRealOutputDerivatives", "vr, order or value is NULL");
         };
-        for ((r, o), v) in vr.iter().zip(order).zip(value.iter_mut()) {
-            if *o != 1 {
-                return inst.fail("fmi2GetRealOutputDerivatives", &format!("order {o}: maxOutputDerivativeOrder is 1"));
-            }
-            match inst.slave.output_derivative(*r as usize) {
-                Ok(x) => *v = x,
-                Err(e) => return inst.fail("fmi2GetRealOutputDerivatives", &e.to_string()),
-            }
+        if let Some(o) = order.iter().find(|&&o| o != 1) {
+            return inst.fail("fmi2GetRealOutputDerivatives", &format!("order {o}: maxOutputDerivativeOrder is 1"));
         }
-        fmi2OK
+        let r = requests::output_derivatives(&mut *inst.slave, vr, value);
+        status(inst, "fmi2GetRealOutputDerivatives", r)
     })
 }
 
@@ -544,6 +582,9 @@ pub unsafe extern "C" fn fmi2DoStep(
         let now = inst.slave.time();
         if !t.is_finite() || (t - now).abs() > 1e-9 * now.abs().max(1.0) {
             return inst.fail("fmi2DoStep", &format!("currentCommunicationPoint {t} is not the FMU's time {now}"));
+        }
+        if !(t + h).is_finite() {
+            return inst.fail("fmi2DoStep", &format!("the step from {t} by {h} ends beyond the largest time"));
         }
         match inst.slave.do_step(h) {
             Ok(()) => {

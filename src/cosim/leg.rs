@@ -8,7 +8,9 @@
 
 use nalgebra::{DMatrix, DVector};
 
-use crate::cosim::{check_input_derivative, check_set, identity_derivative, snapshot, About, Role, Slave, SlaveError, Variable};
+use crate::cosim::{
+    check_input_derivative, check_restored, check_set, identity_derivative, snapshot, About, Kind, Role, Slave, SlaveError, Variable,
+};
 use crate::leg::LegStateSpace;
 use crate::leg::{LegParameters, LegResource};
 use crate::runtime::LtiStep;
@@ -81,6 +83,7 @@ fn leg_variables(res: &LegResource) -> Vec<Variable> {
         name,
         description,
         role,
+        kind: Kind::Real,
         unit,
         start,
         min,
@@ -140,6 +143,9 @@ pub struct LegSlave {
     inputs: DVector<f64>,
     slopes: DVector<f64>,
     u1: DVector<f64>,
+    /// The state and inputs before a step, to put back if the step is refused.
+    saved_x: DVector<f64>,
+    saved_inputs: DVector<f64>,
     time: f64,
     initialized: bool,
 }
@@ -170,6 +176,8 @@ impl LegSlave {
             inputs: DVector::zeros(m),
             slopes: DVector::zeros(m),
             u1: DVector::zeros(m),
+            saved_x: DVector::zeros(5 * r),
+            saved_inputs: DVector::zeros(m),
             time: 0.0,
             initialized: false,
         };
@@ -208,19 +216,38 @@ impl LegSlave {
         Ok(self.ss.as_ref().expect("just built"))
     }
 
-    /// Blobs: time, inputs, slopes, parameters, state.
+    /// Blobs: time, inputs, slopes, parameters, state, then the switch initialized.
     fn layout<'a>(&self, sizes: &'a [(&'static str, usize); 2]) -> snapshot::Layout<'a> {
         let (ni, nx) = (sizes[0].1, sizes[1].1);
-        snapshot::Layout { magic: SNAPSHOT.0, what: SNAPSHOT.1, sizes, values: 1 + 2 * ni + PARAMETERS.len() + nx }
+        snapshot::Layout { magic: SNAPSHOT.0, what: SNAPSHOT.1, sizes, values: 1 + 2 * ni + PARAMETERS.len() + nx + 1 }
     }
 
     fn sizes(&self) -> [(&'static str, usize); 2] {
         [("inputs", self.inputs.len()), ("states", self.x.len())]
     }
 
-    fn parse_snapshot(&self, b: &[u8]) -> Result<Vec<f64>, SlaveError> {
+    /// The blob's values and its switch initialized, checked as `set` checks them (the inputs
+    /// and parameters are the variables' first values, in order).
+    fn parse_snapshot(&self, b: &[u8]) -> Result<(Vec<f64>, bool), SlaveError> {
         let sizes = self.sizes();
-        Ok(snapshot::read(&self.layout(&sizes), b)?)
+        let v = snapshot::read(&self.layout(&sizes), b)?;
+        let ni = self.n_inputs();
+        for (vr, &x) in v[1..1 + ni].iter().chain(&v[1 + 2 * ni..1 + 2 * ni + PARAMETERS.len()]).enumerate() {
+            check_restored(&self.vars, vr, x)?;
+        }
+        let initialized = snapshot::switch(v[v.len() - 1], "initialized")?;
+        Ok((v, initialized))
+    }
+
+    /// The first quantity that is not finite in the state and the outputs.
+    fn non_finite(&mut self) -> Option<(String, f64)> {
+        if let Some(&x) = self.x.iter().find(|x| !x.is_finite()) {
+            return Some(("the state".into(), x));
+        }
+        (self.first_output()..self.vars.len()).find_map(|vr| {
+            let y = self.get(vr).ok()?;
+            (!y.is_finite()).then(|| (format!("`{}`", self.vars[vr].name), y))
+        })
     }
 }
 
@@ -261,6 +288,10 @@ impl Slave for LegSlave {
         self.rebuild()?;
         self.initialized = true;
         Ok(())
+    }
+
+    fn is_initialized(&self) -> bool {
+        self.initialized
     }
 
     /// A parameter change marks the state space stale (rebuilt before the next read or step).
@@ -316,16 +347,23 @@ impl Slave for LegSlave {
             self.step = Some(st);
         }
         let step = self.step.as_ref().expect("just set");
-        if self.slopes.iter().any(|&s| s != 0.0) {
+        self.saved_x.copy_from(&self.x);
+        self.saved_inputs.copy_from(&self.inputs);
+        let foh = self.slopes.iter().any(|&s| s != 0.0);
+        if foh {
             self.u1.copy_from(&(&self.inputs + &self.slopes * h));
             step.step(&mut self.x, &self.inputs, Some(&self.u1), &mut self.tmp);
             self.inputs.copy_from(&self.u1);
-            self.slopes.fill(0.0);
         } else {
             step.step(&mut self.x, &self.inputs, None, &mut self.tmp);
         }
-        if self.x.iter().any(|v| !v.is_finite()) {
-            return Err(SlaveError::Invalid("the state became non-finite".into()));
+        if let Some((what, value)) = self.non_finite() {
+            self.x.copy_from(&self.saved_x);
+            self.inputs.copy_from(&self.saved_inputs);
+            return Err(SlaveError::StateNotFinite { action: format!("the step from t = {}", self.time), what, value });
+        }
+        if foh {
+            self.slopes.fill(0.0);
         }
         self.time += h;
         Ok(())
@@ -380,7 +418,8 @@ impl Slave for LegSlave {
             .chain(self.inputs.iter().copied())
             .chain(self.slopes.iter().copied())
             .chain(self.params.iter().copied())
-            .chain(self.x.iter().copied());
+            .chain(self.x.iter().copied())
+            .chain([if self.initialized { 1.0 } else { 0.0 }]);
         snapshot::write(&self.layout(&sizes), values)
     }
 
@@ -389,7 +428,7 @@ impl Slave for LegSlave {
     }
 
     fn restore(&mut self, b: &[u8]) -> Result<(), SlaveError> {
-        let v = self.parse_snapshot(b)?;
+        let (v, initialized) = self.parse_snapshot(b)?;
         let ni = self.inputs.len();
         let np = PARAMETERS.len();
         self.time = v[0];
@@ -400,7 +439,8 @@ impl Slave for LegSlave {
             self.params.copy_from_slice(p);
             self.ss = None;
         }
-        self.x.copy_from_slice(&v[1 + 2 * ni + np..]);
+        self.x.copy_from_slice(&v[1 + 2 * ni + np..v.len() - 1]);
+        self.initialized = initialized;
         Ok(())
     }
 }

@@ -8,17 +8,28 @@
 //! solid twin ([`SolidSlave`]) run the same modal machinery over the same reduced-model file
 //! and differ in who they say they are; the viscoelastic leg ([`LegSlave`]) is a state space.
 //! [`from_resource`] tells them apart by the resource file's `format` (and the solid by its
-//! settings). Every slave's `set` starts with [`check_set`] and every state blob is one
-//! format, so the refusals an FMU user meets are the same whichever model is inside.
+//! settings), read from a directory it does not trust ([`read_resource`]). Every slave's `set`
+//! starts with [`check_set`] and every state blob is one format, checked like `set` when it is
+//! restored, so the refusals an FMU user meets are the same whichever model is inside.
+//!
+//! **Refusals change nothing.** Every refused call leaves the slave as it was: several values
+//! are set all or nothing ([`requests`]), and a step whose state or outputs would not be finite
+//! (finite but absurd inputs, a knee force of 1e200 N, overflow the arithmetic) is refused with
+//! [`SlaveError::StateNotFinite`] and the state before it kept. So a saved state is always a
+//! consistent one, and no value a slave reports is NaN or infinite: a read that would be is
+//! refused ([`SlaveError::NotFiniteResult`]).
 
 mod leg;
 mod modal;
+pub mod requests;
+mod resource;
 pub mod snapshot;
 mod solid;
 mod tibia;
 
 pub use leg::LegSlave;
 pub use modal::{modal_variables, ModalBody, ModalSlave};
+pub use resource::{read_resource, ResourceError, RESOURCE_LIMIT};
 pub use snapshot::SnapshotError;
 pub use solid::{SolidBody, SolidSlave};
 pub use tibia::{BeamBody, TibiaSlave};
@@ -31,9 +42,6 @@ use crate::runtime::StepError;
 /// beam or the solid twin, or the leg's resource, told apart by its `format` field.
 pub const RESOURCE_FILE: &str = "reduced.json";
 
-/// Largest resource file read (placeholder until the reader checks it).
-pub const RESOURCE_LIMIT: u64 = 256 << 20;
-
 /// What a variable is for.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Role {
@@ -43,14 +51,25 @@ pub enum Role {
     Output,
 }
 
-/// One real variable of the slave.
+/// What values a variable takes.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Kind {
+    Real,
+    /// A switch: read and set as a Boolean (`get_boolean`, `set_boolean`), never as a number.
+    Boolean,
+}
+
+/// One variable of the slave.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Variable {
     pub name: String,
     pub description: String,
     pub role: Role,
-    /// Unit name: `N`, `N.m`, `m/s2`, `m`, `rad`, `ustrain`, `1`, `Pa`, `1/s`, ...
+    pub kind: Kind,
+    /// Unit name: `N`, `N.m`, `m/s2`, `m`, `rad`, `ustrain`, `1`, `Pa`, `1/s`, ...; empty for a
+    /// Boolean.
     pub unit: &'static str,
+    /// For a Boolean: 0 (false) or 1 (true).
     pub start: Option<f64>,
     pub min: Option<f64>,
     pub max: Option<f64>,
@@ -81,8 +100,17 @@ pub enum SlaveError {
     UnknownVariable(usize),
     #[error("variable `{0}` is an output and cannot be set")]
     NotSettable(String),
-    #[error("variable `{0}`: value {1} is not finite")]
+    #[error("refused non-finite value {1} for `{0}`")]
     NotFinite(String, f64),
+    #[error("variable `{0}` is a Boolean, not a Real")]
+    NotReal(String),
+    #[error("variable `{0}` is not a Boolean")]
+    NotBoolean(String),
+    #[error("variable `{0}` would be {1}, which is not finite: the inputs or the state are too large for finite arithmetic")]
+    NotFiniteResult(String, f64),
+    /// `action`: `the step from t = 0.001`, `the equilibrium start`.
+    #[error("{action} was refused: {what} would be {value}, which is not finite (the inputs are too large for finite arithmetic); the state is unchanged")]
+    StateNotFinite { action: String, what: String, value: f64 },
     #[error("variable `{0}`: value {1} is outside [{2}, {3}]")]
     OutOfRange(String, f64, f64, f64),
     #[error("input derivatives of order {0} are not supported (only 1)")]
@@ -108,15 +136,30 @@ pub trait Slave: Send {
     fn set_time(&mut self, t: f64);
     /// Ends initialization: fixed parameters freeze; the parameters must form a valid model.
     fn initialize(&mut self) -> Result<(), SlaveError>;
-    /// Sets an input or parameter, after [`check_set`].
+    /// Whether initialization has ended (since the start or the last reset; a restored state
+    /// says it for itself).
+    fn is_initialized(&self) -> bool;
+    /// Sets a Real input or parameter, after [`check_set`].
     fn set(&mut self, vr: usize, value: f64) -> Result<(), SlaveError>;
-    /// Current value of any variable (outputs for the current state and inputs).
+    /// Current value of any Real variable (outputs for the current state and inputs).
     fn get(&mut self, vr: usize) -> Result<f64, SlaveError>;
+    /// Sets a Boolean parameter, after [`check_set_boolean`]. A model without Booleans keeps
+    /// the default, whose check refuses every value reference.
+    fn set_boolean(&mut self, vr: usize, _value: bool) -> Result<(), SlaveError> {
+        check_set_boolean(self.variables(), vr, self.is_initialized())?;
+        Err(SlaveError::NotBoolean(self.variables()[vr].name.clone()))
+    }
+    /// Current value of a Boolean variable.
+    fn get_boolean(&mut self, vr: usize) -> Result<bool, SlaveError> {
+        boolean(self.variables(), vr)?;
+        Err(SlaveError::NotBoolean(self.variables()[vr].name.clone()))
+    }
     /// Sets dⁿu/dtⁿ of an input for the next step, after [`check_input_derivative`] (order 1:
     /// a linearly varying input).
     fn set_input_derivative(&mut self, vr: usize, order: i32, value: f64) -> Result<(), SlaveError>;
     /// Advances from the current time by h, exactly: inputs held, or linear with the slopes
-    /// set (first-order hold). Slopes apply to this step only.
+    /// set (first-order hold). Slopes apply to this step only. A step whose state or outputs
+    /// would not be finite is refused and changes nothing ([`SlaveError::StateNotFinite`]).
     fn do_step(&mut self, h: f64) -> Result<(), SlaveError>;
     /// ∂unknown/∂known at constant state, `known` an input ([`identity_derivative`] first).
     fn directional_derivative(&mut self, unknown: usize, known: usize) -> Result<f64, SlaveError>;
@@ -124,9 +167,11 @@ pub trait Slave: Send {
     fn output_derivative(&mut self, vr: usize) -> Result<f64, SlaveError>;
     /// Back to the start values at rest, before initialization.
     fn reset(&mut self) -> Result<(), SlaveError>;
-    /// The complete dynamic state as a blob ([`snapshot`]).
+    /// The complete state as a blob ([`snapshot`]): the dynamic state, every parameter and
+    /// whether initialization has ended.
     fn snapshot(&self) -> Vec<u8>;
-    /// Checks that bytes are a state this slave can restore.
+    /// Checks that bytes are a state this slave can restore, its values as [`check_set`] would
+    /// (a blob is refused what `set` refuses).
     fn check_snapshot(&self, b: &[u8]) -> Result<(), SlaveError>;
     /// Restores a state taken from any slave of the same model.
     fn restore(&mut self, b: &[u8]) -> Result<(), SlaveError>;
@@ -156,14 +201,33 @@ pub fn from_resource(text: &str) -> Result<(Box<dyn Slave>, String), String> {
     Ok((slave.map_err(|e| format!("reduced model rejected: {e}"))?, hash))
 }
 
-/// The check every slave's `set` starts with: the variable exists and is not an output, the
-/// value is finite and inside the declared range, and a fixed parameter is set only before
-/// initialization ends.
+/// The variable `vr` if it is a Real.
+pub fn real(vars: &[Variable], vr: usize) -> Result<&Variable, SlaveError> {
+    let var = vars.get(vr).ok_or(SlaveError::UnknownVariable(vr))?;
+    match var.kind {
+        Kind::Real => Ok(var),
+        Kind::Boolean => Err(SlaveError::NotReal(var.name.clone())),
+    }
+}
+
+/// The variable `vr` if it is a Boolean.
+pub fn boolean(vars: &[Variable], vr: usize) -> Result<&Variable, SlaveError> {
+    let var = vars.get(vr).ok_or(SlaveError::UnknownVariable(vr))?;
+    match var.kind {
+        Kind::Boolean => Ok(var),
+        Kind::Real => Err(SlaveError::NotBoolean(var.name.clone())),
+    }
+}
+
+/// The check every slave's `set` starts with: the variable exists, is a Real and not an
+/// output, the value is finite and inside the declared range, and a fixed parameter is set
+/// only before initialization ends.
 pub fn check_set(vars: &[Variable], vr: usize, value: f64, initialized: bool) -> Result<(), SlaveError> {
     let var = vars.get(vr).ok_or(SlaveError::UnknownVariable(vr))?;
     if var.role == Role::Output {
         return Err(SlaveError::NotSettable(var.name.clone()));
     }
+    let var = real(vars, vr)?;
     if !value.is_finite() {
         return Err(SlaveError::NotFinite(var.name.clone(), value));
     }
@@ -177,9 +241,28 @@ pub fn check_set(vars: &[Variable], vr: usize, value: f64, initialized: bool) ->
     Ok(())
 }
 
+/// The check of `set_boolean`: the variable exists, is a Boolean and not an output, and a
+/// fixed parameter is set only before initialization ends.
+pub fn check_set_boolean(vars: &[Variable], vr: usize, initialized: bool) -> Result<(), SlaveError> {
+    let var = boolean(vars, vr)?;
+    if var.role == Role::Output {
+        return Err(SlaveError::NotSettable(var.name.clone()));
+    }
+    if var.role == Role::Parameter && !var.tunable && initialized {
+        return Err(SlaveError::Fixed(var.name.clone()));
+    }
+    Ok(())
+}
+
+/// A restored blob's value of `vr`, checked as `set` checks it before initialization: what
+/// `set` refuses, a blob cannot bring in.
+pub fn check_restored(vars: &[Variable], vr: usize, value: f64) -> Result<(), SnapshotError> {
+    check_set(vars, vr, value, false).map_err(|e| SnapshotError::Invalid(e.to_string()))
+}
+
 /// Checks a `set_input_derivative` call: an input, order 1, a finite value.
 pub fn check_input_derivative(vars: &[Variable], vr: usize, order: i32, value: f64) -> Result<(), SlaveError> {
-    let var = vars.get(vr).ok_or(SlaveError::UnknownVariable(vr))?;
+    let var = real(vars, vr)?;
     if var.role != Role::Input {
         return Err(SlaveError::NotAnInput(var.name.clone()));
     }
@@ -192,12 +275,12 @@ pub fn check_input_derivative(vars: &[Variable], vr: usize, order: i32, value: f
     Ok(())
 }
 
-/// The part of ∂unknown/∂known every slave shares: both variables exist and `known` is an
-/// input; an unknown that is not an output is a coordinate of its own (`Some(δ)`). `None`:
-/// an output, which the model answers.
+/// The part of ∂unknown/∂known every slave shares: both variables exist and are Reals, and
+/// `known` is an input; an unknown that is not an output is a coordinate of its own
+/// (`Some(δ)`). `None`: an output, which the model answers.
 pub fn identity_derivative(vars: &[Variable], unknown: usize, known: usize) -> Result<Option<f64>, SlaveError> {
-    let u = vars.get(unknown).ok_or(SlaveError::UnknownVariable(unknown))?;
-    let k = vars.get(known).ok_or(SlaveError::UnknownVariable(known))?;
+    let u = real(vars, unknown)?;
+    let k = real(vars, known)?;
     if k.role != Role::Input {
         return Err(SlaveError::NotAnInput(k.name.clone()));
     }
@@ -209,8 +292,8 @@ mod tests {
     use super::*;
 
     fn var(name: &str, role: Role, min: Option<f64>, max: Option<f64>, tunable: bool) -> Variable {
-        let (description, unit, start, feedthrough) = (String::new(), "1", None, false);
-        Variable { name: name.into(), description, role, unit, start, min, max, feedthrough, tunable }
+        let (description, unit, start, feedthrough, kind) = (String::new(), "1", None, false, Kind::Real);
+        Variable { name: name.into(), description, role, kind, unit, start, min, max, feedthrough, tunable }
     }
 
     #[test]
@@ -236,6 +319,18 @@ mod tests {
     }
 
     #[test]
+    fn a_boolean_is_set_only_as_a_boolean_and_a_real_only_as_a_real() {
+        let flag = Variable { kind: Kind::Boolean, unit: "", min: None, max: None, ..var("flag", Role::Parameter, None, None, false) };
+        let vars = [var("u", Role::Input, None, None, false), flag];
+        assert_eq!(check_set(&vars, 1, 1.0, false), Err(SlaveError::NotReal("flag".into())));
+        assert_eq!(check_set_boolean(&vars, 0, false), Err(SlaveError::NotBoolean("u".into())));
+        assert_eq!(check_set_boolean(&vars, 1, false), Ok(()));
+        assert_eq!(check_set_boolean(&vars, 1, true), Err(SlaveError::Fixed("flag".into())));
+        assert_eq!(check_set_boolean(&vars, 2, false), Err(SlaveError::UnknownVariable(2)));
+        assert_eq!(identity_derivative(&vars, 1, 0), Err(SlaveError::NotReal("flag".into())));
+    }
+
+    #[test]
     fn a_state_blob_restores_only_into_a_slave_of_its_own_model() {
         use crate::reduction::{reduce, ReductionSettings, SolidSettings};
         let s = crate::subject::default_subject();
@@ -253,8 +348,8 @@ mod tests {
         assert_eq!(&b[..8], b"TIBIAFMU");
         assert_eq!(solid.check_snapshot(&b), Err(SlaveError::Snapshot(SnapshotError::Magic("tibiafmu solid"))));
         beam.restore(&b).unwrap();
-        // the damping ratio (the second value) must lie in [0, 1)
-        for z in [1.0, -0.1] {
+        // the damping ratio (the second value) must lie in [0, 0.99], as for `set`
+        for z in [1.0, -0.1, 0.995] {
             let mut bad = b.clone();
             bad[20 + 8..20 + 16].copy_from_slice(&f64::to_le_bytes(z));
             assert!(matches!(beam.check_snapshot(&bad), Err(SlaveError::Snapshot(SnapshotError::Invalid(_)))), "{z}");

@@ -8,7 +8,10 @@
 
 use std::marker::PhantomData;
 
-use crate::cosim::{check_input_derivative, check_set, identity_derivative, snapshot, About, Role, Slave, SlaveError, Variable};
+use crate::cosim::{
+    boolean, check_input_derivative, check_restored, check_set, check_set_boolean, identity_derivative, real, snapshot, About, Kind, Role,
+    Slave, SlaveError, Variable,
+};
 use crate::reduction::ReducedModel;
 use crate::reduction::RIGID_MODES;
 use crate::rosette::{Rosette, QUANTITIES};
@@ -37,7 +40,7 @@ enum Output {
 }
 
 /// The variable list of a reduced model: inputs (the port loads), the damping ratio and the
-/// equilibrium start, then outputs (gauge strains in microstrain, sensor accelerations, port
+/// equilibrium start (a Boolean), then outputs (gauge strains in microstrain, sensor accelerations, port
 /// displacements).
 pub fn modal_variables(rm: &ReducedModel) -> Vec<Variable> {
     let mut v = Vec::new();
@@ -51,6 +54,7 @@ pub fn modal_variables(rm: &ReducedModel) -> Vec<Variable> {
                 "{what} on the tibia at the {port} joint centre, body-frame {axis} axis (X anterior, Y toward the knee, Z right)"
             ),
             role: Role::Input,
+            kind: Kind::Real,
             unit,
             start: Some(0.0),
             min: None,
@@ -63,6 +67,7 @@ pub fn modal_variables(rm: &ReducedModel) -> Vec<Variable> {
         name: "damping_ratio".into(),
         description: "modal damping ratio of every elastic mode (seed 000 measured 0.017-0.025)".into(),
         role: Role::Parameter,
+        kind: Kind::Real,
         unit: "1",
         start: Some(rm.settings.damping_ratio),
         min: Some(0.0),
@@ -72,12 +77,13 @@ pub fn modal_variables(rm: &ReducedModel) -> Vec<Variable> {
     });
     v.push(Variable {
         name: "start_in_equilibrium".into(),
-        description: "1: when initialization ends, the elastic state is set to the static (inertia-relief) deflection under the inputs, so a run that starts under load does not ring; 0: start at rest".into(),
+        description: "true: when initialization ends, the elastic state is set to the static (inertia-relief) deflection under the inputs, so a run that starts under load does not ring; false: start at rest".into(),
         role: Role::Parameter,
-        unit: "1",
+        kind: Kind::Boolean,
+        unit: "",
         start: Some(0.0),
-        min: Some(0.0),
-        max: Some(1.0),
+        min: None,
+        max: None,
         feedthrough: false,
         tunable: false,
     });
@@ -87,6 +93,7 @@ pub fn modal_variables(rm: &ReducedModel) -> Vec<Variable> {
                 name: format!("{}.{q}", g.name),
                 description: format!("{q} strain at {:?} gauge {} on the periosteal surface", g.kind, g.name).to_lowercase(),
                 role: Role::Output,
+                kind: Kind::Real,
                 unit: "ustrain",
                 start: None,
                 min: None,
@@ -102,6 +109,7 @@ pub fn modal_variables(rm: &ReducedModel) -> Vec<Variable> {
                 name: format!("{}.acceleration.{axis}", s.name),
                 description: format!("acceleration of accelerometer {} along body {axis} (rigid frame + elastic)", s.name),
                 role: Role::Output,
+                kind: Kind::Real,
                 unit: "m/s2",
                 start: None,
                 min: None,
@@ -118,6 +126,7 @@ pub fn modal_variables(rm: &ReducedModel) -> Vec<Variable> {
                     name: format!("{}.{what}.{axis}", p.name),
                     description: format!("elastic {what} of the {} port in the floating body frame, {axis} axis", p.name),
                     role: Role::Output,
+                    kind: Kind::Real,
                     unit,
                     start: None,
                     min: None,
@@ -148,6 +157,9 @@ pub struct ModalSlave<B: ModalBody> {
     /// Outputs are recomputed on the first read after an input, parameter or state changes.
     stale: bool,
     u1: Vec<f64>,
+    /// The state and inputs before a step, to put back if the step is refused.
+    saved: ModalState,
+    saved_inputs: Vec<f64>,
     body: PhantomData<B>,
 }
 
@@ -178,6 +190,7 @@ impl<B: ModalBody> ModalSlave<B> {
         }
         let damping = rm.settings.damping_ratio;
         let sim = Simulation::new(rm)?;
+        let n_modes = sim.state().p.len();
         Ok(ModalSlave {
             vars,
             outputs_map,
@@ -192,6 +205,8 @@ impl<B: ModalBody> ModalSlave<B> {
             out: Outputs::default(),
             stale: true,
             u1: vec![0.0; n_inputs],
+            saved: ModalState::zeros(n_modes),
+            saved_inputs: vec![0.0; n_inputs],
             body: PhantomData,
         })
     }
@@ -225,23 +240,61 @@ impl<B: ModalBody> ModalSlave<B> {
         Ok(())
     }
 
-    /// Blobs: time, damping ratio, inputs, slopes, modal coordinates and velocities.
+    /// Blobs: time, damping ratio, inputs, slopes, modal coordinates and velocities, then the
+    /// switches `start_in_equilibrium` and initialized.
     fn layout<'a>(&self, sizes: &'a [(&'static str, usize); 2]) -> snapshot::Layout<'a> {
         let (ni, nm) = (sizes[0].1, sizes[1].1);
-        snapshot::Layout { magic: B::SNAPSHOT.0, what: B::SNAPSHOT.1, sizes, values: 2 + 2 * ni + 2 * nm }
+        snapshot::Layout { magic: B::SNAPSHOT.0, what: B::SNAPSHOT.1, sizes, values: 2 + 2 * ni + 2 * nm + 2 }
     }
 
     fn sizes(&self) -> [(&'static str, usize); 2] {
         [("inputs", self.inputs.len()), ("modes", self.sim.state().p.len())]
     }
 
-    fn parse_snapshot(&self, b: &[u8]) -> Result<Vec<f64>, SlaveError> {
+    /// The blob's values and its switches (`start_in_equilibrium`, initialized), checked as
+    /// `set` checks them.
+    fn parse_snapshot(&self, b: &[u8]) -> Result<(Vec<f64>, bool, bool), SlaveError> {
         let sizes = self.sizes();
         let vals = snapshot::read(&self.layout(&sizes), b)?;
-        if !(0.0..1.0).contains(&vals[1]) {
-            return Err(snapshot::SnapshotError::Invalid(format!("an invalid damping ratio {} (outside [0, 1))", vals[1])).into());
+        let ni = self.n_inputs;
+        for (vr, &x) in vals[2..2 + ni].iter().enumerate() {
+            check_restored(&self.vars, vr, x)?;
         }
-        Ok(vals)
+        check_restored(&self.vars, ni, vals[1])?;
+        let n = vals.len();
+        let equilibrium = snapshot::switch(vals[n - 2], "start_in_equilibrium")?;
+        let initialized = snapshot::switch(vals[n - 1], "initialized")?;
+        Ok((vals, equilibrium, initialized))
+    }
+
+    /// An output's value as reported (gauge strains in microstrain).
+    fn reported(&self, o: Output) -> f64 {
+        match o {
+            Output::Gauge(g, q) => self.out.gauges[g].values()[q] * 1e6,
+            Output::Sensor(s, k) => self.out.sensors[s][k],
+            Output::Interface(i) => self.out.interface[i],
+        }
+    }
+
+    /// The first quantity that is not finite in the state and the outputs just computed.
+    fn non_finite(&self) -> Option<(String, f64)> {
+        let st = self.sim.state();
+        if let Some(&x) = st.p.iter().chain(&st.v).find(|x| !x.is_finite()) {
+            return Some(("the modal state".into(), x));
+        }
+        let first = self.first_output();
+        self.outputs_map
+            .iter()
+            .enumerate()
+            .map(|(k, &o)| (k, self.reported(o)))
+            .find(|(_, y)| !y.is_finite())
+            .map(|(k, y)| (format!("`{}`", self.vars[first + k].name), y))
+    }
+
+    fn keep_state(&mut self) {
+        let st = self.sim.state();
+        self.saved.p.copy_from_slice(&st.p);
+        self.saved.v.copy_from_slice(&st.v);
     }
 }
 
@@ -263,30 +316,53 @@ impl<B: ModalBody> Slave for ModalSlave<B> {
     }
 
     /// Ends initialization: fixed parameters freeze, and with `start_in_equilibrium` the
-    /// elastic state becomes the static deflection under the current inputs.
+    /// elastic state becomes the static deflection under the current inputs (refused if that
+    /// is not finite).
     fn initialize(&mut self) -> Result<(), SlaveError> {
         if self.equilibrium {
+            self.keep_state();
             self.sim.equilibrate(&self.inputs);
+            let st = self.sim.state();
+            if let Some(&x) = st.p.iter().chain(&st.v).find(|x| !x.is_finite()) {
+                self.sim.set_state(self.saved.clone());
+                let (action, what) = ("the equilibrium start".into(), "the modal state".into());
+                return Err(SlaveError::StateNotFinite { action, what, value: x });
+            }
         }
         self.initialized = true;
         self.refresh();
         Ok(())
     }
 
+    fn is_initialized(&self) -> bool {
+        self.initialized
+    }
+
     fn set(&mut self, vr: usize, value: f64) -> Result<(), SlaveError> {
         check_set(&self.vars, vr, value, self.initialized)?;
         if vr < self.n_inputs {
             self.inputs[vr] = value;
-        } else if vr == self.n_inputs {
-            self.set_damping(value)?;
         } else {
-            self.equilibrium = value > 0.5;
+            self.set_damping(value)?;
         }
         self.refresh();
         Ok(())
     }
 
+    fn set_boolean(&mut self, vr: usize, value: bool) -> Result<(), SlaveError> {
+        check_set_boolean(&self.vars, vr, self.initialized)?;
+        self.equilibrium = value;
+        self.refresh();
+        Ok(())
+    }
+
+    fn get_boolean(&mut self, vr: usize) -> Result<bool, SlaveError> {
+        boolean(&self.vars, vr)?;
+        Ok(self.equilibrium)
+    }
+
     fn get(&mut self, vr: usize) -> Result<f64, SlaveError> {
+        real(&self.vars, vr)?;
         if self.stale {
             self.sim.outputs(&self.inputs, &mut self.out);
             self.stale = false;
@@ -297,15 +373,8 @@ impl<B: ModalBody> Slave for ModalSlave<B> {
         if vr == self.n_inputs {
             return Ok(self.damping);
         }
-        if vr == self.n_inputs + 1 {
-            return Ok(if self.equilibrium { 1.0 } else { 0.0 });
-        }
         let o = *self.outputs_map.get(vr - self.first_output()).ok_or(SlaveError::UnknownVariable(vr))?;
-        Ok(match o {
-            Output::Gauge(g, q) => self.out.gauges[g].values()[q] * 1e6,
-            Output::Sensor(s, k) => self.out.sensors[s][k],
-            Output::Interface(i) => self.out.interface[i],
-        })
+        Ok(self.reported(o))
     }
 
     fn set_input_derivative(&mut self, vr: usize, order: i32, value: f64) -> Result<(), SlaveError> {
@@ -314,20 +383,34 @@ impl<B: ModalBody> Slave for ModalSlave<B> {
         Ok(())
     }
 
+    /// The outputs at the step's end are computed with it (a read reuses them): a step whose
+    /// state or outputs are not finite is undone.
     fn do_step(&mut self, h: f64) -> Result<(), SlaveError> {
+        self.keep_state();
+        self.saved_inputs.copy_from_slice(&self.inputs);
         let foh = self.slopes.iter().any(|&s| s != 0.0);
         if foh {
             for i in 0..self.n_inputs {
                 self.u1[i] = self.inputs[i] + self.slopes[i] * h;
             }
+            // a refused step leaves the state untouched (runtime::Stepper::step)
             self.sim.step(h, Hold::First, &self.inputs, Some(&self.u1))?;
             self.inputs.copy_from_slice(&self.u1);
-            self.slopes.iter_mut().for_each(|s| *s = 0.0);
         } else {
             self.sim.step(h, Hold::Zero, &self.inputs, None)?;
         }
+        self.sim.outputs(&self.inputs, &mut self.out);
+        if let Some((what, value)) = self.non_finite() {
+            self.sim.set_state(self.saved.clone());
+            self.inputs.copy_from_slice(&self.saved_inputs);
+            self.refresh();
+            return Err(SlaveError::StateNotFinite { action: format!("the step from t = {}", self.time), what, value });
+        }
+        if foh {
+            self.slopes.iter_mut().for_each(|s| *s = 0.0);
+        }
         self.time += h;
-        self.refresh();
+        self.stale = false;
         Ok(())
     }
 
@@ -396,8 +479,9 @@ impl<B: ModalBody> Slave for ModalSlave<B> {
     fn snapshot(&self) -> Vec<u8> {
         let st = self.sim.state();
         let sizes = self.sizes();
+        let switches = [self.equilibrium, self.initialized].map(|b| if b { 1.0 } else { 0.0 });
         let values = [self.time, self.damping].into_iter().chain(self.inputs.iter().chain(&self.slopes).chain(&st.p).chain(&st.v).copied());
-        snapshot::write(&self.layout(&sizes), values)
+        snapshot::write(&self.layout(&sizes), values.chain(switches))
     }
 
     fn check_snapshot(&self, b: &[u8]) -> Result<(), SlaveError> {
@@ -405,15 +489,16 @@ impl<B: ModalBody> Slave for ModalSlave<B> {
     }
 
     fn restore(&mut self, b: &[u8]) -> Result<(), SlaveError> {
-        let vals = self.parse_snapshot(b)?;
+        let (vals, equilibrium, initialized) = self.parse_snapshot(b)?;
         let (ni, nm) = (self.inputs.len(), self.sim.state().p.len());
         self.set_damping(vals[1])?;
         self.time = vals[0];
         self.inputs.copy_from_slice(&vals[2..2 + ni]);
         self.slopes.copy_from_slice(&vals[2 + ni..2 + 2 * ni]);
         let p = vals[2 + 2 * ni..2 + 2 * ni + nm].to_vec();
-        let v = vals[2 + 2 * ni + nm..].to_vec();
+        let v = vals[2 + 2 * ni + nm..2 + 2 * ni + 2 * nm].to_vec();
         self.sim.set_state(ModalState { p, v });
+        (self.equilibrium, self.initialized) = (equilibrium, initialized);
         self.refresh();
         Ok(())
     }

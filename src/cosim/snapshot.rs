@@ -9,10 +9,21 @@
 //!
 //! The reader refuses anything that is not exactly a blob this slave wrote: wrong magic,
 //! version, sizes or length, or a non-finite number. What the values mean (and any further
-//! check, such as a damping ratio's range) is the slave's.
+//! check, such as a damping ratio's range) is the slave's. A blob holds the whole state a
+//! restore needs, switches included: a switch (whether initialization has ended, a Boolean
+//! parameter) is a value 0 or 1 ([`switch`]).
 
-/// Version of this format.
-pub const VERSION: u32 = 1;
+/// Version of this format (2: the payload ends with the slave's switches).
+pub const VERSION: u32 = 2;
+
+/// A switch read from a blob: exactly 0 or 1.
+pub fn switch(x: f64, what: &str) -> Result<bool, SnapshotError> {
+    match x {
+        0.0 => Ok(false),
+        1.0 => Ok(true),
+        _ => Err(SnapshotError::Invalid(format!("{what} {x}, neither 0 nor 1"))),
+    }
+}
 
 /// Why bytes are not a state this slave can restore.
 #[derive(Debug, PartialEq, thiserror::Error)]
@@ -119,13 +130,15 @@ mod tests {
         b[0] = b'X';
         assert_eq!(refuse(&b), "not a test state (bad magic header)");
         let mut b = good.clone();
-        b[8] = 2;
-        assert_eq!(refuse(&b), "state version 2 is not 1");
+        b[8] = 1;
+        assert_eq!(refuse(&b), "state version 1 is not 2");
         let mut b = good.clone();
         b[16] = 3;
         assert_eq!(refuse(&b), "state is for 2 inputs and 3 modes, this model has 2 and 1");
         assert_eq!(refuse(&good[..good.len() - 1]), format!("state has {} bytes, expected {}", good.len() - 1, good.len()));
         let b = write(&LAYOUT, [1.0, f64::NAN, 3.0, 4.0]);
         assert_eq!(refuse(&b), "state holds non-finite numbers");
+        assert_eq!(switch(1.0, "initialized"), Ok(true));
+        assert_eq!(switch(0.5, "initialized").unwrap_err().to_string(), "state holds initialized 0.5, neither 0 nor 1");
     }
 }

@@ -13,10 +13,10 @@ use std::path::{Path, PathBuf};
 
 use model_description::{
     BaseUnit, Causality, CoSimulationCapabilities, DefaultExperiment, Initial, LogCategory, ModelDescription, RealType, ScalarVariable,
-    Unit, Variability,
+    Unit, Variability, VariableType,
 };
 
-use crate::cosim::{from_resource, About, Role, Slave, Variable, RESOURCE_FILE};
+use crate::cosim::{from_resource, About, Kind, Role, Slave, Variable, RESOURCE_FILE};
 use crate::fmi::types::guid_from_hash;
 
 /// File name of the cdylib as cargo builds it.
@@ -106,15 +106,19 @@ fn describe(vars: &[Variable], about: &About, guid: String, unix_seconds: u64) -
                 }
                 Role::Output => (Causality::Output, Variability::Continuous, Some(Initial::Calculated), None),
             };
+            let (variable_type, declared_type) = match v.kind {
+                Kind::Real => (VariableType::Real, Some(real_type(v.unit).0.into())),
+                Kind::Boolean => (VariableType::Boolean, None),
+            };
             ScalarVariable {
                 name: v.name.clone(),
                 value_reference: i as u32,
-                variable_type: model_description::VariableType::Real,
+                variable_type,
                 description: v.description.clone(),
                 causality,
                 variability,
                 initial,
-                declared_type: Some(real_type(v.unit).0.into()),
+                declared_type,
                 unit: None,
                 start,
                 min: v.min,
@@ -206,7 +210,7 @@ fn documentation(about: &About, md: &ModelDescription) -> String {
             v.value_reference,
             esc(&v.name),
             format!("{:?}", v.causality).to_lowercase(),
-            v.declared_type.as_deref().unwrap_or(""),
+            v.declared_type.as_deref().unwrap_or(if v.variable_type == VariableType::Boolean { "Boolean" } else { "" }),
             esc(&unit(v.declared_type.as_deref()).unwrap_or_default()),
             esc(&v.description)
         ));

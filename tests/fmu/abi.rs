@@ -600,7 +600,7 @@ fn directional_derivatives_check_every_value_reference() {
     i.directional_derivative(&[ax], &[], &[], &mut d).unwrap();
     assert_eq!(d[0], 0.0, "an empty sum");
     let e = i.directional_derivative(&[ax], &[fx], &[f64::NAN], &mut d).unwrap_err().to_string();
-    assert!(e.contains("not finite"), "{e}");
+    assert!(e.contains("non-finite value NaN for `knee.force.x`"), "{e}");
 }
 
 #[test]
