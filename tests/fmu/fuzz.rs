@@ -7,7 +7,7 @@
 //! changes nothing, a restored FMU state brings the instance back to the phase it was taken
 //! in; no call crashes; no number returned with fmi2OK is non-finite.
 //!
-//! CI runs a fixed seed and `TIBIAFMU_FUZZ_CASES` sequences (default 160) of up to 48 calls:
+//! CI runs a fixed seed and `TIBIAFMU_FUZZ_CASES` sequences (default 2000) of up to 150 calls:
 //! a few seconds. A long campaign outside CI, with another seed:
 //! `TIBIAFMU_FUZZ_CASES=200000 TIBIAFMU_FUZZ_SEED=7 cargo test --release --test fmu -- fuzz --nocapture`.
 //! A failing sequence is shrunk by proptest to a short one and printed with the FMU's log.
@@ -110,7 +110,7 @@ mod table {
 /// A number for any argument: ordinary, at the edges of the ranges, huge, non-finite.
 fn number() -> impl Strategy<Value = f64> {
     prop_oneof![
-        6 => -2000.0..2000.0f64,
+        20 => -2000.0..2000.0f64,
         1 => prop::sample::select(vec![0.0, 0.5, 0.99, 0.995, 1.0, 1.5, -0.1, -1e-3, 1e-3]),
         1 => prop::sample::select(vec![1e200, -1e200, 1e308, -1.7e308, f64::MIN_POSITIVE]),
         1 => prop::sample::select(vec![f64::NAN, f64::INFINITY, f64::NEG_INFINITY]),
@@ -119,7 +119,7 @@ fn number() -> impl Strategy<Value = f64> {
 
 fn step_size() -> impl Strategy<Value = f64> {
     prop_oneof![
-        8 => prop::sample::select(vec![1e-3, 1e-4, 2.5e-3]),
+        16 => prop::sample::select(vec![1e-3, 1e-4, 2.5e-3]),
         1 => prop::sample::select(vec![0.0, -1e-3, f64::NAN, f64::INFINITY, 1e308]),
     ]
 }
@@ -182,26 +182,37 @@ enum Call {
 
 const SLOTS: usize = 3;
 
-fn calls(n_vars: usize) -> impl Strategy<Value = Vec<Call>> {
-    let var = move || 0..n_vars + 2;
+/// Picks a variable: mostly one of `likely` (the inputs and parameters, or the outputs),
+/// else any of the FMU's or one it does not have.
+fn pick(likely: &[usize], n_vars: usize) -> impl Strategy<Value = usize> + Clone {
+    prop_oneof![8 => prop::sample::select(likely.to_vec()), 1 => 0..n_vars + 2]
+}
+
+/// A sequence of calls: after a start that often gets the instance stepping (so that the
+/// calls that follow meet every state), random calls, weighted to keep it going (steps,
+/// FMU states and resets).
+fn calls(n_vars: usize, settable: &[usize], outputs: &[usize]) -> impl Strategy<Value = Vec<Call>> {
+    let set = pick(settable, n_vars);
+    let out = pick(outputs, n_vars);
+    let any_var = move || 0..n_vars + 2;
     let call = prop_oneof![
         1 => (any::<bool>(), prop::collection::vec(0..5usize, 0..3)).prop_map(|(on, c)| Call::SetDebugLogging(on, c)),
         1 => (prop_oneof![4 => Just(0.0), 1 => number()], prop::option::of(number())).prop_map(|(s, e)| Call::SetupExperiment(s, e)),
-        3 => Just(Call::EnterInit),
-        3 => Just(Call::ExitInit),
-        1 => Just(Call::Terminate),
+        1 => Just(Call::EnterInit),
+        1 => Just(Call::ExitInit),
+        2 => Just(Call::Terminate),
         1 => Just(Call::Reset),
-        6 => prop::collection::vec((var(), number()), 0..4).prop_map(Call::SetReal),
-        4 => prop::collection::vec(var(), 0..6).prop_map(Call::GetReal),
-        1 => prop::collection::vec((var(), any::<bool>()), 0..3).prop_map(Call::SetBoolean),
-        1 => prop::collection::vec(var(), 0..3).prop_map(Call::GetBoolean),
+        6 => prop::collection::vec((set.clone(), number()), 0..3).prop_map(Call::SetReal),
+        4 => prop::collection::vec(out.clone(), 0..6).prop_map(Call::GetReal),
+        1 => prop::collection::vec((any_var(), any::<bool>()), 0..3).prop_map(Call::SetBoolean),
+        1 => prop::collection::vec(any_var(), 0..3).prop_map(Call::GetBoolean),
         1 => (any::<bool>(), any::<bool>(), 0..2usize).prop_map(|(integer, set, n)| Call::OtherType { integer, set, n }),
-        2 => prop::collection::vec((var(), prop_oneof![5 => Just(1), 1 => -1..4i32], number()), 0..3).prop_map(Call::SetInputDerivatives),
-        2 => prop::collection::vec((var(), prop_oneof![5 => Just(1), 1 => -1..4i32]), 0..3).prop_map(Call::GetOutputDerivatives),
-        2 => (prop::collection::vec(var(), 0..3), prop::collection::vec((var(), number()), 0..3)).prop_map(|(u, k)| Call::Directional(u, k)),
-        10 => (prop_oneof![8 => Just(When::Now), 1 => Just(When::Later), 1 => Just(When::NotANumber)], step_size()).prop_map(|(w, h)| Call::DoStep(w, h)),
-        3 => (0..SLOTS).prop_map(Call::GetState),
-        3 => (0..SLOTS).prop_map(Call::SetState),
+        2 => prop::collection::vec((set.clone(), prop_oneof![5 => Just(1), 1 => -1..4i32], number()), 0..3).prop_map(Call::SetInputDerivatives),
+        2 => prop::collection::vec((out.clone(), prop_oneof![5 => Just(1), 1 => -1..4i32]), 0..3).prop_map(Call::GetOutputDerivatives),
+        2 => (prop::collection::vec(out, 0..3), prop::collection::vec((set, number()), 0..3)).prop_map(|(u, k)| Call::Directional(u, k)),
+        12 => (prop_oneof![18 => Just(When::Now), 1 => Just(When::Later), 1 => Just(When::NotANumber)], step_size()).prop_map(|(w, h)| Call::DoStep(w, h)),
+        6 => (0..SLOTS).prop_map(Call::GetState),
+        8 => (0..SLOTS).prop_map(Call::SetState),
         2 => (0..SLOTS).prop_map(Call::FreeState),
         2 => (0..SLOTS).prop_map(Call::Serialize),
         2 => (0..SLOTS, 0..SLOTS, prop_oneof![
@@ -210,11 +221,25 @@ fn calls(n_vars: usize) -> impl Strategy<Value = Vec<Call>> {
             1 => Just(Corruption::Magic),
             1 => prop::sample::select(vec![0.5, 0.995, -0.1]).prop_map(Corruption::Damping),
         ]).prop_map(|(from, into, corruption)| Call::Deserialize { from, into, corruption }),
-        2 => (0..5usize, 0..5i32).prop_map(|(function, kind)| Call::Status { function, kind }),
+        3 => (0..5usize, 0..5i32).prop_map(|(function, kind)| Call::Status { function, kind }),
         1 => Just(Call::CancelStep),
         1 => Just(Call::NullArrays),
     ];
-    prop::collection::vec(call, 1..48)
+    let start = prop_oneof![
+        1 => Just(vec![]),
+        2 => Just(vec![Call::EnterInit, Call::ExitInit]),
+        2 => Just(vec![Call::SetupExperiment(0.0, None), Call::EnterInit, Call::ExitInit, Call::GetState(0), Call::DoStep(When::Now, 1e-3)]),
+    ];
+    // a reset mostly goes on to a new run (else the calls that follow meet instantiated only)
+    let chunk = prop_oneof![
+        12 => call.prop_map(|c| vec![c]),
+        2 => Just(vec![Call::Reset, Call::EnterInit, Call::ExitInit]),
+        1 => Just(vec![Call::Reset, Call::SetupExperiment(0.25, Some(1.0)), Call::EnterInit]),
+    ];
+    (start, prop::collection::vec(chunk, 1..48)).prop_map(|(mut s, rest)| {
+        s.extend(rest.into_iter().flatten());
+        s
+    })
 }
 
 /// What the standard and the FMU's promises let a call return.
@@ -283,9 +308,10 @@ struct Model {
     slots: Vec<Slot>,
 }
 
-/// Counts over the whole run, for the report.
+/// Counts over the whole run, for the report: calls, statuses, the states calls met.
 static CALLS: AtomicUsize = AtomicUsize::new(0);
 static STATUSES: [AtomicUsize; 5] = [const { AtomicUsize::new(0) }; 5];
+static PHASES: [AtomicUsize; 6] = [const { AtomicUsize::new(0) }; 6];
 
 struct Fuzz<'a> {
     fmu: &'a LoadedFmu,
@@ -319,6 +345,7 @@ impl Fuzz<'_> {
             let logged = inst.messages().len();
             let Outcome { allowed, expect, status, values, complaint } = self.call(c, &mut m, call);
             CALLS.fetch_add(1, Ordering::Relaxed);
+            PHASES[table::ALL.iter().position(|&p| p == m.phase).expect("a phase")].fetch_add(1, Ordering::Relaxed);
             if let Some(n) = usize::try_from(status).ok().filter(|&s| s < 5) {
                 STATUSES[n].fetch_add(1, Ordering::Relaxed);
             }
@@ -683,17 +710,20 @@ fn random_fmi_call_sequences_follow_the_state_table() {
             max: v.max.unwrap_or(f64::INFINITY),
         })
         .collect();
+    let settable: Vec<usize> = (0..fmu.md.variables.len()).filter(|&i| fmu.md.variables[i].causality != Causality::Output).collect();
+    let outputs: Vec<usize> = (0..fmu.md.variables.len()).filter(|&i| fmu.md.variables[i].causality == Causality::Output).collect();
     let fuzz = Fuzz { fmu: &fmu, api, vars };
-    let (cases, seed) = (env("TIBIAFMU_FUZZ_CASES", 160), env("TIBIAFMU_FUZZ_SEED", 17));
+    let (cases, seed) = (env("TIBIAFMU_FUZZ_CASES", 2000), env("TIBIAFMU_FUZZ_SEED", 17));
     let mut key = [0u8; 32];
     key[..8].copy_from_slice(&seed.to_le_bytes());
     let config = Config { cases: cases as u32, failure_persistence: None, max_shrink_iters: 20_000, ..Config::default() };
     let mut runner = TestRunner::new_with_rng(config, TestRng::from_seed(RngAlgorithm::ChaCha, &key));
     let started = std::time::Instant::now();
-    let result = runner.run(&calls(fuzz.vars.len()), |seq| fuzz.run(&seq).map_err(TestCaseError::fail));
+    let result = runner.run(&calls(fuzz.vars.len(), &settable, &outputs), |seq| fuzz.run(&seq).map_err(TestCaseError::fail));
     let counts: Vec<usize> = STATUSES.iter().map(|s| s.load(Ordering::Relaxed)).collect();
+    let phases: Vec<usize> = PHASES.iter().map(|s| s.load(Ordering::Relaxed)).collect();
     eprintln!(
-        "{cases} sequences (seed {seed}), {} FMI calls in {:.1} s; statuses OK/Warning/Discard/Error/Fatal: {counts:?}",
+        "{cases} sequences (seed {seed}), {} FMI calls in {:.1} s; statuses OK/Warning/Discard/Error/Fatal: {counts:?}; calls in instantiated/initializationMode/stepComplete/stepFailed/terminated/error: {phases:?}",
         CALLS.load(Ordering::Relaxed),
         started.elapsed().as_secs_f64()
     );
@@ -701,5 +731,6 @@ fn random_fmi_call_sequences_follow_the_state_table() {
         panic!("{e}");
     }
     assert_eq!(counts[4], 0, "fmi2Fatal: a panic in the FMU");
-    assert!(counts[0] > 0 && counts[3] > 0, "the sequences exercise both outcomes");
+    assert!(counts[0] > 0 && counts[2] > 0 && counts[3] > 0, "the sequences exercise every outcome");
+    assert!(phases.iter().enumerate().all(|(i, &n)| n > 0 || table::ALL[i] == StepFailed), "calls in every state that occurs: {phases:?}");
 }
