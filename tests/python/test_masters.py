@@ -1,5 +1,6 @@
 """The packaged FMU in the masters users run: fmpy (validation + simulate_fmu) and libcosim
-(libcosimpy). Both must reproduce the in-process `tibiafmu simulate` to 1e-9 relative.
+(libcosimpy). Both must reproduce the in-process `tibiafmu simulate` to 1e-9 relative, and
+both set the Boolean parameter start_in_equilibrium.
 
 Run by tests/fmu/python_masters.rs, which builds the FMU, writes the in-process references and
 sets TIBIAFMU_FMU, TIBIAFMU_MODEL_IDENTIFIER, TIBIAFMU_LOADS, TIBIAFMU_REF_FOH, TIBIAFMU_REF_ZOH.
@@ -140,3 +141,50 @@ def test_libcosim_runs_the_fmu_and_matches_in_process():
     got = np.array(got)
     for j, name in enumerate(STATE_OUTPUTS):
         close(got[:, j], ref[name][1:], f"libcosim {name}")
+
+
+def equilibrium_run_fmpy(start_in_equilibrium):
+    """`anteromedial_midshaft.axial` over 50 ms under a constant knee force, with fmpy setting
+    the Boolean start_in_equilibrium (fmi2SetBoolean) as a start value, or leaving it false."""
+    from fmpy import simulate_fmu
+    sig = np.array([(0.0, -1500.0), (1.0, -1500.0)], dtype=[("time", np.float64), ("knee.force.y", np.float64)])
+    start = {"start_in_equilibrium": True} if start_in_equilibrium else {}
+    res = simulate_fmu(FMU, start_time=0.0, stop_time=0.05, output_interval=1e-3, input=sig, start_values=start,
+                       output=["anteromedial_midshaft.axial"])
+    return res["anteromedial_midshaft.axial"]
+
+
+def test_start_in_equilibrium_is_a_boolean_fmpy_sets():
+    from fmpy import read_model_description
+    md = read_model_description(FMU, validate=True)
+    v = [v for v in md.modelVariables if v.name == "start_in_equilibrium"][0]
+    assert (v.type, v.causality, v.variability, v.min, v.max) == ("Boolean", "parameter", "fixed", None, None)
+    assert v.start in ("false", False), v.start
+    a = equilibrium_run_fmpy(True)
+    assert a[0] < -10.0, a[0]
+    # already at the static deflection: constant to 1e-9, no ringing
+    assert np.max(np.abs(a - a[0])) <= 1e-9 * abs(a[0]), np.max(np.abs(a - a[0]))
+    # false: starts at rest and rings towards it
+    b = equilibrium_run_fmpy(False)
+    assert abs(b[0]) < 1e-9 * abs(a[0]) and np.max(np.abs(b - a[0])) > 1e-3 * abs(a[0])
+
+
+def test_libcosim_sets_the_boolean_start_in_equilibrium():
+    from libcosimpy.CosimExecution import CosimExecution
+    from libcosimpy.CosimObserver import CosimObserver
+    from libcosimpy.CosimSlave import CosimLocalSlave
+
+    ex = CosimExecution.from_step_size(step_size=int(1e-3 * 1e9))
+    slave = ex.add_local_slave(CosimLocalSlave(fmu_path=FMU, instance_name="equilibrium"))
+    refs = {v.name.decode() if isinstance(v.name, bytes) else v.name: v.reference for v in ex.slave_variables(slave)}
+    assert ex.boolean_initial_value(slave, refs["start_in_equilibrium"], True)
+    assert ex.real_initial_value(slave, refs["knee.force.y"], -1500.0)
+    obs = CosimObserver.create_last_value()
+    assert ex.add_observer(obs)
+    got = []
+    for _ in range(50):
+        assert ex.step()
+        got.append(obs.last_real_values(slave, [refs["anteromedial_midshaft.axial"]])[0])
+    got = np.array(got)
+    assert got[0] < -10.0, got[0]
+    assert np.max(np.abs(got - got[0])) <= 1e-9 * abs(got[0]), np.max(np.abs(got - got[0]))
