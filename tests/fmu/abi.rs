@@ -534,7 +534,7 @@ fn fmu_states_belong_to_their_instance() {
 /// settings say which body), packaged: the solid's slave through the ABI without meshing.
 fn solid_fmu() -> LoadedFmu {
     let s = tibiafmu::subject::default_subject();
-    let mut rm = tibiafmu::reduction::ReducedModel::build(&s, &tibiafmu::reduction::ReductionSettings::for_subject(&s)).unwrap();
+    let mut rm = tibiafmu::reduction::reduce(&s, &tibiafmu::reduction::ReductionSettings::for_subject(&s)).unwrap();
     let mesh = tibiafmu::solid::LoftOptions::level(0);
     rm.settings.solid = Some(tibiafmu::reduction::SolidSettings { mesh, coupling: tibiafmu::solid::Coupling::Rigid, mesh_file: None });
     let dir = tempfile::tempdir().unwrap();
