@@ -22,7 +22,7 @@ use super::{
     Observation, PriorWidthCheck, Quantity, RegionEntry, Where, Which, AUTO_HOLDOUT_FRACTION, REGIONS,
 };
 use crate::estimation::Measurements;
-use crate::estimation::{fit, Fit, Forward, Parameter};
+use crate::estimation::{fit, Fit, FitOptions, Forward, Parameter};
 use crate::leg::mounted;
 use crate::leg::LegTest;
 use crate::leg::MeshDensity;
@@ -607,7 +607,7 @@ fn fit_candidate(
         let mut best: Option<Fit> = None;
         let mut error = String::new();
         for start in starts {
-            match fit(&cf, &cf.params, &y, &sd, Some(start), opts.max_iterations) {
+            match fit(&cf, &cf.params, &y, &sd, Some(start), &FitOptions::diagnosis(opts.max_iterations)) {
                 Ok(f) if best.as_ref().is_none_or(|b| f.objective < b.objective) => best = Some(f),
                 Ok(_) => {}
                 Err(e) => error = e.to_string(),

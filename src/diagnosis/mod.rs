@@ -22,7 +22,7 @@ use serde::Serialize;
 use crate::beam::Family;
 use crate::estimation::parse_label;
 use crate::estimation::Measurements;
-use crate::estimation::{chi2_survival, fit, predictive_check, Fit, Forward, Parameter};
+use crate::estimation::{chi2_survival, fit, predictive_check, Fit, FitOptions, Forward, Parameter};
 use crate::subject::Subject;
 use effects::{Effect, Knobs};
 pub use tibia_model::Quantity;
@@ -999,7 +999,7 @@ fn fit_once(
     let mut error = None;
     let starts: Vec<Option<&[f64]>> = std::iter::once(None).chain(warm_start.as_deref().map(Some)).collect();
     for start in starts {
-        match fit(&cf, &cf.params, &y, &sd, start, opts.max_iterations) {
+        match fit(&cf, &cf.params, &y, &sd, start, &FitOptions::diagnosis(opts.max_iterations)) {
             Ok(f) if best.as_ref().is_none_or(|b| f.objective < b.objective) => best = Some(f),
             Ok(_) => {}
             Err(e) => error = Some(e.to_string()),

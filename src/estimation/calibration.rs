@@ -1,11 +1,15 @@
 //! Bayesian calibration of the material parameters against measured natural frequencies
 //! (seed 000 eq. 8-14 and appendix).
 //!
-//! Minimises `S = (Y-f)ᵀ V_Y⁻¹ (Y-f) + (b*-b)ᵀ V_b⁻¹ (b*-b)` by Gauss–Newton with the prior
-//! (eq. 9) and a backtracking line search, with analytic eigen-sensitivities
+//! Minimises `S = (Y-f)ᵀ V_Y⁻¹ (Y-f) + (b*-b)ᵀ V_b⁻¹ (b*-b)` with the crate's one estimator
+//! ([`crate::estimation::fit`], Gauss–Newton with the prior (eq. 9) and a backtracking line
+//! search, in its [`FitOptions::calibration`] setting), with analytic eigen-sensitivities
 //! `∂ω²/∂E_q = φᵀ K̂_q φ`, `∂ω²/∂ρ_r = -ω² φᵀ M̂_r φ` (mass-normalised φ) and posterior
 //! covariance `P⁻¹` (eq. 14). Measured and model modes are paired by type label (FML-2 with the
 //! model's second FML mode), never by index.
+
+use std::cell::RefCell;
+use std::rc::Rc;
 
 use nalgebra::{DMatrix, DVector};
 use serde::{Deserialize, Serialize};
@@ -13,6 +17,8 @@ use serde::{Deserialize, Serialize};
 use crate::beam::BeamModel;
 use crate::beam::{free_free, Family, ModalAnalysis, ModalError, Mode};
 use crate::material::{MaterialValues, Materials};
+
+use super::gauss_newton::{fit, FitError, FitOptions, Forward, Parameter};
 
 /// One measured natural frequency. The file format is seed 000's table 1 as transcribed in
 /// `thomsen1990_excised_tibia.json`: `{"type": "FML-1", "f_hz": 431, "sd_hz": 1}`.
@@ -160,19 +166,6 @@ pub struct CalibrationResult {
     pub values: MaterialValues,
 }
 
-/// Laplace approximation of the log evidence of a Gauss–Newton fit with Gaussian prior:
-/// `ln p(Y) ≈ −S/2 − ½ ln|V_Y| − ½ ln|V_b| − ½ ln|P| − (n/2) ln 2π`, S the objective at the
-/// posterior mode, P the posterior precision (in any parametrisation: |V_b||P| is invariant).
-/// Exact when the model is linear in the parameters.
-pub fn laplace_log_evidence(objective: f64, data_sd: &[f64], prior_sd: &[f64], precision: &DMatrix<f64>) -> Option<f64> {
-    let chol = precision.clone().cholesky()?;
-    let log_det_p: f64 = 2.0 * chol.l().diagonal().iter().map(|d| d.ln()).sum::<f64>();
-    let log_det_vy: f64 = data_sd.iter().map(|s| 2.0 * s.ln()).sum();
-    let log_det_vb: f64 = prior_sd.iter().map(|s| 2.0 * s.ln()).sum();
-    let n = data_sd.len() as f64;
-    Some(-0.5 * objective - 0.5 * log_det_vy - 0.5 * log_det_vb - 0.5 * log_det_p - 0.5 * n * (2.0 * std::f64::consts::PI).ln())
-}
-
 /// Highest frequency reported among the predictions.
 pub const PREDICTION_LIMIT_HZ: f64 = 4500.0;
 
@@ -197,10 +190,55 @@ pub fn sensitivities(model: &BeamModel, modal: &ModalAnalysis, labels: &[&str]) 
     Ok(x)
 }
 
+/// The measured modes' frequencies as a function of the parameters with a prior sd (in seed
+/// order), the others held at their prior means. The last evaluation is kept, so the
+/// sensitivities after an accepted line-search step cost no extra eigen solve.
+struct FrequencyForward<'a> {
+    model: &'a BeamModel,
+    prior_mean: [f64; 5],
+    free: Vec<usize>,
+    labels: Vec<&'a str>,
+    cache: RefCell<Option<(Vec<f64>, Rc<Evaluation>)>>,
+}
+
 struct Evaluation {
     modal: ModalAnalysis,
     f: DVector<f64>,
-    objective: f64,
+}
+
+impl FrequencyForward<'_> {
+    fn values(&self, theta: &[f64]) -> MaterialValues {
+        let mut b = self.prior_mean;
+        for (k, &j) in self.free.iter().enumerate() {
+            b[j] = theta[k];
+        }
+        MaterialValues::from_vec(b)
+    }
+
+    fn evaluate(&self, theta: &[f64]) -> Result<Rc<Evaluation>, CalibrationError> {
+        if let Some((t, ev)) = self.cache.borrow().as_ref() {
+            if t.as_slice() == theta {
+                return Ok(ev.clone());
+            }
+        }
+        let modal = free_free(self.model, &self.values(theta))?;
+        let f = self.labels.iter().map(|l| find(&modal, l).map(|m| m.f_hz)).collect::<Result<Vec<_>, _>>()?;
+        let ev = Rc::new(Evaluation { modal, f: DVector::from_vec(f) });
+        *self.cache.borrow_mut() = Some((theta.to_vec(), ev.clone()));
+        Ok(ev)
+    }
+}
+
+impl Forward for FrequencyForward<'_> {
+    type Error = CalibrationError;
+    fn predict(&self, theta: &[f64]) -> Result<DVector<f64>, CalibrationError> {
+        Ok(self.evaluate(theta)?.f.clone())
+    }
+
+    fn jacobian(&self, theta: &[f64]) -> Result<DMatrix<f64>, CalibrationError> {
+        let x = sensitivities(self.model, &self.evaluate(theta)?.modal, &self.labels)?;
+        Ok(DMatrix::from_fn(x.nrows(), self.free.len(), |i, k| x[(i, self.free[k])]))
+    }
 }
 
 /// Calibrates the parameters that have a prior sd.
@@ -211,84 +249,35 @@ pub fn calibrate(
     opts: &CalibrationOptions,
 ) -> Result<CalibrationResult, CalibrationError> {
     let priors = materials.priors();
-    let prior_mean: Vec<f64> = priors.iter().map(|p| p.mean).collect();
+    let prior_mean = priors.map(|p| p.mean);
     let free: Vec<usize> = (0..5).filter(|&j| priors[j].sd.is_some()).collect();
     if free.is_empty() {
         return Err(CalibrationError::NothingToCalibrate);
     }
     let labels: Vec<&str> = data.frequencies.iter().map(|m| m.label.as_str()).collect();
     let y = DVector::from_iterator(labels.len(), data.frequencies.iter().map(|m| m.f_hz));
-    let w = DVector::from_iterator(labels.len(), data.frequencies.iter().map(|m| 1.0 / (m.sd_hz * m.sd_hz)));
-    // Scaled parameters u_j = b_j / b*_j keep P well conditioned; prior of u is 1 ± sd/b*.
-    let scale: Vec<f64> = free.iter().map(|&j| prior_mean[j]).collect();
-    let u_sd: Vec<f64> = free.iter().map(|&j| priors[j].sd.unwrap() / prior_mean[j]).collect();
-    let values_of = |u: &DVector<f64>| {
-        let mut b: [f64; 5] = prior_mean.clone().try_into().unwrap();
-        for (k, &j) in free.iter().enumerate() {
-            b[j] = u[k] * scale[k];
-        }
-        MaterialValues::from_vec(b)
-    };
-    let evaluate = |u: &DVector<f64>| -> Result<Evaluation, CalibrationError> {
-        let modal = free_free(model, &values_of(u))?;
-        let f =
-            DVector::from_iterator(labels.len(), labels.iter().map(|l| find(&modal, l).map(|m| m.f_hz)).collect::<Result<Vec<_>, _>>()?);
-        let r = &y - &f;
-        let data_term: f64 = r.iter().zip(w.iter()).map(|(r, w)| r * r * w).sum();
-        let prior_term: f64 = u.iter().zip(&u_sd).map(|(u, s)| ((1.0 - u) / s).powi(2)).sum();
-        Ok(Evaluation { modal, f, objective: data_term + prior_term })
-    };
-    let information = |ev: &Evaluation| -> Result<(DMatrix<f64>, DMatrix<f64>), CalibrationError> {
-        let x_all = sensitivities(model, &ev.modal, &labels)?;
-        let x = DMatrix::from_fn(labels.len(), free.len(), |i, k| x_all[(i, free[k])] * scale[k]);
-        let mut p = x.transpose() * DMatrix::from_diagonal(&w) * &x;
-        for k in 0..free.len() {
-            p[(k, k)] += 1.0 / (u_sd[k] * u_sd[k]);
-        }
-        Ok((x, p))
-    };
-
-    let mut u = DVector::from_element(free.len(), 1.0);
-    let mut ev = evaluate(&u)?;
-    let mut iterations = 0;
-    while iterations < opts.max_iterations {
-        iterations += 1;
-        let (x, p) = information(&ev)?;
-        let r = &y - &ev.f;
-        let mut g = x.transpose() * DVector::from_iterator(r.len(), r.iter().zip(w.iter()).map(|(r, w)| r * w));
-        for k in 0..free.len() {
-            g[k] += (1.0 - u[k]) / (u_sd[k] * u_sd[k]);
-        }
-        let step = p.cholesky().ok_or(CalibrationError::Singular)?.solve(&g);
-        // Backtracking line search (Dennis & Schnabel): halve until S decreases and every
-        // parameter stays positive.
-        let mut alpha = 1.0;
-        let accepted = loop {
-            let trial = &u + &step * alpha;
-            if trial.iter().all(|&v| v > 0.0) {
-                let t = evaluate(&trial)?;
-                if t.objective <= ev.objective {
-                    break Some((trial, t));
-                }
-            }
-            alpha *= 0.5;
-            if alpha < 1.0 / 1024.0 {
-                break None;
-            }
-        };
-        let Some((trial, t)) = accepted else { break };
-        let change = trial.iter().zip(u.iter()).map(|(a, b)| ((a - b) / b).abs()).fold(0.0, f64::max);
-        u = trial;
-        ev = t;
-        if change < opts.tolerance {
-            break;
-        }
-    }
-    let (_, p) = information(&ev)?;
     let data_sd: Vec<f64> = data.frequencies.iter().map(|m| m.sd_hz).collect();
-    let log_evidence = laplace_log_evidence(ev.objective, &data_sd, &u_sd, &p).ok_or(CalibrationError::Singular)?;
-    let cov = p.try_inverse().ok_or(CalibrationError::Singular)?;
-    let values = values_of(&u);
+    // The seed's parameters stay positive: no upper bound, a trial at or below zero is rejected.
+    let params: Vec<Parameter> = free
+        .iter()
+        .map(|&j| Parameter {
+            name: PARAMETERS[j].0.into(),
+            unit: PARAMETERS[j].1,
+            mean: prior_mean[j],
+            sd: priors[j].sd.unwrap(),
+            lo: 0.0,
+            hi: f64::INFINITY,
+        })
+        .collect();
+    let forward = FrequencyForward { model, prior_mean, free: free.clone(), labels: labels.clone(), cache: RefCell::default() };
+    let fit =
+        fit(&forward, &params, &y, &data_sd, None, &FitOptions::calibration(opts.max_iterations, opts.tolerance)).map_err(|e| match e {
+            FitError::Model(e) => e,
+            FitError::Singular => CalibrationError::Singular,
+        })?;
+    let ev = forward.evaluate(&fit.theta)?;
+    let cov = &fit.scaled_covariance;
+    let values = forward.values(&fit.theta);
     let bv = values.to_vec();
     let parameters = (0..5)
         .map(|j| {
@@ -300,7 +289,7 @@ pub fn calibrate(
                 prior: prior_mean[j],
                 prior_sd: priors[j].sd,
                 value: bv[j],
-                sd: k.map(|k| cov[(k, k)].sqrt() * scale[k]),
+                sd: k.map(|k| cov[(k, k)].sqrt() * prior_mean[j]),
             }
         })
         .collect();
@@ -309,7 +298,7 @@ pub fn calibrate(
     let modes: Vec<ModeFit> = data
         .frequencies
         .iter()
-        .zip(ev.f.iter())
+        .zip(fit.prediction.iter())
         .map(|(m, &f)| ModeFit {
             label: m.label.clone(),
             measured_hz: m.f_hz,
@@ -333,50 +322,11 @@ pub fn calibrate(
         modes,
         rms_deviation_pct: rms,
         max_abs_deviation_pct: max_abs,
-        iterations,
-        objective: ev.objective,
-        log_evidence,
+        iterations: fit.iterations,
+        objective: fit.objective,
+        log_evidence: fit.log_evidence,
         predicted,
         correlation,
         values,
     })
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn laplace_evidence_is_exact_for_a_linear_gaussian_model() {
-        // y = X b + e, e ~ N(0, diag(sy²)), b ~ N(b*, diag(sb²)): the evidence is the Gaussian
-        // N(y; X b*, V_y + X V_b Xᵀ) in closed form; the Laplace formula at the exact posterior
-        // mode must reproduce it to round-off (1e-10).
-        let (n, p) = (7, 3);
-        let mut seed = 11u64;
-        let mut rnd = || {
-            seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
-            (seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5
-        };
-        let x = DMatrix::from_fn(n, p, |_, _| rnd() * 4.0);
-        let sy: Vec<f64> = (0..n).map(|_| 0.5 + rnd().abs()).collect();
-        let sb: Vec<f64> = (0..p).map(|_| 1.0 + rnd().abs()).collect();
-        let bstar = DVector::from_fn(p, |_, _| rnd());
-        let y = DVector::from_fn(n, |_, _| rnd() * 3.0);
-        let vy_inv = DMatrix::from_diagonal(&DVector::from_iterator(n, sy.iter().map(|s| 1.0 / (s * s))));
-        let vb_inv = DMatrix::from_diagonal(&DVector::from_iterator(p, sb.iter().map(|s| 1.0 / (s * s))));
-        let prec = x.transpose() * &vy_inv * &x + &vb_inv;
-        let mode = prec.clone().cholesky().unwrap().solve(&(x.transpose() * &vy_inv * &y + &vb_inv * &bstar));
-        let r = &y - &x * &mode;
-        let d = &bstar - &mode;
-        let s_min = (r.transpose() * &vy_inv * &r)[0] + (d.transpose() * &vb_inv * &d)[0];
-        let laplace = laplace_log_evidence(s_min, &sy, &sb, &prec).unwrap();
-        let cov = DMatrix::from_diagonal(&DVector::from_iterator(n, sy.iter().map(|s| s * s)))
-            + &x * DMatrix::from_diagonal(&DVector::from_iterator(p, sb.iter().map(|s| s * s))) * x.transpose();
-        let e = &y - &x * &bstar;
-        let chol = cov.clone().cholesky().unwrap();
-        let quad = (e.transpose() * chol.solve(&e))[0];
-        let log_det: f64 = 2.0 * chol.l().diagonal().iter().map(|v| v.ln()).sum::<f64>();
-        let exact = -0.5 * quad - 0.5 * log_det - 0.5 * n as f64 * (2.0 * std::f64::consts::PI).ln();
-        assert!((laplace - exact).abs() < 1e-10 * exact.abs(), "{laplace} vs {exact}");
-    }
 }

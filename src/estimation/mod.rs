@@ -1,9 +1,12 @@
 mod calibration;
 pub use calibration::{
-    calibrate, laplace_log_evidence, parse_label, sensitivities, CalibrationError, CalibrationOptions, CalibrationResult, FrequencyData,
-    MeasuredFrequency, ModeFit, ParameterResult, Predicted, PARAMETERS, PREDICTION_LIMIT_HZ,
+    calibrate, parse_label, sensitivities, CalibrationError, CalibrationOptions, CalibrationResult, FrequencyData, MeasuredFrequency,
+    ModeFit, ParameterResult, Predicted, PARAMETERS, PREDICTION_LIMIT_HZ,
 };
 mod gauss_newton;
-pub use gauss_newton::{chi2_survival, fit, predictive_check, Fit, FitError, Forward, Parameter};
+pub use gauss_newton::{
+    chi2_survival, fit, laplace_log_evidence, predictive_check, Bounds, Convergence, Fit, FitError, FitOptions, Forward, ModelFailure,
+    Parameter, Scaling,
+};
 mod measurements;
 pub use measurements::{FrequencyObservation, FrfObservation, MeasurementError, Measurements, StrainComponent, StrainObservation};
