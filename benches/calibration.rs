@@ -9,7 +9,7 @@ use std::time::{Duration, Instant};
 
 use tibiafmu::beam::free_free;
 use tibiafmu::beam::{BeamModel, ModelOptions};
-use tibiafmu::estimation::{calibrate, CalibrationOptions, FrequencyData};
+use tibiafmu::estimation::{calibrate, CalibrationOptions, Measurements};
 use tibiafmu::linalg::generalized_symmetric;
 use tibiafmu::section;
 use tibiafmu::subject::Subject;
@@ -30,7 +30,7 @@ fn median(budget: Duration, mut f: impl FnMut()) -> Duration {
 
 fn main() {
     let json = tibiafmu::subject::default_subject().to_json();
-    let data = FrequencyData::from_json(include_str!("../examples/data/thomsen1990_measured.json")).unwrap();
+    let data = Measurements::from_json(include_str!("../examples/data/thomsen1990_measured.json")).unwrap();
     let s = Subject::from_json(&json).unwrap();
     let model = BeamModel::build(&s, ModelOptions::default()).unwrap();
     let v = s.materials.values();

@@ -12,8 +12,7 @@ use tibiafmu::beam::{BeamModel, ModelOptions};
 use tibiafmu::diagnosis::bench::{self, BenchSettings, DataKind};
 use tibiafmu::diagnosis::tibia_model::TibiaModel;
 use tibiafmu::diagnosis::{diagnose, select_effects, DiagnoseOptions, Problem};
-use tibiafmu::estimation::Measurements;
-use tibiafmu::estimation::{calibrate, CalibrationOptions, FrequencyData};
+use tibiafmu::estimation::{calibrate, CalibrationOptions, Measurements};
 
 fn seconds(f: impl FnOnce()) -> f64 {
     let t = Instant::now();
@@ -29,7 +28,7 @@ fn main() {
     let table = include_str!("../examples/data/thomsen1990_measured.json");
     let s = tibiafmu::subject::default_subject();
     let model = BeamModel::build(&s, ModelOptions::default()).unwrap();
-    let freq = FrequencyData::from_json(table).unwrap();
+    let freq = Measurements::from_json(table).unwrap();
     let calib = (0..3)
         .map(|_| seconds(|| drop(calibrate(&model, &s.materials, &freq, &CalibrationOptions::default()).unwrap())))
         .fold(f64::INFINITY, f64::min);

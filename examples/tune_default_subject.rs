@@ -7,7 +7,7 @@
 //! `cargo run --release --example tune_default_subject -- ../shared/data/thomsen1990_excised_tibia.json`
 
 use tibiafmu::beam::BeamModel;
-use tibiafmu::estimation::{calibrate, CalibrationOptions, FrequencyData};
+use tibiafmu::estimation::{calibrate, CalibrationOptions, Measurements};
 use tibiafmu::subject::{default_subject_with, Dimensions, Profile};
 
 /// (name, knots affected as s-range, which profile, bounds)
@@ -43,7 +43,7 @@ fn dims(x: &[f64]) -> Dimensions {
     d
 }
 
-fn score(x: &[f64], data: &FrequencyData) -> (f64, String) {
+fn score(x: &[f64], data: &Measurements) -> (f64, String) {
     let s = default_subject_with(&dims(x));
     if s.validate().is_err() {
         return (1e9, "invalid".into());
@@ -66,7 +66,7 @@ fn score(x: &[f64], data: &FrequencyData) -> (f64, String) {
 
 fn main() {
     let path = std::env::args().nth(1).expect("measurement file");
-    let data = FrequencyData::from_json(&std::fs::read_to_string(path).unwrap()).unwrap();
+    let data = Measurements::from_json(&std::fs::read_to_string(path).unwrap()).unwrap();
     let mut x = vec![1.0; KNOBS.len()];
     let (mut best, mut info) = score(&x, &data);
     println!("start: {best:.3} {info}");

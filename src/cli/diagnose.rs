@@ -7,7 +7,8 @@ use clap::Args;
 use serde_json::json;
 
 use super::output::print_json;
-use super::{build, load_measurements, load_subject, ModelArgs};
+use super::{build, load_subject, ModelArgs};
+use tibiafmu::estimation::Measurements;
 
 #[derive(Args)]
 pub struct Diagnose {
@@ -38,7 +39,7 @@ impl Diagnose {
     pub fn run(self) -> Result<()> {
         let Diagnose { model: args, which, data, run, leg_mesh, effects, report } = self;
         use tibiafmu::diagnosis::{self, tibia_model::TibiaModel};
-        let measurements = load_measurements(&data)?;
+        let measurements = Measurements::load(&data)?;
         let effects = diagnosis::select_effects(effects.as_deref())?;
         let started = std::time::Instant::now();
         let (subject, d) = match which.as_str() {

@@ -23,7 +23,7 @@ use anyhow::{Context, Result};
 use clap::{Args, Parser, Subcommand};
 
 use tibiafmu::beam::{BeamModel, ModelOptions, Variant};
-use tibiafmu::estimation::{calibrate, CalibrationOptions, CalibrationResult, FrequencyData};
+use tibiafmu::estimation::{calibrate, CalibrationOptions, CalibrationResult, Measurements};
 use tibiafmu::section::{SectionOptions, ShearMethod, TorsionMethod};
 use tibiafmu::subject::Subject;
 
@@ -134,27 +134,8 @@ fn build(args: &ModelArgs, variant: Option<Variant>) -> Result<(Subject, BeamMod
     Ok((subject, model))
 }
 
-/// Thomsen (1990) table 1, bundled so `--data thomsen1990` needs no file.
-const THOMSEN1990: &str = include_str!("../../examples/data/thomsen1990_measured.json");
-
-fn load_data(path: &Path) -> Result<FrequencyData> {
-    if path.as_os_str() == "thomsen1990" {
-        return FrequencyData::from_json(THOMSEN1990).context("bundled Thomsen (1990) table 1");
-    }
-    let text = std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
-    FrequencyData::from_json(&text).with_context(|| format!("measurement file {}", path.display()))
-}
-
-fn load_measurements(path: &Path) -> Result<tibiafmu::estimation::Measurements> {
-    use tibiafmu::estimation::Measurements;
-    if path.as_os_str() == "thomsen1990" {
-        return Ok(Measurements::from_json(THOMSEN1990)?);
-    }
-    Ok(Measurements::from_file(path)?)
-}
-
 /// The subject's materials calibrated against a measurement file (or `thomsen1990`).
 fn run_calibration(subject: &Subject, model: &BeamModel, data: &Path) -> Result<CalibrationResult> {
-    let data = load_data(data)?;
+    let data = Measurements::load(data)?;
     calibrate(model, &subject.materials, &data, &CalibrationOptions::default()).context("calibration")
 }

@@ -12,31 +12,14 @@ use std::cell::RefCell;
 use std::rc::Rc;
 
 use nalgebra::{DMatrix, DVector};
-use serde::{Deserialize, Serialize};
+use serde::Serialize;
 
 use crate::beam::BeamModel;
 use crate::beam::{free_free, Family, ModalAnalysis, ModalError, Mode};
 use crate::material::{MaterialValues, Materials};
 
 use super::gauss_newton::{fit, FitError, FitOptions, Forward, Parameter};
-
-/// One measured natural frequency. The file format is seed 000's table 1 as transcribed in
-/// `thomsen1990_excised_tibia.json`: `{"type": "FML-1", "f_hz": 431, "sd_hz": 1}`.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct MeasuredFrequency {
-    #[serde(rename = "type")]
-    pub label: String,
-    pub f_hz: f64,
-    pub sd_hz: f64,
-}
-
-/// A measurement file: the measured frequencies under `measured_frequencies_table1` (or
-/// `frequencies`); other keys are ignored, so the seed's JSON reads as it is.
-#[derive(Clone, Debug, Deserialize)]
-pub struct FrequencyData {
-    #[serde(rename = "measured_frequencies_table1", alias = "frequencies")]
-    pub frequencies: Vec<MeasuredFrequency>,
-}
+use super::measurements::Measurements;
 
 /// Names, units and display scales of the five parameters, in seed order.
 pub const PARAMETERS: [(&str, &str, &str); 5] = [
@@ -61,40 +44,6 @@ pub enum CalibrationError {
     Modal(#[from] ModalError),
     #[error("posterior information matrix is singular")]
     Singular,
-}
-
-impl FrequencyData {
-    /// Parses and checks a measurement file.
-    pub fn from_json(text: &str) -> Result<FrequencyData, CalibrationError> {
-        let de = &mut serde_json::Deserializer::from_str(text);
-        let d: FrequencyData =
-            serde_path_to_error::deserialize(de).map_err(|e| CalibrationError::Data(crate::subject::describe_json_error(&e)))?;
-        d.validate()?;
-        Ok(d)
-    }
-
-    fn validate(&self) -> Result<(), CalibrationError> {
-        let field =
-            |i: usize, f: &str, reason: String| CalibrationError::Field { field: format!("measured_frequencies_table1[{i}].{f}"), reason };
-        if self.frequencies.is_empty() {
-            return Err(CalibrationError::Data("no measured frequencies".into()));
-        }
-        for (i, m) in self.frequencies.iter().enumerate() {
-            if parse_label(&m.label).is_none() {
-                return Err(field(i, "type", format!("\"{}\" is not a mode label like FML-1, FAP-2, T-1, L-1", m.label)));
-            }
-            if !(m.f_hz.is_finite() && m.f_hz > 0.0) {
-                return Err(field(i, "f_hz", format!("must be a positive frequency, found {}", m.f_hz)));
-            }
-            if !(m.sd_hz.is_finite() && m.sd_hz > 0.0) {
-                return Err(field(i, "sd_hz", format!("must be a positive standard deviation, found {}", m.sd_hz)));
-            }
-            if self.frequencies[..i].iter().any(|o| o.label == m.label) {
-                return Err(field(i, "type", format!("mode {} is listed twice", m.label)));
-            }
-        }
-        Ok(())
-    }
 }
 
 /// Splits `FML-2` into its family and order.
@@ -190,6 +139,24 @@ pub fn sensitivities(model: &BeamModel, modal: &ModalAnalysis, labels: &[&str]) 
     Ok(x)
 }
 
+/// The measured modes' labels: the calibration pairs measured and model modes by label only.
+fn mode_labels(data: &Measurements) -> Result<Vec<&str>, CalibrationError> {
+    if data.frequencies.is_empty() {
+        return Err(CalibrationError::Data("no measured frequencies".into()));
+    }
+    let field = |i: usize| format!("{}[{i}].type", data.frequencies_key.name());
+    data.frequencies
+        .iter()
+        .enumerate()
+        .map(|(i, m)| {
+            m.label.as_deref().ok_or_else(|| CalibrationError::Field {
+                field: field(i),
+                reason: "missing (the calibration pairs measured and model modes by label)".into(),
+            })
+        })
+        .collect()
+}
+
 /// The measured modes' frequencies as a function of the parameters with a prior sd (in seed
 /// order), the others held at their prior means. The last evaluation is kept, so the
 /// sensitivities after an accepted line-search step cost no extra eigen solve.
@@ -241,20 +208,21 @@ impl Forward for FrequencyForward<'_> {
     }
 }
 
-/// Calibrates the parameters that have a prior sd.
+/// Calibrates the parameters that have a prior sd against every measured frequency of `data`
+/// (a `holdout` flag is the diagnosis's; FRFs and strains are not read).
 pub fn calibrate(
     model: &BeamModel,
     materials: &Materials,
-    data: &FrequencyData,
+    data: &Measurements,
     opts: &CalibrationOptions,
 ) -> Result<CalibrationResult, CalibrationError> {
+    let labels = mode_labels(data)?;
     let priors = materials.priors();
     let prior_mean = priors.map(|p| p.mean);
     let free: Vec<usize> = (0..5).filter(|&j| priors[j].sd.is_some()).collect();
     if free.is_empty() {
         return Err(CalibrationError::NothingToCalibrate);
     }
-    let labels: Vec<&str> = data.frequencies.iter().map(|m| m.label.as_str()).collect();
     let y = DVector::from_iterator(labels.len(), data.frequencies.iter().map(|m| m.f_hz));
     let data_sd: Vec<f64> = data.frequencies.iter().map(|m| m.sd_hz).collect();
     // The seed's parameters stay positive: no upper bound, a trial at or below zero is rejected.
@@ -299,8 +267,9 @@ pub fn calibrate(
         .frequencies
         .iter()
         .zip(fit.prediction.iter())
-        .map(|(m, &f)| ModeFit {
-            label: m.label.clone(),
+        .zip(&labels)
+        .map(|((m, &f), &label)| ModeFit {
+            label: label.into(),
             measured_hz: m.f_hz,
             sd_hz: m.sd_hz,
             model_hz: f,

@@ -13,9 +13,15 @@
 //! }
 //! ```
 //!
-//! Seed 000's transcription (`measured_frequencies_table1`) reads as it is. A frequency without
-//! a `type` label is paired with the base model's nearest unpaired mode. A strain series' `loads`
+//! Seed 000's transcription (`measured_frequencies_table1`) reads as it is, and errors name a
+//! field the way the file spells it. A frequency without a `type` label is paired with the base
+//! model's nearest unpaired mode (the calibration needs every label). A strain series' `loads`
 //! is a load table beside the file, or `"gait2392"` for the bundled OpenSim walk.
+//!
+//! This is the one reader of measurements: the calibration and the diagnosis both take what
+//! [`Measurements::load`] gives, which also knows the bundled tables ([`BUNDLED`]) by name.
+
+use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
@@ -35,6 +41,13 @@ pub struct FrequencyObservation {
     pub sd_hz: f64,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub holdout: Option<bool>,
+}
+
+impl FrequencyObservation {
+    /// A measured frequency of the mode `label`, fitted.
+    pub fn labelled(label: &str, f_hz: f64, sd_hz: f64) -> FrequencyObservation {
+        FrequencyObservation { label: Some(label.into()), mode: None, f_hz, sd_hz, holdout: None }
+    }
 }
 
 #[derive(Clone, Debug, Deserialize, Serialize)]
@@ -121,8 +134,48 @@ pub struct Measurements {
     pub strains: Vec<StrainObservation>,
     /// Folder that relative load-table paths are read from (the file's own, when read from one).
     #[serde(skip)]
-    pub base_dir: Option<std::path::PathBuf>,
+    pub base_dir: Option<PathBuf>,
+    /// The key the frequencies were read under, which errors name them by.
+    #[serde(skip)]
+    pub frequencies_key: FrequenciesKey,
 }
+
+/// The key a file lists its frequencies under.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum FrequenciesKey {
+    #[default]
+    Frequencies,
+    /// Seed 000's transcription of its table 1.
+    Table1,
+}
+
+impl FrequenciesKey {
+    /// The key a parsed file used (serde's alias does not tell).
+    fn of(text: &str) -> FrequenciesKey {
+        #[derive(Deserialize)]
+        struct Probe {
+            #[serde(default)]
+            measured_frequencies_table1: Option<serde::de::IgnoredAny>,
+        }
+        match serde_json::from_str::<Probe>(text) {
+            Ok(Probe { measured_frequencies_table1: Some(_) }) => FrequenciesKey::Table1,
+            _ => FrequenciesKey::Frequencies,
+        }
+    }
+
+    pub fn name(self) -> &'static str {
+        match self {
+            FrequenciesKey::Frequencies => "frequencies",
+            FrequenciesKey::Table1 => "measured_frequencies_table1",
+        }
+    }
+}
+
+/// Thomsen (1990) table 1 (seed 000's measured modes), bundled so `--data thomsen1990` needs no file.
+const THOMSEN1990: &str = include_str!("../../examples/data/thomsen1990_measured.json");
+
+/// The bundled measurement tables, by the name [`Measurements::load`] takes instead of a path.
+pub const BUNDLED: [(&str, &str); 1] = [("thomsen1990", THOMSEN1990)];
 
 #[derive(Debug, thiserror::Error)]
 pub enum MeasurementError {
@@ -130,6 +183,20 @@ pub enum MeasurementError {
     Json(String),
     #[error("measurement file: {field}: {reason}")]
     Field { field: String, reason: String },
+    /// An error of the file at `path`, which the message names.
+    #[error("measurement file {}: {}", path.display(), inner.detail())]
+    InFile { path: PathBuf, inner: Box<MeasurementError> },
+}
+
+impl MeasurementError {
+    /// The message without its `measurement file` prefix.
+    fn detail(&self) -> String {
+        match self {
+            MeasurementError::Json(s) => s.clone(),
+            MeasurementError::Field { field, reason } => format!("{field}: {reason}"),
+            MeasurementError::InFile { inner, .. } => inner.detail(),
+        }
+    }
 }
 
 fn field(f: String, reason: impl Into<String>) -> MeasurementError {
@@ -139,22 +206,32 @@ fn field(f: String, reason: impl Into<String>) -> MeasurementError {
 impl Measurements {
     pub fn from_json(text: &str) -> Result<Measurements, MeasurementError> {
         let de = &mut serde_json::Deserializer::from_str(text);
-        let m: Measurements = serde_path_to_error::deserialize(de).map_err(|e| MeasurementError::Json(describe_json_error(&e)))?;
+        let mut m: Measurements = serde_path_to_error::deserialize(de).map_err(|e| MeasurementError::Json(describe_json_error(&e)))?;
+        m.frequencies_key = FrequenciesKey::of(text);
         m.validate()?;
         Ok(m)
     }
 
+    /// A bundled table by name ([`BUNDLED`]), else the measurement file at `name_or_path`.
+    pub fn load(name_or_path: &Path) -> Result<Measurements, MeasurementError> {
+        match BUNDLED.iter().find(|(name, _)| name_or_path.as_os_str() == *name) {
+            Some((_, text)) => Measurements::from_json(text),
+            None => Measurements::from_file(name_or_path),
+        }
+    }
+
     /// Reads a measurement file; its load tables are then found beside it.
-    pub fn from_file(path: &std::path::Path) -> Result<Measurements, MeasurementError> {
+    pub fn from_file(path: &Path) -> Result<Measurements, MeasurementError> {
         let text = std::fs::read_to_string(path).map_err(|e| MeasurementError::Json(format!("reading {}: {e}", path.display())))?;
-        let mut m = Measurements::from_json(&text)?;
+        let mut m =
+            Measurements::from_json(&text).map_err(|e| MeasurementError::InFile { path: path.to_path_buf(), inner: Box::new(e) })?;
         m.base_dir = path.parent().map(|p| p.to_path_buf());
         Ok(m)
     }
 
     /// Where a strain series' load table is.
-    pub fn loads_path(&self, s: &StrainObservation) -> std::path::PathBuf {
-        let p = std::path::Path::new(&s.loads);
+    pub fn loads_path(&self, s: &StrainObservation) -> PathBuf {
+        let p = Path::new(&s.loads);
         match &self.base_dir {
             Some(d) if p.is_relative() => d.join(p),
             _ => p.to_path_buf(),
@@ -167,7 +244,7 @@ impl Measurements {
         }
         let pos = |v: f64| v.is_finite() && v > 0.0;
         for (i, f) in self.frequencies.iter().enumerate() {
-            let at = |k: &str| format!("frequencies[{i}].{k}");
+            let at = |k: &str| format!("{}[{i}].{k}", self.frequencies_key.name());
             if let Some(l) = &f.label {
                 if parse_label(l).is_none() {
                     return Err(field(at("type"), format!("\"{l}\" is not a mode label like FML-1, FAP-2, T-1, L-1")));

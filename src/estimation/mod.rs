@@ -1,7 +1,7 @@
 mod calibration;
 pub use calibration::{
-    calibrate, parse_label, sensitivities, CalibrationError, CalibrationOptions, CalibrationResult, FrequencyData, MeasuredFrequency,
-    ModeFit, ParameterResult, Predicted, PARAMETERS, PREDICTION_LIMIT_HZ,
+    calibrate, parse_label, sensitivities, CalibrationError, CalibrationOptions, CalibrationResult, ModeFit, ParameterResult, Predicted,
+    PARAMETERS, PREDICTION_LIMIT_HZ,
 };
 mod gauss_newton;
 pub use gauss_newton::{
@@ -9,4 +9,6 @@ pub use gauss_newton::{
     Parameter, Scaling,
 };
 mod measurements;
-pub use measurements::{FrequencyObservation, FrfObservation, MeasurementError, Measurements, StrainComponent, StrainObservation};
+pub use measurements::{
+    FrequenciesKey, FrequencyObservation, FrfObservation, MeasurementError, Measurements, StrainComponent, StrainObservation, BUNDLED,
+};

@@ -6,14 +6,14 @@ use std::path::PathBuf;
 
 use tibiafmu::beam::free_free;
 use tibiafmu::beam::{BeamModel, ModelOptions};
-use tibiafmu::estimation::{calibrate, parse_label, sensitivities, CalibrationOptions, FrequencyData, MeasuredFrequency};
+use tibiafmu::estimation::{calibrate, parse_label, sensitivities, CalibrationOptions, FrequencyObservation, Measurements};
 use tibiafmu::material::MaterialValues;
 
 const LABELS: [&str; 7] = ["FML-1", "FAP-1", "T-1", "FML-2", "FAP-2", "FML-3", "FAP-3"];
 
-fn thomsen() -> FrequencyData {
+fn thomsen() -> Measurements {
     let p = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/data/thomsen1990_excised_tibia.json");
-    FrequencyData::from_json(&std::fs::read_to_string(p).expect("tests/data/thomsen1990_excised_tibia.json")).unwrap()
+    Measurements::from_json(&std::fs::read_to_string(p).expect("tests/data/thomsen1990_excised_tibia.json")).unwrap()
 }
 
 fn model() -> (tibiafmu::subject::Subject, BeamModel) {
@@ -75,11 +75,9 @@ fn recovers_a_known_modulus() {
     let mut truth = s.materials.values();
     truth.e[0] *= 1.1;
     let modal = free_free(&m, &truth).unwrap();
-    let data = FrequencyData {
-        frequencies: LABELS
-            .iter()
-            .map(|l| MeasuredFrequency { label: l.to_string(), f_hz: modal.by_label(l).unwrap().f_hz, sd_hz: 1.0 })
-            .collect(),
+    let data = Measurements {
+        frequencies: LABELS.iter().map(|l| FrequencyObservation::labelled(l, modal.by_label(l).unwrap().f_hz, 1.0)).collect(),
+        ..Default::default()
     };
     let mut mat = s.materials;
     for p in [&mut mat.compact.density, &mut mat.cancellous.density, &mut mat.marrow.density] {
@@ -117,12 +115,12 @@ fn fits_thomsen_table1_better_than_the_seed() {
 #[test]
 fn measurement_file_errors_name_the_field() {
     let bad = r#"{"measured_frequencies_table1": [{"type": "FML-1", "f_hz": 431, "sd_hz": 1}, {"type": "FLM-2", "f_hz": 1, "sd_hz": 1}]}"#;
-    let e = FrequencyData::from_json(bad).unwrap_err().to_string();
+    let e = Measurements::from_json(bad).unwrap_err().to_string();
     assert!(e.contains("measured_frequencies_table1[1].type") && e.contains("FLM-2"), "{e}");
     let bad = r#"{"measured_frequencies_table1": [{"type": "FML-1", "f_hz": 431, "sd_hz": -1}]}"#;
-    assert!(FrequencyData::from_json(bad).unwrap_err().to_string().contains("[0].sd_hz"));
+    assert!(Measurements::from_json(bad).unwrap_err().to_string().contains("[0].sd_hz"));
     let bad = r#"{"measured_frequencies_table1": [{"type": "FML-1", "f_hz": "x", "sd_hz": 1}]}"#;
-    assert!(FrequencyData::from_json(bad).unwrap_err().to_string().contains("measured_frequencies_table1[0].f_hz"));
+    assert!(Measurements::from_json(bad).unwrap_err().to_string().contains("measured_frequencies_table1[0].f_hz"));
     assert_eq!(parse_label("FAP-3").map(|(f, n)| (f.name(), n)), Some(("FAP", 3)));
     assert!(parse_label("FAP-0").is_none());
 }

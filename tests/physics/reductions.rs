@@ -4,13 +4,13 @@
 
 use tibiafmu::beam as reductions;
 use tibiafmu::beam::{BeamModel, ModelOptions};
-use tibiafmu::estimation::{calibrate, CalibrationOptions, FrequencyData};
+use tibiafmu::estimation::{calibrate, CalibrationOptions, Measurements};
 
 #[test]
 fn reductions_reproduce_the_seeds_findings() {
     let s = tibiafmu::subject::default_subject();
     let m = BeamModel::build(&s, ModelOptions::default()).unwrap();
-    let data = FrequencyData::from_json(include_str!("../../examples/data/thomsen1990_measured.json")).unwrap();
+    let data = Measurements::from_json(include_str!("../../examples/data/thomsen1990_measured.json")).unwrap();
     let cal = calibrate(&m, &s.materials, &data, &CalibrationOptions::default()).unwrap();
     let rows = reductions::run_variants(&m.sections, [0.23, 0.23], m.options, &cal.values).unwrap();
     let range = |v: &str| rows.iter().find(|r| r.variant == v).unwrap().abs_change_range_pct;
