@@ -66,7 +66,7 @@ fn strains(s: &tibiafmu::subject::Subject) {
 }
 
 fn leg(s: &tibiafmu::subject::Subject) {
-    use tibiafmu::diagnosis::leg::{self, LegProblem};
+    use tibiafmu::diagnosis::leg_model::{self as leg, DiagnosableLeg, LegProblem};
     use tibiafmu::leg::MeshDensity;
     use tibiafmu::leg::{LegTest, SensorSite};
     let run = tibiafmu::viscoelastic::seed_run(6).unwrap();
@@ -79,7 +79,8 @@ fn leg(s: &tibiafmu::subject::Subject) {
     let problem = LegProblem::new(s, run, MeshDensity::SEED).unwrap();
     let finer = LegProblem::new(s, run, leg::finer(MeshDensity::SEED)).unwrap();
     let all = select_effects(None).unwrap();
-    let one = seconds(|| drop(leg::diagnose(&problem, &finer, s, &data, &all, &DiagnoseOptions::default()).unwrap()));
+    let model = DiagnosableLeg { problem: &problem, finer: &finer, subject: s };
+    let one = seconds(|| drop(diagnose(&model, &data, &all, &DiagnoseOptions::default()).unwrap()));
     println!("leg FRF sweep, 2 sensors x {} points (best of 3) {:>8.3} s", f.len(), sweep);
     println!("diagnose --model leg, whole library           {:>8.3} s  = {:.0} sweeps", one, one / sweep);
 }

@@ -9,8 +9,9 @@
 //! cargo run --release --example leg_frf_data > examples/data/leg_frf_tight_ligament.json
 //! ```
 use rand::SeedableRng;
+use tibiafmu::diagnosis::bench::{measure_leg, LEG_SD_REL};
 use tibiafmu::diagnosis::effects::LegKnobs;
-use tibiafmu::diagnosis::leg::{synthesize, LegProblem, BENCH_SD_REL};
+use tibiafmu::diagnosis::leg_model::LegProblem;
 use tibiafmu::leg::MeshDensity;
 
 fn main() {
@@ -19,6 +20,6 @@ fn main() {
     let truth = LegProblem::new(&subject, run, MeshDensity { stations: 31, ..MeshDensity::SEED }).unwrap();
     let kn = LegKnobs { ligament_log10: 1.5, bone_modulus: 1.05, ..Default::default() };
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
-    let data = synthesize(&truth, &subject, &kn, BENCH_SD_REL, &mut rng).unwrap();
+    let data = measure_leg(&truth, &subject, &kn, LEG_SD_REL, &mut rng).unwrap();
     println!("{}", serde_json::to_string(&data).unwrap());
 }

@@ -51,7 +51,7 @@ impl Diagnose {
                 (subject, d)
             }
             "leg" => {
-                use diagnosis::leg;
+                use diagnosis::leg_model as leg;
                 let subject = load_subject(&args.subject)?;
                 if !(4..=8).contains(&run) {
                     anyhow::bail!("--run {run}: the leg runs of seed 001 are 4-8");
@@ -65,7 +65,8 @@ impl Diagnose {
                 let law = tibiafmu::viscoelastic::seed_run(run).map_err(|e| anyhow::anyhow!(e))?;
                 let problem = leg::LegProblem::new(&subject, law, density)?;
                 let finer = leg::LegProblem::new(&subject, law, leg::finer(density))?;
-                let d = leg::diagnose(&problem, &finer, &subject, &measurements, &effects, &Default::default())?;
+                let leg = leg::DiagnosableLeg { problem: &problem, finer: &finer, subject: &subject };
+                let d = diagnosis::diagnose(&leg, &measurements, &effects, &Default::default())?;
                 (subject, d)
             }
             other => {

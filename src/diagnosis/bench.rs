@@ -6,7 +6,7 @@
 //! withheld and the diagnosis is scored. Never the inverse crime: the truth is never the model
 //! being fitted.
 //!
-//! Three kinds of data for the tibia (and `leg_frf` for the leg, [`run_leg`]):
+//! Three kinds of data for the tibia (and `leg_frf` for the leg, `run_leg`):
 //! - `frequencies`: seed 000's seven measured modes with their sd (fitted), and the four modes
 //!   the seed saw as uncertain peaks (T-2, L-1, FML-4, FAP-4) at 1 % sd, held out;
 //! - `frf`: the free-free tibia's accelerance driven obliquely at the anteromedial mid-shaft
@@ -21,18 +21,21 @@
 
 use std::collections::BTreeMap;
 
-use nalgebra::{DMatrix, DVector};
+use nalgebra::{Complex, DMatrix, DVector};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Normal};
 use rayon::prelude::*;
 use serde::Serialize;
 
-use super::effects::{Effect, Knobs, LIBRARY};
+use super::effects::{Effect, EffectParameter, Knobs, LegKnobs, LIBRARY};
 use super::frf_modal::{accelerance, point_weights};
+use super::leg_model::{self, leg_form, Channel, LegForward, LegProblem};
 use super::strain;
+use super::tibia_candidate::tibia_candidate;
 use super::tibia_model::{observe, Quantity, TibiaModel};
-use super::{candidate, diagnose, observations, DiagnoseOptions, DiagnosisError, Observation, Problem};
+use super::{diagnose, observations, DiagnoseOptions, DiagnosisError, Observation, Problem};
+use crate::estimation::Forward;
 use crate::estimation::{FrequencyObservation, FrfObservation, Measurements, StrainComponent, StrainObservation};
 use crate::section::StationSection;
 use crate::subject::{GaugeKind, Subject};
@@ -323,7 +326,7 @@ pub(super) fn confounding(
     // has no mode, hence no signature
     let obs: Vec<Observation> = template.iter().filter(|o| !o.holdout && !o.unmatched()).cloned().collect();
     let rows: Vec<usize> = (0..obs.len()).collect();
-    let base = candidate(problem, None, &obs, rows.clone(), 1.0);
+    let base = tibia_candidate(problem, None, &obs, rows.clone(), 1.0);
     let theta0: Vec<f64> = base.params.iter().map(|p| p.mean).collect();
     let jb = base.full_jacobian(&theta0)?;
     let n = obs.len();
@@ -331,7 +334,7 @@ pub(super) fn confounding(
     // (name, whitened signature per unit amplitude, prior sd, typical magnitude)
     let mut sig: Vec<(String, DVector<f64>, f64, f64)> = Vec::new();
     for &e in effects {
-        let cf = candidate(problem, Some(e), &obs, rows.clone(), 1.0);
+        let cf = tibia_candidate(problem, Some(e), &obs, rows.clone(), 1.0);
         let theta: Vec<f64> = cf.params.iter().map(|p| p.mean.clamp(p.lo, p.hi)).collect();
         let j = cf.full_jacobian(&theta)?;
         let k = theta.len() - e.parameters.len(); // the effect's first parameter
@@ -442,14 +445,14 @@ pub fn run(subject: &Subject, sections: &[StationSection], settings: &BenchSetti
 pub const LEG_TRUTH_STATIONS_FACTOR: usize = 3;
 
 /// The leg bench: seed 001 run 6's leg (elastic ends) as the base model, each leg-form effect
-/// and "none" as truths on a finer mesh, the shaker FRFs of [`super::leg::synthesize`].
+/// and "none" as truths on a finer mesh, the shaker FRFs of [`measure_leg`].
 fn run_leg(subject: &Subject, settings: &BenchSettings, di: usize) -> Result<Vec<BenchReport>, DiagnosisError> {
-    use super::leg::{self, LegProblem};
+    use super::leg_model::{self, DiagnosableLeg, LegProblem};
     use crate::leg::MeshDensity;
     let run = crate::viscoelastic::seed_run(6).map_err(DiagnosisError::Data)?;
     let density = MeshDensity::SEED;
     let problem = LegProblem::new(subject, run, density)?;
-    let finer = LegProblem::new(subject, run, leg::finer(density))?;
+    let finer = LegProblem::new(subject, run, leg_model::finer(density))?;
     let truth_density = MeshDensity { stations: LEG_TRUTH_STATIONS_FACTOR * (density.stations - 1) + 1, ..density };
     let truth_model = LegProblem::new(subject, run, truth_density)?;
     let effects: Vec<&'static Effect> =
@@ -461,25 +464,131 @@ fn run_leg(subject: &Subject, settings: &BenchSettings, di: usize) -> Result<Vec
         let rng_for = |ti: usize, rep: usize| {
             ChaCha8Rng::seed_from_u64(settings.seed ^ ((di as u64) << 56) ^ ((ni as u64) << 48) ^ ((ti as u64) << 32) ^ rep as u64)
         };
-        let sd = leg::BENCH_SD_REL * noise;
+        let sd = LEG_SD_REL * noise;
         let mut rng = rng_for(0, 0);
-        let (kn, _) = leg::draw_truth(None, &mut rng);
-        let template = leg::synthesize(&truth_model, subject, &kn, sd, &mut rng)?;
-        let (jbz, sig) = leg::signatures(&problem, subject, &template, &effects)?;
+        let (kn, _) = draw_leg_truth(None, &mut rng);
+        let template = measure_leg(&truth_model, subject, &kn, sd, &mut rng)?;
+        let (jbz, sig) = leg_signatures(&problem, subject, &template, &effects)?;
         let (separable, confounded_pairs) = confounded_pairs(&jbz, &sig);
         let report = score(DataKind::LegFrf, noise, settings, &truths, separable, confounded_pairs, |ti, rep| {
             let truth = truths[ti];
             let name = truth.map_or("none", |e| e.name);
             let mut rng = rng_for(ti, rep);
-            let (kn, theta) = leg::draw_truth(truth, &mut rng);
+            let (kn, theta) = draw_leg_truth(truth, &mut rng);
             let fail = |e: DiagnosisError| format!("truth {name} replicate {rep}: {e}");
-            let data = leg::synthesize(&truth_model, subject, &kn, sd, &mut rng).map_err(fail)?;
-            let d = leg::diagnose(&problem, &finer, subject, &data, &effects, &opts).map_err(fail)?;
+            let data = measure_leg(&truth_model, subject, &kn, sd, &mut rng).map_err(fail)?;
+            let leg = DiagnosableLeg { problem: &problem, finer: &finer, subject };
+            let d = diagnose(&leg, &data, &effects, &opts).map_err(fail)?;
             Ok(Trial::of(truth, rep, theta, &d))
         });
         reports.push(report);
     }
     Ok(reports)
+}
+
+/// The leg bench's shaker test (seed 001's): driven at the anteromedial mid-shaft, read on the
+/// bone there and on the skin over it, [`POINTS_PER_FRF`](super::leg_model::POINTS_PER_FRF) log-spaced points over this band [Hz],
+/// with this relative sd of |A| and of the phase at 1× noise (the tibia FRF bench's 2 %).
+pub const LEG_BAND_HZ: (f64, f64) = (30.0, 1000.0);
+pub const LEG_SD_REL: f64 = 0.02;
+pub(super) const LEG_EXCITATION: &str = "anteromedial_midshaft";
+
+/// Synthetic FRFs of the leg `problem` at knobs `kn` (the truth), with log-normal magnitude
+/// and normal phase noise of sd `sd_rel`.
+pub fn measure_leg(
+    problem: &LegProblem,
+    subject: &Subject,
+    kn: &LegKnobs,
+    sd_rel: f64,
+    rng: &mut impl rand::Rng,
+) -> Result<Measurements, DiagnosisError> {
+    use rand_distr::{Distribution, Normal};
+    let (lo, hi) = LEG_BAND_HZ;
+    let n = leg_model::POINTS_PER_FRF;
+    let f_hz: Vec<f64> = (0..n).map(|k| lo * (hi / lo).powf(k as f64 / (n - 1) as f64)).collect();
+    let sensors = ["bone", "skin"];
+    let channels: Vec<Channel> = sensors
+        .iter()
+        .enumerate()
+        .map(|(k, s)| problem.channel(subject, LEG_EXCITATION, s, &format!("frfs[{k}]")))
+        .collect::<Result<_, _>>()?;
+    let h = leg_model::sweep(problem, &channels, &f_hz, |_, _| true, kn, &[])?;
+    let noise = Normal::new(0.0, sd_rel).map_err(|e| DiagnosisError::Data(e.to_string()))?;
+    let frfs = sensors
+        .iter()
+        .enumerate()
+        .map(|(ci, s)| {
+            let accelerance = h
+                .iter()
+                .map(|row| {
+                    let z = row[ci].as_ref().expect("every point").0 * Complex::new(noise.sample(rng), noise.sample(rng)).exp();
+                    [z.re, z.im]
+                })
+                .collect();
+            crate::estimation::FrfObservation {
+                excitation: LEG_EXCITATION.into(),
+                sensor: s.to_string(),
+                f_hz: f_hz.clone(),
+                accelerance: Some(accelerance),
+                magnitude: None,
+                coherence: None,
+                sd_rel,
+                holdout: None,
+            }
+        })
+        .collect();
+    Ok(Measurements { frfs, ..Default::default() })
+}
+
+/// Knobs of a bench truth: base parameters drawn from their priors, `effect` (if any) at a
+/// physiological departure drawn from its leg form's `truth` range. Returns the knobs and
+/// the effect's parameter values.
+pub fn draw_leg_truth(effect: Option<&'static Effect>, rng: &mut impl rand::Rng) -> (LegKnobs, Vec<f64>) {
+    use rand_distr::{Distribution, Normal};
+    let draw = |p: &EffectParameter, rng: &mut dyn rand::RngCore| -> f64 {
+        Normal::new(p.prior_mean, p.prior_sd).unwrap().sample(rng).clamp(p.lo, p.hi)
+    };
+    let mut kn = LegKnobs { bone_modulus: draw(&leg_model::BASE[0], rng), bone_mass: draw(&leg_model::BASE[1], rng), ..Default::default() };
+    let mut theta = Vec::new();
+    if let Some(f) = effect.and_then(leg_form) {
+        for p in f.parameters {
+            let mag = rng.gen_range(p.truth[0]..=p.truth[1]);
+            let sign = if p.signed && rng.gen_bool(0.5) { -1.0 } else { 1.0 };
+            theta.push((p.off + sign * mag).clamp(p.lo, p.hi));
+        }
+        (f.apply)(&mut kn, &theta);
+    }
+    (kn, theta)
+}
+
+/// The bench's a-priori separability input: the base model's whitened Jacobian (prior-sd
+/// units) and each effect's whitened signature per unit of its first parameter, at the prior
+/// means, on the fitted observations of `data` (see [`super::bench::confounded_pairs`]).
+pub fn leg_signatures(
+    problem: &LegProblem,
+    subject: &Subject,
+    data: &Measurements,
+    effects: &[&'static Effect],
+) -> Result<(DMatrix<f64>, Vec<(String, DVector<f64>, f64, f64)>), DiagnosisError> {
+    let (obs, readout, _) = leg_model::observations(problem, subject, data)?;
+    let rows: Vec<usize> = (0..obs.len()).filter(|&i| !obs[i].holdout).collect();
+    let n = rows.len();
+    let forward = |e| LegForward::new(problem, readout.channels(), &readout, &obs, e, false, rows.clone(), 1.0);
+    let base = forward(None);
+    let mean: Vec<f64> = base.params.iter().map(|p| p.mean).collect();
+    let jb = base.jacobian(&mean)?;
+    let jbz = DMatrix::from_fn(n, jb.ncols(), |i, c| jb[(i, c)] * base.params[c].sd / obs[rows[i]].sd);
+    let mut sig = Vec::new();
+    for &e in effects {
+        let Some(form) = leg_form(e) else { continue };
+        let cf = forward(Some(e));
+        let theta: Vec<f64> = cf.params.iter().map(|p| p.mean.clamp(p.lo, p.hi)).collect();
+        let j = cf.jacobian(&theta)?;
+        let p = &form.parameters[0];
+        let s = DVector::from_iterator(n, (0..n).map(|i| j[(i, leg_model::BASE.len())] / obs[rows[i]].sd));
+        sig.push((e.name.to_string(), s, p.prior_sd, 0.5 * (p.truth[0] + p.truth[1])));
+    }
+    Ok((jbz, sig))
 }
 
 /// Runs every (truth, replicate) trial and scores them.
@@ -560,4 +669,40 @@ pub fn summary(r: &BenchReport) -> String {
         let _ = writeln!(s, "    {t}: {}", row.join(", "));
     }
     s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::tibia_model::tests::default_model;
+    use super::super::unmatched_label;
+    use super::*;
+
+    #[test]
+    fn the_bench_separability_analysis_skips_an_unmatched_extra_peak() {
+        // At 2x noise a no-effect FRF template once carried an extra peak the base model has
+        // no mode for (at 173.1 Hz); the a-priori analysis must leave it out, not fail.
+        let (s, model) = default_model();
+        let problem = Problem { model: &model, subject: &s, base: Knobs::default() };
+        let obs = |label: String, value: f64, extra: Option<f64>| Observation {
+            label,
+            quantity: Quantity::Frequency,
+            value,
+            sd: 5.0,
+            mode_hz: value,
+            holdout: false,
+            model_sd: 0.0,
+            paired: true,
+            extra_band_hz: extra,
+            strain: None,
+        };
+        let mut template: Vec<Observation> = [("FML-1", 420.0), ("FAP-1", 520.0), ("FML-2", 1150.0), ("FAP-2", 1400.0)]
+            .iter()
+            .map(|&(l, f)| obs(l.into(), f, None))
+            .collect();
+        template.push(obs(unmatched_label(173.1), 173.1, Some(3000.0)));
+        assert!(template[4].unmatched());
+        let effects: Vec<&'static Effect> = LIBRARY.iter().take(3).collect();
+        let (separable, _) = confounding(&problem, &template, &effects).unwrap();
+        assert!(separable.iter().all(|e| effects.iter().any(|x| x.name == e) || e == "none"));
+    }
 }

@@ -25,7 +25,8 @@ use crate::runtime::{LoadFrame, LoadTable};
 use crate::subject::{GaugeKind, Subject};
 
 use super::effects::Knobs;
-use super::tibia_model::{region_matrices, System, TibiaModel, TibiaModelError, DISPERSION_REFERENCE_HZ, REGIONS};
+use super::tibia_model::{region_matrices, System, TibiaModel, TibiaModelError, DISPERSION_REFERENCE_HZ};
+use super::REGIONS;
 use super::{DiagnosisError, Observation, Quantity};
 use crate::estimation::{MeasurementError, Measurements, StrainComponent};
 
@@ -293,7 +294,7 @@ pub fn observations(subject: &Subject, data: &Measurements) -> Result<Vec<Observ
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::diagnosis::tests::default_model;
+    use crate::diagnosis::tibia_model::tests::default_model;
 
     #[test]
     fn zero_energy_modes_strain_nothing() {

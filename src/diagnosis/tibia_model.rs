@@ -10,6 +10,10 @@
 //! Sensitivities use `∂ω²/∂θ = φᵀ(∂K/∂θ − ω² ∂M/∂θ)φ` with mass-normalised φ (seed 000's
 //! appendix generalised), the matrix derivatives by central differences of the assembly —
 //! exact for the many knobs that enter linearly, and one eigen solve per Jacobian.
+//!
+//! The tibia is diagnosed as [`Problem`], its [`DiagnosableModel`]: observations paired with
+//! its modes (`observations.rs`), one candidate forward model per effect (`tibia_candidate.rs`),
+//! its discretisation error from a mesh twice as fine at the prior means.
 
 use nalgebra::{DMatrix, DVector, Matrix3};
 
@@ -22,19 +26,16 @@ use crate::section::{cowper_shear_coefficient, StationSection};
 use crate::subject::{joint_ports, Port};
 use crate::subject::{MaterialSection, Subject};
 
-use super::effects::Knobs;
+use super::effects::{Effect, Knobs};
+use super::observations::{labelling_limit_hz, observations, repair};
+use super::tibia_candidate::{tibia_candidate, TibiaCandidate};
+pub use super::where_map::REGIONS;
+use super::where_map::{band_groups, group};
+use super::{strain, DiagnosableModel, DiagnosisError, Group, Holdout, Observation, RegionSignatures, ResidualEntry};
+use crate::estimation::Measurements;
 
 /// Reference frequency of the constant-Q dispersion: E is quoted at 1 kHz.
 pub const DISPERSION_REFERENCE_HZ: f64 = 1000.0;
-
-/// Regions along the bone for the where-map, distal to proximal, as fractions of the length.
-pub const REGIONS: [(&str, f64, f64); 5] = [
-    ("distal metaphysis", 0.0, 0.2),
-    ("distal shaft", 0.2, 0.4),
-    ("mid shaft", 0.4, 0.6),
-    ("proximal shaft", 0.6, 0.8),
-    ("proximal metaphysis", 0.8, 1.0),
-];
 
 /// A default fibula: a uniform cortical tube of 14 mm outer and 6 mm inner diameter over the
 /// tibia's length (adult fibulae are 10–17 mm across at mid-shaft).
@@ -457,4 +458,197 @@ pub fn region_sensitivities(sys: &System, modes: &[&LabelledMode]) -> (Vec<Vec<f
         ms.push(regions.iter().map(|(_, mr)| df(-m.omega2 * q(mr))).collect());
     }
     (ks, ms)
+}
+
+/// Frequency bands of the where-report [Hz].
+pub const BANDS: [(f64, f64); 4] = [(0.0, 1000.0), (1000.0, 2000.0), (2000.0, 3000.0), (3000.0, f64::INFINITY)];
+
+/// What is being diagnosed: the subject's tibia model and its calibration priors.
+pub struct Problem<'a> {
+    pub model: &'a TibiaModel,
+    pub subject: &'a Subject,
+    /// The base model's knobs (the seed model by default).
+    pub base: Knobs,
+}
+
+/// Adds the base model's own discretisation error to each frequency's and strain's sd, in quadrature:
+/// 4/3 of the change when the mesh is halved (Richardson, the element converging as h²).
+/// FRF peaks are located to a few 1e-4; a model whose mesh error is larger would otherwise
+/// be judged wrong for its mesh, not its physics.
+fn add_discretisation_error(problem: &Problem, obs: &mut [Observation]) -> Result<(), DiagnosisError> {
+    let b = problem.subject.materials.priors().map(|p| p.mean);
+    let f_max = labelling_limit_hz(obs.iter().map(|o| o.mode_hz).fold(0.0, f64::max));
+    let coarse = problem.model.assemble(b, &problem.base)?.modes(f_max)?;
+    let finer = TibiaModel::new(problem.subject, problem.model.sections.clone(), 2 * problem.model.elements_per_segment);
+    let fine = finer.assemble(b, &problem.base)?.modes(f_max)?;
+    for o in obs.iter_mut().filter(|o| o.quantity == Quantity::Frequency) {
+        if let (Some(c), Some(f)) = (coarse.iter().find(|m| m.label == o.label), fine.iter().find(|m| m.label == o.label)) {
+            let e = 4.0 / 3.0 * (c.f_hz - f.f_hz).abs() * o.value / c.f_hz;
+            o.model_sd = e;
+            o.sd = o.sd.hypot(e);
+        }
+    }
+    // strains likewise, sample by sample
+    if obs.iter().any(|o| o.strain.is_some()) {
+        let (ic, ifine) = (strain::influence(problem.model, b, &problem.base)?, strain::influence(&finer, b, &problem.base)?);
+        for o in obs.iter_mut() {
+            if let Some(s) = &o.strain {
+                let e = 4.0 / 3.0 * (strain::predict(&ic, s) - strain::predict(&ifine, s)).abs();
+                o.model_sd = e;
+                o.sd = o.sd.hypot(e);
+            }
+        }
+    }
+    Ok(())
+}
+
+impl DiagnosableModel for Problem<'_> {
+    type Readout = ();
+    type Candidate<'a>
+        = TibiaCandidate<'a>
+    where
+        Self: 'a;
+    const NAME: &'static str = "tibia";
+    const DISCRETISATION_AT_POSTERIOR: bool = false;
+
+    fn observations(&self, data: &Measurements) -> Result<(Vec<Observation>, (), Holdout), DiagnosisError> {
+        let (obs, holdout) = observations(self, data)?;
+        Ok((obs, (), holdout))
+    }
+
+    fn not_applicable(&self, _: &Effect) -> Option<String> {
+        None
+    }
+
+    fn add_discretisation_error(&self, _: &(), obs: &mut [Observation], _: Option<&[f64]>) -> Result<(), DiagnosisError> {
+        add_discretisation_error(self, obs)
+    }
+
+    fn candidate<'a>(
+        &'a self,
+        _: &'a (),
+        effect: Option<&'static Effect>,
+        obs: &'a [Observation],
+        rows: Vec<usize>,
+        width: f64,
+    ) -> TibiaCandidate<'a> {
+        tibia_candidate(self, effect, obs, rows, width)
+    }
+
+    /// Two starts, the better posterior kept: the prior means (as the calibration) and the base
+    /// model's posterior materials. Neither alone is safe: a strong effect leaves the base
+    /// materials far off, and from there G/E has been seen to climb into a local optimum
+    /// (lnZ −164 against −34 from the prior), while near a bound the warm start saves the fit.
+    fn starts(&self, cf: &TibiaCandidate<'_>, _: Option<&'static Effect>, warm: Option<&[f64]>) -> Vec<Option<Vec<f64>>> {
+        let warm_start: Option<Vec<f64>> =
+            warm.map(|w| cf.params.iter().enumerate().map(|(k, p)| if k < w.len() { w[k] } else { p.mean.clamp(p.lo, p.hi) }).collect());
+        std::iter::once(None).chain(warm_start.map(Some)).collect()
+    }
+
+    fn repair(&self, _: &(), effect: Option<&'static Effect>, obs: &[Observation], width: f64, theta: &[f64]) -> Option<Vec<Observation>> {
+        repair(self, effect, obs, width, theta)
+    }
+
+    /// By mode family and frequency band, frequencies against damping ratios, strains by gauge
+    /// (and component) and by gait phase.
+    fn groups(&self, _: &(), obs: &[Observation], residuals: &[ResidualEntry]) -> Vec<Group> {
+        let mut groups = Vec::new();
+        let mut push = |name: String, members: Vec<&ResidualEntry>| groups.extend(group(name, members));
+        for fam in [Family::FML, Family::FAP, Family::T, Family::L] {
+            push(
+                format!("family {}", fam.name()),
+                residuals.iter().zip(obs).filter(|(_, o)| o.family() == Some(fam)).map(|(r, _)| r).collect(),
+            );
+        }
+        groups.extend(band_groups(&BANDS, residuals));
+        let mut push = |name: String, members: Vec<&ResidualEntry>| groups.extend(group(name, members));
+        if obs.iter().any(|o| o.quantity == Quantity::Damping) {
+            push("frequencies".into(), residuals.iter().filter(|r| r.quantity == Quantity::Frequency).collect());
+            push("damping ratios".into(), residuals.iter().filter(|r| r.quantity == Quantity::Damping).collect());
+        }
+        for label in strain::series_labels(obs) {
+            push(
+                format!("gauge {label}"),
+                residuals.iter().zip(obs).filter(|(_, o)| o.strain.is_some() && o.label == label).map(|(r, _)| r).collect(),
+            );
+        }
+        for phase in strain::PHASES {
+            push(
+                format!("gait phase {phase}"),
+                residuals.iter().zip(obs).filter(|(_, o)| o.strain.as_ref().is_some_and(|s| s.phase == phase)).map(|(r, _)| r).collect(),
+            );
+        }
+        groups
+    }
+
+    /// A mode's region sensitivities through its frequency ([`region_sensitivities`]), a strain
+    /// sample's by re-solves ([`strain::region_sensitivities`]).
+    fn region_signatures(&self, _: &(), obs: &[Observation], rows: &[usize], theta: &[f64]) -> Result<RegionSignatures, DiagnosisError> {
+        let fitted: Vec<Observation> = rows.iter().map(|&i| obs[i].clone()).collect();
+        let cf = tibia_candidate(self, None, &fitted, (0..fitted.len()).collect(), 1.0);
+        let (b, kn) = cf.split(theta);
+        let sys = self.model.assemble(b, &kn)?;
+        let ev = cf.evaluate(theta)?;
+        let paired: Vec<&LabelledMode> = ev.modes.iter().flatten().collect();
+        let (mk, mm) = region_sensitivities(&sys, &paired);
+        let samples: Vec<&strain::StrainSample> = fitted.iter().filter_map(|o| o.strain.as_ref()).collect();
+        let (ek, em) =
+            if samples.is_empty() { (Vec::new(), Vec::new()) } else { strain::region_sensitivities(self.model, b, &kn, &samples)? };
+        // each fitted row's sensitivities [region], whitened: a mode's through its frequency, a
+        // strain sample's directly
+        let (mut sk, mut sm) = (Vec::new(), Vec::new());
+        let (mut next_mode, mut next_sample) = (0, 0);
+        for o in &fitted {
+            if o.strain.is_some() {
+                sk.push(ek[next_sample].iter().map(|v| v / o.sd).collect::<Vec<f64>>());
+                sm.push(em[next_sample].iter().map(|v| v / o.sd).collect::<Vec<f64>>());
+                next_sample += 1;
+            } else {
+                let d = observe_df(o.quantity, paired[next_mode].f_hz, &kn) / o.sd;
+                sk.push(mk[next_mode].iter().map(|v| v * d).collect());
+                sm.push(mm[next_mode].iter().map(|v| v * d).collect());
+                next_mode += 1;
+            }
+        }
+        let n = fitted.len();
+        let per_region = |s: &[Vec<f64>]| -> Vec<DVector<f64>> {
+            (0..REGIONS.len()).map(|k| DVector::from_iterator(n, (0..n).map(|i| s[i][k]))).collect()
+        };
+        Ok(RegionSignatures {
+            jacobian: cf.full_jacobian(theta)?,
+            stiffness: per_region(&sk),
+            mass: per_region(&sm),
+            parameters: cf.params,
+        })
+    }
+}
+
+#[cfg(test)]
+pub(super) mod tests {
+    use super::*;
+
+    /// The default subject and its diagnosable tibia at the seed's discretisation.
+    pub(in crate::diagnosis) fn default_model() -> (Subject, TibiaModel) {
+        let s = crate::subject::default_subject();
+        let bm = BeamModel::build(&s, Default::default()).unwrap();
+        let model = TibiaModel::new(&s, bm.sections, 1);
+        (s, model)
+    }
+
+    #[test]
+    fn dispersion_and_damping_closed_forms() {
+        // E is quoted at 1 kHz: a 1 kHz mode keeps its frequency; others satisfy the
+        // constant-Q fixed point f' = f (f'/1 kHz)^(η/π) to round-off.
+        assert!((dispersed(1000.0, 0.05) - 1000.0).abs() < 1e-9);
+        let (f, eta) = (2500.0, 0.06);
+        let fp = dispersed(f, eta);
+        assert!((fp - f * (fp / 1000.0).powf(eta / std::f64::consts::PI)).abs() < 1e-9 * f);
+        // viscous flesh: ζ halves when the frequency doubles; bone adds η/2
+        let kn = Knobs { flesh_damping: 0.1, bone_loss_factor: 0.04, base_damping: 0.01, ..Default::default() };
+        assert!((damping_ratio(2000.0, &kn) - (0.01 + 0.02 + 0.05)).abs() < 1e-15);
+        // the damped frequency and the ratio observed together
+        let z = damping_ratio(dispersed(f, kn.bone_loss_factor), &kn);
+        assert!((observe(Quantity::Damping, f, &kn) - z).abs() < 1e-15);
+        assert!((observe(Quantity::Frequency, f, &kn) - dispersed(f, kn.bone_loss_factor) * (1.0 - z * z).sqrt()).abs() < 1e-9);
+    }
 }

@@ -9,20 +9,20 @@
 //! `y = D⁻¹c` (D is complex symmetric), every parameter's derivative exactly:
 //! `∂(cᵀx)/∂θ = −Σ_g (∂c_g/∂θ) yᵀK_g x`, where only the scalar coefficients are differenced.
 //!
-//! Candidates, evidence, ranking, verdict and the gap are those of the tibia diagnosis
-//! ([`super::judge`], [`super::how_far`]); the effects are the library's entries that have a
-//! leg form ([`super::effects::OnTheLeg`]).
+//! The leg is diagnosed as [`DiagnosableLeg`], a [`DiagnosableModel`]: candidates, evidence,
+//! ranking, verdict, the gap and the region map are the shared pipeline's ([`super::diagnose`]);
+//! the effects are the library's entries that have a leg form ([`super::effects::OnTheLeg`]).
 
 use nalgebra::{Complex, DMatrix, DVector};
 use rayon::prelude::*;
 
 use super::effects::{Effect, EffectParameter, LegForm, LegKnobs, OnTheLeg, REGION_COUNT};
+use super::where_map::{band_groups, group};
 use super::{
-    group, how_far, judge, residual_entries, single_amplitude_fit, CandidateResult, DiagnoseOptions, Diagnosis, DiagnosisError, Holdout,
-    Observation, PriorWidthCheck, Quantity, RegionEntry, Where, Which, AUTO_HOLDOUT_FRACTION, REGIONS,
+    Candidate, DiagnosableModel, DiagnosisError, Group, Holdout, Observation, Quantity, RegionSignatures, ResidualEntry,
+    AUTO_HOLDOUT_FRACTION, REGIONS,
 };
-use crate::estimation::Measurements;
-use crate::estimation::{fit, Fit, FitOptions, Forward, Parameter};
+use crate::estimation::{Forward, Measurements, Parameter};
 use crate::leg::mounted;
 use crate::leg::LegTest;
 use crate::leg::MeshDensity;
@@ -127,7 +127,7 @@ pub fn coefficients(run: &LegRun, kn: &LegKnobs, s: C) -> [C; ARRAYS] {
 
 /// One measured FRF's excitation and sensor on the leg model.
 #[derive(Clone)]
-struct Channel {
+pub(super) struct Channel {
     name: String,
     drive: Vec<C>,
     sensor: Vec<C>,
@@ -173,7 +173,7 @@ impl LegProblem {
         Ok(LegProblem { test, run, arrays })
     }
 
-    fn channel(&self, subject: &Subject, excitation: &str, sensor: &str, field: &str) -> Result<Channel, DiagnosisError> {
+    pub(super) fn channel(&self, subject: &Subject, excitation: &str, sensor: &str, field: &str) -> Result<Channel, DiagnosisError> {
         let bad = |what: String| DiagnosisError::Data(format!("{field}: {what}"));
         let (station, dir) = self.test.at_gauge(subject, excitation).map_err(|e| bad(format!("excitation: {e}")))?;
         let model = &self.test.model;
@@ -206,35 +206,35 @@ fn region_elements(y: &[f64]) -> Vec<std::ops::Range<usize>> {
         .collect()
 }
 
-/// The FRF observations: each kept point's ln|A| (and arg A for complex data), with the
-/// channel and frequency each was read at.
-#[derive(Clone)]
-pub struct LegData {
-    pub obs: Vec<Observation>,
+/// How the leg reads its observations: the channel and frequency of each FRF point.
+pub struct LegReadout {
     /// Per observation: channel index and frequency [Hz].
     at: Vec<(usize, f64)>,
     channels: Vec<Channel>,
-    /// Each channel's excitation and sensor names, as the file gives them.
+    /// Each channel's excitation and sensor names, as the file gives them (to read them on
+    /// another mesh).
     specs: Vec<(String, String)>,
     /// Distinct frequencies, ascending.
     freqs: Vec<f64>,
 }
 
-impl LegData {
-    /// The same observations read on another model of the leg (another mesh).
-    fn on(&self, problem: &LegProblem, subject: &Subject) -> Result<LegData, DiagnosisError> {
-        let channels = self
-            .specs
-            .iter()
-            .enumerate()
-            .map(|(k, (e, s))| problem.channel(subject, e, s, &format!("frfs[{k}]")))
-            .collect::<Result<_, _>>()?;
-        Ok(LegData { obs: self.obs.clone(), at: self.at.clone(), channels, specs: self.specs.clone(), freqs: self.freqs.clone() })
+impl LegReadout {
+    pub(super) fn channels(&self) -> &[Channel] {
+        &self.channels
+    }
+
+    /// The channels on another mesh of the same leg.
+    fn channels_on(&self, problem: &LegProblem, subject: &Subject) -> Result<Vec<Channel>, DiagnosisError> {
+        self.specs.iter().enumerate().map(|(k, (e, s))| problem.channel(subject, e, s, &format!("frfs[{k}]"))).collect()
     }
 }
 
 /// Reads the FRFs of `data` as leg observations and splits off the held-out ones.
-pub fn observations(problem: &LegProblem, subject: &Subject, data: &Measurements) -> Result<(LegData, Holdout), DiagnosisError> {
+pub(super) fn observations(
+    problem: &LegProblem,
+    subject: &Subject,
+    data: &Measurements,
+) -> Result<(Vec<Observation>, LegReadout, Holdout), DiagnosisError> {
     if !data.frequencies.is_empty() || !data.strains.is_empty() {
         return Err(DiagnosisError::Unsupported(
             "the leg model is diagnosed from FRFs only (its viscoelastic flesh has no real modes to pair frequencies with; strain series are not modelled)"
@@ -300,7 +300,7 @@ pub fn observations(problem: &LegProblem, subject: &Subject, data: &Measurements
     let mut freqs: Vec<f64> = at.iter().map(|a| a.1).collect();
     freqs.sort_by(f64::total_cmp);
     freqs.dedup();
-    Ok((LegData { obs, at, channels, specs, freqs }, holdout))
+    Ok((obs, LegReadout { at, channels, specs, freqs }, holdout))
 }
 
 /// At most `n` indices of `f` (positive frequencies), log-spaced, ascending, distinct.
@@ -321,18 +321,20 @@ fn log_spaced(f: &[f64], n: usize) -> Vec<usize> {
 }
 
 /// A candidate on the leg: the base parameters, then the effect's (or the region knobs for
-/// the where-report).
-struct LegForward<'a> {
+/// the where-report). It predicts every observation; `rows` selects what the fit sees.
+pub struct LegForward<'a> {
     problem: &'a LegProblem,
-    data: &'a LegData,
+    channels: &'a [Channel],
+    readout: &'a LegReadout,
+    obs: &'a [Observation],
     effect: Option<&'static Effect>,
     regions: bool,
     rows: Vec<usize>,
-    params: Vec<Parameter>,
+    pub(super) params: Vec<Parameter>,
     cache: std::cell::RefCell<Option<(Vec<f64>, std::rc::Rc<(DVector<f64>, DMatrix<f64>)>)>>,
 }
 
-fn leg_form(e: &'static Effect) -> Option<&'static LegForm> {
+pub(super) fn leg_form(e: &'static Effect) -> Option<&'static LegForm> {
     match &e.leg {
         OnTheLeg::Form(f) => Some(f),
         OnTheLeg::NotApplicable(_) => None,
@@ -340,9 +342,14 @@ fn leg_form(e: &'static Effect) -> Option<&'static LegForm> {
 }
 
 impl<'a> LegForward<'a> {
-    fn new(
+    /// The candidate of `effect` with its priors `width` times as wide, on `problem` read
+    /// through `channels` (the readout's, or the same FRFs on another mesh).
+    #[allow(clippy::too_many_arguments)]
+    pub(super) fn new(
         problem: &'a LegProblem,
-        data: &'a LegData,
+        channels: &'a [Channel],
+        readout: &'a LegReadout,
+        obs: &'a [Observation],
         effect: Option<&'static Effect>,
         regions: bool,
         rows: Vec<usize>,
@@ -367,7 +374,7 @@ impl<'a> LegForward<'a> {
                 }
             }
         }
-        LegForward { problem, data, effect, regions, rows, params, cache: Default::default() }
+        LegForward { problem, channels, readout, obs, effect, regions, rows, params, cache: Default::default() }
     }
 
     fn knobs(&self, theta: &[f64]) -> LegKnobs {
@@ -385,7 +392,7 @@ impl<'a> LegForward<'a> {
     }
 
     /// Every observation's prediction and its Jacobian at θ.
-    fn evaluate(&self, theta: &[f64]) -> Result<std::rc::Rc<(DVector<f64>, DMatrix<f64>)>, DiagnosisError> {
+    pub(super) fn evaluate(&self, theta: &[f64]) -> Result<std::rc::Rc<(DVector<f64>, DMatrix<f64>)>, DiagnosisError> {
         if let Some((t, e)) = self.cache.borrow().as_ref() {
             if t.as_slice() == theta {
                 return Ok(e.clone());
@@ -403,19 +410,14 @@ impl<'a> LegForward<'a> {
                 (h, self.knobs(&a), self.knobs(&b))
             })
             .collect();
-        let per_freq = sweep(
-            self.problem,
-            &self.data.channels,
-            &self.data.freqs,
-            |ci, f| self.data.at.iter().any(|&(c, ff)| c == ci && ff == f),
-            &kn,
-            &steps,
-        )?;
-        let n = self.data.obs.len();
+        let at = &self.readout.at;
+        let per_freq =
+            sweep(self.problem, self.channels, &self.readout.freqs, |ci, f| at.iter().any(|&(c, ff)| c == ci && ff == f), &kn, &steps)?;
+        let n = self.obs.len();
         let mut pred = DVector::zeros(n);
         let mut jac = DMatrix::zeros(n, np);
-        for (i, (o, &(ci, f))) in self.data.obs.iter().zip(&self.data.at).enumerate() {
-            let k = self.data.freqs.partition_point(|&x| x < f);
+        for (i, (o, &(ci, f))) in self.obs.iter().zip(at).enumerate() {
+            let k = self.readout.freqs.partition_point(|&x| x < f);
             let (h, dh) = per_freq[k][ci].as_ref().expect("evaluated");
             let ln = h.ln();
             for p in 0..np {
@@ -438,7 +440,7 @@ impl<'a> LegForward<'a> {
 /// derivative along each of `steps` (central differences `(h, knobs + h, knobs − h)` of the
 /// scalar coefficients, exact adjoint bilinear forms for the arrays).
 #[allow(clippy::type_complexity)]
-fn sweep(
+pub(super) fn sweep(
     problem: &LegProblem,
     channels: &[Channel],
     freqs: &[f64],
@@ -512,7 +514,8 @@ fn sweep(
     per_freq.into_iter().collect()
 }
 
-fn wrap(a: f64) -> f64 {
+/// An angle wrapped into `[−π, π)`.
+pub(super) fn wrap(a: f64) -> f64 {
     let t = std::f64::consts::TAU;
     a - t * ((a + std::f64::consts::PI) / t).floor()
 }
@@ -529,27 +532,38 @@ impl Forward for LegForward<'_> {
     }
 }
 
-struct LegFitted {
-    result: CandidateResult,
-    fit: Option<Fit>,
-}
+impl Candidate for LegForward<'_> {
+    fn parameters(&self) -> &[Parameter] {
+        &self.params
+    }
 
-/// The same leg on a finer mesh and the data read on it: the discretisation error's reference.
-pub struct Finer<'a> {
-    pub problem: &'a LegProblem,
-    data: LegData,
+    fn base_parameters(&self) -> usize {
+        BASE.len()
+    }
+
+    fn predict_all(&self, theta: &[f64]) -> Result<(DVector<f64>, DMatrix<f64>), DiagnosisError> {
+        let e = self.evaluate(theta)?;
+        Ok((e.0.clone(), e.1.clone()))
+    }
 }
 
 /// The base model's discretisation error per observation at θ: `4/3 |coarse − fine|`
 /// (Richardson for an h² element when the station count is doubled), widened to its envelope
 /// over [`MESH_ERROR_WINDOW`] neighbouring points of the same FRF and quantity, because the
 /// error sits at the peaks and the peaks move with the mesh and the physics.
-fn mesh_error(problem: &LegProblem, finer: &Finer, data: &LegData, theta: &[f64]) -> Result<Vec<f64>, DiagnosisError> {
-    let all: Vec<usize> = (0..data.obs.len()).collect();
-    let coarse = LegForward::new(problem, data, None, false, all.clone(), 1.0).evaluate(theta)?.0.clone();
-    let fine = LegForward::new(finer.problem, &finer.data, None, false, all, 1.0).evaluate(theta)?.0.clone();
+fn mesh_error(
+    problem: &LegProblem,
+    finer: &LegProblem,
+    finer_channels: &[Channel],
+    readout: &LegReadout,
+    obs: &[Observation],
+    theta: &[f64],
+) -> Result<Vec<f64>, DiagnosisError> {
+    let all: Vec<usize> = (0..obs.len()).collect();
+    let coarse = LegForward::new(problem, &readout.channels, readout, obs, None, false, all.clone(), 1.0).evaluate(theta)?.0.clone();
+    let fine = LegForward::new(finer, finer_channels, readout, obs, None, false, all, 1.0).evaluate(theta)?.0.clone();
     let e: Vec<f64> = coarse.iter().zip(fine.iter()).map(|(c, f)| 4.0 / 3.0 * (c - f).abs()).collect();
-    let same = |i: usize, j: usize| data.at[i].0 == data.at[j].0 && data.obs[i].quantity == data.obs[j].quantity;
+    let same = |i: usize, j: usize| readout.at[i].0 == readout.at[j].0 && obs[i].quantity == obs[j].quantity;
     Ok((0..e.len())
         .map(|i| {
             let near: Vec<usize> = (0..e.len()).filter(|&j| same(i, j)).collect();
@@ -564,312 +578,140 @@ fn mesh_error(problem: &LegProblem, finer: &Finer, data: &LegData, theta: &[f64]
 /// frequency at 80 points over 30–1000 Hz).
 pub const MESH_ERROR_WINDOW: usize = 2;
 
-/// Fits one candidate and keeps the best posterior of several starts: the base model's
-/// posterior (`warm`, or the prior means) and, for an effect, its first parameter one prior sd
-/// above its mean (either side for a signed one) (an FRF misfit is not convex in a resonance's position; a support or
-/// ligament far from the seed's value moves peaks by more than their width).
-fn fit_candidate(
-    problem: &LegProblem,
-    data: &LegData,
-    effect: Option<&'static Effect>,
-    width: f64,
-    warm: Option<&[f64]>,
-    opts: &DiagnoseOptions,
-) -> LegFitted {
-    let obs = &data.obs;
-    let rows: Vec<usize> = (0..obs.len()).filter(|&i| !obs[i].holdout).collect();
-    let hi: Vec<usize> = (0..obs.len()).filter(|&i| obs[i].holdout).collect();
-    let name = effect.map_or("none", |e| e.name).to_string();
-    let cf = LegForward::new(problem, data, effect, false, rows.clone(), width);
-    let y = DVector::from_iterator(rows.len(), rows.iter().map(|&i| obs[i].value));
-    let sd: Vec<f64> = obs.iter().map(|o| o.sd).collect();
-    let failed = |reason: String| LegFitted { result: CandidateResult::failed(&name, reason), fit: None };
-    let np = cf.params.len();
-    let mut start: Vec<f64> = cf.params.iter().map(|p| p.mean.clamp(p.lo, p.hi)).collect();
-    if let Some(w) = warm {
-        start[..w.len().min(np)].copy_from_slice(&w[..w.len().min(np)]);
-    }
-    let mut starts = vec![start.clone()];
-    if effect.is_some() && np > BASE.len() {
-        let p = &cf.params[BASE.len()];
-        let signed = effect.and_then(leg_form).is_some_and(|f| f.parameters[0].signed);
-        for sign in if signed { &[1.0, -1.0][..] } else { &[1.0][..] } {
-            let v = (p.mean + sign * p.sd).clamp(p.lo, p.hi);
-            if v != p.mean {
-                let mut s = start.clone();
-                s[BASE.len()] = v;
-                starts.push(s);
-            }
-        }
-    }
-    let fit_rows = |sd: &[f64], starts: &[Vec<f64>]| -> Result<Fit, String> {
-        let sd: Vec<f64> = rows.iter().map(|&i| sd[i]).collect();
-        let mut best: Option<Fit> = None;
-        let mut error = String::new();
-        for start in starts {
-            match fit(&cf, &cf.params, &y, &sd, Some(start), &FitOptions::diagnosis(opts.max_iterations)) {
-                Ok(f) if best.as_ref().is_none_or(|b| f.objective < b.objective) => best = Some(f),
-                Ok(_) => {}
-                Err(e) => error = e.to_string(),
-            }
-        }
-        best.ok_or(error)
-    };
-    let f = match fit_rows(&sd, &starts) {
-        Ok(f) => f,
-        Err(e) => return failed(e),
-    };
-    let all = LegForward::new(problem, data, effect, false, (0..obs.len()).collect(), width);
-    let (pred, jac) = match all.evaluate(&f.theta) {
-        Ok(e) => (e.0.clone(), e.1.clone()),
-        Err(e) => return failed(e.to_string()),
-    };
-    let result = CandidateResult::judged(name, &cf.params, &f, obs, &rows, &hi, &pred, &jac);
-    LegFitted { result, fit: Some(f) }
-}
-
 /// The mesh the discretisation error is estimated against: twice as many stations.
 pub fn finer(density: MeshDensity) -> MeshDensity {
     MeshDensity { stations: 2 * density.stations - 1, ..density }
 }
 
-/// Runs the leg diagnosis. `finer` is the same leg on [`finer`]'s mesh.
-pub fn diagnose(
-    problem: &LegProblem,
-    finer: &LegProblem,
-    subject: &Subject,
-    data: &Measurements,
-    effects: &[&'static Effect],
-    opts: &DiagnoseOptions,
-) -> Result<Diagnosis, DiagnosisError> {
-    let (mut data, holdout) = observations(problem, subject, data)?;
-    let finer = Finer { problem: finer, data: data.on(finer, subject)? };
-    let mut not_applicable: Vec<[String; 2]> = Vec::new();
-    let mut candidates: Vec<&'static Effect> = Vec::new();
-    let pinned = problem.run.ends == EndConditions::Pinned;
-    for &e in effects {
+/// The leg as a [`DiagnosableModel`]: its model on a seed run's laws, the same leg on the
+/// [`finer`] mesh its discretisation error is estimated against, and the subject whose gauges
+/// name the FRFs' excitation and sensor.
+pub struct DiagnosableLeg<'a> {
+    pub problem: &'a LegProblem,
+    pub finer: &'a LegProblem,
+    pub subject: &'a Subject,
+}
+
+impl DiagnosableModel for DiagnosableLeg<'_> {
+    type Readout = LegReadout;
+    type Candidate<'a>
+        = LegForward<'a>
+    where
+        Self: 'a;
+    const NAME: &'static str = "leg";
+    const DISCRETISATION_AT_POSTERIOR: bool = true;
+
+    fn observations(&self, data: &Measurements) -> Result<(Vec<Observation>, LegReadout, Holdout), DiagnosisError> {
+        observations(self.problem, self.subject, data)
+    }
+
+    fn not_applicable(&self, e: &Effect) -> Option<String> {
+        let pinned = self.problem.run.ends == EndConditions::Pinned;
         match e.leg {
-            OnTheLeg::NotApplicable(why) => not_applicable.push([e.name.into(), why.into()]),
+            OnTheLeg::NotApplicable(why) => Some(why.into()),
             _ if pinned && (e.name == "knee_support_stiffness" || e.name == "ankle_support_stiffness") => {
-                not_applicable.push([e.name.into(), format!("seed run {} holds the ends (pinned): no spring to vary", problem.run.run)])
+                Some(format!("seed run {} holds the ends (pinned): no spring to vary", self.problem.run.run))
             }
-            OnTheLeg::Form(_) => candidates.push(e),
+            OnTheLeg::Form(_) => None,
         }
     }
-    // The base model on the noise alone, then its discretisation error at that posterior joins
-    // every observation's sd (in quadrature): one noise model for every candidate.
-    let first = fit_candidate(problem, &data, None, 1.0, None, opts);
-    let Some(first_fit) = first.fit else {
-        return Err(DiagnosisError::Data(format!("the base model could not be fitted: {}", first.result.failure.unwrap_or_default())));
-    };
-    let mesh = mesh_error(problem, &finer, &data, &first_fit.theta)?;
-    for (o, e) in data.obs.iter_mut().zip(mesh) {
-        o.model_sd = e;
-        o.sd = o.sd.hypot(e);
+
+    /// At the base model's first posterior (its prior means without one).
+    fn add_discretisation_error(&self, readout: &LegReadout, obs: &mut [Observation], theta: Option<&[f64]>) -> Result<(), DiagnosisError> {
+        let means: Vec<f64> = BASE.iter().map(|p| p.prior_mean).collect();
+        let finer_channels = readout.channels_on(self.finer, self.subject)?;
+        let mesh = mesh_error(self.problem, self.finer, &finer_channels, readout, obs, theta.unwrap_or(&means))?;
+        for (o, e) in obs.iter_mut().zip(mesh) {
+            o.model_sd = e;
+            o.sd = o.sd.hypot(e);
+        }
+        Ok(())
     }
-    let none = fit_candidate(problem, &data, None, 1.0, Some(&first_fit.theta), opts);
-    let Some(base) = none.fit.clone() else {
-        return Err(DiagnosisError::Data(format!("the base model could not be fitted: {}", none.result.failure.unwrap_or_default())));
-    };
-    let mut results = vec![none.result];
-    results.extend(
-        candidates.par_iter().map(|&e| fit_candidate(problem, &data, Some(e), 1.0, Some(&base.theta), opts).result).collect::<Vec<_>>(),
-    );
-    let (ranking, ambiguity_set, mass, verdict) = judge(&mut results);
-    let mut prior_width_sensitivity = Vec::new();
-    if opts.prior_width_check {
-        let tops: Vec<&'static Effect> = ranking
-            .iter()
-            .filter(|r| r.effect != "none" && r.failure.is_none())
-            .take(3)
-            .filter_map(|r| super::effects::find(&r.effect))
-            .collect();
-        for factor in [0.5, 2.0] {
-            let refits: Vec<(String, f64)> = tops
-                .par_iter()
-                .map(|&e| (e.name.to_string(), fit_candidate(problem, &data, Some(e), factor, Some(&base.theta), opts).result.log_evidence))
-                .collect();
-            let mut all: Vec<(String, f64)> = ranking.iter().map(|r| (r.effect.clone(), r.log_evidence)).collect();
-            for (n, l) in &refits {
-                if let Some(x) = all.iter_mut().find(|x| &x.0 == n) {
-                    x.1 = *l;
+
+    fn candidate<'a>(
+        &'a self,
+        readout: &'a LegReadout,
+        effect: Option<&'static Effect>,
+        obs: &'a [Observation],
+        rows: Vec<usize>,
+        width: f64,
+    ) -> LegForward<'a> {
+        LegForward::new(self.problem, &readout.channels, readout, obs, effect, false, rows, width)
+    }
+
+    /// The base model's posterior (`warm`, or the prior means) and, for an effect, its first
+    /// parameter one prior sd above its mean (either side for a signed one): an FRF misfit is
+    /// not convex in a resonance's position, and a support or ligament far from the seed's
+    /// value moves peaks by more than their width.
+    fn starts(&self, cf: &LegForward<'_>, effect: Option<&'static Effect>, warm: Option<&[f64]>) -> Vec<Option<Vec<f64>>> {
+        let np = cf.params.len();
+        let mut start: Vec<f64> = cf.params.iter().map(|p| p.mean.clamp(p.lo, p.hi)).collect();
+        if let Some(w) = warm {
+            start[..w.len().min(np)].copy_from_slice(&w[..w.len().min(np)]);
+        }
+        let mut starts = vec![Some(start.clone())];
+        if effect.is_some() && np > BASE.len() {
+            let p = &cf.params[BASE.len()];
+            let signed = effect.and_then(leg_form).is_some_and(|f| f.parameters[0].signed);
+            for sign in if signed { &[1.0, -1.0][..] } else { &[1.0][..] } {
+                let v = (p.mean + sign * p.sd).clamp(p.lo, p.hi);
+                if v != p.mean {
+                    let mut s = start.clone();
+                    s[BASE.len()] = v;
+                    starts.push(Some(s));
                 }
             }
-            let top = all.iter().max_by(|a, b| a.1.total_cmp(&b.1)).map(|x| x.0.clone()).unwrap_or_default();
-            for (n, l) in refits {
-                prior_width_sensitivity.push(PriorWidthCheck { effect: n, factor, log_evidence: l, top_effect: top.clone() });
-            }
         }
+        starts
     }
-    let how_far = how_far(&data.obs, &ranking, &verdict);
-    let where_ = where_report(problem, &data, &ranking[ranking.iter().position(|r| r.effect == "none").unwrap()].predicted, &base)?;
-    Ok(Diagnosis {
-        data: "frf".into(),
-        model: "leg",
-        holdout,
-        where_,
-        which: Which { ranking, ambiguity_set, ambiguity_probability: mass, verdict, prior_width_sensitivity },
-        how_far,
-        not_applicable,
-    })
-}
 
-/// Residuals of the calibrated base model by FRF, band, quantity and split, and the region
-/// map: each region's bone stiffness or mass change that best explains the fitted residual
-/// once the base parameters are refitted under their priors (linearised at the posterior).
-fn where_report(problem: &LegProblem, data: &LegData, pred: &[f64], base: &Fit) -> Result<Where, DiagnosisError> {
-    let obs = &data.obs;
-    let residuals = residual_entries(obs, pred);
-    let mut groups = Vec::new();
-    for (ci, ch) in data.channels.iter().enumerate() {
+    /// FRF points are read at their frequencies: nothing is paired.
+    fn repair(&self, _: &LegReadout, _: Option<&'static Effect>, _: &[Observation], _: f64, _: &[f64]) -> Option<Vec<Observation>> {
+        None
+    }
+
+    /// By FRF, frequency band and quantity (ln|A|, phase).
+    fn groups(&self, readout: &LegReadout, _: &[Observation], residuals: &[ResidualEntry]) -> Vec<Group> {
+        let mut groups = Vec::new();
+        for (ci, ch) in readout.channels.iter().enumerate() {
+            groups.extend(group(
+                format!("FRF {}", ch.name),
+                residuals.iter().zip(&readout.at).filter(|(_, a)| a.0 == ci).map(|(r, _)| r).collect(),
+            ));
+        }
+        groups.extend(band_groups(&LEG_BANDS, residuals));
+        groups.extend(group("ln|A|".into(), residuals.iter().filter(|r| r.quantity == Quantity::LogMagnitude).collect()));
+        groups.extend(group("phase".into(), residuals.iter().filter(|r| r.quantity == Quantity::Phase).collect()));
         groups
-            .extend(group(format!("FRF {}", ch.name), residuals.iter().zip(&data.at).filter(|(_, a)| a.0 == ci).map(|(r, _)| r).collect()));
     }
-    for (lo, hi) in LEG_BANDS {
-        let name = if hi.is_finite() { format!("band {lo:.0}-{hi:.0} Hz") } else { format!("band above {lo:.0} Hz") };
-        groups.extend(group(name, residuals.iter().filter(|r| r.mode_hz >= lo && r.mode_hz < hi).collect()));
-    }
-    groups.extend(group("ln|A|".into(), residuals.iter().filter(|r| r.quantity == Quantity::LogMagnitude).collect()));
-    groups.extend(group("phase".into(), residuals.iter().filter(|r| r.quantity == Quantity::Phase).collect()));
-    groups.extend(group("fitted".into(), residuals.iter().filter(|r| !r.holdout).collect()));
-    groups.extend(group("held out".into(), residuals.iter().filter(|r| r.holdout).collect()));
-    let rows: Vec<usize> = (0..obs.len()).filter(|&i| !obs[i].holdout).collect();
-    let cf = LegForward::new(problem, data, None, true, rows.clone(), 1.0);
-    let mut theta = base.theta.clone();
-    theta.extend(std::iter::repeat_n(0.0, 2 * REGION_COUNT));
-    let jac = cf.jacobian(&theta)?;
-    let n = rows.len();
-    let nb = BASE.len();
-    let jz = DMatrix::from_fn(n, nb, |i, c| jac[(i, c)] * cf.params[c].sd / obs[rows[i]].sd);
-    let r = DVector::from_iterator(n, rows.iter().map(|&i| (obs[i].value - pred[i]) / obs[i].sd));
-    let fit1 = single_amplitude_fit(&jz, &r);
-    let column = |c: usize| DVector::from_iterator(n, (0..n).map(|i| jac[(i, c)] / obs[rows[i]].sd));
-    let regions = REGIONS
-        .iter()
-        .enumerate()
-        .map(|(k, &(name, a, b))| {
-            let (ks, kx) = fit1(column(nb + k));
-            let (ms, mx) = fit1(column(nb + REGION_COUNT + k));
-            RegionEntry {
-                region: name,
-                from_fraction: a,
-                to_fraction: b,
-                stiffness_change_pct: ks,
-                stiffness_chi2_explained: kx,
-                mass_change_pct: ms,
-                mass_chi2_explained: mx,
-            }
+
+    /// The region knobs' columns of the adjoint Jacobian at the base posterior, regions at zero.
+    fn region_signatures(
+        &self,
+        readout: &LegReadout,
+        obs: &[Observation],
+        rows: &[usize],
+        theta: &[f64],
+    ) -> Result<RegionSignatures, DiagnosisError> {
+        let cf = LegForward::new(self.problem, &readout.channels, readout, obs, None, true, rows.to_vec(), 1.0);
+        let mut theta = theta.to_vec();
+        theta.extend(std::iter::repeat_n(0.0, 2 * REGION_COUNT));
+        let jac = cf.jacobian(&theta)?;
+        let (n, nb) = (rows.len(), BASE.len());
+        let column = |c: usize| DVector::from_iterator(n, (0..n).map(|i| jac[(i, c)] / obs[rows[i]].sd));
+        Ok(RegionSignatures {
+            jacobian: DMatrix::from_fn(n, nb, |i, c| jac[(i, c)]),
+            parameters: cf.params[..nb].to_vec(),
+            stiffness: (0..REGION_COUNT).map(|k| column(nb + k)).collect(),
+            mass: (0..REGION_COUNT).map(|k| column(nb + REGION_COUNT + k)).collect(),
         })
-        .collect();
-    Ok(Where { residuals, groups, regions })
-}
-
-/// The bench's shaker test (seed 001's): driven at the anteromedial mid-shaft, read on the
-/// bone there and on the skin over it, [`POINTS_PER_FRF`] log-spaced points over this band [Hz],
-/// with this relative sd of |A| and of the phase at 1× noise (the tibia FRF bench's 2 %).
-pub const BENCH_BAND_HZ: (f64, f64) = (30.0, 1000.0);
-pub const BENCH_SD_REL: f64 = 0.02;
-const BENCH_EXCITATION: &str = "anteromedial_midshaft";
-
-/// Synthetic FRFs of the leg `problem` at knobs `kn` (the truth), with log-normal magnitude
-/// and normal phase noise of sd `sd_rel`.
-pub fn synthesize(
-    problem: &LegProblem,
-    subject: &Subject,
-    kn: &LegKnobs,
-    sd_rel: f64,
-    rng: &mut impl rand::Rng,
-) -> Result<Measurements, DiagnosisError> {
-    use rand_distr::{Distribution, Normal};
-    let (lo, hi) = BENCH_BAND_HZ;
-    let n = POINTS_PER_FRF;
-    let f_hz: Vec<f64> = (0..n).map(|k| lo * (hi / lo).powf(k as f64 / (n - 1) as f64)).collect();
-    let sensors = ["bone", "skin"];
-    let channels: Vec<Channel> = sensors
-        .iter()
-        .enumerate()
-        .map(|(k, s)| problem.channel(subject, BENCH_EXCITATION, s, &format!("frfs[{k}]")))
-        .collect::<Result<_, _>>()?;
-    let h = sweep(problem, &channels, &f_hz, |_, _| true, kn, &[])?;
-    let noise = Normal::new(0.0, sd_rel).map_err(|e| DiagnosisError::Data(e.to_string()))?;
-    let frfs = sensors
-        .iter()
-        .enumerate()
-        .map(|(ci, s)| {
-            let accelerance = h
-                .iter()
-                .map(|row| {
-                    let z = row[ci].as_ref().expect("every point").0 * C::new(noise.sample(rng), noise.sample(rng)).exp();
-                    [z.re, z.im]
-                })
-                .collect();
-            crate::estimation::FrfObservation {
-                excitation: BENCH_EXCITATION.into(),
-                sensor: s.to_string(),
-                f_hz: f_hz.clone(),
-                accelerance: Some(accelerance),
-                magnitude: None,
-                coherence: None,
-                sd_rel,
-                holdout: None,
-            }
-        })
-        .collect();
-    Ok(Measurements { frfs, ..Default::default() })
-}
-
-/// Knobs of a bench truth: base parameters drawn from their priors, `effect` (if any) at a
-/// physiological departure drawn from its leg form's `truth` range. Returns the knobs and
-/// the effect's parameter values.
-pub fn draw_truth(effect: Option<&'static Effect>, rng: &mut impl rand::Rng) -> (LegKnobs, Vec<f64>) {
-    use rand_distr::{Distribution, Normal};
-    let draw = |p: &EffectParameter, rng: &mut dyn rand::RngCore| -> f64 {
-        Normal::new(p.prior_mean, p.prior_sd).unwrap().sample(rng).clamp(p.lo, p.hi)
-    };
-    let mut kn = LegKnobs { bone_modulus: draw(&BASE[0], rng), bone_mass: draw(&BASE[1], rng), ..Default::default() };
-    let mut theta = Vec::new();
-    if let Some(f) = effect.and_then(leg_form) {
-        for p in f.parameters {
-            let mag = rng.gen_range(p.truth[0]..=p.truth[1]);
-            let sign = if p.signed && rng.gen_bool(0.5) { -1.0 } else { 1.0 };
-            theta.push((p.off + sign * mag).clamp(p.lo, p.hi));
-        }
-        (f.apply)(&mut kn, &theta);
     }
-    (kn, theta)
-}
-
-/// The bench's a-priori separability input: the base model's whitened Jacobian (prior-sd
-/// units) and each effect's whitened signature per unit of its first parameter, at the prior
-/// means, on the fitted observations of `data` (see [`super::bench::confounded_pairs`]).
-pub fn signatures(
-    problem: &LegProblem,
-    subject: &Subject,
-    data: &Measurements,
-    effects: &[&'static Effect],
-) -> Result<(DMatrix<f64>, Vec<(String, DVector<f64>, f64, f64)>), DiagnosisError> {
-    let (d, _) = observations(problem, subject, data)?;
-    let rows: Vec<usize> = (0..d.obs.len()).filter(|&i| !d.obs[i].holdout).collect();
-    let n = rows.len();
-    let base = LegForward::new(problem, &d, None, false, rows.clone(), 1.0);
-    let mean: Vec<f64> = base.params.iter().map(|p| p.mean).collect();
-    let jb = base.jacobian(&mean)?;
-    let jbz = DMatrix::from_fn(n, jb.ncols(), |i, c| jb[(i, c)] * base.params[c].sd / d.obs[rows[i]].sd);
-    let mut sig = Vec::new();
-    for &e in effects {
-        let Some(form) = leg_form(e) else { continue };
-        let cf = LegForward::new(problem, &d, Some(e), false, rows.clone(), 1.0);
-        let theta: Vec<f64> = cf.params.iter().map(|p| p.mean.clamp(p.lo, p.hi)).collect();
-        let j = cf.jacobian(&theta)?;
-        let p = &form.parameters[0];
-        let s = DVector::from_iterator(n, (0..n).map(|i| j[(i, BASE.len())] / d.obs[rows[i]].sd));
-        sig.push((e.name.to_string(), s, p.prior_sd, 0.5 * (p.truth[0] + p.truth[1])));
-    }
-    Ok((jbz, sig))
 }
 
 #[cfg(test)]
 mod tests {
+    use super::super::bench::{measure_leg, LEG_EXCITATION, LEG_SD_REL};
+    use super::super::{diagnose, select_effects, DiagnoseOptions};
     use super::*;
     use rand::SeedableRng;
 
@@ -890,7 +732,7 @@ mod tests {
             let run = crate::viscoelastic::seed_run(run).unwrap();
             let p = LegProblem::new(&s, run, MeshDensity::SEED).unwrap();
             let f = [35.0, 120.0, 333.0, 870.0];
-            let ch: Vec<Channel> = ["bone", "skin"].iter().map(|x| p.channel(&s, BENCH_EXCITATION, x, "t").unwrap()).collect();
+            let ch: Vec<Channel> = ["bone", "skin"].iter().map(|x| p.channel(&s, LEG_EXCITATION, x, "t").unwrap()).collect();
             let h = sweep(&p, &ch, &f, |_, _| true, &LegKnobs::default(), &[]).unwrap();
             for (ci, site) in [crate::leg::SensorSite::Bone, crate::leg::SensorSite::Skin].into_iter().enumerate() {
                 let own = p.test.full(&run, site, None, &f).unwrap();
@@ -911,15 +753,15 @@ mod tests {
         // so 1e-4 of the column's norm is a bound the adjoint must meet, not the difference.
         let (s, p) = setup();
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(1);
-        let data = synthesize(&p, &s, &LegKnobs::default(), 0.02, &mut rng).unwrap();
-        let (d, _) = observations(&p, &s, &data).unwrap();
-        let all: Vec<usize> = (0..d.obs.len()).collect();
+        let data = measure_leg(&p, &s, &LegKnobs::default(), 0.02, &mut rng).unwrap();
+        let (obs, readout, _) = observations(&p, &s, &data).unwrap();
+        let all: Vec<usize> = (0..obs.len()).collect();
         for e in super::super::effects::LIBRARY.iter().filter(|e| leg_form(e).is_some()) {
             for regions in [false, true] {
                 if regions && e.name != "sensor_mounting" {
                     continue;
                 }
-                let cf = LegForward::new(&p, &d, Some(e), regions, all.clone(), 1.0);
+                let cf = LegForward::new(&p, &readout.channels, &readout, &obs, Some(e), regions, all.clone(), 1.0);
                 let theta: Vec<f64> = cf.params.iter().map(|q| (q.mean + 0.3 * q.sd).clamp(q.lo, q.hi)).collect();
                 let j = cf.jacobian(&theta).unwrap();
                 // the base columns once (with the sensor), else the effect's own
@@ -957,9 +799,10 @@ mod tests {
         let finer_p = LegProblem::new(&s, run, finer(MeshDensity::SEED)).unwrap();
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
         let kn = LegKnobs { ligament_log10: 1.5, bone_modulus: 1.05, ..Default::default() };
-        let data = synthesize(&truth, &s, &kn, BENCH_SD_REL, &mut rng).unwrap();
-        let effects = super::super::select_effects(None).unwrap();
-        let d = diagnose(&p, &finer_p, &s, &data, &effects, &DiagnoseOptions { prior_width_check: false, ..Default::default() }).unwrap();
+        let data = measure_leg(&truth, &s, &kn, LEG_SD_REL, &mut rng).unwrap();
+        let effects = select_effects(None).unwrap();
+        let leg = DiagnosableLeg { problem: &p, finer: &finer_p, subject: &s };
+        let d = diagnose(&leg, &data, &effects, &DiagnoseOptions { prior_width_check: false, ..Default::default() }).unwrap();
         assert_eq!(d.which.verdict, "interosseous_ligament");
         let lig = d.which.ranking.iter().find(|r| r.effect == "interosseous_ligament").unwrap();
         let par = lig.parameters.last().unwrap();
@@ -976,9 +819,10 @@ mod tests {
         let truth = LegProblem::new(&s, p.run, MeshDensity { stations: 31, ..MeshDensity::SEED }).unwrap();
         let finer_p = LegProblem::new(&s, p.run, finer(MeshDensity::SEED)).unwrap();
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
-        let data = synthesize(&truth, &s, &LegKnobs { bone_modulus: 0.97, ..Default::default() }, BENCH_SD_REL, &mut rng).unwrap();
-        let effects = super::super::select_effects(None).unwrap();
-        let d = diagnose(&p, &finer_p, &s, &data, &effects, &DiagnoseOptions { prior_width_check: false, ..Default::default() }).unwrap();
+        let data = measure_leg(&truth, &s, &LegKnobs { bone_modulus: 0.97, ..Default::default() }, LEG_SD_REL, &mut rng).unwrap();
+        let effects = select_effects(None).unwrap();
+        let leg = DiagnosableLeg { problem: &p, finer: &finer_p, subject: &s };
+        let d = diagnose(&leg, &data, &effects, &DiagnoseOptions { prior_width_check: false, ..Default::default() }).unwrap();
         let none = d.which.ranking.iter().find(|r| r.effect == "none").unwrap();
         assert!(none.passes_check, "{none:?}");
         assert_eq!(d.which.verdict, "none", "{:?}", d.which.ranking.iter().map(|r| (&r.effect, r.log_evidence)).collect::<Vec<_>>());
