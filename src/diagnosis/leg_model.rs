@@ -455,7 +455,7 @@ pub(super) fn sweep(
         .map(|&f| {
             let w = 2.0 * std::f64::consts::PI * f;
             let s = C::new(0.0, w);
-            let coef = coefficients(run, &kn, s);
+            let coef = coefficients(run, kn, s);
             let dcoef: Vec<Vec<C>> = steps
                 .iter()
                 .map(|(h, a, b)| {
@@ -489,12 +489,12 @@ pub(super) fn sweep(
                     None => cu,
                     Some(m) => mounted(&m, w, cu, cv),
                 };
-                let h = -(w * w) * read(&kn, cu, cv);
+                let h = -(w * w) * read(kn, cu, cv);
                 // the reading is holomorphic in cᵀx and cᵀy: complex derivatives by real steps
                 let (eu, ev) = (1e-6 * cu.norm(), 1e-6 * cv.norm().max(1e-300));
-                let r_u = (read(&kn, cu + eu, cv) - read(&kn, cu - eu, cv)) / (2.0 * eu);
+                let r_u = (read(kn, cu + eu, cv) - read(kn, cu - eu, cv)) / (2.0 * eu);
                 let r_v =
-                    if kn.sensor.is_some() { (read(&kn, cu, cv + ev) - read(&kn, cu, cv - ev)) / (2.0 * ev) } else { C::new(0.0, 0.0) };
+                    if kn.sensor.is_some() { (read(kn, cu, cv + ev) - read(kn, cu, cv - ev)) / (2.0 * ev) } else { C::new(0.0, 0.0) };
                 let q_xy: Vec<C> = varied.iter().map(|&g| arrays[g].bilinear(&y, &x)).collect();
                 let q_yy: Vec<C> = if kn.sensor.is_some() { varied.iter().map(|&g| arrays[g].bilinear(&y, &y)).collect() } else { vec![] };
                 let dh: Vec<C> = (0..np)

@@ -67,7 +67,8 @@ pub enum DiagnosisError {
     Data(String),
 }
 
-/// One observation of a modal quantity, paired with a model mode label.
+/// One observation: a modal quantity paired with a model mode label (the tibia), one point of
+/// an FRF (the leg), or a gauge's strain at one instant.
 #[derive(Clone, Debug, Serialize)]
 pub struct Observation {
     pub label: String,
@@ -77,7 +78,8 @@ pub struct Observation {
     /// The observed mode's frequency [Hz] (orders, bands and holds out observations).
     pub mode_hz: f64,
     pub holdout: bool,
-    /// The base model's discretisation error, included in `sd` ([`add_discretisation_error`]).
+    /// The base model's discretisation error, included in `sd`
+    /// ([`DiagnosableModel::add_discretisation_error`]).
     pub model_sd: f64,
     /// The label was found by pairing with a model's modes (FRF peaks, unlabelled
     /// frequencies), so each candidate may re-pair it with its own modes.

@@ -24,10 +24,7 @@ pub(super) fn labelling_limit_hz(top_hz: f64) -> f64 {
     1.6 * top_hz + 500.0
 }
 
-/// Pairs the measurements with model mode labels and splits off the held-out ones. FRFs are
-/// reduced to their peaks' frequencies and damping ratios ([`frf_modal::extract`]); a peak
-/// or unlabelled frequency is paired with the base model's nearest mode once a global
-/// frequency scale (what recalibrating E and ρ would do) is divided out.
+/// Pairs the measurements with the base model's mode labels and splits off the held-out ones.
 pub fn observations(problem: &Problem, data: &Measurements) -> Result<(Vec<Observation>, Holdout), DiagnosisError> {
     let strains = strain::observations(problem.subject, data)?;
     let mut obs: Vec<Observation> = Vec::new();

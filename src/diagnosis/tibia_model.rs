@@ -463,7 +463,8 @@ pub fn region_sensitivities(sys: &System, modes: &[&LabelledMode]) -> (Vec<Vec<f
 /// Frequency bands of the where-report [Hz].
 pub const BANDS: [(f64, f64); 4] = [(0.0, 1000.0), (1000.0, 2000.0), (2000.0, 3000.0), (3000.0, f64::INFINITY)];
 
-/// What is being diagnosed: the subject's tibia model and its calibration priors.
+/// What is being diagnosed: the subject's tibia model and its calibration priors (the tibia's
+/// [`DiagnosableModel`]).
 pub struct Problem<'a> {
     pub model: &'a TibiaModel,
     pub subject: &'a Subject,
@@ -471,8 +472,8 @@ pub struct Problem<'a> {
     pub base: Knobs,
 }
 
-/// Adds the base model's own discretisation error to each frequency's and strain's sd, in quadrature:
-/// 4/3 of the change when the mesh is halved (Richardson, the element converging as h²).
+/// Adds the base model's own discretisation error at the prior means to each frequency's and
+/// strain's sd, in quadrature: 4/3 of the change when the mesh is halved (Richardson, the element converging as h²).
 /// FRF peaks are located to a few 1e-4; a model whose mesh error is larger would otherwise
 /// be judged wrong for its mesh, not its physics.
 fn add_discretisation_error(problem: &Problem, obs: &mut [Observation]) -> Result<(), DiagnosisError> {
