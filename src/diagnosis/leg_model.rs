@@ -493,8 +493,7 @@ pub(super) fn sweep(
                 // the reading is holomorphic in cᵀx and cᵀy: complex derivatives by real steps
                 let (eu, ev) = (1e-6 * cu.norm(), 1e-6 * cv.norm().max(1e-300));
                 let r_u = (read(kn, cu + eu, cv) - read(kn, cu - eu, cv)) / (2.0 * eu);
-                let r_v =
-                    if kn.sensor.is_some() { (read(kn, cu, cv + ev) - read(kn, cu, cv - ev)) / (2.0 * ev) } else { C::new(0.0, 0.0) };
+                let r_v = if kn.sensor.is_some() { (read(kn, cu, cv + ev) - read(kn, cu, cv - ev)) / (2.0 * ev) } else { C::new(0.0, 0.0) };
                 let q_xy: Vec<C> = varied.iter().map(|&g| arrays[g].bilinear(&y, &x)).collect();
                 let q_yy: Vec<C> = if kn.sensor.is_some() { varied.iter().map(|&g| arrays[g].bilinear(&y, &y)).collect() } else { vec![] };
                 let dh: Vec<C> = (0..np)
