@@ -7,7 +7,8 @@ use clap::Args;
 use serde_json::json;
 
 use super::output::print_json;
-use super::{build, load_measurements, load_subject, ModelArgs};
+use super::{build, load_subject, ModelArgs};
+use tibiafmu::estimation::Measurements;
 
 #[derive(Args)]
 pub struct Diagnose {
@@ -38,7 +39,7 @@ impl Diagnose {
     pub fn run(self) -> Result<()> {
         let Diagnose { model: args, which, data, run, leg_mesh, effects, report } = self;
         use tibiafmu::diagnosis::{self, tibia_model::TibiaModel};
-        let measurements = load_measurements(&data)?;
+        let measurements = Measurements::load(&data)?;
         let effects = diagnosis::select_effects(effects.as_deref())?;
         let started = std::time::Instant::now();
         let (subject, d) = match which.as_str() {
@@ -50,7 +51,7 @@ impl Diagnose {
                 (subject, d)
             }
             "leg" => {
-                use diagnosis::leg;
+                use diagnosis::leg_model as leg;
                 let subject = load_subject(&args.subject)?;
                 if !(4..=8).contains(&run) {
                     anyhow::bail!("--run {run}: the leg runs of seed 001 are 4-8");
@@ -64,7 +65,8 @@ impl Diagnose {
                 let law = tibiafmu::viscoelastic::seed_run(run).map_err(|e| anyhow::anyhow!(e))?;
                 let problem = leg::LegProblem::new(&subject, law, density)?;
                 let finer = leg::LegProblem::new(&subject, law, leg::finer(density))?;
-                let d = leg::diagnose(&problem, &finer, &subject, &measurements, &effects, &Default::default())?;
+                let leg = leg::DiagnosableLeg { problem: &problem, finer: &finer, subject: &subject };
+                let d = diagnosis::diagnose(&leg, &measurements, &effects, &Default::default())?;
                 (subject, d)
             }
             other => {
