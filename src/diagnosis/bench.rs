@@ -331,8 +331,7 @@ pub(super) fn confounding(
     let jb = base.full_jacobian(&theta0)?;
     let n = obs.len();
     let jbz = DMatrix::from_fn(n, jb.ncols(), |i, c| jb[(i, c)] * base.params[c].sd / obs[i].sd);
-    // (name, whitened signature per unit amplitude, prior sd, typical magnitude)
-    let mut sig: Vec<(String, DVector<f64>, f64, f64)> = Vec::new();
+    let mut sig: Vec<Signature> = Vec::new();
     for &e in effects {
         let cf = tibia_candidate(problem, Some(e), &obs, rows.clone(), 1.0);
         let theta: Vec<f64> = cf.params.iter().map(|p| p.mean.clamp(p.lo, p.hi)).collect();
@@ -345,14 +344,19 @@ pub(super) fn confounding(
     Ok(confounded_pairs(&jbz, &sig))
 }
 
+/// An effect's whitened signature for the a-priori separability analysis: its name, the
+/// whitened change of every observation per unit amplitude, the amplitude's prior sd and its
+/// typical magnitude.
+pub type Signature = (String, DVector<f64>, f64, f64);
+
 /// The a-priori separability analysis in closed form, from the base model's whitened
 /// Jacobian `jbz` (prior-sd units) and each effect's whitened signature `(name, s, prior sd,
 /// typical magnitude)`: every model is linear-Gaussian there, so the expected log Bayes factor of
 /// a over b for data made by a is exact. Returns the separable effects and the confounded pairs.
-pub fn confounded_pairs(jbz: &DMatrix<f64>, effects: &[(String, DVector<f64>, f64, f64)]) -> (Vec<String>, Vec<[String; 3]>) {
+pub fn confounded_pairs(jbz: &DMatrix<f64>, effects: &[Signature]) -> (Vec<String>, Vec<[String; 3]>) {
     let n = jbz.nrows();
     let c_none = DMatrix::identity(n, n) + jbz * jbz.transpose();
-    let mut sig: Vec<(String, DVector<f64>, f64, f64)> = vec![("none".into(), DVector::zeros(n), 0.0, 0.0)];
+    let mut sig: Vec<Signature> = vec![("none".into(), DVector::zeros(n), 0.0, 0.0)];
     sig.extend(effects.iter().cloned());
     let cov = |c: usize| -> DMatrix<f64> {
         let (_, s, sd, _) = &sig[c];
@@ -569,7 +573,7 @@ pub fn leg_signatures(
     subject: &Subject,
     data: &Measurements,
     effects: &[&'static Effect],
-) -> Result<(DMatrix<f64>, Vec<(String, DVector<f64>, f64, f64)>), DiagnosisError> {
+) -> Result<(DMatrix<f64>, Vec<Signature>), DiagnosisError> {
     let (obs, readout, _) = leg_model::observations(problem, subject, data)?;
     let rows: Vec<usize> = (0..obs.len()).filter(|&i| !obs[i].holdout).collect();
     let n = rows.len();

@@ -164,6 +164,7 @@ pub struct Effect {
     pub leg: OnTheLeg,
 }
 
+#[allow(clippy::too_many_arguments, reason = "one row of the effect table per call, in the table's column order")]
 const fn p(name: &'static str, unit: &'static str, off: f64, sd: f64, lo: f64, hi: f64, truth: [f64; 2], signed: bool) -> EffectParameter {
     EffectParameter { name, unit, off, prior_mean: off, prior_sd: sd, lo, hi, truth, signed }
 }

@@ -320,6 +320,9 @@ fn log_spaced(f: &[f64], n: usize) -> Vec<usize> {
     out
 }
 
+/// Every observation's prediction and its Jacobian at one θ, shared with the cache.
+type Evaluation = std::rc::Rc<(DVector<f64>, DMatrix<f64>)>;
+
 /// A candidate on the leg: the base parameters, then the effect's (or the region knobs for
 /// the where-report). It predicts every observation; `rows` selects what the fit sees.
 pub struct LegForward<'a> {
@@ -331,7 +334,7 @@ pub struct LegForward<'a> {
     regions: bool,
     rows: Vec<usize>,
     pub(super) params: Vec<Parameter>,
-    cache: std::cell::RefCell<Option<(Vec<f64>, std::rc::Rc<(DVector<f64>, DMatrix<f64>)>)>>,
+    cache: std::cell::RefCell<Option<(Vec<f64>, Evaluation)>>,
 }
 
 pub(super) fn leg_form(e: &'static Effect) -> Option<&'static LegForm> {
@@ -392,7 +395,7 @@ impl<'a> LegForward<'a> {
     }
 
     /// Every observation's prediction and its Jacobian at θ.
-    pub(super) fn evaluate(&self, theta: &[f64]) -> Result<std::rc::Rc<(DVector<f64>, DMatrix<f64>)>, DiagnosisError> {
+    pub(super) fn evaluate(&self, theta: &[f64]) -> Result<Evaluation, DiagnosisError> {
         if let Some((t, e)) = self.cache.borrow().as_ref() {
             if t.as_slice() == theta {
                 return Ok(e.clone());

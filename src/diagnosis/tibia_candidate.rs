@@ -15,6 +15,9 @@ use super::tibia_model::{observe, observe_df, LabelledMode, Problem, TibiaModelE
 use super::{Candidate, DiagnosisError, Observation, Quantity};
 use crate::estimation::{Forward, Parameter};
 
+/// The materials (E1, E2, ρ1, ρ2, ρ3) and the knobs of one model evaluation.
+type Setting = ([f64; 5], Knobs);
+
 /// A candidate's forward model: materials with a prior sd, then the effect's parameters.
 /// It predicts every observation; `rows` selects what the fit sees. The last evaluation is
 /// cached, so the Jacobian after an accepted line-search step costs no extra eigen solve.
@@ -96,7 +99,7 @@ impl TibiaCandidate<'_> {
 
     /// The materials and knobs one step of 1e-3 prior sd above and below θ in parameter c
     /// (one-sided at a bound), and the step's width.
-    pub(super) fn central_pair(&self, theta: &[f64], c: usize) -> (([f64; 5], Knobs), ([f64; 5], Knobs), f64) {
+    pub(super) fn central_pair(&self, theta: &[f64], c: usize) -> (Setting, Setting, f64) {
         let p = &self.params[c];
         let h = 1e-3 * p.sd;
         let (up, dn) = ((theta[c] + h).min(p.hi), (theta[c] - h).max(p.lo));

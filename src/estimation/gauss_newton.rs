@@ -198,7 +198,9 @@ pub fn fit<F: Forward>(
     let mut f = forward.predict(&theta).map_err(FitError::Model)?;
     let mut objective = chi2_of(&f) + prior_of(&u);
     let mut iterations = 0;
-    let information = |theta: &[f64]| -> Result<(DMatrix<f64>, DMatrix<f64>), FitError<F::Error>> {
+    // the Jacobian in the working coordinates and JᵀWJ + the prior precision
+    type Information = (DMatrix<f64>, DMatrix<f64>);
+    let information = |theta: &[f64]| -> Result<Information, FitError<F::Error>> {
         let jt = forward.jacobian(theta).map_err(FitError::Model)?;
         let ju = DMatrix::from_fn(jt.nrows(), np, |i, k| jt[(i, k)] * coords[k].scale);
         let mut p = ju.transpose() * DMatrix::from_diagonal(&w) * &ju;
