@@ -253,7 +253,7 @@ fn eigen_bench(kinds: &[&str], which: &[&str], variants: &[&str]) {
                 for variant in variants {
                     let (ts, ws) = scipy(&dir, nev, variant);
                     let dev = modes.omega2.iter().zip(&ws).map(|(a, b)| (a / b - 1.0).abs()).fold(0.0, f64::max);
-                    // the reference check of issue 7: scipy's shift-invert ARPACK on the same matrices
+                    // the independent reference: scipy's shift-invert ARPACK on the same matrices
                     assert!(dev < 1e-8, "faer and scipy eigenvalues differ by {dev:e}");
                     println!(
                         "  k={nev:>2} scipy {variant}: {ts:>7.2} s   ratio scipy/faer whole = {:.1}x, solve-only = {:.1}x; max |Δω²|/ω² vs faer = {dev:.1e}; f1 = {:.1} Hz",
