@@ -2,15 +2,17 @@
 //! states left for fmi2FreeInstance to free: run it under valgrind to check that nothing
 //! leaks (tests/fmu/leaks.rs does).
 //!
-//! `cargo run --release --example instantiate_cycles -- tibia.fmu 1000`
+//! `cargo run --release --example instantiate_cycles -- tibia.fmu 1000` (an `.fmu` or the
+//! directory it was unpacked into: the leak test passes a directory, so that the zip reader,
+//! which is not under test, stays out of the process valgrind watches).
 
 use tibiafmu::fmi::LoadedFmu;
 
 fn main() {
     let mut args = std::env::args().skip(1);
-    let path = args.next().expect("usage: instantiate_cycles FMU [CYCLES]");
+    let path = std::path::PathBuf::from(args.next().expect("usage: instantiate_cycles FMU|DIR [CYCLES]"));
     let cycles: usize = args.next().map_or(1000, |n| n.parse().expect("cycles"));
-    let fmu = LoadedFmu::open(path.as_ref()).expect("FMU loads");
+    let fmu = if path.is_dir() { LoadedFmu::open_dir(&path) } else { LoadedFmu::open(&path) }.expect("FMU loads");
     let fy = fmu.vr("knee.force.y").unwrap();
     for k in 0..cycles {
         let i = fmu.instantiate(&format!("cycle{k}"), k % 2 == 0).expect("instantiate");

@@ -1,6 +1,11 @@
 //! No leak over 1000 instantiate/free cycles of the FMU, FMU states the master never frees
 //! included (valgrind memcheck, definite and indirect leaks are errors; the one possibly-lost
 //! block is std's main-thread handle).
+//!
+//! The FMU is unpacked here, outside valgrind: memcheck flags a conditional jump in
+//! `std::io::copy` on a partly initialised stack value made by the zip crate's
+//! `by_index_with_optional_password` (`--track-origins=yes`), which appears or not with the
+//! optimiser's inlining; the zip reader is test tooling, not the FMU under test.
 
 use crate::support;
 
@@ -18,6 +23,8 @@ fn thousand_instantiate_free_cycles_leak_nothing() {
         assert!(ok, "valgrind is required for this test and could not be installed (apt-get install valgrind)");
     }
     let fmu = support::default_fmu();
+    let unpacked = tempfile::tempdir().unwrap();
+    tibiafmu::fmi::unzip(&fmu, unpacked.path()).unwrap();
     let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
     let ok = Command::new(cargo)
         .args(["build", "--release", "--example", "instantiate_cycles"])
@@ -29,7 +36,7 @@ fn thousand_instantiate_free_cycles_leak_nothing() {
     let out = Command::new("valgrind")
         .args(["--leak-check=full", "--errors-for-leak-kinds=definite,indirect", "--error-exitcode=9"])
         .arg(&exe)
-        .arg(&fmu)
+        .arg(unpacked.path())
         .arg("1000")
         .output()
         .unwrap();
