@@ -161,7 +161,7 @@ fn inertia_relief_vectors(
     let rw = t.clone().lu().solve(&r).expect("the port condensation is invertible");
     let f = mw * rw;
     let ni = mii.nrows();
-    let mut x = kii.solve(&f.rows(nb, ni).into_owned());
+    let x = kii.solve(&f.rows(nb, ni).into_owned());
     let mut kept: Vec<nalgebra::DVector<f64>> = Vec::new();
     for j in 0..x.ncols() {
         let mut v = x.column(j).into_owned();
@@ -175,11 +175,12 @@ fn inertia_relief_vectors(
             kept.push(v / norm);
         }
     }
-    x = DMatrix::from_columns(&kept);
+    // nalgebra refuses to build a matrix from no columns: with few interior DOFs (a subject of
+    // three stations) the fixed-interface modes can already span every inertia-relief shape
     if kept.is_empty() {
-        x = DMatrix::zeros(ni, 0);
+        return DMatrix::zeros(ni, 0);
     }
-    x
+    DMatrix::from_columns(&kept)
 }
 
 /// Mass, centre of mass and inertia tensor about the centre of mass, from the rigid-body

@@ -5,7 +5,7 @@ use crate::support;
 
 use std::process::Command;
 
-fn tibiafmu(args: &[&str]) -> (i32, String, String) {
+pub(crate) fn tibiafmu(args: &[&str]) -> (i32, String, String) {
     let out = Command::new(env!("CARGO_BIN_EXE_tibiafmu")).args(args).output().expect("binary runs");
     (out.status.code().unwrap_or(-1), String::from_utf8(out.stdout).unwrap(), String::from_utf8(out.stderr).unwrap())
 }
@@ -17,7 +17,7 @@ fn assert_report_has(dir: &std::path::Path, files: &[&str]) {
     }
 }
 
-fn json(args: &[&str]) -> serde_json::Value {
+pub(crate) fn json(args: &[&str]) -> serde_json::Value {
     let (code, out, err) = tibiafmu(args);
     assert_eq!(code, 0, "{args:?} failed: {err}");
     serde_json::from_str(&out).unwrap_or_else(|e| panic!("{args:?}: stdout is not one JSON document ({e}): {out}"))
