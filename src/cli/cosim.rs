@@ -7,7 +7,7 @@ use anyhow::{Context, Result};
 use clap::Args;
 use serde_json::json;
 
-use super::output::{print_json, write_atomic};
+use super::output::{print_json, refuse_overwriting, write_atomic};
 use tibiafmu::rosette::{seed002_in_vivo_range, SEED002_SIMULATION};
 use tibiafmu::runtime::{LoadFrame, LoadTable};
 
@@ -40,6 +40,10 @@ pub struct Cosim {
 impl Cosim {
     pub fn run(self) -> Result<()> {
         let Cosim { fmu, loads, frame, step, output, gauge, plot, json: as_json } = self;
+        refuse_overwriting(
+            &[("-o", output.as_deref()), ("--plot", plot.as_deref())],
+            &[("--fmu", Some(fmu.as_path())), ("--loads", Some(loads.as_path()))],
+        )?;
         if !(step.is_finite() && step > 0.0) {
             anyhow::bail!("--step must be a positive number of seconds, found {step}");
         }

@@ -6,7 +6,7 @@ use anyhow::Result;
 use clap::Args;
 use serde_json::json;
 
-use super::output::print_json;
+use super::output::{print_json, refuse_overwriting};
 use super::{build, load_subject, ModelArgs};
 use tibiafmu::estimation::Measurements;
 
@@ -38,6 +38,15 @@ pub struct Diagnose {
 impl Diagnose {
     pub fn run(self) -> Result<()> {
         let Diagnose { model: args, which, data, run, leg_mesh, effects, report } = self;
+        if let Some(dir) = &report {
+            // the report's fixed files (its strain plots are named after the gauges)
+            let files: Vec<_> = ["report.md", "residuals.svg", "evidence.svg", "regions.svg", "before_after.svg"]
+                .map(|f| dir.join(f))
+                .into_iter()
+                .collect();
+            let outputs: Vec<_> = files.iter().map(|f| ("--report", Some(f.as_path()))).collect();
+            refuse_overwriting(&outputs, &[("--data", Some(data.as_path())), ("--subject", args.subject_file())])?;
+        }
         use tibiafmu::diagnosis::{self, tibia_model::TibiaModel};
         let measurements = Measurements::load(&data)?;
         let effects = diagnosis::select_effects(effects.as_deref())?;

@@ -7,7 +7,7 @@ use anyhow::{Context, Result};
 use clap::Args;
 use serde_json::json;
 
-use super::output::print_json;
+use super::output::{print_json, refuse_overwriting};
 use super::{build, load_subject, ModelArgs};
 use tibiafmu::beam::BeamModel;
 use tibiafmu::subject::Subject;
@@ -49,6 +49,7 @@ pub struct Frf {
 impl Frf {
     pub fn run(self) -> Result<()> {
         let Frf { model: args, which, run, points, method, supports, sensor_mount, sensor, mesh, png } = self;
+        refuse_overwriting(&[("--png", png.as_deref())], &[("--subject", args.subject_file())])?;
         if which != "tibia" && which != "leg" {
             anyhow::bail!("--model must be `tibia` or `leg`, found `{which}`");
         }

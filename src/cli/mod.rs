@@ -113,6 +113,13 @@ pub fn run(cli: Cli) -> Result<()> {
     }
 }
 
+impl ModelArgs {
+    /// The subject file read, `None` for the embedded default.
+    fn subject_file(&self) -> Option<&Path> {
+        (self.subject != "default").then(|| Path::new(&self.subject))
+    }
+}
+
 /// `default` or a subject file.
 fn load_subject(name: &str) -> Result<Subject> {
     if name == "default" {

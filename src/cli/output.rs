@@ -1,6 +1,7 @@
-//! What commands write: one JSON document on stdout, files replaced atomically.
+//! What commands write: one JSON document on stdout, files replaced atomically, never over
+//! a file the command reads.
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result};
 
@@ -17,4 +18,60 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
     std::fs::rename(&tmp, path).with_context(|| format!("renaming {} to {}", tmp.display(), path.display())).inspect_err(|_| {
         let _ = std::fs::remove_file(&tmp);
     })
+}
+
+/// What makes two paths the same file.
+#[derive(PartialEq, Eq)]
+enum FileIdentity {
+    /// An existing file: its device and inode, so a hard link or a symlink under another name
+    /// is recognised (elsewhere: its canonical path).
+    #[cfg(unix)]
+    Inode(u64, u64),
+    #[cfg(not(unix))]
+    Canonical(PathBuf),
+    /// A file still to be written: its canonical directory and its name.
+    Planned(PathBuf),
+}
+
+fn identity(path: &Path) -> Option<FileIdentity> {
+    match std::fs::metadata(path) {
+        #[cfg(unix)]
+        Ok(m) => {
+            use std::os::unix::fs::MetadataExt;
+            Some(FileIdentity::Inode(m.dev(), m.ino()))
+        }
+        #[cfg(not(unix))]
+        Ok(_) => path.canonicalize().ok().map(FileIdentity::Canonical),
+        Err(_) => {
+            let name = path.file_name()?;
+            let dir = path.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
+            let dir = dir.canonicalize().unwrap_or_else(|_| std::path::absolute(dir).unwrap_or_else(|_| dir.to_path_buf()));
+            Some(FileIdentity::Planned(dir.join(name)))
+        }
+    }
+}
+
+/// Refuses a command line whose output files would replace one of its inputs or each other:
+/// the same path, the same path through `..` or a symlink, or another hard link of the same
+/// file. `outputs` and `inputs` are (option, path) pairs, `None` for an option not given;
+/// inputs that do not exist cannot be overwritten and are skipped.
+pub fn refuse_overwriting(outputs: &[(&str, Option<&Path>)], inputs: &[(&str, Option<&Path>)]) -> Result<()> {
+    let inputs: Vec<(&str, &Path, FileIdentity)> =
+        inputs.iter().filter_map(|&(o, p)| p.filter(|p| p.exists()).and_then(|p| identity(p).map(|id| (o, p, id)))).collect();
+    let mut seen: Vec<(&str, &Path, FileIdentity)> = Vec::new();
+    for &(option, path) in outputs {
+        let Some((path, id)) = path.and_then(|p| identity(p).map(|id| (p, id))) else { continue };
+        if let Some((input, ipath, _)) = inputs.iter().find(|(_, _, i)| *i == id) {
+            anyhow::bail!(
+                "{option} {} is the input {input} {}: refusing to overwrite it; write the output elsewhere",
+                path.display(),
+                ipath.display()
+            );
+        }
+        if let Some((other, opath, _)) = seen.iter().find(|(_, _, i)| *i == id) {
+            anyhow::bail!("{option} {} and {other} {} are the same file; give each output its own path", path.display(), opath.display());
+        }
+        seen.push((option, path, id));
+    }
+    Ok(())
 }

@@ -7,8 +7,8 @@ use anyhow::{Context, Result};
 use clap::Args;
 use serde_json::json;
 
-use super::output::print_json;
-use super::reduce::{reduce_body, reduction_settings, BodyKind, ReductionArgs, SolidArgs};
+use super::output::{print_json, refuse_overwriting};
+use super::reduce::{model_inputs, reduce_body, reduction_settings, BodyKind, ReductionArgs, SolidArgs};
 use super::{build, load_subject, ModelArgs};
 
 #[derive(Args)]
@@ -39,6 +39,7 @@ pub struct Package {
 
 impl Package {
     pub fn run(self) -> Result<()> {
+        self.refuse_overwriting_inputs()?;
         if self.solid.body == BodyKind::Leg {
             return self.leg();
         }
@@ -120,5 +121,19 @@ impl Package {
             );
         }
         Ok(())
+    }
+}
+
+impl Package {
+    /// The .fmu must not replace the subject, the measurements, the mesh or the library
+    /// (given, or the one found beside the executable).
+    fn refuse_overwriting_inputs(&self) -> Result<()> {
+        let found = match &self.library {
+            Some(_) => None,
+            None => tibiafmu::fmi::find_library().ok(),
+        };
+        let mut inputs = model_inputs(&self.model, &self.reduction, &self.solid);
+        inputs.push(("--library", self.library.as_deref().or(found.as_deref())));
+        refuse_overwriting(&[("-o", Some(self.output.as_path()))], &inputs)
     }
 }

@@ -1,13 +1,13 @@
 //! `tibiafmu reduce`: the Craig–Bampton reduced model file (the FMU's resource), checked
 //! against the full FE; also the reduction arguments `simulate` and `package` share.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result};
 use clap::Args;
 use serde_json::json;
 
-use super::output::{print_json, write_atomic};
+use super::output::{print_json, refuse_overwriting, write_atomic};
 
 use super::{build, run_calibration, ModelArgs};
 use tibiafmu::beam::free_free;
@@ -31,6 +31,7 @@ pub struct Reduce {
 impl Reduce {
     pub fn run(self) -> Result<()> {
         let Reduce { model: args, reduction, solid, output } = self;
+        refuse_overwriting(&[("-o", output.as_deref())], &model_inputs(&args, &reduction, &solid))?;
         let (subject, model) = build(&args, None)?;
         let mut settings = reduction_settings(&args, &reduction, &subject, &model)?;
         solid.apply(&mut settings)?;
@@ -187,6 +188,11 @@ pub(super) struct ReductionArgs {
     /// Calibrate the materials against this measurement file (or `thomsen1990`) first.
     #[arg(long)]
     data: Option<PathBuf>,
+}
+
+/// The files the model, reduction and solid arguments read (for [`refuse_overwriting`]).
+pub(super) fn model_inputs<'a>(args: &'a ModelArgs, r: &'a ReductionArgs, s: &'a SolidArgs) -> Vec<(&'static str, Option<&'a Path>)> {
+    vec![("--subject", args.subject_file()), ("--data", r.data.as_deref()), ("--mesh", s.mesh.as_deref())]
 }
 
 pub(super) fn reduction_settings(args: &ModelArgs, r: &ReductionArgs, subject: &Subject, model: &BeamModel) -> Result<ReductionSettings> {

@@ -6,8 +6,8 @@ use anyhow::{Context, Result};
 use clap::Args;
 use serde_json::json;
 
-use super::output::{print_json, write_atomic};
-use super::reduce::{reduce_body, reduction_settings, ReductionArgs, SolidArgs};
+use super::output::{print_json, refuse_overwriting, write_atomic};
+use super::reduce::{model_inputs, reduce_body, reduction_settings, ReductionArgs, SolidArgs};
 
 use super::{build, ModelArgs};
 use tibiafmu::cosim::{modal_variables, Role};
@@ -51,6 +51,9 @@ pub struct Simulate {
 impl Simulate {
     pub fn run(self) -> Result<()> {
         let Simulate { model: args, reduction, solid, reduced, loads, frame, step, hold, start_in_equilibrium, output } = self;
+        let mut inputs = model_inputs(&args, &reduction, &solid);
+        inputs.extend([("--reduced", reduced.as_deref()), ("--loads", Some(loads.as_path()))]);
+        refuse_overwriting(&[("-o", output.as_deref())], &inputs)?;
         let rm = match &reduced {
             Some(p) => ReducedModel::from_json(&std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?)
                 .with_context(|| format!("reduced model {}", p.display()))?,

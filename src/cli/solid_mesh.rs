@@ -6,7 +6,7 @@ use anyhow::{Context, Result};
 use clap::Args;
 use serde_json::json;
 
-use super::output::{print_json, write_atomic};
+use super::output::{print_json, refuse_overwriting, write_atomic};
 use super::{load_subject, ModelArgs};
 
 #[derive(Args)]
@@ -24,6 +24,7 @@ pub struct SolidMesh {
 impl SolidMesh {
     pub fn run(self) -> Result<()> {
         let SolidMesh { model: args, mesh_level, output } = self;
+        refuse_overwriting(&[("-o", Some(output.as_path()))], &[("--subject", args.subject_file())])?;
         if mesh_level > 2 {
             anyhow::bail!("--mesh-level must be 0, 1 or 2, found {mesh_level}");
         }

@@ -3,5 +3,6 @@
 #[path = "../support/mod.rs"]
 mod support;
 
+mod bad_input;
 mod commands;
 mod minimal_subject;
