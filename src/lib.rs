@@ -4,7 +4,8 @@
 //! names, so `tibiafmu::beam::BeamModel` does not move when a file inside does. Layers, from
 //! the ground up (a folder imports only from folders before it in this list):
 //!
-//! - `polygon`, `material`, `rosette`: plane polygons, the three materials, a gauge's strains;
+//! - `polygon`, `material`, `rosette`, `text_file`: plane polygons, the three materials, a
+//!   gauge's strains, reading text files;
 //! - `subject`: the subject file (contours, joints and their ports, gauges, leg) and the
 //!   embedded default;
 //! - `section`, `linalg`, `sparse`: section properties; dense and sparse linear algebra;
@@ -39,4 +40,5 @@ pub mod section;
 pub mod solid;
 pub mod sparse;
 pub mod subject;
+pub mod text_file;
 pub mod viscoelastic;

@@ -55,7 +55,7 @@ impl Simulate {
         inputs.extend([("--reduced", reduced.as_deref()), ("--loads", Some(loads.as_path()))]);
         refuse_overwriting(&[("-o", output.as_deref())], &inputs)?;
         let rm = match &reduced {
-            Some(p) => ReducedModel::from_json(&std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?)
+            Some(p) => ReducedModel::from_json(&tibiafmu::text_file::read_utf8(p).with_context(|| format!("reading {}", p.display()))?)
                 .with_context(|| format!("reduced model {}", p.display()))?,
             None => {
                 let (subject, model) = build(&args, None)?;

@@ -222,7 +222,7 @@ impl Measurements {
 
     /// Reads a measurement file; its load tables are then found beside it.
     pub fn from_file(path: &Path) -> Result<Measurements, MeasurementError> {
-        let text = std::fs::read_to_string(path).map_err(|e| MeasurementError::Json(format!("reading {}: {e}", path.display())))?;
+        let text = crate::text_file::read_utf8(path).map_err(|e| MeasurementError::Json(format!("reading {}: {e}", path.display())))?;
         let mut m =
             Measurements::from_json(&text).map_err(|e| MeasurementError::InFile { path: path.to_path_buf(), inner: Box::new(e) })?;
         m.base_dir = path.parent().map(|p| p.to_path_buf());

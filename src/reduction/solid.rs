@@ -32,7 +32,7 @@ pub fn imported_model(subject: &Subject, file: &MeshFile, values: &MaterialValue
     if !(file.scale.is_finite() && file.scale > 0.0) {
         return Err(invalid(format!("{f}.scale"), format!("must be a positive number, found {}", file.scale)));
     }
-    let text = std::fs::read_to_string(&file.path).map_err(|e| invalid(f, format!("{}: {e}", file.path)))?;
+    let text = crate::text_file::read_utf8(file.path.as_ref()).map_err(|e| invalid(f, format!("{}: {e}", file.path)))?;
     let lower = file.path.to_ascii_lowercase();
     let mut mesh = if lower.ends_with(".msh") {
         crate::solid::read_gmsh(&text)

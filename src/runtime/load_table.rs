@@ -49,7 +49,7 @@ const OPENSIM_COLUMNS: [&str; 12] = [
 
 impl LoadTable {
     pub fn from_file(path: &std::path::Path, frame: LoadFrame, inputs: &[String]) -> Result<LoadTable, LoadError> {
-        let text = std::fs::read_to_string(path).map_err(|error| LoadError::Io { path: path.display().to_string(), error })?;
+        let text = crate::text_file::read_utf8(path).map_err(|error| LoadError::Io { path: path.display().to_string(), error })?;
         Self::parse(&text, frame, inputs)
     }
 

@@ -183,7 +183,7 @@ fn field_err(field: impl Into<String>, reason: impl Into<String>) -> SubjectErro
 impl Subject {
     /// Reads a JSON subject file and validates it.
     pub fn from_file(path: &Path) -> Result<Subject, SubjectError> {
-        let text = std::fs::read_to_string(path).map_err(|error| SubjectError::Io { path: path.display().to_string(), error })?;
+        let text = crate::text_file::read_utf8(path).map_err(|error| SubjectError::Io { path: path.display().to_string(), error })?;
         Subject::from_json(&text)
     }
 

@@ -77,3 +77,40 @@ fn an_output_never_overwrites_an_input() {
     assert_eq!(code, 0, "{err}");
     assert!(out.is_file());
 }
+
+#[test]
+fn a_file_that_is_not_utf8_is_refused_at_its_position() {
+    // a Latin-1 "é" (0xE9) in the description of the minimal subject, in a load table's
+    // header comment, in a measurement file and in a reduced model
+    let dir = tempfile::tempdir().unwrap();
+    let latin1 = |text: &str, anchor: &str, name: &str| -> (String, usize, usize, usize) {
+        let at = text.find(anchor).unwrap() + anchor.len();
+        let mut bytes = text.as_bytes().to_vec();
+        bytes.insert(at, 0xE9);
+        let line = 1 + text[..at].matches('\n').count();
+        let column = 1 + text[..at].rsplit('\n').next().unwrap().chars().count();
+        let p = dir.path().join(name);
+        std::fs::write(&p, bytes).unwrap();
+        (p.to_str().unwrap().to_string(), at, line, column)
+    };
+    let subject_text = std::fs::read_to_string(MINIMAL).unwrap();
+    let (subject, at, line, column) = latin1(&subject_text, "Three elliptical", "subject.json");
+    let says = |err: &str, at: usize, line: usize, column: usize| {
+        assert!(err.contains(&format!("byte 0xE9 at byte offset {at} (line {line}, column {column})")), "{err}");
+    };
+    says(&refused(&["subject", "--check", &subject]), at, line, column);
+    says(&refused(&["modes", "--subject", &subject]), at, line, column);
+    let walk = std::fs::read_to_string(WALK).unwrap();
+    let (loads, at, line, column) = latin1(&walk, "(N,Nm", "walk.csv");
+    let err = refused(&["simulate", "--subject", MINIMAL, "--loads", &loads, "--frame", "opensim-tibia"]);
+    says(&err, at, line, column);
+    assert!(err.contains("walk.csv"), "{err}");
+    let table = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data/thomsen1990_excised_tibia.json")).unwrap();
+    let (data, at, line, column) = latin1(&table, "\"", "data.json");
+    says(&refused(&["calibrate", "--data", &data]), at, line, column);
+    let reduced = dir.path().join("reduced.json");
+    let (code, _, err) = tibiafmu(&["reduce", "--subject", MINIMAL, "-o", reduced.to_str().unwrap()]);
+    assert_eq!(code, 0, "{err}");
+    let (reduced, at, line, column) = latin1(&std::fs::read_to_string(&reduced).unwrap(), "\"subject_id\":\"", "bad_reduced.json");
+    says(&refused(&["simulate", "--reduced", &reduced, "--loads", WALK, "--frame", "opensim-tibia"]), at, line, column);
+}
