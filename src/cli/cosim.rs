@@ -7,7 +7,7 @@ use anyhow::{Context, Result};
 use clap::Args;
 use serde_json::json;
 
-use super::output::{print_json, refuse_overwriting, write_atomic};
+use super::output::{print_json, refuse_non_finite, refuse_overwriting, write_atomic};
 use tibiafmu::rosette::{seed002_in_vivo_range, SEED002_SIMULATION};
 use tibiafmu::runtime::{LoadFrame, LoadTable};
 
@@ -52,6 +52,9 @@ impl Cosim {
             loaded.md.variables.iter().filter(|v| v.causality == model_description::Causality::Input).map(|v| v.name.clone()).collect();
         let table = LoadTable::from_file(&loads, frame, &inputs).with_context(|| format!("load table {}", loads.display()))?;
         let run = tibiafmu::fmi::simulate(&loaded, &table, step).context("co-simulation")?;
+        for r in &run.rows {
+            refuse_non_finite(&format!("t = {} s", r[0]), run.names.iter().map(|n| n.as_str()).zip(r.iter().copied()))?;
+        }
         if let Some(path) = &output {
             let mut csv = run.names.join(",");
             csv.push('\n');

@@ -7,7 +7,7 @@ use anyhow::{Context, Result};
 use clap::Args;
 use serde_json::json;
 
-use super::output::{print_json, refuse_overwriting};
+use super::output::{print_json, refuse_non_finite, refuse_overwriting};
 use super::{build, load_subject, ModelArgs};
 use tibiafmu::beam::BeamModel;
 use tibiafmu::subject::Subject;
@@ -90,6 +90,9 @@ impl Frf {
             }
         };
         let (frf, what) = one(run)?;
+        for (f, a) in frf.f_hz.iter().zip(&frf.accelerance) {
+            refuse_non_finite(&format!("{f} Hz"), [("accelerance", *a)])?;
+        }
         if let Some(path) = &png {
             let mut all = Vec::new();
             for r in 1..=8 {

@@ -144,5 +144,10 @@ fn build(args: &ModelArgs, variant: Option<Variant>) -> Result<(Subject, BeamMod
 /// The subject's materials calibrated against a measurement file (or `thomsen1990`).
 fn run_calibration(subject: &Subject, model: &BeamModel, data: &Path) -> Result<CalibrationResult> {
     let data = Measurements::load(data)?;
-    calibrate(model, &subject.materials, &data, &CalibrationOptions::default()).context("calibration")
+    let r = calibrate(model, &subject.materials, &data, &CalibrationOptions::default()).context("calibration")?;
+    // a fit that did not converge is still reported (and its JSON says so), with a warning
+    for w in &r.warnings {
+        eprintln!("warning: calibration {w}");
+    }
+    Ok(r)
 }

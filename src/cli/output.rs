@@ -75,3 +75,15 @@ pub fn refuse_overwriting(outputs: &[(&str, Option<&Path>)], inputs: &[(&str, Op
     }
     Ok(())
 }
+
+/// Refuses a result with a value that is not a finite number (a result with one is wrong
+/// everywhere after it, and JSON would print it as `null`): the error names the first one.
+/// `values` are (name, value) pairs; `at` says where in the run they are (`"t = 0.5 s"`).
+pub fn refuse_non_finite<'a>(at: &str, values: impl IntoIterator<Item = (&'a str, f64)>) -> Result<()> {
+    match values.into_iter().find(|(_, v)| !v.is_finite()) {
+        Some((name, v)) => anyhow::bail!(
+            "the result is not finite: {name} = {v} at {at}; the inputs are beyond what the model can represent (loads, step or parameters far outside their physical range)"
+        ),
+        None => Ok(()),
+    }
+}

@@ -6,7 +6,7 @@ use anyhow::{Context, Result};
 use clap::Args;
 use serde_json::json;
 
-use super::output::{print_json, refuse_overwriting, write_atomic};
+use super::output::{print_json, refuse_non_finite, refuse_overwriting, write_atomic};
 use super::reduce::{model_inputs, reduce_body, reduction_settings, ReductionArgs, SolidArgs};
 
 use super::{build, ModelArgs};
@@ -121,6 +121,7 @@ fn simulate(rm: ReducedModel, table: &LoadTable, step: f64, hold: HoldArg, equil
     let (mut u0, mut u1) = (vec![0.0; ni], vec![0.0; ni]);
     let mut out = Outputs::default();
     let mut ext = vec![[f64::INFINITY, f64::NEG_INFINITY]; gauge_names.len() * q.len()];
+    let mut row = Vec::with_capacity(columns.len());
     if equilibrium {
         table.at(t0, &mut u0);
         sim.equilibrate(&u0);
@@ -129,21 +130,22 @@ fn simulate(rm: ReducedModel, table: &LoadTable, step: f64, hold: HoldArg, equil
         let t = t0 + k as f64 * step;
         table.at(t, &mut u0);
         sim.outputs(&u0, &mut out);
-        csv.push_str(&format!("{t}"));
+        row.clear();
         for (gi, r) in out.gauges.iter().enumerate() {
             for (qi, v) in [r.axial, r.hoop, r.shear, r.principal_max, r.principal_min, r.shear_max].into_iter().enumerate() {
                 let v = v * 1e6;
                 let e = &mut ext[gi * q.len() + qi];
                 e[0] = e[0].min(v);
                 e[1] = e[1].max(v);
-                csv.push_str(&format!(",{v}"));
+                row.push(v);
             }
         }
-        for a in &out.sensors {
-            csv.push_str(&format!(",{},{},{}", a[0], a[1], a[2]));
-        }
-        for d in &out.interface {
-            csv.push_str(&format!(",{d}"));
+        row.extend(out.sensors.iter().flatten());
+        row.extend(&out.interface);
+        refuse_non_finite(&format!("t = {t} s"), columns.iter().map(|c| c.as_str()).zip(row.iter().copied()))?;
+        csv.push_str(&format!("{t}"));
+        for v in &row {
+            csv.push_str(&format!(",{v}"));
         }
         csv.push('\n');
         if k < n {

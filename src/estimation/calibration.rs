@@ -7,6 +7,12 @@
 //! `∂ω²/∂E_q = φᵀ K̂_q φ`, `∂ω²/∂ρ_r = -ω² φᵀ M̂_r φ` (mass-normalised φ) and posterior
 //! covariance `P⁻¹` (eq. 14). Measured and model modes are paired by type label (FML-2 with the
 //! model's second FML mode), never by index.
+//!
+//! A measured frequency more than a factor [`PAIRING_RATIO`] from its mode at the prior means
+//! cannot be that mode (frequencies go as √(E/ρ): a factor 2 takes E/ρ four times off its
+//! prior, tens of prior sd for any bone) and is refused by field, with the model mode nearest
+//! to it. A fit that stops before its convergence test passes is returned with
+//! `converged: false` and a warning saying why.
 
 use std::cell::RefCell;
 use std::rc::Rc;
@@ -18,7 +24,7 @@ use crate::beam::BeamModel;
 use crate::beam::{free_free, Family, ModalAnalysis, ModalError, Mode};
 use crate::material::{MaterialValues, Materials};
 
-use super::gauss_newton::{fit, FitError, FitOptions, Forward, Parameter};
+use super::gauss_newton::{fit, FitError, FitOptions, Forward, Parameter, Termination};
 use super::measurements::Measurements;
 
 /// Names, units and display scales of the five parameters, in seed order.
@@ -44,7 +50,12 @@ pub enum CalibrationError {
     Modal(#[from] ModalError),
     #[error("posterior information matrix is singular")]
     Singular,
+    #[error("{field}: measured {measured_hz} Hz cannot be the model's {label} ({model_hz:.1} Hz at the prior means, a factor {ratio:.3e} away; the pairing allows a factor {PAIRING_RATIO}); the model mode nearest to it is {nearest} — check the units, the label and the subject")]
+    Unpairable { field: String, measured_hz: f64, label: String, model_hz: f64, ratio: f64, nearest: String },
 }
+
+/// How far (as a ratio either way) a measured frequency may lie from its mode at the prior means.
+pub const PAIRING_RATIO: f64 = 2.0;
 
 /// Splits `FML-2` into its family and order.
 pub fn parse_label(s: &str) -> Option<(Family, usize)> {
@@ -103,6 +114,11 @@ pub struct CalibrationResult {
     pub rms_deviation_pct: f64,
     pub max_abs_deviation_pct: f64,
     pub iterations: usize,
+    /// Whether the fit met its convergence test (see `termination`, `warnings`).
+    pub converged: bool,
+    pub termination: Termination,
+    /// What a user should know before trusting the result (empty when converged).
+    pub warnings: Vec<String>,
     pub objective: f64,
     /// ln p(data | model) by the Laplace approximation at the posterior mode (exact for a
     /// linear-Gaussian model): what ranks competing model extensions.
@@ -238,6 +254,27 @@ pub fn calibrate(
         })
         .collect();
     let forward = FrequencyForward { model, prior_mean, free: free.clone(), labels: labels.clone(), cache: RefCell::default() };
+    // the prior means' evaluation is the fit's first (cached): pairing costs no extra solve
+    let at_prior = forward.evaluate(&params.iter().map(|p| p.mean).collect::<Vec<_>>())?;
+    for (i, (&measured_hz, (&model_hz, &label))) in y.iter().zip(at_prior.f.iter().zip(&labels)).enumerate() {
+        let ratio = (measured_hz / model_hz).max(model_hz / measured_hz);
+        if !(ratio <= PAIRING_RATIO) {
+            let nearest = at_prior
+                .modal
+                .modes
+                .iter()
+                .min_by(|a, b| (a.f_hz / measured_hz).ln().abs().total_cmp(&(b.f_hz / measured_hz).ln().abs()))
+                .map_or("none".into(), |m| format!("{} at {:.1} Hz", m.label(), m.f_hz));
+            return Err(CalibrationError::Unpairable {
+                field: format!("{}[{i}].f_hz", data.frequencies_key.name()),
+                measured_hz,
+                label: label.into(),
+                model_hz,
+                ratio,
+                nearest,
+            });
+        }
+    }
     let fit =
         fit(&forward, &params, &y, &data_sd, None, &FitOptions::calibration(opts.max_iterations, opts.tolerance)).map_err(|e| match e {
             FitError::Model(e) => e,
@@ -286,12 +323,26 @@ pub fn calibrate(
         .filter(|m| m.f_hz <= PREDICTION_LIMIT_HZ && !labels.contains(&m.label().as_str()))
         .map(|m| Predicted { label: m.label(), model_hz: m.f_hz })
         .collect();
+    let warnings = match fit.termination {
+        Termination::Converged => vec![],
+        Termination::NoDescent => vec![format!(
+            "not converged: after {} iterations no step lowered the objective before the parameters changed by less than {} of themselves; the result may not be the posterior mode (check the data against the model)",
+            fit.iterations, opts.tolerance
+        )],
+        Termination::IterationLimit => vec![format!(
+            "not converged: the iteration limit {} was reached before the parameters changed by less than {} of themselves",
+            opts.max_iterations, opts.tolerance
+        )],
+    };
     Ok(CalibrationResult {
         parameters,
         modes,
         rms_deviation_pct: rms,
         max_abs_deviation_pct: max_abs,
         iterations: fit.iterations,
+        converged: fit.termination == Termination::Converged,
+        termination: fit.termination,
+        warnings,
         objective: fit.objective,
         log_evidence: fit.log_evidence,
         predicted,

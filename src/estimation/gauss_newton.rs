@@ -129,6 +129,22 @@ pub struct Fit {
     pub objective: f64,
     pub log_evidence: f64,
     pub iterations: usize,
+    /// Why the iterations stopped.
+    pub termination: Termination,
+}
+
+/// Why [`fit`] stopped iterating.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Termination {
+    /// The convergence test of [`FitOptions::convergence`] passed.
+    Converged,
+    /// No step along the Gauss–Newton direction, down to [`FitOptions::min_step`] of it,
+    /// lowered S (or kept the parameters inside their bounds): a minimum on a bound or
+    /// of round-off, or a direction that leads nowhere.
+    NoDescent,
+    /// [`FitOptions::max_iterations`] reached first.
+    IterationLimit,
 }
 
 /// Why a fit failed.
@@ -198,6 +214,7 @@ pub fn fit<F: Forward>(
     let mut f = forward.predict(&theta).map_err(FitError::Model)?;
     let mut objective = chi2_of(&f) + prior_of(&u);
     let mut iterations = 0;
+    let mut termination = Termination::IterationLimit;
     // the Jacobian in the working coordinates and JᵀWJ + the prior precision
     type Information = (DMatrix<f64>, DMatrix<f64>);
     let information = |theta: &[f64]| -> Result<Information, FitError<F::Error>> {
@@ -258,7 +275,10 @@ pub fn fit<F: Forward>(
                 break None;
             }
         };
-        let Some((t, tu, tf, t_obj)) = accepted else { break };
+        let Some((t, tu, tf, t_obj)) = accepted else {
+            termination = Termination::NoDescent;
+            break;
+        };
         let converged = match opts.convergence {
             Convergence::Step { max_change, min_decrease } => {
                 (&tu - &u).amax() < max_change || objective - t_obj < min_decrease * t_obj.max(1.0)
@@ -267,6 +287,7 @@ pub fn fit<F: Forward>(
         };
         (theta, u, f, objective) = (t, tu, tf, t_obj);
         if converged {
+            termination = Termination::Converged;
             break;
         }
     }
@@ -276,7 +297,7 @@ pub fn fit<F: Forward>(
     let log_evidence = laplace_log_evidence(objective, sd, &prior_sd, &p).ok_or(FitError::Singular)?;
     let scaled_covariance = p.try_inverse().ok_or(FitError::Singular)?;
     let covariance = DMatrix::from_fn(np, np, |a, b| scaled_covariance[(a, b)] * coords[a].scale * coords[b].scale);
-    Ok(Fit { theta, covariance, scaled_covariance, prediction: f, chi2, objective, log_evidence, iterations })
+    Ok(Fit { theta, covariance, scaled_covariance, prediction: f, chi2, objective, log_evidence, iterations, termination })
 }
 
 /// Laplace approximation of the log evidence of a Gauss–Newton fit with Gaussian prior:

@@ -3,7 +3,9 @@
 //!
 //! Loading checks every field and names the one at fault (`stations[12].contours.periosteal:
 //! polygon is self-intersecting (edges 3 and 7)`); nothing downstream panics on a file that
-//! passed [`Subject::validate`].
+//! passed [`Subject::validate`]. Values must also be physically possible, within the ranges
+//! of [`crate::subject::physical_range`] (densities, moduli, how far a section reaches from
+//! the axis, the bone's length, where the joints are).
 
 use std::path::Path;
 
@@ -11,6 +13,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::material::{Materials, Prior};
 use crate::polygon::Polygon;
+use crate::subject::physical_range::{self as range, PhysicalRange};
 
 /// The `format` tag every subject file carries.
 pub const SUBJECT_FORMAT: &str = "tibiafmu-subject";
@@ -233,7 +236,13 @@ impl Subject {
                     format!("stations must be ordered by increasing y ({} after {})", st.y, self.stations[i - 1].y),
                 ));
             }
+            if i > 0 {
+                range::STATION_SPACING
+                    .check(st.y - self.stations[i - 1].y)
+                    .map_err(|e| field_err(format!("stations[{i}].y"), format!("from station {}, {e}", i - 1)))?;
+            }
         }
+        range::LENGTH.check(self.length()).map_err(|e| field_err("stations", e))?;
         for (name, p) in [("joints.knee", self.joints.knee), ("joints.ankle", self.joints.ankle)] {
             if p.iter().any(|v| !v.is_finite()) {
                 return Err(field_err(name, "coordinates must be finite"));
@@ -241,6 +250,11 @@ impl Subject {
         }
         if self.joints.knee[1] <= self.joints.ankle[1] {
             return Err(field_err("joints.knee", "the knee must lie above the ankle (+Y toward the knee)"));
+        }
+        let (y0, y1) = (self.stations[0].y, self.stations[self.stations.len() - 1].y);
+        for (name, p, end, which) in [("joints.knee", self.joints.knee, y1, "last"), ("joints.ankle", self.joints.ankle, y0, "first")] {
+            range::JOINT_OFFSET.check((p[1] - end).abs()).map_err(|e| field_err(name, format!("along y from the {which} station, {e}")))?;
+            range::JOINT_OFFSET.check(range::radius([p[0], p[2]])).map_err(|e| field_err(name, format!("off the axis, {e}")))?;
         }
         if let Some(leg) = &self.leg {
             leg.validate(self.stations[0].y, self.stations[self.stations.len() - 1].y).map_err(|(f, r)| field_err(f, r))?;
@@ -277,9 +291,22 @@ impl Subject {
             }
             Ok(())
         };
-        for (name, e) in [("compact", &m.compact), ("cancellous", &m.cancellous)] {
+        // zero is allowed where the model means "none": a cancellous region without stiffness,
+        // marrow without mass
+        let in_range = |field: String, p: &Prior, r: &PhysicalRange, zero_allowed: bool| {
+            if zero_allowed && p.mean == 0.0 {
+                return Ok(());
+            }
+            r.check(p.mean).map_err(|e| field_err(format!("{field}.mean"), e))
+        };
+        for (name, e, modulus, density) in [
+            ("compact", &m.compact, &range::COMPACT_YOUNGS_MODULUS, &range::COMPACT_DENSITY),
+            ("cancellous", &m.cancellous, &range::CANCELLOUS_YOUNGS_MODULUS, &range::CANCELLOUS_DENSITY),
+        ] {
             check_prior(&format!("materials.{name}.youngs_modulus"), &e.youngs_modulus, name == "cancellous")?;
             check_prior(&format!("materials.{name}.density"), &e.density, false)?;
+            in_range(format!("materials.{name}.youngs_modulus"), &e.youngs_modulus, modulus, name == "cancellous")?;
+            in_range(format!("materials.{name}.density"), &e.density, density, false)?;
             if !(e.g_over_e.is_finite() && e.g_over_e > 0.0 && e.g_over_e <= 0.5) {
                 return Err(field_err(format!("materials.{name}.g_over_e"), format!("must lie in (0, 0.5], found {}", e.g_over_e)));
             }
@@ -287,7 +314,8 @@ impl Subject {
                 return Err(field_err(format!("materials.{name}.poisson"), format!("must lie in (-1, 0.5), found {}", e.poisson)));
             }
         }
-        check_prior("materials.marrow.density", &m.marrow.density, true)
+        check_prior("materials.marrow.density", &m.marrow.density, true)?;
+        in_range("materials.marrow.density".into(), &m.marrow.density, &range::MARROW_DENSITY, true)
     }
 
     fn validate_site(&self, f: &str, name: &str, station: usize, point: [f64; 2], on_surface: bool) -> Result<(), SubjectError> {
@@ -300,6 +328,7 @@ impl Subject {
         if point.iter().any(|v| !v.is_finite()) {
             return Err(field_err(format!("{f}.point"), "coordinates must be finite"));
         }
+        range::SECTION_RADIUS.check(range::radius(point)).map_err(|e| field_err(format!("{f}.point"), e))?;
         let outer = st.contours.as_ref().map(|c| &c.periosteal).or(st.properties.as_ref().and_then(|p| p.periosteal.as_ref()));
         match outer {
             Some(poly) if on_surface => {
@@ -337,7 +366,11 @@ fn validate_station(st: &Station, f: &str) -> Result<(), SubjectError> {
 }
 
 fn validate_contours(c: &Contours, f: &str) -> Result<(), SubjectError> {
-    let poly = |name: &str, p: &Polygon| p.validate().map_err(|e| field_err(format!("{f}.{name}"), e.to_string()));
+    // the reach first: a vertex kilometres away is a unit slip, not a self-intersection
+    let poly = |name: &str, p: &Polygon| {
+        range::check_contour(&p.0, &range::SECTION_RADIUS).map_err(|(i, e)| field_err(format!("{f}.{name}[{i}]"), e))?;
+        p.validate().map_err(|e| field_err(format!("{f}.{name}"), e.to_string()))
+    };
     poly("periosteal", &c.periosteal)?;
     if let Some(e) = &c.endosteal {
         poly("endosteal", e)?;
@@ -370,6 +403,24 @@ fn validate_precomputed(p: &PrecomputedSection, f: &str) -> Result<(), SubjectEr
         if s.ixx <= 0.0 || s.izz <= 0.0 || s.ixz * s.ixz >= s.ixx * s.izz {
             return Err(field_err(g, "second moments must form a positive definite tensor (ixx, izz > 0, ixz² < ixx·izz)"));
         }
+        // a region within R of the axis has its centroid there, area <= pi R², and second
+        // moments and torsion constant at most those about the axis, <= A R² (K <= Ip <= 2 A R²)
+        let r = range::SECTION_RADIUS.max;
+        range::SECTION_RADIUS.check(range::radius(s.centroid)).map_err(|e| field_err(format!("{g}.centroid"), e))?;
+        let bounded = |name: &str, v: f64, max: f64| {
+            if v <= max {
+                Ok(())
+            } else {
+                Err(field_err(
+                    format!("{g}.{name}"),
+                    format!("{v} exceeds {max:.3e}, the most a section within {r} m of the long axis can have (values are in metres)"),
+                ))
+            }
+        };
+        bounded("area", s.area, std::f64::consts::PI * r * r)?;
+        bounded("ixx", s.ixx, s.area * r * r)?;
+        bounded("izz", s.izz, s.area * r * r)?;
+        bounded("torsion_constant", s.torsion_constant, 2.0 * s.area * r * r)?;
         if elastic {
             if s.torsion_constant <= 0.0 {
                 return Err(field_err(format!("{g}.torsion_constant"), "must be positive"));

@@ -10,6 +10,7 @@
 use serde::{Deserialize, Serialize};
 
 use crate::polygon::{ellipse, Polygon};
+use crate::subject::physical_range as range;
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -54,6 +55,12 @@ impl LegGeometry {
                 return err(format!("leg.{name}"), format!("must be a positive number, found {v}"));
             }
         }
+        for (name, v, r) in [
+            ("soft_tissue_density", self.soft_tissue_density, &range::SOFT_TISSUE_DENSITY),
+            ("ligament_density", self.ligament_density, &range::LIGAMENT_DENSITY),
+        ] {
+            r.check(v).map_err(|e| (format!("leg.{name}"), e))?;
+        }
         if self.stations.len() < 2 {
             return err("leg.stations".into(), format!("need at least 2 stations, found {}", self.stations.len()));
         }
@@ -68,7 +75,11 @@ impl LegGeometry {
                     format!("stations must be ordered by increasing y ({} after {})", s.y, self.stations[i - 1].y),
                 );
             }
+            // the fibula lies inside the skin (checked below), so this bounds it too
+            range::check_contour(&s.skin.0, &range::SKIN_RADIUS).map_err(|(i, e)| (format!("{f}.skin[{i}]"), e))?;
             s.skin.validate().map_err(|e| (format!("{f}.skin"), e.to_string()))?;
+            let beyond = (y_min - s.y).max(s.y - y_max).max(0.0);
+            range::LEG_OVERHANG.check(beyond).map_err(|e| (format!("{f}.y"), e))?;
             s.fibula.periosteal.validate().map_err(|e| (format!("{f}.fibula.periosteal"), e.to_string()))?;
             if s.fibula.centre.iter().any(|v| !v.is_finite()) {
                 return err(format!("{f}.fibula.centre"), "coordinates must be finite".into());

@@ -6,6 +6,7 @@
 mod default;
 mod file;
 mod leg;
+pub mod physical_range;
 mod ports;
 
 pub use default::{default_subject, default_subject_with, station_heights, Dimensions, Profile, DEFAULT_LENGTH};

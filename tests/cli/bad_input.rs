@@ -114,3 +114,164 @@ fn a_file_that_is_not_utf8_is_refused_at_its_position() {
     let (reduced, at, line, column) = latin1(&std::fs::read_to_string(&reduced).unwrap(), "\"subject_id\":\"", "bad_reduced.json");
     says(&refused(&["simulate", "--reduced", &reduced, "--loads", WALK, "--frame", "opensim-tibia"]), at, line, column);
 }
+
+/// A subject file edited by `f`, written to `dir`, checked by `subject --check`: `Ok` or stderr.
+fn check_edited(dir: &Path, base: &str, f: impl FnOnce(&mut serde_json::Value)) -> Result<(), String> {
+    let mut v: serde_json::Value = serde_json::from_str(base).unwrap();
+    f(&mut v);
+    let p = dir.join("edited.json");
+    std::fs::write(&p, v.to_string()).unwrap();
+    let (code, _, err) = tibiafmu(&["subject", "--check", p.to_str().unwrap()]);
+    match code {
+        0 => Ok(()),
+        1 => Err(err),
+        _ => panic!("exit code {code}: {err}"),
+    }
+}
+
+#[test]
+fn physically_absurd_subjects_are_refused_by_field() {
+    let dir = tempfile::tempdir().unwrap();
+    let minimal = std::fs::read_to_string(MINIMAL).unwrap();
+    let (code, default, _) = tibiafmu(&["subject", "--default"]);
+    assert_eq!(code, 0);
+    // every bundled subject, including the two real (Visible Human Female) tibiae, is valid
+    for s in [
+        MINIMAL,
+        concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data/vhf_left_tibia.json"),
+        concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data/vhf_right_tibia.json"),
+    ] {
+        let (code, _, err) = tibiafmu(&["subject", "--check", s]);
+        assert_eq!(code, 0, "{s}: {err}");
+    }
+    check_edited(dir.path(), &default, |_| {}).unwrap();
+    // zero marrow density (dried bone) and zero cancellous stiffness mean "none", still allowed
+    check_edited(dir.path(), &minimal, |v| v["materials"]["marrow"]["density"]["mean"] = 0.0.into()).unwrap();
+
+    type Edit = Box<dyn FnOnce(&mut serde_json::Value)>;
+    let vertex = |x: f64, z: f64| -> Edit { Box::new(move |v| v["stations"][1]["contours"]["periosteal"][3] = serde_json::json!([x, z])) };
+    let cases: Vec<(&str, Edit, &str, &str)> = vec![
+        (
+            &minimal,
+            Box::new(|v| v["materials"]["compact"]["density"]["mean"] = 1e-300.into()),
+            "materials.compact.density.mean",
+            "1e-300 kg/m³",
+        ),
+        (
+            &minimal,
+            Box::new(|v| v["materials"]["compact"]["density"]["mean"] = 4.3e9.into()),
+            "materials.compact.density.mean",
+            "4.3e9 kg/m³",
+        ),
+        (
+            &minimal,
+            Box::new(|v| v["materials"]["cancellous"]["density"]["mean"] = 20.0.into()),
+            "materials.cancellous.density.mean",
+            "20 kg/m³",
+        ),
+        (
+            &minimal,
+            Box::new(|v| v["materials"]["marrow"]["density"]["mean"] = 5000.0.into()),
+            "materials.marrow.density.mean",
+            "5000 kg/m³",
+        ),
+        (
+            &minimal,
+            Box::new(|v| v["materials"]["compact"]["youngs_modulus"]["mean"] = 2.0e14.into()),
+            "materials.compact.youngs_modulus.mean",
+            "2e14 Pa",
+        ),
+        (
+            &minimal,
+            Box::new(|v| v["materials"]["cancellous"]["youngs_modulus"]["mean"] = 10.0.into()),
+            "materials.cancellous.youngs_modulus.mean",
+            "10 Pa",
+        ),
+        // a vertex 15 km and 1 m from the axis (1 m made `modes` take 10 s)
+        (&minimal, vertex(0.0, 15000.0), "stations[1].contours.periosteal[3]", "15000 m"),
+        (&minimal, vertex(1.0, 0.0), "stations[1].contours.periosteal[3]", "1 m"),
+        // a subject written in millimetres
+        (
+            &minimal,
+            Box::new(|v| {
+                for st in v["stations"].as_array_mut().unwrap() {
+                    for c in st["contours"].as_object_mut().unwrap().values_mut() {
+                        for p in c.as_array_mut().unwrap() {
+                            *p = serde_json::json!([p[0].as_f64().unwrap() * 1e3, p[1].as_f64().unwrap() * 1e3]);
+                        }
+                    }
+                }
+            }),
+            "stations[0].contours.periosteal[0]",
+            "metres",
+        ),
+        (
+            &minimal,
+            Box::new(|v| {
+                v["stations"][2]["y"] = 15000.0.into();
+                v["joints"]["knee"][1] = 15000.0.into();
+            }),
+            "stations[2].y",
+            "spacing 14999.82 m",
+        ),
+        (
+            &minimal,
+            Box::new(|v| {
+                v["stations"][1]["y"] = 0.9.into();
+                v["stations"][2]["y"] = 1.8.into();
+                v["joints"]["knee"][1] = 1.8.into();
+            }),
+            "stations: length 1.8 m",
+            "metres",
+        ),
+        (&minimal, Box::new(|v| v["stations"][1]["y"] = 1e-6.into()), "stations[1].y", "from station 0"),
+        (&minimal, Box::new(|v| v["joints"]["knee"][1] = 0.9.into()), "joints.knee", "from the last station"),
+        (&minimal, Box::new(|v| v["joints"]["ankle"] = serde_json::json!([0.5, 0.0, 0.0])), "joints.ankle", "off the axis"),
+        (&minimal, Box::new(|v| v["accelerometers"][0]["point"] = serde_json::json!([0.0, 5.0])), "accelerometers[0].point", "5 m"),
+        (
+            &minimal,
+            Box::new(|v| {
+                v["stations"][0] = serde_json::json!({"y": 0.0, "properties": {"compact": {"area": 1.0, "centroid": [0.0, 0.0],
+                    "ixx": 1e-8, "izz": 1e-8, "ixz": 0.0, "torsion_constant": 1e-8, "shear_coefficient": 0.5}}});
+            }),
+            "stations[0].properties.compact.area",
+            "exceeds",
+        ),
+        (&default, Box::new(|v| v["leg"]["soft_tissue_density"] = 1e9.into()), "leg.soft_tissue_density", "1e9 kg/m³"),
+        (&default, Box::new(|v| v["leg"]["stations"][4]["skin"][2] = serde_json::json!([3.0, 0.0])), "leg.stations[4].skin[2]", "3 m"),
+    ];
+    for (base, edit, field, says) in cases {
+        let err = check_edited(dir.path(), base, edit).expect_err(field);
+        assert!(err.contains(&format!("{field}")) && err.contains(says), "{field} / {says}: {err}");
+    }
+}
+
+#[test]
+fn calibrate_refuses_a_measurement_no_mode_can_pair_with_and_flags_non_convergence() {
+    let dir = tempfile::tempdir().unwrap();
+    let table = concat!(env!("CARGO_MANIFEST_DIR"), "/examples/data/thomsen1990_measured.json");
+    let mut v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(table).unwrap()).unwrap();
+    v["measured_frequencies_table1"][0]["f_hz"] = 2147483648.0.into();
+    let data = dir.path().join("absurd.json");
+    std::fs::write(&data, v.to_string()).unwrap();
+    // this exited 0 at the prior means with RMS 64 %
+    let err = refused(&["calibrate", "--data", data.to_str().unwrap(), "--json"]);
+    assert!(err.contains("measured_frequencies_table1[0].f_hz") && err.contains("2147483648 Hz") && err.contains("FML-1"), "{err}");
+    // commands that calibrate first refuse it too
+    let err = refused(&["modes", "--data", data.to_str().unwrap()]);
+    assert!(err.contains("measured_frequencies_table1[0].f_hz"), "{err}");
+    // a converged fit says so, without warnings
+    let v = crate::commands::json(&["calibrate", "--data", "thomsen1990", "--json"]);
+    assert_eq!(v["converged"], true);
+    assert_eq!(v["termination"], "converged");
+    assert_eq!(v["warnings"].as_array().unwrap().len(), 0);
+    // the minimal subject (a 0.36 m elliptical tube, not Thomsen's tibia) cannot fit table 1:
+    // the fit stalls, the JSON says so and stderr warns
+    let (code, out, err) = tibiafmu(&["calibrate", "--subject", MINIMAL, "--data", "thomsen1990", "--json"]);
+    assert_eq!(code, 0, "{err}");
+    let v: serde_json::Value = serde_json::from_str(&out).unwrap();
+    assert_eq!(v["converged"], false, "{v}");
+    assert_eq!(v["termination"], "no_descent");
+    assert!(v["warnings"][0].as_str().unwrap().starts_with("not converged"), "{v}");
+    assert!(err.contains("warning: calibration not converged"), "{err}");
+}

@@ -54,14 +54,14 @@ fn each_malformed_field_is_named() {
             "stations[20].contours.endosteal: must lie strictly inside",
         ),
         (
-            Box::new(|v| v["stations"][2]["contours"]["periosteal"] = serde_json::json!([[0.0, 0.0], [1.0, 0.0]])),
+            Box::new(|v| v["stations"][2]["contours"]["periosteal"] = serde_json::json!([[0.0, 0.0], [0.01, 0.0]])),
             "stations[2].contours.periosteal: polygon needs at least 3 vertices",
         ),
         (Box::new(|v| v["joints"]["knee"] = serde_json::json!([0.0, -1.0, 0.0])), "joints.knee: the knee must lie above the ankle"),
         (Box::new(|v| v["colour"] = "blue".into()), "unknown field `colour`"),
         (Box::new(|v| v["leg"]["soft_tissue_density"] = (-5.0).into()), "leg.soft_tissue_density: must be a positive number"),
         (
-            Box::new(|v| v["leg"]["stations"][2]["skin"] = serde_json::json!([[0.0, 0.0], [1.0, 0.0]])),
+            Box::new(|v| v["leg"]["stations"][2]["skin"] = serde_json::json!([[0.0, 0.0], [0.01, 0.0]])),
             "leg.stations[2].skin: polygon needs at least 3 vertices",
         ),
         (
