@@ -275,3 +275,28 @@ fn calibrate_refuses_a_measurement_no_mode_can_pair_with_and_flags_non_convergen
     assert!(v["warnings"][0].as_str().unwrap().starts_with("not converged"), "{v}");
     assert!(err.contains("warning: calibration not converged"), "{err}");
 }
+
+#[test]
+fn a_non_finite_result_is_an_error_naming_its_time_and_output() {
+    // A knee force of 1e308 N (or 1e200 N) for one row: the strains overflow. This exited 0
+    // with plausible JSON peaks while the CSV held non-finite cells (1e200: `null` peaks).
+    let dir = tempfile::tempdir().unwrap();
+    let header = "t,knee_fx,knee_fy,knee_fz,knee_mx,knee_my,knee_mz,ankle_fx,ankle_fy,ankle_fz,ankle_mx,ankle_my,ankle_mz\n";
+    let zeros = ",0,0,0,0,0,0,0,0,0,0,0,0\n";
+    for force in ["1e308", "1e200"] {
+        let loads = dir.path().join(format!("loads_{force}.csv"));
+        std::fs::write(&loads, format!("{header}0{zeros}0.05,{force},0,0,0,0,0,0,0,0,0,0,0\n0.1{zeros}")).unwrap();
+        let csv = dir.path().join("out.csv");
+        let (l, o) = (loads.to_str().unwrap(), csv.to_str().unwrap());
+        let err = refused(&["simulate", "--subject", MINIMAL, "--loads", l, "--frame", "opensim-tibia", "-o", o, "--json"]);
+        assert!(err.contains("not finite: midshaft_anterior.") && err.contains("at t = 0.001 s"), "{force}: {err}");
+        assert!(!csv.exists(), "no output table with non-finite cells");
+        let fmu = support::default_fmu();
+        let err = refused(&["cosim", "--fmu", fmu.to_str().unwrap(), "--loads", l, "--frame", "opensim-tibia", "-o", o, "--json"]);
+        assert!(err.contains("finite"), "{force}: {err}");
+        assert!(!csv.exists(), "no output table with non-finite cells");
+    }
+    // an absurd sensor mount: the accelerance is NaN from the first frequency on
+    let err = refused(&["frf", "--run", "2", "--sensor-mount", "1e-300,1e300,0", "--json"]);
+    assert!(err.contains("not finite: accelerance = NaN at 20 Hz"), "{err}");
+}
