@@ -35,11 +35,14 @@ pub struct Cosim {
     plot: Option<PathBuf>,
     #[arg(long)]
     json: bool,
+    /// Most communication steps to run (as `simulate --max-steps`).
+    #[arg(long, default_value_t = super::simulate::MAX_STEPS)]
+    max_steps: u64,
 }
 
 impl Cosim {
     pub fn run(self) -> Result<()> {
-        let Cosim { fmu, loads, frame, step, output, gauge, plot, json: as_json } = self;
+        let Cosim { fmu, loads, frame, step, output, gauge, plot, json: as_json, max_steps } = self;
         refuse_overwriting(
             &[("-o", output.as_deref()), ("--plot", plot.as_deref())],
             &[("--fmu", Some(fmu.as_path())), ("--loads", Some(loads.as_path()))],
@@ -51,6 +54,7 @@ impl Cosim {
         let inputs: Vec<String> =
             loaded.md.variables.iter().filter(|v| v.causality == model_description::Causality::Input).map(|v| v.name.clone()).collect();
         let table = LoadTable::from_file(&loads, frame, &inputs).with_context(|| format!("load table {}", loads.display()))?;
+        super::simulate::step_count(table.time[table.time.len() - 1] - table.time[0], step, max_steps)?;
         let run = tibiafmu::fmi::simulate(&loaded, &table, step).context("co-simulation")?;
         for r in &run.rows {
             refuse_non_finite(&format!("t = {} s", r[0]), run.names.iter().map(|n| n.as_str()).zip(r.iter().copied()))?;

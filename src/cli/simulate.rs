@@ -1,12 +1,14 @@
 //! `tibiafmu simulate`: the reduced model's time response to a load table, in process (no FMU).
 
+use std::fmt::Write as _;
+use std::io::Write as _;
 use std::path::PathBuf;
 
 use anyhow::{Context, Result};
 use clap::Args;
 use serde_json::json;
 
-use super::output::{print_json, refuse_non_finite, refuse_overwriting, write_atomic};
+use super::output::{print_json, refuse_non_finite, refuse_overwriting, AtomicFile};
 use super::reduce::{model_inputs, reduce_body, reduction_settings, ReductionArgs, SolidArgs};
 
 use super::{build, ModelArgs};
@@ -46,11 +48,36 @@ pub struct Simulate {
     /// Output table (CSV, strains in microstrain, accelerations in m/s²).
     #[arg(short = 'o', long)]
     output: Option<PathBuf>,
+    /// Most communication steps to run; a longer load table (or a smaller --step) is refused
+    /// unless this allows it.
+    #[arg(long, default_value_t = MAX_STEPS)]
+    max_steps: u64,
+}
+
+/// Default step limit: 10⁶ steps is 1000 s of load table at the default 1 ms step (a gait
+/// trial is seconds, a long treadmill recording minutes), about a minute of CPU and 1 GB of
+/// table for the default subject (~30 000 steps/s, ~1 kB per CSV row); a table spanning
+/// 9e9 s would otherwise step for years.
+pub(super) const MAX_STEPS: u64 = 1_000_000;
+
+/// Runs of at least this many steps show a progress bar (on stderr, when it is a terminal).
+const PROGRESS_FROM_STEPS: u64 = 100_000;
+
+/// The number of steps of `step` over `span` seconds, refused beyond `max_steps`.
+pub(super) fn step_count(span: f64, step: f64, max_steps: u64) -> Result<u64> {
+    let n = (span / step).round();
+    if !(n <= max_steps as f64) {
+        anyhow::bail!(
+            "the load table spans {span} s: {n:.3e} steps of {step} s, more than --max-steps {max_steps}; pass --max-steps {} (or a larger --step) to run it",
+            if n.is_finite() && n < 1e18 { format!("{}", n as u64) } else { "N".into() }
+        );
+    }
+    Ok(n as u64)
 }
 
 impl Simulate {
     pub fn run(self) -> Result<()> {
-        let Simulate { model: args, reduction, solid, reduced, loads, frame, step, hold, start_in_equilibrium, output } = self;
+        let Simulate { model: args, reduction, solid, reduced, loads, frame, step, hold, start_in_equilibrium, output, max_steps } = self;
         let mut inputs = model_inputs(&args, &reduction, &solid);
         inputs.extend([("--reduced", reduced.as_deref()), ("--loads", Some(loads.as_path()))]);
         refuse_overwriting(&[("-o", output.as_deref())], &inputs)?;
@@ -68,9 +95,11 @@ impl Simulate {
         if !(step.is_finite() && step > 0.0) {
             anyhow::bail!("--step must be a positive number of seconds, found {step}");
         }
-        let run = simulate(rm, &table, step, hold, start_in_equilibrium)?;
-        if let Some(path) = &output {
-            write_atomic(path, run.csv.as_bytes())?;
+        let n = step_count(table.time[table.time.len() - 1] - table.time[0], step, max_steps)?;
+        let mut file = output.as_deref().map(AtomicFile::create).transpose()?;
+        let run = simulate(rm, &table, step, n, hold, start_in_equilibrium, file.as_mut().map(|f| f as &mut dyn std::io::Write))?;
+        if let (Some(path), Some(file)) = (&output, file) {
+            file.commit()?;
             eprintln!("wrote {} ({} rows)", path.display(), run.rows);
         }
         if args.json {
@@ -99,24 +128,41 @@ enum HoldArg {
 }
 
 struct Run {
-    csv: String,
     rows: usize,
     duration: f64,
     peaks: serde_json::Value,
 }
 
 /// Steps the reduced model through a load table, with first-order hold (exact for the table's
-/// piecewise-linear interpolation) or zero-order hold. Numbers are written in full precision.
-fn simulate(rm: ReducedModel, table: &LoadTable, step: f64, hold: HoldArg, equilibrium: bool) -> Result<Run> {
+/// piecewise-linear interpolation) or zero-order hold, `n` steps; the table streams to `csv`,
+/// numbers in full precision.
+fn simulate(
+    rm: ReducedModel,
+    table: &LoadTable,
+    step: f64,
+    n: u64,
+    hold: HoldArg,
+    equilibrium: bool,
+    mut csv: Option<&mut dyn std::io::Write>,
+) -> Result<Run> {
     // the CSV's columns are the FMU's outputs, in the same order and with the same names
     let columns: Vec<String> = modal_variables(&rm).into_iter().filter(|v| v.role == Role::Output).map(|v| v.name).collect();
     let gauge_names: Vec<String> = rm.gauges.iter().map(|g| g.name.clone()).collect();
     let mut sim = Simulation::new(rm)?;
     let (t0, t1) = (table.time[0], *table.time.last().unwrap());
-    let n = ((t1 - t0) / step).round() as usize;
     let q = tibiafmu::rosette::QUANTITIES;
-    let mut csv = format!("t,{}", columns.join(","));
-    csv.push('\n');
+    let mut line = String::new();
+    if let Some(w) = csv.as_mut() {
+        writeln!(w, "t,{}", columns.join(","))?;
+    }
+    let bar = (n >= PROGRESS_FROM_STEPS).then(|| {
+        let bar = indicatif::ProgressBar::new(n);
+        bar.set_style(
+            indicatif::ProgressStyle::with_template("{bar:40} {pos}/{len} steps [{elapsed_precise}, {eta} left]")
+                .expect("a valid template"),
+        );
+        bar
+    });
     let ni = table.names.len();
     let (mut u0, mut u1) = (vec![0.0; ni], vec![0.0; ni]);
     let mut out = Outputs::default();
@@ -143,11 +189,20 @@ fn simulate(rm: ReducedModel, table: &LoadTable, step: f64, hold: HoldArg, equil
         row.extend(out.sensors.iter().flatten());
         row.extend(&out.interface);
         refuse_non_finite(&format!("t = {t} s"), columns.iter().map(|c| c.as_str()).zip(row.iter().copied()))?;
-        csv.push_str(&format!("{t}"));
-        for v in &row {
-            csv.push_str(&format!(",{v}"));
+        if let Some(w) = csv.as_mut() {
+            line.clear();
+            write!(line, "{t}")?;
+            for v in &row {
+                write!(line, ",{v}")?;
+            }
+            line.push('\n');
+            w.write_all(line.as_bytes())?;
         }
-        csv.push('\n');
+        if let Some(b) = &bar {
+            if k % 1024 == 0 {
+                b.set_position(k);
+            }
+        }
         if k < n {
             match hold {
                 HoldArg::First => {
@@ -167,5 +222,8 @@ fn simulate(rm: ReducedModel, table: &LoadTable, step: f64, hold: HoldArg, equil
                    "axial_max": e(0)[1], "axial_min": e(0)[0], "hoop_max": e(1)[1], "hoop_min": e(1)[0], "shear_strain_min": e(2)[0], "shear_strain_max": e(2)[1]}),
         );
     }
-    Ok(Run { csv, rows: n + 1, duration: t1 - t0, peaks: serde_json::Value::Object(peaks) })
+    if let Some(b) = bar {
+        b.finish_and_clear();
+    }
+    Ok(Run { rows: n as usize + 1, duration: t1 - t0, peaks: serde_json::Value::Object(peaks) })
 }

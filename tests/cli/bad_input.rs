@@ -300,3 +300,55 @@ fn a_non_finite_result_is_an_error_naming_its_time_and_output() {
     let err = refused(&["frf", "--run", "2", "--sensor-mount", "1e-300,1e300,0", "--json"]);
     assert!(err.contains("not finite: accelerance = NaN at 20 Hz"), "{err}");
 }
+
+/// Runs the binary, failing the test if it has not finished within `seconds`.
+fn within(seconds: u64, args: &[&str]) -> (i32, String) {
+    let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_tibiafmu"))
+        .args(args)
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let start = std::time::Instant::now();
+    loop {
+        if let Some(status) = child.try_wait().unwrap() {
+            let mut err = String::new();
+            std::io::Read::read_to_string(child.stderr.as_mut().unwrap(), &mut err).unwrap();
+            return (status.code().unwrap_or(-1), err);
+        }
+        if start.elapsed().as_secs() >= seconds {
+            child.kill().unwrap();
+            panic!("{args:?} still running after {seconds} s");
+        }
+        std::thread::sleep(std::time::Duration::from_millis(50));
+    }
+}
+
+#[test]
+fn a_load_table_too_long_to_step_is_refused_unless_allowed() {
+    // 9e9 s at 1 ms is 9e12 steps: this stepped forever with growing memory
+    let dir = tempfile::tempdir().unwrap();
+    let header = "t,knee_fx,knee_fy,knee_fz,knee_mx,knee_my,knee_mz,ankle_fx,ankle_fy,ankle_fz,ankle_mx,ankle_my,ankle_mz\n";
+    let row = |t: &str| format!("{t},0,-700,0,0,0,0,0,700,0,0,0,0\n");
+    let long = dir.path().join("long.csv");
+    std::fs::write(&long, format!("{header}{}{}", row("0"), row("9e9"))).unwrap();
+    let long = long.to_str().unwrap();
+    let fmu = support::default_fmu();
+    for args in [
+        vec!["simulate", "--subject", MINIMAL, "--loads", long, "--frame", "opensim-tibia", "--json"],
+        vec!["cosim", "--fmu", fmu.to_str().unwrap(), "--loads", long, "--frame", "opensim-tibia", "--json"],
+    ] {
+        let (code, err) = within(60, &args);
+        assert_eq!(code, 1, "{err}");
+        assert!(err.contains("9.000e12 steps") && err.contains("--max-steps 1000000"), "{err}");
+    }
+    // 3 s at 1 ms: 3000 steps, refused below --max-steps 3000, run at it
+    let short = dir.path().join("short.csv");
+    std::fs::write(&short, format!("{header}{}{}", row("0"), row("3"))).unwrap();
+    let short = short.to_str().unwrap();
+    let args = ["simulate", "--subject", MINIMAL, "--loads", short, "--frame", "opensim-tibia", "--json", "--max-steps"];
+    let err = refused(&[&args[..], &["2999"]].concat());
+    assert!(err.contains("pass --max-steps 3000"), "{err}");
+    let v = crate::commands::json(&[&args[..], &["3000"]].concat());
+    assert_eq!(v["steps"], 3000);
+}
