@@ -66,7 +66,7 @@ const PROGRESS_FROM_STEPS: u64 = 100_000;
 /// The number of steps of `step` over `span` seconds, refused beyond `max_steps`.
 pub(super) fn step_count(span: f64, step: f64, max_steps: u64) -> Result<u64> {
     let n = (span / step).round();
-    if !(n <= max_steps as f64) {
+    if n.is_nan() || n > max_steps as f64 {
         anyhow::bail!(
             "the load table spans {span} s: {n:.3e} steps of {step} s, more than --max-steps {max_steps}; pass --max-steps {} (or a larger --step) to run it",
             if n.is_finite() && n < 1e18 { format!("{}", n as u64) } else { "N".into() }

@@ -242,7 +242,7 @@ fn physically_absurd_subjects_are_refused_by_field() {
     ];
     for (base, edit, field, says) in cases {
         let err = check_edited(dir.path(), base, edit).expect_err(field);
-        assert!(err.contains(&format!("{field}")) && err.contains(says), "{field} / {says}: {err}");
+        assert!(err.contains(field) && err.contains(says), "{field} / {says}: {err}");
     }
 }
 
