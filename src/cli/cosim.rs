@@ -1,5 +1,10 @@
 //! `tibiafmu cosim`: any FMI 2.0 Co-Simulation FMU run through its C ABI on a load table
 //! (the libloading master), its gauge's peak strains beside seed 002 table 3.
+//!
+//! Every FMU this tool makes runs: the beam and the solid twin take all twelve joint loads and
+//! give a rosette per gauge; the leg takes the loads across the bone (and a shaker force) and
+//! gives axial strain per gauge. A table drives the inputs it has columns for; the others keep
+//! their start values, and loads no input takes are named, not silently applied elsewhere.
 
 use std::path::PathBuf;
 
@@ -46,7 +51,14 @@ impl Cosim {
         let loaded = tibiafmu::fmi::LoadedFmu::open(&fmu).with_context(|| format!("loading {}", fmu.display()))?;
         let inputs: Vec<String> =
             loaded.md.variables.iter().filter(|v| v.causality == model_description::Causality::Input).map(|v| v.name.clone()).collect();
-        let table = LoadTable::from_file(&loads, frame, &inputs).with_context(|| format!("load table {}", loads.display()))?;
+        let (table, coverage) =
+            LoadTable::from_file_covering(&loads, frame, &inputs).with_context(|| format!("load table {}", loads.display()))?;
+        if !coverage.inputs_missing.is_empty() {
+            eprintln!("note: the table has no column for {}: held at their start values", coverage.inputs_missing.join(", "));
+        }
+        if !coverage.columns_unused.is_empty() {
+            eprintln!("note: the FMU has no input for {}: not applied", coverage.columns_unused.join(", "));
+        }
         let run = tibiafmu::fmi::simulate(&loaded, &table, step).context("co-simulation")?;
         if let Some(path) = &output {
             let mut csv = run.names.join(",");
@@ -58,19 +70,29 @@ impl Cosim {
             write_atomic(path, csv.as_bytes())?;
             eprintln!("wrote {} ({} rows)", path.display(), run.rows.len());
         }
-        let col = |q: &str| {
-            run.names.iter().position(|n| n == &format!("{gauge}.{q}")).ok_or_else(|| anyhow::anyhow!("the FMU has no gauge `{gauge}`"))
+        let col = |q: &str| run.names.iter().position(|n| n == &format!("{gauge}.{q}"));
+        // a rosette (beam, solid) or, on the leg's bending beam, the axial strain alone
+        let reading = match (col("principal_max"), col("principal_min"), col("shear_max"), col("axial")) {
+            (Some(a), Some(b), Some(c), _) => GaugeReading::Rosette([a, b, c]),
+            (_, _, _, Some(a)) => GaugeReading::Axial(a),
+            _ => {
+                let gauges: Vec<&str> = run.names.iter().filter_map(|n| n.strip_suffix(".axial")).collect();
+                anyhow::bail!("the FMU has no gauge `{gauge}` (its gauges: {})", gauges.join(", "))
+            }
         };
-        let (a, b, c) = (col("principal_max")?, col("principal_min")?, col("shear_max")?);
         let max = |i: usize| run.rows.iter().map(|r| r[i]).fold(f64::NEG_INFINITY, f64::max);
         let min = |i: usize| run.rows.iter().map(|r| r[i]).fold(f64::INFINITY, f64::min);
-        let peaks = json!({"principal_max": max(a), "principal_min": min(b), "shear_max": max(c)});
+        let (peaks, series) = match reading {
+            GaugeReading::Rosette([a, b, c]) => (
+                json!({"principal_max": max(a), "principal_min": min(b), "shear_max": max(c)}),
+                vec![(a, "max principal"), (b, "min principal"), (c, "max shear")],
+            ),
+            GaugeReading::Axial(a) => (json!({"axial_max": max(a), "axial_min": min(a)}), vec![(a, "axial")]),
+        };
         if let Some(p) = &plot {
             let t: Vec<f64> = run.rows.iter().map(|r| r[0]).collect();
-            let series: Vec<(String, Vec<f64>)> = [(a, "max principal"), (b, "min principal"), (c, "max shear")]
-                .iter()
-                .map(|(i, n)| (n.to_string(), run.rows.iter().map(|r| r[*i]).collect()))
-                .collect();
+            let series: Vec<(String, Vec<f64>)> =
+                series.iter().map(|(i, n)| (n.to_string(), run.rows.iter().map(|r| r[*i]).collect())).collect();
             tibiafmu::report::strains_svg(
                 p,
                 &format!("{gauge} strains through the FMU ({})", loads.file_name().and_then(|n| n.to_str()).unwrap_or("loads")),
@@ -81,12 +103,17 @@ impl Cosim {
             eprintln!("wrote {}", p.display());
         }
         let sim = SEED002_SIMULATION;
-        let seed = json!({"principal_max": sim.principal_max, "principal_min": sim.principal_min, "shear_max": sim.shear_max});
+        let rosette = matches!(reading, GaugeReading::Rosette(_));
+        // seed 002 table 3 gives principal and shear strains: nothing to set beside axial strain
+        let seed =
+            rosette.then(|| json!({"principal_max": sim.principal_max, "principal_min": sim.principal_min, "shear_max": sim.shear_max}));
         if as_json {
-            print_json(
-                &json!({"fmu": fmu.display().to_string(), "steps": run.rows.len() - 1, "step_s": step, "gauge": gauge, "peaks_microstrain": peaks, "seed002_table3_simulation": seed}),
-            );
-        } else {
+            print_json(&json!({
+                "fmu": fmu.display().to_string(), "steps": run.rows.len() - 1, "step_s": step, "gauge": gauge,
+                "peaks_microstrain": peaks, "seed002_table3_simulation": seed,
+                "inputs_not_in_table": coverage.inputs_missing, "table_columns_unused": coverage.columns_unused,
+            }));
+        } else if rosette {
             let [max_lo, max_hi] = seed002_in_vivo_range(|r| Some(r.principal_max));
             let [min_lo, min_hi] = seed002_in_vivo_range(|r| Some(r.principal_min));
             let [shear_lo, shear_hi] = seed002_in_vivo_range(|r| r.shear_max);
@@ -104,7 +131,22 @@ impl Cosim {
                 sim.principal_min
             );
             println!("  max shear strain                            {:>8.1}   {shear_sim} / {shear_lo}-{shear_hi}", p("shear_max"));
+        } else {
+            let p = |q: &str| peaks[q].as_f64().unwrap_or(f64::NAN);
+            println!("{gauge}, peaks over the run [microstrain]      this FMU");
+            println!("  max axial strain                            {:>8.1}", p("axial_max"));
+            println!("  min axial strain                            {:>8.1}", p("axial_min"));
+            println!("  (the gauge reads axial strain only: seed 002 table 3's principal strains have no counterpart)");
         }
         Ok(())
     }
+}
+
+/// The output columns a gauge has in an FMU.
+#[derive(Clone, Copy)]
+enum GaugeReading {
+    /// principal_max, principal_min, shear_max
+    Rosette([usize; 3]),
+    /// axial only (the leg's bending beam)
+    Axial(usize),
 }

@@ -1,7 +1,7 @@
 //! `tibiafmu package`: the subject's reduced tibia (beam or solid) or seed 001's leg as an
 //! FMI 2.0 Co-Simulation FMU.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result};
 use clap::Args;
@@ -10,6 +10,7 @@ use serde_json::json;
 use super::output::print_json;
 use super::reduce::{reduce_body, reduction_settings, BodyKind, ReductionArgs, SolidArgs};
 use super::{build, load_subject, ModelArgs};
+use tibiafmu::fmi::{Platform, PlatformLibrary, GLIBC_BASELINE};
 
 #[derive(Args)]
 pub struct Package {
@@ -31,10 +32,53 @@ pub struct Package {
     /// Leg: relative singular value below which basis vectors are dropped.
     #[arg(long, default_value_t = 1e-3)]
     leg_tolerance: f64,
-    /// The FMU shared library (default: libtibiafmu_fmu.so beside this executable, or
-    /// TIBIAFMU_FMU_LIBRARY).
-    #[arg(long)]
-    library: Option<PathBuf>,
+    /// A prebuilt FMU library, `[PLATFORM=]PATH` with PLATFORM linux64 (the default), win64
+    /// or darwin64; repeat for several platforms. Each is checked by its file type (ELF / PE /
+    /// Mach-O, 64-bit, the platform's machine, a shared library). linux64 defaults to the
+    /// portable build's library, else libtibiafmu_fmu.so beside this executable, or
+    /// TIBIAFMU_FMU_LIBRARY.
+    #[arg(long = "library", value_name = "[PLATFORM=]PATH")]
+    libraries: Vec<String>,
+}
+
+/// The `--library` arguments as platform libraries, linux64 found when not given.
+fn platform_libraries(given: &[String]) -> Result<Vec<PlatformLibrary>> {
+    let mut out = Vec::new();
+    for g in given {
+        // `PLATFORM=PATH` when what precedes `=` is a word (a path keeps its separators)
+        let named = g.split_once('=').is_some_and(|(p, _)| !p.is_empty() && p.chars().all(|c| c.is_ascii_alphanumeric()));
+        out.push(if named {
+            g.parse::<PlatformLibrary>().map_err(|e| anyhow::anyhow!("--library {e}"))?
+        } else {
+            PlatformLibrary { platform: Platform::Linux64, path: PathBuf::from(g) }
+        });
+    }
+    if !out.iter().any(|l| l.platform == Platform::Linux64) {
+        out.push(PlatformLibrary { platform: Platform::Linux64, path: tibiafmu::fmi::find_library()? });
+    }
+    Ok(out)
+}
+
+/// Packages a resource with the `--library` libraries; warns when the Linux library needs a
+/// glibc newer than the baseline. Returns what was written and the summary's `libraries`.
+fn write_fmu(resource: &str, given: &[String], output: &Path) -> Result<(tibiafmu::fmi::Packaged, serde_json::Value)> {
+    let libraries = platform_libraries(given)?;
+    let packaged = tibiafmu::fmi::package_for(resource, &libraries, output).with_context(|| format!("packaging {}", output.display()))?;
+    let (bm, bn) = GLIBC_BASELINE;
+    let mut rows = Vec::new();
+    for (platform, facts) in &packaged.libraries {
+        if let Some((m, n)) = facts.glibc.filter(|&v| v > GLIBC_BASELINE) {
+            eprintln!(
+                "warning: the {platform} library needs glibc {m}.{n} (newer than {bm}.{bn}): the FMU will not load on older Linux \
+                 distributions (RHEL/Rocky 8, Ubuntu 20.04); build the portable library with fmu/build-portable-linux.sh"
+            );
+        }
+        rows.push(json!({
+            "platform": platform.folder(), "entry": platform.entry(&packaged.model_description.model_identifier),
+            "architectures": facts.architectures, "glibc": facts.glibc.map(|(m, n)| format!("{m}.{n}")),
+        }));
+    }
+    Ok((packaged, serde_json::Value::Array(rows)))
 }
 
 impl Package {
@@ -42,22 +86,19 @@ impl Package {
         if self.solid.body == BodyKind::Leg {
             return self.leg();
         }
-        let Package { model: args, reduction, solid, output, library, .. } = self;
+        let Package { model: args, reduction, solid, output, libraries, .. } = self;
         let (subject, model) = build(&args, None)?;
         let mut settings = reduction_settings(&args, &reduction, &subject, &model)?;
         solid.apply(&mut settings)?;
         let (rm, report) = reduce_body(&subject, &settings)?;
-        let library = match library {
-            Some(l) => l,
-            None => tibiafmu::fmi::find_library()?,
-        };
-        let md = tibiafmu::fmi::package(&rm.to_json(), &library, &output).with_context(|| format!("packaging {}", output.display()))?;
+        let (packaged, libs) = write_fmu(&rm.to_json(), &libraries, &output)?;
+        let md = &packaged.model_description;
         let count = |c: model_description::Causality| md.variables.iter().filter(|v| v.causality == c).count();
         let summary = json!({
             "fmu": output.display().to_string(), "guid": md.guid, "model_identifier": md.model_identifier,
             "modal_coordinates": rm.n_modes(), "inputs": count(model_description::Causality::Input),
             "outputs": count(model_description::Causality::Output), "parameters": count(model_description::Causality::Parameter),
-            "solid_reduction": report,
+            "solid_reduction": report, "libraries": libs,
         });
         if args.json {
             print_json(&summary);
@@ -76,7 +117,7 @@ impl Package {
 
     /// Seed 001's viscoelastic leg on elastic supports: the reduced leg as the resource.
     fn leg(self) -> Result<()> {
-        let Package { model: args, leg_mesh, leg_training_step, leg_tolerance, output, library, .. } = self;
+        let Package { model: args, leg_mesh, leg_training_step, leg_tolerance, output, libraries, .. } = self;
         let subject = load_subject(&args.subject)?;
         let d: Vec<usize> =
             leg_mesh.split(',').map(|x| x.trim().parse()).collect::<Result<_, _>>().context("--leg-mesh must be STATIONS,AROUND,LAYERS")?;
@@ -95,16 +136,14 @@ impl Package {
         };
         let density = tibiafmu::leg::MeshDensity { stations, around, layers };
         let res = tibiafmu::leg::LegResource::build(&subject, density, &settings).context("building the leg model")?;
-        let library = match library {
-            Some(l) => l,
-            None => tibiafmu::fmi::find_library()?,
-        };
-        let md = tibiafmu::fmi::package(&res.to_json(), &library, &output).with_context(|| format!("packaging {}", output.display()))?;
+        let (packaged, libs) = write_fmu(&res.to_json(), &libraries, &output)?;
+        let md = &packaged.model_description;
         let count = |c: model_description::Causality| md.variables.iter().filter(|v| v.causality == c).count();
         let summary = json!({
             "fmu": output.display().to_string(), "guid": md.guid, "model_identifier": md.model_identifier, "model": "leg",
             "reduced_coordinates": res.size, "inputs": count(model_description::Causality::Input),
             "outputs": count(model_description::Causality::Output), "parameters": count(model_description::Causality::Parameter),
+            "libraries": libs,
         });
         if args.json {
             print_json(&summary);

@@ -4,7 +4,9 @@
 
 mod driver;
 mod package;
+mod platform;
 pub mod types;
 
 pub use driver::{simulate, unzip, DriverError, FmuState, Instance, LoadedFmu, Run};
-pub use package::{find_library, model_description, package, PackageError, LIBRARY_FILE};
+pub use package::{find_library, model_description, package, package_for, PackageError, Packaged, LIBRARY_FILE, PORTABLE_LIBRARY};
+pub use platform::{check_library, glibc_needed, LibraryFacts, Platform, PlatformLibrary, GLIBC_BASELINE};

@@ -1,8 +1,11 @@
 //! Packaging a model as an FMI 2.0 Co-Simulation FMU: `modelDescription.xml` generated from
-//! the slave's variables and identity ([`About`]), the shared library under the model's
-//! identifier (`binaries/linux64/<modelIdentifier>.so`: one library serves every model), the
-//! resource file, and a documentation page, zipped atomically (temporary file + rename: a
-//! failure leaves no partial `.fmu`).
+//! the slave's variables and identity ([`About`]), the shared library of each platform under
+//! the model's identifier (`binaries/linux64/<modelIdentifier>.so`, and `win64/….dll`,
+//! `darwin64/….dylib` when given: one library serves every model; each checked by its file
+//! type, [`check_library`]), the resource file, and a documentation page, zipped atomically
+//! (temporary file + rename: a failure leaves no partial `.fmu`). The `.fmu` gets the mode a
+//! new file of the user's gets (0666 less the umask), not the temporary file's 0600: an FMU
+//! is made to be handed on.
 //!
 //! The packager reads the resource as the FMU will ([`from_resource`]), so it packages only
 //! what an instance accepts, and it knows no model: a new model brings its slave, not a
@@ -17,6 +20,7 @@ use model_description::{
 };
 
 use crate::cosim::{from_resource, About, Kind, Role, Slave, Variable, RESOURCE_FILE};
+use crate::fmi::platform::{check_library, LibraryFacts, Platform, PlatformLibrary};
 use crate::fmi::types::guid_from_hash;
 
 /// File name of the cdylib as cargo builds it.
@@ -24,7 +28,7 @@ pub const LIBRARY_FILE: &str = "libtibiafmu_fmu.so";
 
 #[derive(Debug, thiserror::Error)]
 pub enum PackageError {
-    #[error("FMU shared library not found ({0}); build it with `cargo build --release --workspace`, or point TIBIAFMU_FMU_LIBRARY at libtibiafmu_fmu.so")]
+    #[error("FMU shared library not found ({0}); build it with `fmu/build-portable-linux.sh` (any glibc from 2.17) or `cargo build --release --workspace` (this machine's glibc), or point TIBIAFMU_FMU_LIBRARY at libtibiafmu_fmu.so")]
     LibraryNotFound(String),
     #[error("{0}")]
     Io(String),
@@ -32,6 +36,8 @@ pub enum PackageError {
     ModelDescription(String),
     #[error("the resource is refused: {0}")]
     Resource(String),
+    #[error("--library {platform}={path}: {reason}")]
+    Library { platform: Platform, path: String, reason: String },
 }
 
 fn base(kg: i32, m: i32, s: i32, rad: i32) -> BaseUnit {
@@ -159,8 +165,13 @@ fn describe(vars: &[Variable], about: &About, guid: String, unix_seconds: u64) -
     }
 }
 
-/// Locates the FMU shared library: `TIBIAFMU_FMU_LIBRARY`, else beside the running
-/// executable (`target/release/` after `cargo build --release --workspace`), else its parent
+/// Where the portable build (`fmu/build-portable-linux.sh`: cargo-zigbuild against glibc
+/// 2.17, profile `fmu`) puts the library, relative to the target directory.
+pub const PORTABLE_LIBRARY: &str = "x86_64-unknown-linux-gnu/fmu/libtibiafmu_fmu.so";
+
+/// Locates the FMU shared library: `TIBIAFMU_FMU_LIBRARY`, else the portable build's in the
+/// target directory, else the one beside the running executable (`target/release/` after
+/// `cargo build --release --workspace`: it needs the build machine's glibc), or in its parent
 /// (test binaries live in `target/release/deps/`).
 pub fn find_library() -> Result<PathBuf, PackageError> {
     if let Ok(p) = std::env::var("TIBIAFMU_FMU_LIBRARY") {
@@ -168,9 +179,11 @@ pub fn find_library() -> Result<PathBuf, PackageError> {
         return if p.is_file() { Ok(p) } else { Err(PackageError::LibraryNotFound(format!("TIBIAFMU_FMU_LIBRARY={}", p.display()))) };
     }
     let exe = std::env::current_exe().map_err(|e| PackageError::Io(e.to_string()))?;
+    let dirs: Vec<&Path> = exe.ancestors().skip(1).take(2).collect();
+    let candidates =
+        dirs.iter().filter_map(|d| d.parent()).map(|t| t.join(PORTABLE_LIBRARY)).chain(dirs.iter().map(|d| d.join(LIBRARY_FILE)));
     let mut tried = Vec::new();
-    for dir in exe.ancestors().skip(1).take(2) {
-        let p = dir.join(LIBRARY_FILE);
+    for p in candidates {
         if p.is_file() {
             return Ok(p);
         }
@@ -180,13 +193,43 @@ pub fn find_library() -> Result<PathBuf, PackageError> {
 }
 
 /// Writes the `.fmu` of a resource file's text (the beam's or the solid twin's reduced model,
-/// or the leg's resource), atomically.
+/// or the leg's resource) with the Linux library only, atomically.
 pub fn package(resource: &str, library: &Path, out: &Path) -> Result<ModelDescription, PackageError> {
+    package_for(resource, &[PlatformLibrary { platform: Platform::Linux64, path: library.to_path_buf() }], out).map(|p| p.model_description)
+}
+
+/// What [`package_for`] wrote.
+#[derive(Clone, Debug)]
+pub struct Packaged {
+    pub model_description: ModelDescription,
+    /// Per platform, in `binaries/` order: what its library's check found.
+    pub libraries: Vec<(Platform, LibraryFacts)>,
+}
+
+/// Writes the `.fmu` of a resource with one prebuilt library per platform (each checked by its
+/// file type, one per platform), atomically.
+pub fn package_for(resource: &str, libraries: &[PlatformLibrary], out: &Path) -> Result<Packaged, PackageError> {
+    if libraries.is_empty() {
+        return Err(PackageError::Io("no library given: an FMU needs at least one platform's".into()));
+    }
+    let mut binaries: Vec<(Platform, Vec<u8>, LibraryFacts)> = Vec::new();
+    for l in libraries {
+        let fail = |reason: String| PackageError::Library { platform: l.platform, path: l.path.display().to_string(), reason };
+        if binaries.iter().any(|(p, ..)| *p == l.platform) {
+            return Err(fail(format!("a second library for {}: give one per platform", l.platform)));
+        }
+        let bytes = std::fs::read(&l.path).map_err(|e| fail(e.to_string()))?;
+        let facts = check_library(l.platform, &bytes).map_err(fail)?;
+        binaries.push((l.platform, bytes, facts));
+    }
+    binaries.sort_by_key(|(p, ..)| *p);
     let (slave, hash) = from_resource(resource).map_err(PackageError::Resource)?;
     let about = slave.about();
     let md = describe(slave.variables(), &about, guid_from_hash(&hash), now());
     let doc = documentation(&about, &md);
-    write_fmu(&md, library, resource, &doc, out)
+    let entries: Vec<(String, &[u8])> = binaries.iter().map(|(p, b, _)| (p.entry(&md.model_identifier), &b[..])).collect();
+    write_fmu(&md, &entries, resource, &doc, out)?;
+    Ok(Packaged { model_description: md, libraries: binaries.into_iter().map(|(p, _, f)| (p, f)).collect() })
 }
 
 fn now() -> u64 {
@@ -224,28 +267,37 @@ fn documentation(about: &About, md: &ModelDescription) -> String {
     )
 }
 
-fn write_fmu(md: &ModelDescription, library: &Path, resource: &str, doc: &str, out: &Path) -> Result<ModelDescription, PackageError> {
+/// A temporary file beside `out` that becomes it, created with the mode a new file gets
+/// (0666 less the umask: the kernel applies the umask at `open`), not tempfile's 0600.
+fn temporary_beside(out: &Path) -> std::io::Result<tempfile::NamedTempFile> {
+    let dir = out.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
+    let mut b = tempfile::Builder::new();
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::PermissionsExt;
+        b.permissions(std::fs::Permissions::from_mode(0o666));
+    }
+    b.tempfile_in(dir)
+}
+
+fn write_fmu(md: &ModelDescription, binaries: &[(String, &[u8])], resource: &str, doc: &str, out: &Path) -> Result<(), PackageError> {
     let io = |e: std::io::Error| PackageError::Io(format!("{}: {e}", out.display()));
     let xml = md.to_xml().map_err(|e| PackageError::ModelDescription(e.to_string()))?;
-    let so = std::fs::read(library).map_err(|e| PackageError::Io(format!("{}: {e}", library.display())))?;
-    let dir = out.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
-    let tmp = tempfile::NamedTempFile::new_in(dir).map_err(io)?;
+    let tmp = temporary_beside(out).map_err(io)?;
     {
         let mut zip = zip::ZipWriter::new(tmp.as_file());
         let opts = zip::write::SimpleFileOptions::default().compression_method(zip::CompressionMethod::Deflated);
         let zerr = |e: zip::result::ZipError| PackageError::Io(format!("{}: {e}", out.display()));
-        for (name, bytes) in [
-            ("modelDescription.xml", xml.as_bytes()),
-            (&format!("binaries/linux64/{}.so", md.model_identifier) as &str, &so[..]),
-            (&format!("resources/{RESOURCE_FILE}"), resource.as_bytes()),
-            ("documentation/index.html", doc.as_bytes()),
-        ] {
-            let mode = if name.ends_with(".so") { 0o755 } else { 0o644 };
+        let resource_entry = format!("resources/{RESOURCE_FILE}");
+        let files = std::iter::once(("modelDescription.xml", xml.as_bytes(), 0o644))
+            .chain(binaries.iter().map(|(name, bytes)| (name.as_str(), *bytes, 0o755)))
+            .chain([(resource_entry.as_str(), resource.as_bytes(), 0o644), ("documentation/index.html", doc.as_bytes(), 0o644)]);
+        for (name, bytes, mode) in files {
             zip.start_file(name, opts.unix_permissions(mode)).map_err(zerr)?;
             zip.write_all(bytes).map_err(io)?;
         }
         zip.finish().map_err(zerr)?;
     }
     tmp.persist(out).map_err(|e| io(e.error))?;
-    Ok(md.clone())
+    Ok(())
 }

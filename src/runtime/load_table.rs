@@ -10,6 +10,10 @@
 //!   moment about its own joint centre, so components carry over unchanged and are applied at
 //!   the subject's knee and ankle joint centres; only the distance between the centres
 //!   differs (0.425 m in the OpenSim model, the subject's own in ours).
+//!
+//! A model need not take every load ([`LoadTable::parse_covering`]): the leg is a bending model
+//! with a shaker, so an OpenSim table drives its knee and ankle forces and moments across the
+//! bone and leaves the axial force and the torsion moment unused, and its shaker at rest.
 
 use serde::{Deserialize, Serialize};
 
@@ -42,10 +46,26 @@ pub enum LoadError {
     Header(String),
 }
 
+/// What a table leaves out of a model's inputs, and which of its columns the model does not take.
+#[derive(Clone, Debug, Default, PartialEq, Eq)]
+pub struct Coverage {
+    /// Inputs with no column: they keep their start values.
+    pub inputs_missing: Vec<String>,
+    /// Load columns no input takes.
+    pub columns_unused: Vec<String>,
+}
+
 const OPENSIM_COLUMNS: [&str; 12] = [
     "knee_fx", "knee_fy", "knee_fz", "knee_mx", "knee_my", "knee_mz", "ankle_fx", "ankle_fy", "ankle_fz", "ankle_mx", "ankle_my",
     "ankle_mz",
 ];
+
+/// The input an OpenSim column drives: `knee_fx` → `knee.force.x`, `ankle_mz` → `ankle.moment.z`.
+fn opensim_input(column: &str) -> String {
+    let (port, qa) = column.split_once('_').unwrap_or((column, ""));
+    let (q, a) = qa.split_at(1.min(qa.len()));
+    format!("{port}.{}.{a}", if q == "f" { "force" } else { "moment" })
+}
 
 impl LoadTable {
     pub fn from_file(path: &std::path::Path, frame: LoadFrame, inputs: &[String]) -> Result<LoadTable, LoadError> {
@@ -53,8 +73,28 @@ impl LoadTable {
         Self::parse(&text, frame, inputs)
     }
 
-    /// Parses a table and orders its columns as `inputs`.
+    /// Reads a table for a model that may take only some of its loads ([`Self::parse_covering`]).
+    pub fn from_file_covering(path: &std::path::Path, frame: LoadFrame, inputs: &[String]) -> Result<(LoadTable, Coverage), LoadError> {
+        let text = std::fs::read_to_string(path).map_err(|error| LoadError::Io { path: path.display().to_string(), error })?;
+        Self::parse_covering(&text, frame, inputs)
+    }
+
+    /// Parses a table and orders its columns as `inputs`, every input required.
     pub fn parse(text: &str, frame: LoadFrame, inputs: &[String]) -> Result<LoadTable, LoadError> {
+        let (table, coverage) = Self::parse_covering(text, frame, inputs)?;
+        match (frame, coverage.inputs_missing.first()) {
+            (_, None) => Ok(table),
+            (LoadFrame::Body, Some(m)) => Err(LoadError::Header(format!("missing column `{m}`"))),
+            (LoadFrame::OpensimTibia, Some(m)) => {
+                Err(LoadError::Header(format!("opensim-tibia tables drive the knee and ankle ports only: no column for input `{m}`")))
+            }
+        }
+    }
+
+    /// Parses a table for the inputs it has columns for (`names`: those inputs, in the order of
+    /// `inputs`); the coverage says which inputs it leaves at their start values and which of
+    /// its load columns no input takes. A table that drives no input is refused.
+    pub fn parse_covering(text: &str, frame: LoadFrame, inputs: &[String]) -> Result<(LoadTable, Coverage), LoadError> {
         let mut lines = text.lines().enumerate().filter(|(_, l)| !l.trim().is_empty());
         let (_, header) = lines.next().ok_or_else(|| LoadError::Header("empty file".into()))?;
         // a trailing parenthesised remark (units, frame) is not a column
@@ -66,18 +106,42 @@ impl LoadTable {
                 header.first().cloned().unwrap_or_default()
             )));
         }
-        let wanted: Vec<String> = match frame {
-            LoadFrame::Body => inputs.to_vec(),
-            LoadFrame::OpensimTibia => {
-                if inputs.len() != 12 || inputs[0] != "knee.force.x" || inputs[6] != "ankle.force.x" {
-                    return Err(LoadError::Header("opensim-tibia tables drive the knee and ankle ports only".into()));
+        // (input, column name) of every input the table drives
+        let mut coverage = Coverage::default();
+        let mut driven: Vec<(String, String)> = Vec::new();
+        match frame {
+            LoadFrame::Body => {
+                for i in inputs {
+                    if header.contains(i) {
+                        driven.push((i.clone(), i.clone()));
+                    } else {
+                        coverage.inputs_missing.push(i.clone());
+                    }
                 }
-                OPENSIM_COLUMNS.iter().map(|s| s.to_string()).collect()
+                coverage.columns_unused = header.iter().skip(1).filter(|h| !inputs.contains(h)).cloned().collect();
             }
-        };
-        let columns: Vec<usize> = wanted
+            LoadFrame::OpensimTibia => {
+                for c in OPENSIM_COLUMNS {
+                    if !header.iter().any(|h| h == c) {
+                        return Err(LoadError::Header(format!("missing column `{c}`")));
+                    }
+                }
+                for i in inputs {
+                    match OPENSIM_COLUMNS.iter().find(|c| opensim_input(c) == *i) {
+                        Some(c) => driven.push((i.clone(), c.to_string())),
+                        None => coverage.inputs_missing.push(i.clone()),
+                    }
+                }
+                coverage.columns_unused =
+                    OPENSIM_COLUMNS.iter().filter(|c| !inputs.contains(&opensim_input(c))).map(|c| c.to_string()).collect();
+            }
+        }
+        if driven.is_empty() {
+            return Err(LoadError::Header(format!("no column drives any of the inputs ({})", inputs.join(", "))));
+        }
+        let columns: Vec<usize> = driven
             .iter()
-            .map(|w| header.iter().position(|h| h == w).ok_or_else(|| LoadError::Header(format!("missing column `{w}`"))))
+            .map(|(_, w)| header.iter().position(|h| h == w).ok_or_else(|| LoadError::Header(format!("missing column `{w}`"))))
             .collect::<Result<_, _>>()?;
         let mut reader = csv::ReaderBuilder::new().has_headers(false).comment(Some(b'#')).trim(csv::Trim::All).from_reader(text.as_bytes());
         let mut t = Vec::new();
@@ -109,7 +173,7 @@ impl LoadTable {
         if t.len() < 2 {
             return Err(LoadError::Header("need at least two rows".into()));
         }
-        Ok(LoadTable { time: t, names: inputs.to_vec(), values })
+        Ok((LoadTable { time: t, names: driven.into_iter().map(|(i, _)| i).collect(), values }, coverage))
     }
 
     /// Inputs at time `t` by linear interpolation (held at the ends).
