@@ -1,5 +1,7 @@
 //! `fmuResourceLocation` URIs as masters really pass them: `file:/abs`, `file:///abs`,
 //! `file:////abs`, `file://localhost/abs`, percent-encoded, with or without a trailing slash.
+//! On Windows the path after the slashes starts with a drive (`file:///C:/Users/...`, RFC 8089
+//! appendix E.2): the leading `/` is not part of it.
 
 use std::path::PathBuf;
 
@@ -16,7 +18,19 @@ pub fn resource_dir(uri: &str) -> Result<PathBuf, String> {
     }
     let path = format!("/{}", rest.trim_start_matches('/'));
     let decoded = percent_decode(&path)?;
-    Ok(PathBuf::from(decoded))
+    Ok(PathBuf::from(without_slash_before_drive(decoded, cfg!(windows))))
+}
+
+/// `/C:/dir` → `C:/dir` on Windows (`/C:/dir` is an ordinary, if odd, path elsewhere).
+fn without_slash_before_drive(path: String, windows: bool) -> String {
+    let b = path.as_bytes();
+    let drive =
+        b.len() >= 3 && b[0] == b'/' && b[1].is_ascii_alphabetic() && b[2] == b':' && (b.len() == 3 || matches!(b[3], b'/' | b'\\'));
+    if windows && drive {
+        path[1..].to_string()
+    } else {
+        path
+    }
 }
 
 fn percent_decode(s: &str) -> Result<String, String> {
@@ -54,5 +68,14 @@ mod tests {
         assert!(resource_dir("http://x/y").is_err());
         assert!(resource_dir("file://server/share").unwrap_err().contains("server"));
         assert!(resource_dir("file:///tmp/%zz").is_err());
+    }
+
+    #[test]
+    fn a_windows_drive_loses_the_slash_before_it() {
+        assert_eq!(without_slash_before_drive("/C:/Users/a b/resources".into(), true), "C:/Users/a b/resources");
+        assert_eq!(without_slash_before_drive("/d:".into(), true), "d:");
+        assert_eq!(without_slash_before_drive("/C:/x".into(), false), "/C:/x", "not on Unix");
+        assert_eq!(without_slash_before_drive("/Cd:/x".into(), true), "/Cd:/x");
+        assert_eq!(without_slash_before_drive("/tmp/x".into(), true), "/tmp/x");
     }
 }

@@ -56,14 +56,22 @@ fn platform_libraries(given: &[String]) -> Result<Vec<PlatformLibrary>> {
     if !out.iter().any(|l| l.platform == Platform::Linux64) {
         out.push(PlatformLibrary { platform: Platform::Linux64, path: tibiafmu::fmi::find_library()? });
     }
+    // refuse a wrong file before the reduction, not after (the packager checks again)
+    for (i, l) in out.iter().enumerate() {
+        let fail = |reason: String| anyhow::anyhow!("--library {}={}: {reason}", l.platform, l.path.display());
+        if out[..i].iter().any(|o| o.platform == l.platform) {
+            return Err(fail(format!("a second library for {}: give one per platform", l.platform)));
+        }
+        let bytes = std::fs::read(&l.path).map_err(|e| fail(e.to_string()))?;
+        tibiafmu::fmi::check_library(l.platform, &bytes).map_err(fail)?;
+    }
     Ok(out)
 }
 
 /// Packages a resource with the `--library` libraries; warns when the Linux library needs a
 /// glibc newer than the baseline. Returns what was written and the summary's `libraries`.
-fn write_fmu(resource: &str, given: &[String], output: &Path) -> Result<(tibiafmu::fmi::Packaged, serde_json::Value)> {
-    let libraries = platform_libraries(given)?;
-    let packaged = tibiafmu::fmi::package_for(resource, &libraries, output).with_context(|| format!("packaging {}", output.display()))?;
+fn write_fmu(resource: &str, libraries: &[PlatformLibrary], output: &Path) -> Result<(tibiafmu::fmi::Packaged, serde_json::Value)> {
+    let packaged = tibiafmu::fmi::package_for(resource, libraries, output).with_context(|| format!("packaging {}", output.display()))?;
     let (bm, bn) = GLIBC_BASELINE;
     let mut rows = Vec::new();
     for (platform, facts) in &packaged.libraries {
@@ -87,6 +95,7 @@ impl Package {
             return self.leg();
         }
         let Package { model: args, reduction, solid, output, libraries, .. } = self;
+        let libraries = platform_libraries(&libraries)?;
         let (subject, model) = build(&args, None)?;
         let mut settings = reduction_settings(&args, &reduction, &subject, &model)?;
         solid.apply(&mut settings)?;
@@ -118,6 +127,7 @@ impl Package {
     /// Seed 001's viscoelastic leg on elastic supports: the reduced leg as the resource.
     fn leg(self) -> Result<()> {
         let Package { model: args, leg_mesh, leg_training_step, leg_tolerance, output, libraries, .. } = self;
+        let libraries = platform_libraries(&libraries)?;
         let subject = load_subject(&args.subject)?;
         let d: Vec<usize> =
             leg_mesh.split(',').map(|x| x.trim().parse()).collect::<Result<_, _>>().context("--leg-mesh must be STATIONS,AROUND,LAYERS")?;

@@ -155,7 +155,8 @@ pub struct LoadedFmu {
 }
 
 impl LoadedFmu {
-    /// Unzips `fmu` into a temporary directory and loads `binaries/linux64/<id>.so`.
+    /// Unzips `fmu` into a temporary directory and loads this platform's library
+    /// (`binaries/linux64/<id>.so` on Linux).
     pub fn open(fmu: &Path) -> Result<LoadedFmu, DriverError> {
         let tmp = tempfile::tempdir().map_err(|e| DriverError::Io(e.to_string()))?;
         unzip(fmu, tmp.path())?;
@@ -169,7 +170,11 @@ impl LoadedFmu {
         let xml =
             std::fs::read_to_string(dir.join("modelDescription.xml")).map_err(|e| DriverError::Io(format!("modelDescription.xml: {e}")))?;
         let md = ModelDescription::from_xml(&xml).map_err(|e| DriverError::ModelDescription(e.to_string()))?;
-        let so = dir.join("binaries").join("linux64").join(format!("{}.so", md.model_identifier));
+        let platform = crate::fmi::Platform::host().ok_or_else(|| DriverError::Library {
+            path: dir.display().to_string(),
+            reason: format!("no FMI 2.0 platform folder for {} on {}", std::env::consts::OS, std::env::consts::ARCH),
+        })?;
+        let so = dir.join(platform.entry(&md.model_identifier));
         let path = so.display().to_string();
         // SAFETY: loading a shared library runs its initialisers; an FMU's are trusted by the
         // user who asked to run it.
@@ -198,7 +203,10 @@ impl LoadedFmu {
 
     /// Instantiates with this FMU's GUID and resource location.
     pub fn instantiate(&self, name: &str, logging: bool) -> Result<Instance<'_>, DriverError> {
-        let uri = format!("file://{}", self.dir.join("resources").display());
+        // `file:///C:/dir` for a Windows drive path (RFC 8089), `file:///dir` elsewhere
+        let path = self.dir.join("resources").display().to_string();
+        let path = if cfg!(windows) { path.replace('\\', "/") } else { path };
+        let uri = if path.starts_with('/') { format!("file://{path}") } else { format!("file:///{path}") };
         self.instantiate_with(name, &self.md.guid.clone(), &uri, logging)
     }
 

@@ -36,7 +36,7 @@ pub enum PackageError {
     ModelDescription(String),
     #[error("the resource is refused: {0}")]
     Resource(String),
-    #[error("--library {platform}={path}: {reason}")]
+    #[error("{platform} library {path}: {reason}")]
     Library { platform: Platform, path: String, reason: String },
 }
 

@@ -54,6 +54,16 @@ impl Platform {
         }
     }
 
+    /// The platform this program runs on (None: one FMI 2.0 names no folder for).
+    pub fn host() -> Option<Platform> {
+        match (std::env::consts::OS, std::env::consts::ARCH) {
+            ("linux", "x86_64") => Some(Platform::Linux64),
+            ("windows", "x86_64") => Some(Platform::Win64),
+            ("macos", "x86_64" | "aarch64") => Some(Platform::Darwin64),
+            _ => None,
+        }
+    }
+
     /// The path of this platform's library inside the FMU.
     pub fn entry(self, model_identifier: &str) -> String {
         format!("binaries/{}/{model_identifier}.{}", self.folder(), self.extension())

@@ -10,4 +10,5 @@ mod abi;
 mod fuzz;
 mod leaks;
 mod leg;
+mod portable;
 mod python_masters;

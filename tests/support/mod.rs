@@ -8,19 +8,23 @@ pub fn target_dir() -> PathBuf {
     std::env::current_exe().unwrap().parent().unwrap().parent().unwrap().to_path_buf()
 }
 
-/// Builds `libtibiafmu_fmu.so` with the same profile (cargo test does not build cdylibs) and
-/// returns its path.
+/// Builds the FMU library as it ships — against glibc 2.17, stripped
+/// (`fmu/build-portable-linux.sh`: cargo-zigbuild and zig from PyPI in a venv under target/) —
+/// and returns its path: every FMU test runs the library users get.
 pub fn fmu_library() -> PathBuf {
     static LIB: OnceLock<PathBuf> = OnceLock::new();
     LIB.get_or_init(|| {
-        let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
-        let status = std::process::Command::new(cargo)
-            .args(["build", "--release", "-p", "tibiafmu-fmu"])
-            .current_dir(env!("CARGO_MANIFEST_DIR"))
-            .status()
-            .expect("cargo runs");
-        assert!(status.success(), "building the FMU library failed");
-        let lib = target_dir().join("libtibiafmu_fmu.so");
+        let script = concat!(env!("CARGO_MANIFEST_DIR"), "/fmu/build-portable-linux.sh");
+        let start = std::time::Instant::now();
+        let out = std::process::Command::new("bash")
+            .arg(script)
+            .env("CARGO_TARGET_DIR", target_dir().parent().unwrap())
+            .stderr(std::process::Stdio::inherit())
+            .output()
+            .expect("bash runs");
+        assert!(out.status.success(), "building the portable FMU library failed");
+        eprintln!("portable FMU library built in {:.1} s", start.elapsed().as_secs_f64());
+        let lib = PathBuf::from(String::from_utf8(out.stdout).unwrap().trim());
         assert!(lib.is_file(), "{} missing", lib.display());
         lib
     })
