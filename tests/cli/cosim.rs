@@ -60,6 +60,12 @@ fn cosim(fmu: &Path, dir: &Path, name: &str) -> (serde_json::Value, (Vec<String>
     (v, read_csv(&csv))
 }
 
+/// The JSON's peak equals the CSV column's extreme (the CSV has 10 significant digits).
+fn assert_peak(json: &serde_json::Value, csv_extreme: f64) {
+    let p = json.as_f64().unwrap();
+    assert!((p - csv_extreme).abs() <= 1e-9 * p.abs(), "peak {p} vs CSV {csv_extreme}");
+}
+
 fn column_max(t: &(Vec<String>, Vec<Vec<f64>>), name: &str, sign: f64) -> f64 {
     let i = t.0.iter().position(|n| n == name).unwrap();
     t.1.iter().map(|r| sign * r[i]).fold(f64::NEG_INFINITY, f64::max) * sign
@@ -108,8 +114,8 @@ fn cosim_runs_the_beam_and_the_solid_twin_like_the_in_process_simulation() {
         let (v, got) = cosim(fmu, dir.path(), name);
         assert_columns_match(&got, &read_csv(&ref_csv));
         let p = &v["peaks_microstrain"];
-        assert_eq!(p["principal_max"].as_f64().unwrap(), column_max(&got, "anteromedial_midshaft.principal_max", 1.0), "{name}");
-        assert_eq!(p["principal_min"].as_f64().unwrap(), column_max(&got, "anteromedial_midshaft.principal_min", -1.0), "{name}");
+        assert_peak(&p["principal_max"], column_max(&got, "anteromedial_midshaft.principal_max", 1.0));
+        assert_peak(&p["principal_min"], column_max(&got, "anteromedial_midshaft.principal_min", -1.0));
         assert!(v["seed002_table3_simulation"]["principal_max"].is_number(), "{name}: {v}");
         assert_eq!(v["inputs_not_in_table"], serde_json::json!([]), "{name}: every load drives the tibia");
         assert_eq!(v["table_columns_unused"], serde_json::json!([]), "{name}");
@@ -169,8 +175,8 @@ fn cosim_runs_the_leg_on_the_opensim_loads_it_takes() {
     }
     assert_columns_match(&got, &reference);
     let p = &v["peaks_microstrain"];
-    assert_eq!(p["axial_max"].as_f64().unwrap(), column_max(&got, "anteromedial_midshaft.axial", 1.0));
-    assert_eq!(p["axial_min"].as_f64().unwrap(), column_max(&got, "anteromedial_midshaft.axial", -1.0));
+    assert_peak(&p["axial_max"], column_max(&got, "anteromedial_midshaft.axial", 1.0));
+    assert_peak(&p["axial_min"], column_max(&got, "anteromedial_midshaft.axial", -1.0));
     assert!(p["axial_max"].as_f64().unwrap() > 10.0, "the gait bends the leg: {p}");
     // the text report and a plot; an unknown gauge names the FMU's gauges
     let svg = dir.path().join("leg.svg");
