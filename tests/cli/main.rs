@@ -6,3 +6,5 @@ mod support;
 mod bad_input;
 mod commands;
 mod minimal_subject;
+mod cosim;
+mod packaging;
