@@ -4,7 +4,11 @@
 //! accelerations. A parameter change marks the state space stale; it is rebuilt from the
 //! resource's reduced arrays before the next read or step (the coordinates and internal
 //! variables carry over: the state's meaning does not depend on the parameters), and the
-//! exact step for the last step size is recomputed.
+//! exact step for the last step size is recomputed. The state space is stepped in its modal
+//! form ([`crate::runtime::DiagonalLti`]: the resource's for the defaults, an
+//! eigen-decomposition after a change), densely where that form is ill-conditioned.
+
+use std::sync::Arc;
 
 use nalgebra::{DMatrix, DVector};
 
@@ -13,7 +17,7 @@ use crate::cosim::{
 };
 use crate::leg::LegStateSpace;
 use crate::leg::{LegParameters, LegResource};
-use crate::runtime::LtiStep;
+use crate::runtime::{DiagonalLti, DiagonalStep, LtiStep};
 
 /// Magic of the leg's state blobs, and what it is called in messages.
 const SNAPSHOT: (&[u8; 8], &str) = (b"TIBIALEG", "tibiafmu leg");
@@ -126,7 +130,31 @@ fn leg_variables(res: &LegResource) -> Vec<Variable> {
     v
 }
 
-/// A running leg slave.
+/// How the state is stepped: in the modal form (O(n) a step, a new step size n scalar
+/// exponentials), or densely (one matrix exponential per step size) where the eigenvector
+/// basis is too ill-conditioned.
+enum Form {
+    Modal(Box<ModalForm>),
+    Dense(Option<LtiStep>),
+}
+
+/// The modal form with the outputs' rows on its coordinates.
+struct ModalForm {
+    lti: Arc<DiagonalLti>,
+    /// Gauge strains [µε] and their rates on the modal coordinates.
+    gauges: DMatrix<f64>,
+    gauge_rates: DMatrix<f64>,
+    /// Accelerations (without the feedthrough) on the modal coordinates.
+    accelerations: DMatrix<f64>,
+    step: Option<DiagonalStep>,
+}
+
+/// A running leg slave. In the modal form the running state is the modal coordinates `xi`;
+/// the physical state `x` (coordinates, velocities, internal variables: what a blob holds and
+/// what carries over a parameter change) is formed from them when needed, and `exact` says
+/// that `x` is the state itself (after a restore, a reset, a snapshot or a rebuild) rather
+/// than stale. A snapshot settles the state on its physical form, so that the instance and
+/// every restore of the blob continue from the same numbers.
 pub struct LegSlave {
     res: LegResource,
     vars: Vec<Variable>,
@@ -137,12 +165,20 @@ pub struct LegSlave {
     gs: DMatrix<f64>,
     params: [f64; 16],
     ss: Option<LegStateSpace>,
-    step: Option<LtiStep>,
+    /// The stepping form and the parameters it was built for.
+    form: Option<(Form, [f64; 16])>,
+    /// The resource's modal form of the defaults.
+    default_form: Option<Arc<DiagonalLti>>,
     x: DVector<f64>,
+    exact: bool,
+    xi: DVector<f64>,
+    /// Whether `xi` holds the state in the current form's coordinates.
+    xi_valid: bool,
     tmp: DVector<f64>,
     inputs: DVector<f64>,
     slopes: DVector<f64>,
     u1: DVector<f64>,
+    du: DVector<f64>,
     /// The state and inputs before a step, to put back if the step is refused.
     saved_x: DVector<f64>,
     saved_inputs: DVector<f64>,
@@ -161,6 +197,10 @@ impl LegSlave {
         let gs = DMatrix::from_fn(res.gauges.len(), r, |i, j| res.gauge_rows[i][j]);
         let m = res.inputs.len();
         let params = params_to_vec(&res.defaults);
+        let default_form = match &res.modes {
+            Some(modes) => Some(Arc::new(modes.form(5 * r, m).map_err(|e| SlaveError::Invalid(format!("resource modes: {e}")))?)),
+            None => None,
+        };
         let mut s = LegSlave {
             vars: leg_variables(&res),
             res,
@@ -170,23 +210,37 @@ impl LegSlave {
             gs,
             params,
             ss: None,
-            step: None,
+            form: None,
+            default_form,
             x: DVector::zeros(5 * r),
+            exact: true,
+            xi: DVector::zeros(5 * r),
+            xi_valid: false,
             tmp: DVector::zeros(5 * r),
             inputs: DVector::zeros(m),
             slopes: DVector::zeros(m),
             u1: DVector::zeros(m),
+            du: DVector::zeros(m),
             saved_x: DVector::zeros(5 * r),
             saved_inputs: DVector::zeros(m),
             time: 0.0,
             initialized: false,
         };
-        s.rebuild()?;
+        s.prepare()?;
         Ok(s)
     }
 
     pub fn resource(&self) -> &LegResource {
         &self.res
+    }
+
+    /// κ₁ of the modal form the slave steps with now, or None when it steps densely (or has
+    /// not built its form for the current parameters yet).
+    pub fn modal_condition(&self) -> Option<f64> {
+        match &self.form {
+            Some((Form::Modal(f), p)) if *p == self.params => Some(f.lti.condition),
+            _ => None,
+        }
     }
 
     fn n_inputs(&self) -> usize {
@@ -206,7 +260,6 @@ impl LegSlave {
                 return Err(SlaveError::Invalid(format!("state size {} changed to {}", self.x.len(), ss.lti.a.nrows())));
             }
             self.ss = Some(ss);
-            self.step = None;
         }
         Ok(())
     }
@@ -214,6 +267,66 @@ impl LegSlave {
     fn ss(&mut self) -> Result<&LegStateSpace, SlaveError> {
         self.rebuild()?;
         Ok(self.ss.as_ref().expect("just built"))
+    }
+
+    fn form_is_current(&self) -> bool {
+        self.form.as_ref().is_some_and(|(_, p)| *p == self.params)
+    }
+
+    /// Makes `x` the state (from the modal coordinates of the form they belong to).
+    fn settle(&mut self) {
+        if !self.exact {
+            if let Some((Form::Modal(f), _)) = &self.form {
+                f.lti.to_state(&self.xi, &mut self.x);
+            }
+            self.exact = true;
+        }
+    }
+
+    /// The stepping form for the current parameters, and the state in its coordinates: the
+    /// resource's modal form for the defaults, an eigen-decomposition for other parameters
+    /// (about a second for 700 states), the dense exponential where that is ill-conditioned.
+    fn prepare(&mut self) -> Result<(), SlaveError> {
+        self.rebuild()?;
+        if !self.form_is_current() {
+            self.settle();
+            let ss = self.ss.as_ref().expect("built");
+            let lti = match &self.default_form {
+                Some(f) if self.params == params_to_vec(&self.res.defaults) => Some(f.clone()),
+                _ => DiagonalLti::new(&ss.lti, ss.r..2 * ss.r).ok().map(Arc::new),
+            };
+            let form = match lti {
+                Some(lti) => {
+                    let r = ss.r;
+                    let v = &lti.vectors;
+                    Form::Modal(Box::new(ModalForm {
+                        gauges: &self.gs * v.rows(0, r) * 1e6,
+                        gauge_rates: &self.gs * v.rows(r, r) * 1e6,
+                        accelerations: &ss.c * v,
+                        lti,
+                        step: None,
+                    }))
+                }
+                None => Form::Dense(None),
+            };
+            self.form = Some((form, self.params));
+            self.xi_valid = false;
+        }
+        if let Some((Form::Modal(f), _)) = &self.form {
+            if !self.xi_valid {
+                f.lti.to_modal(&self.x, &mut self.xi);
+                self.xi_valid = true;
+            }
+        }
+        Ok(())
+    }
+
+    /// The modal form, when the running state is its coordinates (not settled on `x`).
+    fn running_modal(&self) -> Option<&ModalForm> {
+        match &self.form {
+            Some((Form::Modal(f), _)) if !self.exact => Some(f),
+            _ => None,
+        }
     }
 
     /// Blobs: time, inputs, slopes, parameters, state, then the switch initialized.
@@ -241,7 +354,8 @@ impl LegSlave {
 
     /// The first quantity that is not finite in the state and the outputs.
     fn non_finite(&mut self) -> Option<(String, f64)> {
-        if let Some(&x) = self.x.iter().find(|x| !x.is_finite()) {
+        let state = if self.exact { &self.x } else { &self.xi };
+        if let Some(&x) = state.iter().find(|x| !x.is_finite()) {
             return Some(("the state".into(), x));
         }
         (self.first_output()..self.vars.len()).find_map(|vr| {
@@ -319,15 +433,26 @@ impl Slave for LegSlave {
         let o = vr - self.first_output();
         let (ng, r) = (self.res.gauges.len(), self.res.size);
         if o < ng {
-            return Ok(1e6 * (self.gs.row(o) * self.x.rows(0, r))[0]);
+            return Ok(match self.running_modal() {
+                Some(f) => (f.gauges.row(o) * &self.xi)[0],
+                None => 1e6 * (self.gs.row(o) * self.x.rows(0, r))[0],
+            });
         }
         let s = o - ng;
         if s >= self.res.sensors.len() {
             return Err(SlaveError::UnknownVariable(vr));
         }
         self.rebuild()?;
+        if !self.form_is_current() {
+            // the modal coordinates belong to the old parameters' form
+            self.settle();
+        }
         let ss = self.ss.as_ref().expect("built");
-        Ok((ss.c.row(s) * &self.x)[0] + (ss.d.row(s) * &self.inputs)[0])
+        let feedthrough = (ss.d.row(s) * &self.inputs)[0];
+        Ok(match self.running_modal() {
+            Some(f) => (f.accelerations.row(s) * &self.xi)[0] + feedthrough,
+            None => (ss.c.row(s) * &self.x)[0] + feedthrough,
+        })
     }
 
     fn set_input_derivative(&mut self, vr: usize, order: i32, value: f64) -> Result<(), SlaveError> {
@@ -337,28 +462,52 @@ impl Slave for LegSlave {
     }
 
     fn do_step(&mut self, h: f64) -> Result<(), SlaveError> {
-        self.rebuild()?;
+        self.prepare()?;
         // masters compute h as a difference of times, which wobbles in the last bits from step
-        // to step: a step within 1e-10 relative of the cached one reuses its exponential
-        // (the state error is below 1e-10 ωh, far under any output's resolution)
-        let same = |s: &LtiStep| (s.h - h).abs() <= 1e-10 * h;
-        if !self.step.as_ref().is_some_and(same) {
-            let st = self.ss.as_ref().expect("built").lti.discretise(h).map_err(SlaveError::Invalid)?;
-            self.step = Some(st);
-        }
-        let step = self.step.as_ref().expect("just set");
-        self.saved_x.copy_from(&self.x);
-        self.saved_inputs.copy_from(&self.inputs);
+        // to step: a step within 1e-10 relative of the cached one reuses its factors (the
+        // state error is below 1e-10 ωh, far under any output's resolution)
+        let same = |cached: f64| (cached - h).abs() <= 1e-10 * h;
         let foh = self.slopes.iter().any(|&s| s != 0.0);
         if foh {
-            self.u1.copy_from(&(&self.inputs + &self.slopes * h));
-            step.step(&mut self.x, &self.inputs, Some(&self.u1), &mut self.tmp);
+            self.u1.copy_from(&self.inputs);
+            self.u1.axpy(h, &self.slopes, 1.0);
+        }
+        self.saved_inputs.copy_from(&self.inputs);
+        let was_exact = self.exact;
+        let (form, _) = self.form.as_mut().expect("prepared");
+        match form {
+            Form::Modal(f) => {
+                if !f.step.as_ref().is_some_and(|s| same(s.h)) {
+                    f.step = Some(f.lti.discretise(h).map_err(SlaveError::Invalid)?);
+                }
+                self.saved_x.copy_from(&self.xi);
+                let du = if foh {
+                    self.du.copy_from(&self.u1);
+                    self.du -= &self.inputs;
+                    Some(&self.du)
+                } else {
+                    None
+                };
+                f.step.as_ref().expect("just set").step(&mut self.xi, &self.inputs, du, &mut self.tmp);
+                self.exact = false;
+            }
+            Form::Dense(step) => {
+                if !step.as_ref().is_some_and(|s| same(s.h)) {
+                    *step = Some(self.ss.as_ref().expect("built").lti.discretise(h).map_err(SlaveError::Invalid)?);
+                }
+                self.saved_x.copy_from(&self.x);
+                step.as_ref().expect("just set").step(&mut self.x, &self.inputs, foh.then_some(&self.u1), &mut self.tmp);
+            }
+        }
+        if foh {
             self.inputs.copy_from(&self.u1);
-        } else {
-            step.step(&mut self.x, &self.inputs, None, &mut self.tmp);
         }
         if let Some((what, value)) = self.non_finite() {
-            self.x.copy_from(&self.saved_x);
+            match self.form.as_ref().map(|f| &f.0) {
+                Some(Form::Modal(_)) => self.xi.copy_from(&self.saved_x),
+                _ => self.x.copy_from(&self.saved_x),
+            }
+            self.exact = was_exact;
             self.inputs.copy_from(&self.saved_inputs);
             return Err(SlaveError::StateNotFinite { action: format!("the step from t = {}", self.time), what, value });
         }
@@ -388,9 +537,17 @@ impl Slave for LegSlave {
         let o = vr - self.first_output();
         let (ng, r) = (self.res.gauges.len(), self.res.size);
         if o < ng {
-            return Ok(1e6 * (self.gs.row(o) * self.x.rows(r, r))[0]);
+            return Ok(match self.running_modal() {
+                Some(f) => (f.gauge_rates.row(o) * &self.xi)[0],
+                None => 1e6 * (self.gs.row(o) * self.x.rows(r, r))[0],
+            });
         }
-        let (x, u, du) = (self.x.clone(), self.inputs.clone(), self.slopes.clone());
+        // the physical state, without settling on it (a read does not change the state)
+        let x = match self.running_modal() {
+            Some(f) => &f.lti.vectors * &self.xi,
+            None => self.x.clone(),
+        };
+        let (u, du) = (self.inputs.clone(), self.slopes.clone());
         let ss = self.ss()?;
         let xdot = &ss.lti.a * &x + &ss.lti.b * &u;
         let s = o - ng;
@@ -404,15 +561,22 @@ impl Slave for LegSlave {
             self.ss = None;
         }
         self.x.fill(0.0);
+        self.exact = true;
+        self.xi_valid = false;
         self.inputs.fill(0.0);
         self.slopes.fill(0.0);
         self.time = 0.0;
         self.initialized = false;
-        self.rebuild()?;
+        self.prepare()?;
         Ok(())
     }
 
-    fn snapshot(&self) -> Vec<u8> {
+    /// Settles the running state on its physical form first (see [`LegSlave`]).
+    fn snapshot(&mut self) -> Vec<u8> {
+        if !self.exact {
+            self.settle();
+            self.xi_valid = false;
+        }
         let sizes = self.sizes();
         let values = std::iter::once(self.time)
             .chain(self.inputs.iter().copied())
@@ -440,6 +604,8 @@ impl Slave for LegSlave {
             self.ss = None;
         }
         self.x.copy_from_slice(&v[1 + 2 * ni + np..v.len() - 1]);
+        self.exact = true;
+        self.xi_valid = false;
         self.initialized = initialized;
         Ok(())
     }

@@ -168,8 +168,10 @@ pub trait Slave: Send {
     /// Back to the start values at rest, before initialization.
     fn reset(&mut self) -> Result<(), SlaveError>;
     /// The complete state as a blob ([`snapshot`]): the dynamic state, every parameter and
-    /// whether initialization has ended.
-    fn snapshot(&self) -> Vec<u8>;
+    /// whether initialization has ended. A slave whose running state is a transform of the
+    /// stored one may settle it on the stored form (so that it continues exactly as a restore
+    /// of the blob would).
+    fn snapshot(&mut self) -> Vec<u8>;
     /// Checks that bytes are a state this slave can restore, its values as [`check_set`] would
     /// (a blob is refused what `set` refuses).
     fn check_snapshot(&self, b: &[u8]) -> Result<(), SlaveError>;

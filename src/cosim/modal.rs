@@ -476,7 +476,7 @@ impl<B: ModalBody> Slave for ModalSlave<B> {
         Ok(())
     }
 
-    fn snapshot(&self) -> Vec<u8> {
+    fn snapshot(&mut self) -> Vec<u8> {
         let st = self.sim.state();
         let sizes = self.sizes();
         let switches = [self.equilibrium, self.initialized].map(|b| if b { 1.0 } else { 0.0 });

@@ -8,21 +8,28 @@
 //! The model is built on elastic end supports (both bone ends on springs) so the support
 //! stiffnesses and dampings are parameters; the basis is trained on the seed's elastic runs
 //! (6 and 8) for every input, and the defaults are run 8's laws and supports.
+//!
+//! The resource also carries the default parameters' state space in modal form
+//! ([`LegModes`]), computed at packaging: the eigen-decomposition of the 700-state matrix takes
+//! about a second, the slave's first step with it a few milliseconds.
 
 use nalgebra::{DMatrix, DVector};
 use serde::{Deserialize, Serialize};
 use sha2::{Digest, Sha256};
 
 use crate::leg::LegError;
+use crate::leg::LegStateSpace;
 use crate::leg::MeshDensity;
 use crate::leg::{seed_training, LegTest};
 use crate::leg::{ReducedLeg, ReductionSettings};
+use crate::runtime::{DiagonalError, DiagonalLti};
 use crate::subject::Subject;
 use crate::viscoelastic::ThreeParameterSolid;
 use crate::viscoelastic::{seed_run, ElasticSupports, EndConditions, LegRun};
 
 pub const LEG_RESOURCE_FORMAT: &str = "tibiafmu-leg";
-pub const LEG_RESOURCE_VERSION: u32 = 1;
+/// Version 2: the modal form of the defaults (`modes`).
+pub const LEG_RESOURCE_VERSION: u32 = 2;
 
 /// The tunable laws and supports of the leg FMU.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
@@ -89,6 +96,56 @@ pub struct LegResource {
     pub gauges: Vec<String>,
     pub gauge_rows: Vec<Vec<f64>>,
     pub defaults: LegParameters,
+    /// The defaults' state space in modal form; absent when its eigenvector basis is too
+    /// ill-conditioned to step with (the slave then steps densely).
+    pub modes: Option<LegModes>,
+}
+
+/// A [`DiagonalLti`] as stored: matrices row by row.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LegModes {
+    /// Real eigenvalues [1/s].
+    pub real: Vec<f64>,
+    /// One eigenvalue `[re, im]` of each conjugate pair [1/s].
+    pub pairs: Vec<[f64; 2]>,
+    /// Eigenvector matrix `V` (states × states): state = V · modal coordinates.
+    pub vectors: Vec<f64>,
+    /// `V⁻¹ B` (states × inputs).
+    pub input: Vec<f64>,
+    /// κ₁ of the normalised `V` (see [`crate::runtime::CONDITION_LIMIT`]).
+    pub condition: f64,
+}
+
+impl LegModes {
+    pub fn of(form: &DiagonalLti) -> LegModes {
+        LegModes {
+            real: form.real.clone(),
+            pairs: form.pairs.iter().map(|l| [l.re, l.im]).collect(),
+            vectors: rows(&form.vectors),
+            input: rows(&form.input),
+            condition: form.condition,
+        }
+    }
+
+    /// The form for `states` states and `inputs` inputs.
+    pub fn form(&self, states: usize, inputs: usize) -> Result<DiagonalLti, DiagonalError> {
+        let n = self.real.len() + 2 * self.pairs.len();
+        if n != states || self.vectors.len() != n * n || self.input.len() != n * inputs {
+            return Err(DiagonalError::Shape(format!(
+                "{n} eigenvalues, {} vector and {} input numbers for {states} states and {inputs} inputs",
+                self.vectors.len(),
+                self.input.len()
+            )));
+        }
+        DiagonalLti::from_parts(
+            self.real.clone(),
+            self.pairs.iter().map(|p| nalgebra::Complex::new(p[0], p[1])).collect(),
+            DMatrix::from_row_slice(n, n, &self.vectors),
+            DMatrix::from_row_slice(n, inputs, &self.input),
+            self.condition,
+        )
+    }
 }
 
 /// The knee and ankle loads on the tibia node (DOF index in `[u_x, u_x', u_z, u_z']`, sign):
@@ -147,7 +204,11 @@ impl LegResource {
             gauges,
             gauge_rows,
             defaults: LegParameters::seed_run_8()?,
+            modes: None,
         };
+        // from the resource's own numbers, exactly what the slave rebuilds
+        let ss = LegStateSpace::from_reduced(&res.array_matrices(), &res.defaults.run()?, &res.input_matrix(), &res.sensor_matrix())?;
+        res.modes = DiagonalLti::new(&ss.lti, ss.r..2 * ss.r).ok().map(|f| LegModes::of(&f));
         res.content_hash = res.hash();
         Ok(res)
     }
@@ -201,6 +262,14 @@ impl LegResource {
             if a != b {
                 return Err(format!("{field}: {a} names but {b} rows"));
             }
+        }
+        if let Some(m) = &r.modes {
+            let states = 5 * n;
+            let numbers = m.real.iter().chain(m.pairs.iter().flatten()).chain(&m.vectors).chain(&m.input).chain([&m.condition]);
+            if numbers.into_iter().any(|x| !x.is_finite()) {
+                return Err("modes: not finite".into());
+            }
+            m.form(states, r.inputs.len()).map_err(|e| format!("modes: {e}"))?;
         }
         if r.hash() != r.content_hash {
             return Err("content_hash: does not match the content (edited or corrupt)".into());

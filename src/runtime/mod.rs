@@ -1,7 +1,9 @@
 //! The reduced models in time, what an FMU's step runs: exact steppers for uncoupled modal
-//! oscillators and for general linear systems (inputs held or linear over a step), the
+//! oscillators and for general linear systems (inputs held or linear over a step; densely, or
+//! in their modal form at O(n) a step), the
 //! reduced tibia in its floating frame, and joint-load tables.
 
+mod diagonal_lti;
 mod floating_frame;
 mod load_table;
 mod lti_stepper;
@@ -9,6 +11,7 @@ mod modal_stepper;
 #[cfg(test)]
 mod stepper_fixture;
 
+pub use diagonal_lti::{DiagonalError, DiagonalLti, DiagonalStep, CONDITION_LIMIT};
 pub use floating_frame::{Outputs, Simulation};
 pub use load_table::{LoadError, LoadFrame, LoadTable};
 pub use lti_stepper::{Lti, LtiStep};

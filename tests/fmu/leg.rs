@@ -321,3 +321,85 @@ fn a_deserialised_leg_state_is_checked_like_set_real() {
     let e = inst.deserialize_state(&bad).unwrap_err().to_string();
     assert!(e.contains("support.translational_damping") && e.contains("-1"), "{e}");
 }
+
+#[test]
+fn the_modal_leg_steps_like_the_dense_exponential() {
+    // The slave steps the modal form (the resource's for the defaults, a new
+    // eigen-decomposition after a retune); the reference is the dense Van Loan stepper
+    // (`Lti::discretise`, one matrix exponential per step size) of the same state space, fed
+    // the same inputs. All nine inputs carry sines, steps alternate zero- and first-order
+    // hold, three step sizes, then flesh B1 ×2 mid-run (the state carries over): every output
+    // within 1e-9 of its largest value.
+    use nalgebra::DVector;
+    use tibiafmu::cosim::{LegSlave, Slave};
+    use tibiafmu::leg::LegStateSpace;
+    let (_, res) = support::leg_fmu();
+    assert!(res.modes.is_some(), "the resource carries the defaults' modal form");
+    let mut slave = LegSlave::new(res.clone()).unwrap();
+    slave.initialize().unwrap();
+    let cond = slave.modal_condition().expect("the defaults step in modal form");
+    eprintln!("leg modal form: κ₁ = {cond:.3e}");
+    let names: Vec<String> = slave.variables().iter().map(|v| v.name.clone()).collect();
+    let vr = |name: &str| names.iter().position(|n| n == name).unwrap();
+    let (m, r) = (res.inputs.len(), res.size);
+    let outputs: Vec<usize> = (m + 16..names.len()).collect();
+    let space = |run: &LegRun| LegStateSpace::from_reduced(&res.array_matrices(), run, &res.input_matrix(), &res.sensor_matrix()).unwrap();
+    let mut run = res.defaults.run().unwrap();
+    let mut ss = space(&run);
+    let n = ss.lti.a.nrows();
+    let (mut x, mut tmp, mut u) = (DVector::zeros(n), DVector::zeros(n), DVector::zeros(m));
+    let gs = DMatrix::from_fn(res.gauges.len(), r, |i, j| res.gauge_rows[i][j]);
+    let reference = |x: &DVector<f64>, u: &DVector<f64>, ss: &LegStateSpace| -> Vec<f64> {
+        let g = (&gs * x.rows(0, r)) * 1e6;
+        let a = &ss.c * x + &ss.d * u;
+        g.iter().chain(a.iter()).copied().collect()
+    };
+    let mut scale = vec![0.0f64; outputs.len()];
+    let mut err = vec![0.0f64; outputs.len()];
+    let mut t = 0.0;
+    let plan = [(1e-4, 60, false), (5e-5, 60, false), (2.5e-4, 40, false), (1e-4, 60, true)];
+    for (h, steps, retune) in plan {
+        if retune {
+            let k = vr("flesh.B1");
+            let v = 2.0 * slave.get(k).unwrap();
+            slave.set(k, v).unwrap();
+            run.flesh.as_mut().unwrap().b1 = v;
+            ss = space(&run);
+        }
+        let step = ss.lti.discretise(h).unwrap();
+        for k in 0..steps {
+            let sig = |j: usize, t: f64| (t * (700.0 + 410.0 * j as f64)).sin() * if j == m - 1 { 5.0 } else { 40.0 + j as f64 };
+            let foh = k % 2 == 1;
+            for j in 0..m {
+                u[j] = sig(j, t);
+                slave.set(j, u[j]).unwrap();
+                if foh {
+                    slave.set_input_derivative(j, 1, (sig(j, t + h) - u[j]) / h).unwrap();
+                }
+            }
+            slave.do_step(h).unwrap();
+            if foh {
+                let mut u1 = u.clone();
+                for j in 0..m {
+                    u1[j] = u[j] + (sig(j, t + h) - u[j]) / h * h;
+                }
+                step.step(&mut x, &u, Some(&u1), &mut tmp);
+                u = u1;
+            } else {
+                step.step(&mut x, &u, None, &mut tmp);
+            }
+            t += h;
+            let want = reference(&x, &u, &ss);
+            for (i, &o) in outputs.iter().enumerate() {
+                let got = slave.get(o).unwrap();
+                scale[i] = scale[i].max(want[i].abs());
+                err[i] = err[i].max((got - want[i]).abs());
+            }
+        }
+    }
+    assert!(slave.modal_condition().is_some(), "the retuned leg steps in modal form too");
+    for (i, &o) in outputs.iter().enumerate() {
+        eprintln!("{}: max |modal − dense| = {:.2e} of {:.3e}", names[o], err[i] / scale[i], scale[i]);
+        assert!(scale[i] > 0.0 && err[i] <= 1e-9 * scale[i], "{}: {:e} of its largest value", names[o], err[i] / scale[i]);
+    }
+}

@@ -388,3 +388,39 @@ fn gauge_strain_under_a_static_midspan_load() {
     let expected = (arm[0] * id[0] + arm[1] * id[1]) * l / 4.0 / e;
     assert!((eps / expected - 1.0).abs() < 0.01, "{eps:e} vs {expected:e}");
 }
+
+#[test]
+fn the_modal_sweep_equals_the_dense_reduced_sweep_and_its_peaks() {
+    // Run 7 (pinned, three relaxing parts) and run 8 (elastic supports) on bases trained on
+    // each run alone: the sum over the state space's modes against the dense r × r complex
+    // solve per frequency, on the bench's 1000-point sweep, bare and through a strapped
+    // sensor: every value within 1e-8 of the peak, the same local maxima at the same
+    // frequencies with amplitudes within 1e-8.
+    use tibiafmu::leg::{LegModalResponse, ReducedLeg, ReductionSettings};
+    let settings = ReductionSettings { frequencies: (0..=60).map(|i| 20.0 * i as f64).collect(), tolerance: 1e-6 };
+    let f = sweep(1000.0, 1000);
+    let mount = SensorMount { mass: 0.01, stiffness: 2e5, damping: 5.0 };
+    for n in [7, 8] {
+        let r = run(n);
+        let t = LegTest::for_run(&subject(), MeshDensity::SEED, &r).unwrap();
+        let red = ReducedLeg::build(&t.model, &[r], std::slice::from_ref(&t.drive), &settings).unwrap();
+        let modal = LegModalResponse::new(&red, &r, &t.drive, &t.drive).unwrap();
+        eprintln!("run {n}: {} coordinates, {} states, κ₁ {:.3e}", red.size(), modal.form.states(), modal.form.condition);
+        for m in [None, Some(&mount)] {
+            let dense = red.frf(&r, &t.drive, &t.drive, m, &f).unwrap();
+            let fast = modal.frf(m, &f).unwrap();
+            let amax = dense.accelerance.iter().cloned().fold(0.0, f64::max);
+            let err = dense.complex.iter().zip(&fast.complex).map(|(a, b)| (a - b).norm()).fold(0.0, f64::max);
+            assert!(err <= 1e-8 * amax, "run {n} mount {m:?}: {:e} of the peak", err / amax);
+            assert_eq!(dense.peaks.len(), fast.peaks.len(), "run {n}");
+            assert!(!dense.peaks.is_empty());
+            for (a, b) in dense.peaks.iter().zip(&fast.peaks) {
+                assert_eq!(a.f_hz, b.f_hz, "run {n}");
+                assert!((a.amplitude - b.amplitude).abs() <= 1e-8 * a.amplitude, "run {n} at {} Hz", a.f_hz);
+            }
+        }
+        // the library entry point gives the same
+        let via = red.modal_frf(&r, &t.drive, &t.drive, None, &f[..5]).unwrap();
+        assert_eq!(via.complex, modal.frf(None, &f[..5]).unwrap().complex);
+    }
+}
