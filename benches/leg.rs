@@ -168,7 +168,7 @@ fn frf() {
         modal.form.states()
     );
     println!("  unreduced banded complex solve        {:>9.1} ms   1x", t_full * 1e3);
-    println!("  reduced, dense {0}x{0} solves         {:>9.1} ms   {:.2}x", red.size(), t_dense * 1e3, t_full / t_dense);
+    println!("  reduced, dense {}x{} solves         {:>9.1} ms   {:.2}x", red.size(), red.size(), t_dense * 1e3, t_full / t_dense);
     println!("  reduced, modal sums (sweep only)       {:>9.2} ms   {:.0}x", t_sum * 1e3, t_full / t_sum);
     println!("  reduced, modal incl. eigen-decomposition {:>7.1} ms   {:.2}x (eigen {:.0} ms, κ₁ {:.2e})", (t_eig + t_sum) * 1e3, t_full / (t_eig + t_sum), t_eig * 1e3, modal.form.condition);
     println!("  basis training ({} solves)            {:>9.1} ms", red.training_solves, t_train * 1e3);

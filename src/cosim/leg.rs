@@ -151,10 +151,12 @@ struct ModalForm {
 
 /// A running leg slave. In the modal form the running state is the modal coordinates `xi`;
 /// the physical state `x` (coordinates, velocities, internal variables: what a blob holds and
-/// what carries over a parameter change) is formed from them when needed, and `exact` says
-/// that `x` is the state itself (after a restore, a reset, a snapshot or a rebuild) rather
-/// than stale. A snapshot settles the state on its physical form, so that the instance and
-/// every restore of the blob continue from the same numbers.
+/// what carries over a parameter change) is formed from them when needed. `exact` says that
+/// `x` is the state (after a restore, a reset, a snapshot or a rebuild), `xi_valid` that `xi`
+/// is (in the current form's coordinates); at least one holds. A snapshot forms `x` and
+/// marks the state `pending`: the next step starts from `V⁻¹ x`, as a restore of the blob
+/// does, so that the instance and every restore continue with the same numbers (reads
+/// before that step still see the unchanged `xi`, and a refused step puts it back).
 pub struct LegSlave {
     res: LegResource,
     vars: Vec<Variable>,
@@ -174,6 +176,8 @@ pub struct LegSlave {
     xi: DVector<f64>,
     /// Whether `xi` holds the state in the current form's coordinates.
     xi_valid: bool,
+    /// Whether the next step restarts `xi` from `x` (after a snapshot).
+    pending: bool,
     tmp: DVector<f64>,
     inputs: DVector<f64>,
     slopes: DVector<f64>,
@@ -216,6 +220,7 @@ impl LegSlave {
             exact: true,
             xi: DVector::zeros(5 * r),
             xi_valid: false,
+            pending: false,
             tmp: DVector::zeros(5 * r),
             inputs: DVector::zeros(m),
             slopes: DVector::zeros(m),
@@ -311,6 +316,7 @@ impl LegSlave {
             };
             self.form = Some((form, self.params));
             self.xi_valid = false;
+            self.pending = false;
         }
         if let Some((Form::Modal(f), _)) = &self.form {
             if !self.xi_valid {
@@ -321,10 +327,10 @@ impl LegSlave {
         Ok(())
     }
 
-    /// The modal form, when the running state is its coordinates (not settled on `x`).
+    /// The modal form whose coordinates `xi` hold the state.
     fn running_modal(&self) -> Option<&ModalForm> {
         match &self.form {
-            Some((Form::Modal(f), _)) if !self.exact => Some(f),
+            Some((Form::Modal(f), _)) if self.xi_valid => Some(f),
             _ => None,
         }
     }
@@ -354,7 +360,7 @@ impl LegSlave {
 
     /// The first quantity that is not finite in the state and the outputs.
     fn non_finite(&mut self) -> Option<(String, f64)> {
-        let state = if self.exact { &self.x } else { &self.xi };
+        let state = if self.running_modal().is_some() { &self.xi } else { &self.x };
         if let Some(&x) = state.iter().find(|x| !x.is_finite()) {
             return Some(("the state".into(), x));
         }
@@ -443,15 +449,16 @@ impl Slave for LegSlave {
             return Err(SlaveError::UnknownVariable(vr));
         }
         self.rebuild()?;
-        if !self.form_is_current() {
+        let current = self.form_is_current();
+        if !current {
             // the modal coordinates belong to the old parameters' form
             self.settle();
         }
         let ss = self.ss.as_ref().expect("built");
         let feedthrough = (ss.d.row(s) * &self.inputs)[0];
         Ok(match self.running_modal() {
-            Some(f) => (f.accelerations.row(s) * &self.xi)[0] + feedthrough,
-            None => (ss.c.row(s) * &self.x)[0] + feedthrough,
+            Some(f) if current => (f.accelerations.row(s) * &self.xi)[0] + feedthrough,
+            _ => (ss.c.row(s) * &self.x)[0] + feedthrough,
         })
     }
 
@@ -473,7 +480,7 @@ impl Slave for LegSlave {
             self.u1.axpy(h, &self.slopes, 1.0);
         }
         self.saved_inputs.copy_from(&self.inputs);
-        let was_exact = self.exact;
+        let (was_exact, was_pending) = (self.exact, self.pending);
         let (form, _) = self.form.as_mut().expect("prepared");
         match form {
             Form::Modal(f) => {
@@ -481,6 +488,10 @@ impl Slave for LegSlave {
                     f.step = Some(f.lti.discretise(h).map_err(SlaveError::Invalid)?);
                 }
                 self.saved_x.copy_from(&self.xi);
+                if self.pending {
+                    f.lti.to_modal(&self.x, &mut self.xi);
+                    self.pending = false;
+                }
                 let du = if foh {
                     self.du.copy_from(&self.u1);
                     self.du -= &self.inputs;
@@ -507,7 +518,7 @@ impl Slave for LegSlave {
                 Some(Form::Modal(_)) => self.xi.copy_from(&self.saved_x),
                 _ => self.x.copy_from(&self.saved_x),
             }
-            self.exact = was_exact;
+            (self.exact, self.pending) = (was_exact, was_pending);
             self.inputs.copy_from(&self.saved_inputs);
             return Err(SlaveError::StateNotFinite { action: format!("the step from t = {}", self.time), what, value });
         }
@@ -563,6 +574,7 @@ impl Slave for LegSlave {
         self.x.fill(0.0);
         self.exact = true;
         self.xi_valid = false;
+        self.pending = false;
         self.inputs.fill(0.0);
         self.slopes.fill(0.0);
         self.time = 0.0;
@@ -575,7 +587,7 @@ impl Slave for LegSlave {
     fn snapshot(&mut self) -> Vec<u8> {
         if !self.exact {
             self.settle();
-            self.xi_valid = false;
+            self.pending = true;
         }
         let sizes = self.sizes();
         let values = std::iter::once(self.time)
@@ -606,6 +618,7 @@ impl Slave for LegSlave {
         self.x.copy_from_slice(&v[1 + 2 * ni + np..v.len() - 1]);
         self.exact = true;
         self.xi_valid = false;
+        self.pending = false;
         self.initialized = initialized;
         Ok(())
     }

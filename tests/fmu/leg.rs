@@ -328,11 +328,16 @@ fn the_modal_leg_steps_like_the_dense_exponential() {
     // eigen-decomposition after a retune); the reference is the dense Van Loan stepper
     // (`Lti::discretise`, one matrix exponential per step size) of the same state space, fed
     // the same inputs. All nine inputs carry sines, steps alternate zero- and first-order
-    // hold, three step sizes, then flesh B1 ×2 mid-run (the state carries over): every output
-    // within 1e-9 of its largest value.
+    // hold, three step sizes, then flesh B1 ×2 mid-run (the state carries over). The dense
+    // exponential of the raw matrix (rows of ω² ≈ 1e10 beside rows of 1, a relaxation rate of
+    // 1e8/s) is itself only good to about 1e-7 of the response: the reference is the same
+    // stepper on the power-of-two balanced matrix `D⁻¹AD` (an exact similarity, Parlett &
+    // Reinsch 1969), `x = D x_b`. Every output within 1e-9 of its largest value of that
+    // reference; the raw dense stepper within 1e-6.
     use nalgebra::DVector;
     use tibiafmu::cosim::{LegSlave, Slave};
     use tibiafmu::leg::LegStateSpace;
+    use tibiafmu::runtime::Lti;
     let (_, res) = support::leg_fmu();
     assert!(res.modes.is_some(), "the resource carries the defaults' modal form");
     let mut slave = LegSlave::new(res.clone()).unwrap();
@@ -347,7 +352,14 @@ fn the_modal_leg_steps_like_the_dense_exponential() {
     let mut run = res.defaults.run().unwrap();
     let mut ss = space(&run);
     let n = ss.lti.a.nrows();
-    let (mut x, mut tmp, mut u) = (DVector::zeros(n), DVector::zeros(n), DVector::zeros(m));
+    let (mut xp, mut tmp, mut u) = (DVector::<f64>::zeros(n), DVector::zeros(n), DVector::zeros(m));
+    let mut x_raw = DVector::zeros(n);
+    let balanced = |lti: &Lti| -> (Lti, Vec<f64>) {
+        let d = balance(&lti.a);
+        let a = DMatrix::from_fn(n, n, |i, j| lti.a[(i, j)] * d[j] / d[i]);
+        let b = DMatrix::from_fn(n, m, |i, j| lti.b[(i, j)] / d[i]);
+        (Lti::new(a, b).unwrap(), d)
+    };
     let gs = DMatrix::from_fn(res.gauges.len(), r, |i, j| res.gauge_rows[i][j]);
     let reference = |x: &DVector<f64>, u: &DVector<f64>, ss: &LegStateSpace| -> Vec<f64> {
         let g = (&gs * x.rows(0, r)) * 1e6;
@@ -356,6 +368,7 @@ fn the_modal_leg_steps_like_the_dense_exponential() {
     };
     let mut scale = vec![0.0f64; outputs.len()];
     let mut err = vec![0.0f64; outputs.len()];
+    let mut err_raw = vec![0.0f64; outputs.len()];
     let mut t = 0.0;
     let plan = [(1e-4, 60, false), (5e-5, 60, false), (2.5e-4, 40, false), (1e-4, 60, true)];
     for (h, steps, retune) in plan {
@@ -366,7 +379,10 @@ fn the_modal_leg_steps_like_the_dense_exponential() {
             run.flesh.as_mut().unwrap().b1 = v;
             ss = space(&run);
         }
-        let step = ss.lti.discretise(h).unwrap();
+        let raw = ss.lti.discretise(h).unwrap();
+        let (bal, d) = balanced(&ss.lti);
+        let step = bal.discretise(h).unwrap();
+        let mut x = DVector::from_fn(n, |i, _| xp[i] / d[i]);
         for k in 0..steps {
             let sig = |j: usize, t: f64| (t * (700.0 + 410.0 * j as f64)).sin() * if j == m - 1 { 5.0 } else { 40.0 + j as f64 };
             let foh = k % 2 == 1;
@@ -384,22 +400,69 @@ fn the_modal_leg_steps_like_the_dense_exponential() {
                     u1[j] = u[j] + (sig(j, t + h) - u[j]) / h * h;
                 }
                 step.step(&mut x, &u, Some(&u1), &mut tmp);
+                raw.step(&mut x_raw, &u, Some(&u1), &mut tmp);
                 u = u1;
             } else {
                 step.step(&mut x, &u, None, &mut tmp);
+                raw.step(&mut x_raw, &u, None, &mut tmp);
             }
             t += h;
-            let want = reference(&x, &u, &ss);
+            let xs = DVector::from_fn(n, |i, _| x[i] * d[i]);
+            let want = reference(&xs, &u, &ss);
+            let want_raw = reference(&x_raw, &u, &ss);
             for (i, &o) in outputs.iter().enumerate() {
                 let got = slave.get(o).unwrap();
                 scale[i] = scale[i].max(want[i].abs());
                 err[i] = err[i].max((got - want[i]).abs());
+                err_raw[i] = err_raw[i].max((want_raw[i] - want[i]).abs());
             }
         }
+        // the physical state carries over to the next (balanced) system: powers of two, exact
+        xp = DVector::from_fn(n, |i, _| x[i] * d[i]);
     }
     assert!(slave.modal_condition().is_some(), "the retuned leg steps in modal form too");
     for (i, &o) in outputs.iter().enumerate() {
-        eprintln!("{}: max |modal − dense| = {:.2e} of {:.3e}", names[o], err[i] / scale[i], scale[i]);
+        eprintln!(
+            "{}: max |modal − balanced dense| = {:.2e}, |raw dense − balanced dense| = {:.2e} of {:.3e}",
+            names[o],
+            err[i] / scale[i],
+            err_raw[i] / scale[i],
+            scale[i]
+        );
         assert!(scale[i] > 0.0 && err[i] <= 1e-9 * scale[i], "{}: {:e} of its largest value", names[o], err[i] / scale[i]);
+        assert!(err_raw[i] <= 1e-6 * scale[i], "{}: raw dense {:e}", names[o], err_raw[i] / scale[i]);
+    }
+}
+
+/// Power-of-two diagonal balancing (Parlett & Reinsch 1969; LAPACK `dgebal` without
+/// permutations): `d` such that the rows and columns of `D⁻¹ A D` have similar norms.
+fn balance(a: &DMatrix<f64>) -> Vec<f64> {
+    let n = a.nrows();
+    let mut d = vec![1.0f64; n];
+    loop {
+        let mut done = true;
+        for i in 0..n {
+            let c: f64 = (0..n).filter(|&j| j != i).map(|j| (a[(j, i)] * d[i] / d[j]).abs()).sum();
+            let r: f64 = (0..n).filter(|&j| j != i).map(|j| (a[(i, j)] * d[j] / d[i]).abs()).sum();
+            if c == 0.0 || r == 0.0 {
+                continue;
+            }
+            let (mut f, mut cf) = (1.0, c);
+            while cf < r / 2.0 {
+                f *= 2.0;
+                cf *= 4.0;
+            }
+            while cf > 2.0 * r {
+                f /= 2.0;
+                cf /= 4.0;
+            }
+            if (cf + r) / f < 0.95 * (c + r) {
+                d[i] *= f;
+                done = false;
+            }
+        }
+        if done {
+            return d;
+        }
     }
 }
