@@ -38,7 +38,8 @@ fn per_call(block: usize, mut f: impl FnMut(usize)) -> f64 {
 }
 
 fn main() {
-    let up = std::process::Command::new("uptime").output().map(|o| String::from_utf8_lossy(&o.stdout).trim().to_string()).unwrap_or_default();
+    let up =
+        std::process::Command::new("uptime").output().map(|o| String::from_utf8_lossy(&o.stdout).trim().to_string()).unwrap_or_default();
     println!("uptime: {up}");
     let s = tibiafmu::subject::default_subject();
     let settings = ReductionSettings { frequencies: (0..=24).map(|i| 50.0 * i as f64).collect(), tolerance: 1e-3 };
@@ -133,7 +134,11 @@ fn main() {
     println!("  modal: reading all {n_out} outputs                  {:>9.4} ms", read_all * 1e3);
     println!("  modal: instantiate (resource to slave)        {:>9.1} ms", t_new * 1e3);
     println!("  modal: snapshot {:.2} ms; restore + step {:.1} ms (first restore forms V⁻¹)", t_snap * 1e3, t_restore * 1e3);
-    println!("  modal: step after a retune (eigen-decomposition) {:>6.0} ms   (dense: one exponential, {:.0} ms)", t_retune * 1e3, d_first * 1e3);
+    println!(
+        "  modal: step after a retune (eigen-decomposition) {:>6.0} ms   (dense: one exponential, {:.0} ms)",
+        t_retune * 1e3,
+        d_first * 1e3
+    );
 
     frf();
 }
@@ -160,7 +165,9 @@ fn frf() {
     let fast = modal.frf(None, &f).unwrap();
     let t_sum = secs(t0);
     let amax = full.accelerance.iter().cloned().fold(0.0, f64::max);
-    let dev = |a: &[nalgebra::Complex<f64>], b: &[nalgebra::Complex<f64>]| a.iter().zip(b).map(|(x, y)| (x - y).norm()).fold(0.0, f64::max) / amax;
+    let dev = |a: &[nalgebra::Complex<f64>], b: &[nalgebra::Complex<f64>]| {
+        a.iter().zip(b).map(|(x, y)| (x - y).norm()).fold(0.0, f64::max) / amax
+    };
     println!(
         "1000-point FRF, leg run 7 ({} DOF unreduced, {} coordinates, {} states), one run each:",
         t.model.ndof(),
@@ -170,7 +177,13 @@ fn frf() {
     println!("  unreduced banded complex solve        {:>9.1} ms   1x", t_full * 1e3);
     println!("  reduced, dense {}x{} solves         {:>9.1} ms   {:.2}x", red.size(), red.size(), t_dense * 1e3, t_full / t_dense);
     println!("  reduced, modal sums (sweep only)       {:>9.2} ms   {:.0}x", t_sum * 1e3, t_full / t_sum);
-    println!("  reduced, modal incl. eigen-decomposition {:>7.1} ms   {:.2}x (eigen {:.0} ms, κ₁ {:.2e})", (t_eig + t_sum) * 1e3, t_full / (t_eig + t_sum), t_eig * 1e3, modal.form.condition);
+    println!(
+        "  reduced, modal incl. eigen-decomposition {:>7.1} ms   {:.2}x (eigen {:.0} ms, κ₁ {:.2e})",
+        (t_eig + t_sum) * 1e3,
+        t_full / (t_eig + t_sum),
+        t_eig * 1e3,
+        modal.form.condition
+    );
     println!("  basis training ({} solves)            {:>9.1} ms", red.training_solves, t_train * 1e3);
     println!("  max |modal − dense reduced| / peak     {:.1e}", dev(&fast.complex, &dense.complex));
     println!("  max |modal − unreduced| / peak         {:.1e}", dev(&fast.complex, &full.complex));

@@ -179,6 +179,7 @@ pub struct LegSlave {
     /// Whether the next step restarts `xi` from `x` (after a snapshot).
     pending: bool,
     tmp: DVector<f64>,
+    tmp1: DVector<f64>,
     inputs: DVector<f64>,
     slopes: DVector<f64>,
     u1: DVector<f64>,
@@ -222,6 +223,7 @@ impl LegSlave {
             xi_valid: false,
             pending: false,
             tmp: DVector::zeros(5 * r),
+            tmp1: DVector::zeros(5 * r),
             inputs: DVector::zeros(m),
             slopes: DVector::zeros(m),
             u1: DVector::zeros(m),
@@ -499,7 +501,7 @@ impl Slave for LegSlave {
                 } else {
                     None
                 };
-                f.step.as_ref().expect("just set").step(&mut self.xi, &self.inputs, du, &mut self.tmp);
+                f.lti.step(f.step.as_ref().expect("just set"), &mut self.xi, &self.inputs, du, &mut self.tmp, &mut self.tmp1);
                 self.exact = false;
             }
             Form::Dense(step) => {

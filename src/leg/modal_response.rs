@@ -27,7 +27,12 @@ impl LegModalResponse {
         Self::of(red, run, drive, sensor)?.map_err(|e| LegError::Law(format!("modal form: {e}")))
     }
 
-    fn of(red: &ReducedLeg, run: &LegRun, drive: &DVector<f64>, sensor: &DVector<f64>) -> Result<Result<LegModalResponse, DiagonalError>, LegError> {
+    fn of(
+        red: &ReducedLeg,
+        run: &LegRun,
+        drive: &DVector<f64>,
+        sensor: &DVector<f64>,
+    ) -> Result<Result<LegModalResponse, DiagonalError>, LegError> {
         let ss = LegStateSpace::new(red, run, &[drive.clone(), sensor.clone()], std::slice::from_ref(sensor))?;
         let form = match DiagonalLti::new(&ss.lti, ss.r..2 * ss.r) {
             Ok(f) => f,

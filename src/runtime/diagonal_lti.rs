@@ -68,15 +68,13 @@ pub enum DiagonalError {
     Shape(String),
 }
 
-/// Exact per-mode factors for one step size: `ξ⁺ = Φ ξ + Γ0 u0 + Γ1 (u1 − u0)` with `Φ`
-/// block diagonal (a scalar per real mode, a complex multiply per pair).
+/// Exact per-mode factors for one step size, `(e^{λh}, h φ1(λh), h φ2(λh))` per mode: with
+/// `b = V⁻¹B`, `ξ⁺ = e^{Λh} ξ + h φ1(Λh) b u0 + h φ2(Λh) b (u1 − u0)` ([`DiagonalLti::step`]).
 #[derive(Clone, Debug)]
 pub struct DiagonalStep {
     pub h: f64,
-    real_phi: Vec<f64>,
-    pair_phi: Vec<C>,
-    gamma0: DMatrix<f64>,
-    gamma1: DMatrix<f64>,
+    real: Vec<[f64; 3]>,
+    pairs: Vec<[C; 3]>,
 }
 
 /// `(φ1(z), φ2(z))` accurate to rounding for every z with Re z ≤ 0 (and moderate Re z > 0):
@@ -84,15 +82,12 @@ pub struct DiagonalStep {
 /// `e^z − 1` formed without cancellation.
 fn phi12(z: C) -> (C, C) {
     if z.norm() < 0.5 {
-        // Σ z^k/(k+1)!, Σ z^k/(k+2)!: 0.5^18/20! < 1e-23
-        let (mut p1, mut p2) = (C::new(0.0, 0.0), C::new(0.0, 0.0));
-        let mut term = C::new(1.0, 0.0); // z^k / k!
-        for k in 0..18 {
-            p1 += term / (k + 1) as f64;
-            p2 += term / ((k + 1) * (k + 2)) as f64;
-            term = term * z / (k + 1) as f64;
+        // φ2 = Σ z^k/(k+2)! by Horner (0.5^16/18! < 1e-20), φ1 = 1 + z φ2
+        let mut p2 = C::new(0.0, 0.0);
+        for k in (0..16).rev() {
+            p2 = p2 * z + INV_FACTORIAL[k + 2];
         }
-        return (p1, p2);
+        return (p2 * z + 1.0, p2);
     }
     let (a, b) = (z.re, z.im);
     // e^{a+ib} − 1 = expm1(a) cos b − 2 sin²(b/2) + i e^a sin b
@@ -101,6 +96,30 @@ fn phi12(z: C) -> (C, C) {
     let p1 = em1 / z;
     (p1, (p1 - 1.0) / z)
 }
+
+/// [`phi12`] for a real argument, in real arithmetic.
+fn phi12_real(z: f64) -> (f64, f64) {
+    if z.abs() < 0.5 {
+        let mut p2 = 0.0;
+        for k in (0..16).rev() {
+            p2 = p2 * z + INV_FACTORIAL[k + 2];
+        }
+        return (p2 * z + 1.0, p2);
+    }
+    let p1 = z.exp_m1() / z;
+    (p1, (p1 - 1.0) / z)
+}
+
+/// 1/k! for k = 0..=17.
+const INV_FACTORIAL: [f64; 18] = {
+    let mut t = [1.0; 18];
+    let mut k = 1;
+    while k < 18 {
+        t[k] = t[k - 1] / k as f64;
+        k += 1;
+    }
+    t
+};
 
 impl DiagonalLti {
     /// The modal form of `lti`. `velocity` are the states whose unit is a displacement's per
@@ -146,13 +165,17 @@ impl DiagonalLti {
         for (k, &dk) in d.iter().enumerate() {
             v.column_mut(k).scale_mut(dk);
         }
+        // (V D)⁻¹ = D⁻¹ V⁻¹: every form made here takes this path, so the same matrix always
+        // gives the same inverse
+        let inverse = OnceLock::new();
+        let _ = inverse.set(DMatrix::from_fn(n, n, |i, j| w[(i, j)] / d[i]));
         let form = DiagonalLti {
             real,
             pairs,
             input: DMatrix::from_fn(n, lti.b.ncols(), |i, j| (w.row(i) * lti.b.column(j))[0] / d[i]),
             vectors: v,
             condition,
-            inverse: OnceLock::new(),
+            inverse,
         };
         let res = form.residual(&lti.a);
         if !(res <= RESIDUAL_LIMIT) {
@@ -162,7 +185,13 @@ impl DiagonalLti {
     }
 
     /// A stored form (as [`DiagonalLti::new`] made it), its shapes checked.
-    pub fn from_parts(real: Vec<f64>, pairs: Vec<C>, vectors: DMatrix<f64>, input: DMatrix<f64>, condition: f64) -> Result<DiagonalLti, DiagonalError> {
+    pub fn from_parts(
+        real: Vec<f64>,
+        pairs: Vec<C>,
+        vectors: DMatrix<f64>,
+        input: DMatrix<f64>,
+        condition: f64,
+    ) -> Result<DiagonalLti, DiagonalError> {
         let n = real.len() + 2 * pairs.len();
         if vectors.shape() != (n, n) || input.nrows() != n {
             return Err(DiagonalError::Shape(format!(
@@ -238,40 +267,66 @@ impl DiagonalLti {
         d
     }
 
-    /// The exact factors for step `h`: n scalar exponentials and the input rows scaled.
+    /// The exact factors for step `h`: n scalar exponentials (O(n), no matrix).
     pub fn discretise(&self, h: f64) -> Result<DiagonalStep, String> {
         if !(h.is_finite() && h > 0.0) {
             return Err(format!("step must be positive, got {h}"));
         }
+        let real = self
+            .real
+            .iter()
+            .map(|&l| {
+                let (p1, p2) = phi12_real(l * h);
+                [(l * h).exp(), h * p1, h * p2]
+            })
+            .collect();
+        let pairs = self
+            .pairs
+            .iter()
+            .map(|&l| {
+                let (p1, p2) = phi12(l * h);
+                [(l * h).exp(), p1 * h, p2 * h]
+            })
+            .collect();
+        Ok(DiagonalStep { h, real, pairs })
+    }
+
+    /// Advances `xi` over `step` (`du = u1 − u0` for a first-order hold; `tmp`, `tmp1`
+    /// scratch of length n): the input projections, then a multiply-add per mode.
+    pub fn step(
+        &self,
+        step: &DiagonalStep,
+        xi: &mut DVector<f64>,
+        u0: &DVector<f64>,
+        du: Option<&DVector<f64>>,
+        tmp: &mut DVector<f64>,
+        tmp1: &mut DVector<f64>,
+    ) {
+        self.input.mul_to(u0, tmp);
         let nr = self.real.len();
-        let (n, m) = self.input.shape();
-        let mut gamma0 = DMatrix::zeros(n, m);
-        let mut gamma1 = DMatrix::zeros(n, m);
-        let mut real_phi = Vec::with_capacity(nr);
-        for (k, &l) in self.real.iter().enumerate() {
-            let (p1, p2) = phi12(C::new(l * h, 0.0));
-            real_phi.push((l * h).exp());
-            for j in 0..m {
-                gamma0[(k, j)] = h * p1.re * self.input[(k, j)];
-                gamma1[(k, j)] = h * p2.re * self.input[(k, j)];
+        match du {
+            Some(du) => {
+                self.input.mul_to(du, tmp1);
+                for (k, &[p, g0, g1]) in step.real.iter().enumerate() {
+                    xi[k] = p * xi[k] + g0 * tmp[k] + g1 * tmp1[k];
+                }
+                for (k, &[p, g0, g1]) in step.pairs.iter().enumerate() {
+                    let (ia, ib) = (nr + 2 * k, nr + 2 * k + 1);
+                    let q = p * C::new(xi[ia], xi[ib]) + g0 * C::new(tmp[ia], tmp[ib]) + g1 * C::new(tmp1[ia], tmp1[ib]);
+                    (xi[ia], xi[ib]) = (q.re, q.im);
+                }
+            }
+            None => {
+                for (k, &[p, g0, _]) in step.real.iter().enumerate() {
+                    xi[k] = p * xi[k] + g0 * tmp[k];
+                }
+                for (k, &[p, g0, _]) in step.pairs.iter().enumerate() {
+                    let (ia, ib) = (nr + 2 * k, nr + 2 * k + 1);
+                    let q = p * C::new(xi[ia], xi[ib]) + g0 * C::new(tmp[ia], tmp[ib]);
+                    (xi[ia], xi[ib]) = (q.re, q.im);
+                }
             }
         }
-        let mut pair_phi = Vec::with_capacity(self.pairs.len());
-        for (k, &l) in self.pairs.iter().enumerate() {
-            let z = l * h;
-            let (p1, p2) = phi12(z);
-            pair_phi.push(z.exp());
-            let (ia, ib) = (nr + 2 * k, nr + 2 * k + 1);
-            for j in 0..m {
-                let b = C::new(self.input[(ia, j)], self.input[(ib, j)]);
-                let (g0, g1) = (b * p1 * h, b * p2 * h);
-                gamma0[(ia, j)] = g0.re;
-                gamma0[(ib, j)] = g0.im;
-                gamma1[(ia, j)] = g1.re;
-                gamma1[(ib, j)] = g1.im;
-            }
-        }
-        Ok(DiagonalStep { h, real_phi, pair_phi, gamma0, gamma1 })
     }
 
     /// Transfer from inputs to outputs `rows_modal · (jω − Λ)⁻¹ V⁻¹ B` (outputs × inputs),
@@ -309,34 +364,17 @@ impl DiagonalLti {
     }
 }
 
-impl DiagonalStep {
-    /// Advances `xi` (`du = u1 − u0` for a first-order hold; `tmp` scratch of length n).
-    pub fn step(&self, xi: &mut DVector<f64>, u0: &DVector<f64>, du: Option<&DVector<f64>>, tmp: &mut DVector<f64>) {
-        self.gamma0.mul_to(u0, tmp);
-        if let Some(du) = du {
-            tmp.gemv(1.0, &self.gamma1, du, 1.0);
-        }
-        let nr = self.real_phi.len();
-        for (k, &p) in self.real_phi.iter().enumerate() {
-            xi[k] = p * xi[k] + tmp[k];
-        }
-        for (k, p) in self.pair_phi.iter().enumerate() {
-            let (ia, ib) = (nr + 2 * k, nr + 2 * k + 1);
-            let q = C::new(xi[ia], xi[ib]) * p;
-            xi[ia] = q.re + tmp[ia];
-            xi[ib] = q.im + tmp[ib];
-        }
-    }
-}
-
 fn norm1(m: &DMatrix<f64>) -> f64 {
     m.column_iter().map(|c| c.iter().map(|v| v.abs()).sum::<f64>()).fold(0.0, f64::max)
 }
 
+/// Real parts, imaginary parts of the eigenvalues, and the real eigenvector matrix.
+type RealEigen = (Vec<f64>, Vec<f64>, DMatrix<f64>);
+
 /// Eigenvalues (real and imaginary parts) and the real eigenvector matrix of LAPACK's layout
 /// (a pair at j, j+1 has `v = U_j + i U_{j+1}` for `λ = re_j + i im_j`), single-threaded so
 /// that the same matrix always gives the same bits.
-fn real_eigen(a: &DMatrix<f64>) -> Result<(Vec<f64>, Vec<f64>, DMatrix<f64>), DiagonalError> {
+fn real_eigen(a: &DMatrix<f64>) -> Result<RealEigen, DiagonalError> {
     use faer::dyn_stack::{MemBuffer, MemStack};
     use faer::linalg::evd::{evd_real, evd_scratch, ComputeEigenvectors};
     let n = a.nrows();
@@ -504,7 +542,8 @@ mod tests {
             let diag = form.discretise(h).unwrap();
             let mut x0: Vec<DVector<f64>> = vec![DVector::zeros(3); n];
             let mut tmp3 = DVector::zeros(3);
-            let (mut xi, mut tmp, mut back) = (DVector::zeros(3 * n), DVector::zeros(3 * n), DVector::zeros(3 * n));
+            let (mut xi, mut tmp, mut tmp1, mut back) =
+                (DVector::zeros(3 * n), DVector::zeros(3 * n), DVector::zeros(3 * n), DVector::zeros(3 * n));
             let (mut scale, mut err) = (0.0f64, 0.0f64);
             for k in 0..300 {
                 let u = |t: f64| DVector::from_vec(vec![(t * 900.0).sin() * 50.0, (t * 130.0).cos() * 20.0]);
@@ -514,7 +553,7 @@ mod tests {
                     st.step(x, &u0, foh.then_some(&u1), &mut tmp3);
                 }
                 let du = &u1 - &u0;
-                diag.step(&mut xi, &u0, foh.then_some(&du), &mut tmp);
+                form.step(&diag, &mut xi, &u0, foh.then_some(&du), &mut tmp, &mut tmp1);
                 form.to_state(&xi, &mut back);
                 let unmixed = DVector::from_fn(3 * n, |r, _| x0[r % n][r / n]);
                 let x = &sys.t * unmixed;
@@ -573,6 +612,14 @@ mod tests {
         let e = DiagonalLti::new(&lti, 0..0).unwrap_err();
         assert!(matches!(e, DiagonalError::IllConditioned(_) | DiagonalError::Inaccurate(_)), "{e}");
         assert!(DiagonalLti::from_parts(vec![1.0], vec![], DMatrix::zeros(2, 2), DMatrix::zeros(2, 1), 1.0).is_err());
+    }
+
+    #[test]
+    fn real_phi_functions_equal_the_complex_ones() {
+        for z in [-1e4, -3.0, -0.6, -0.4, -1e-3, -1e-12, 0.0, 0.2] {
+            let ((a1, a2), (c1, c2)) = (phi12_real(z), phi12(C::new(z, 0.0)));
+            assert!((a1 - c1.re).abs() <= 1e-15 * a1.abs() && (a2 - c2.re).abs() <= 1e-15 * a2.abs(), "{z}");
+        }
     }
 
     #[test]
