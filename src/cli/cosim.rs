@@ -21,6 +21,12 @@ pub struct Cosim {
     loads: PathBuf,
     #[arg(long, value_enum, default_value_t = LoadFrame::Body)]
     frame: LoadFrame,
+    /// Muscle-force table (CSV, `<muscle>.<point>.fx|fy|fz` columns as the gait2392 files).
+    #[arg(long)]
+    muscles: Option<PathBuf>,
+    /// Segment kinematics table (CSV: `w_*`, `fd_al_*`, `fd_aO_*` or the `frame.*` input names).
+    #[arg(long)]
+    kinematics: Option<PathBuf>,
     /// Communication step [s].
     #[arg(long, default_value_t = 1e-3)]
     step: f64,
@@ -39,14 +45,15 @@ pub struct Cosim {
 
 impl Cosim {
     pub fn run(self) -> Result<()> {
-        let Cosim { fmu, loads, frame, step, output, gauge, plot, json: as_json } = self;
+        let Cosim { fmu, loads, frame, muscles, kinematics, step, output, gauge, plot, json: as_json } = self;
         if !(step.is_finite() && step > 0.0) {
             anyhow::bail!("--step must be a positive number of seconds, found {step}");
         }
         let loaded = tibiafmu::fmi::LoadedFmu::open(&fmu).with_context(|| format!("loading {}", fmu.display()))?;
         let inputs: Vec<String> =
             loaded.md.variables.iter().filter(|v| v.causality == model_description::Causality::Input).map(|v| v.name.clone()).collect();
-        let table = LoadTable::from_file(&loads, frame, &inputs).with_context(|| format!("load table {}", loads.display()))?;
+        let table = LoadTable::from_files(&loads, muscles.as_deref(), kinematics.as_deref(), frame, &inputs)
+            .with_context(|| format!("load tables {}", loads.display()))?;
         let run = tibiafmu::fmi::simulate(&loaded, &table, step).context("co-simulation")?;
         if let Some(path) = &output {
             let mut csv = run.names.join(",");

@@ -146,6 +146,8 @@ impl SolidArgs {
                 CouplingArg::Averaging => tibiafmu::solid::Coupling::Averaging,
             };
             s.inertia_relief_vectors = false;
+            // the solid takes joint loads only (its point-load spread is not built)
+            s.muscles.clear();
             let mesh_file = match &self.mesh {
                 Some(p) => Some(tibiafmu::reduction::MeshFile::new(&p.display().to_string(), self.mesh_scale).map_err(anyhow::Error::msg)?),
                 None => None,
@@ -187,6 +189,10 @@ pub(super) struct ReductionArgs {
     /// Calibrate the materials against this measurement file (or `thomsen1990`) first.
     #[arg(long)]
     data: Option<PathBuf>,
+    /// Leave out the 42 gait2392 muscle ports (`muscle.<muscle>.<point>.force.x|y|z`): the
+    /// beam then has the 12 joint-load inputs only.
+    #[arg(long)]
+    no_muscles: bool,
 }
 
 pub(super) fn reduction_settings(args: &ModelArgs, r: &ReductionArgs, subject: &Subject, model: &BeamModel) -> Result<ReductionSettings> {
@@ -202,6 +208,9 @@ pub(super) fn reduction_settings(args: &ModelArgs, r: &ReductionArgs, subject: &
     s.shear = args.shear;
     if let Some(d) = &r.data {
         s.materials = run_calibration(subject, model, d)?.values.to_vec();
+    }
+    if !r.no_muscles {
+        s.muscles = tibiafmu::subject::muscle_ports(subject).map_err(anyhow::Error::msg)?;
     }
     Ok(s)
 }

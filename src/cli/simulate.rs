@@ -31,6 +31,12 @@ pub struct Simulate {
     /// Layout of the load table.
     #[arg(long, value_enum, default_value_t = LoadFrame::Body)]
     frame: LoadFrame,
+    /// Muscle-force table (CSV, `<muscle>.<point>.fx|fy|fz` columns as the gait2392 files).
+    #[arg(long)]
+    muscles: Option<PathBuf>,
+    /// Segment kinematics table (CSV: `w_*`, `fd_al_*`, `fd_aO_*` or the `frame.*` input names).
+    #[arg(long)]
+    kinematics: Option<PathBuf>,
     /// Communication step [s].
     #[arg(long, default_value_t = 1e-3)]
     step: f64,
@@ -50,7 +56,20 @@ pub struct Simulate {
 
 impl Simulate {
     pub fn run(self) -> Result<()> {
-        let Simulate { model: args, reduction, solid, reduced, loads, frame, step, hold, start_in_equilibrium, output } = self;
+        let Simulate {
+            model: args,
+            reduction,
+            solid,
+            reduced,
+            loads,
+            frame,
+            muscles,
+            kinematics,
+            step,
+            hold,
+            start_in_equilibrium,
+            output,
+        } = self;
         let rm = match &reduced {
             Some(p) => ReducedModel::from_json(&std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?)
                 .with_context(|| format!("reduced model {}", p.display()))?,
@@ -61,7 +80,8 @@ impl Simulate {
                 reduce_body(&subject, &settings)?.0
             }
         };
-        let table = LoadTable::from_file(&loads, frame, &rm.inputs).with_context(|| format!("load table {}", loads.display()))?;
+        let table = LoadTable::from_files(&loads, muscles.as_deref(), kinematics.as_deref(), frame, &rm.inputs)
+            .with_context(|| format!("load tables {}", loads.display()))?;
         if !(step.is_finite() && step > 0.0) {
             anyhow::bail!("--step must be a positive number of seconds, found {step}");
         }

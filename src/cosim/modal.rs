@@ -45,14 +45,17 @@ enum Output {
 pub fn modal_variables(rm: &ReducedModel) -> Vec<Variable> {
     let mut v = Vec::new();
     for name in &rm.inputs {
-        let (port, rest) = name.split_once('.').unwrap_or((name, ""));
-        let (what, axis) = rest.split_once('.').unwrap_or((rest, ""));
+        // `<port>.<force|moment>.<axis>`; a muscle port's name has dots of its own
+        let (head, axis) = name.rsplit_once('.').unwrap_or((name, ""));
+        let (port, what) = head.rsplit_once('.').unwrap_or((head, ""));
         let unit = if what == "force" { "N" } else { "N.m" };
+        let place = match port.strip_prefix("muscle.") {
+            Some(point) => format!("gait2392 muscle path point {point}"),
+            None => format!("{port} joint centre"),
+        };
         v.push(Variable {
             name: name.clone(),
-            description: format!(
-                "{what} on the tibia at the {port} joint centre, body-frame {axis} axis (X anterior, Y toward the knee, Z right)"
-            ),
+            description: format!("{what} on the tibia at the {place}, body-frame {axis} axis (X anterior, Y toward the knee, Z right)"),
             role: Role::Input,
             kind: Kind::Real,
             unit,

@@ -5,12 +5,15 @@
 use crate::beam::{gauge_rows, modal_rows, sensor_rows};
 use crate::beam::{BeamModel, ModelOptions};
 use crate::material::MaterialValues;
+use crate::reduction::reduced_model::invalid;
 use crate::reduction::reduced_model::mode_table;
 use crate::reduction::{
     content_hash, input_names, GaugeModal, ModeSpec, PortInfo, ReducedModel, ReducedModelError, ReductionSettings, SensorModal,
     REDUCED_MODEL_FORMAT, REDUCED_MODEL_VERSION,
 };
-use crate::reduction::{craig_bampton, reduced_mass_properties, ModeSelection, RIGID_MODES};
+use crate::reduction::{
+    craig_bampton_with_loads, point_input_names, point_load_vectors, reduced_mass_properties, ModeSelection, RIGID_MODES,
+};
 use crate::section::SectionOptions;
 use crate::subject::{joint_ports, Subject};
 
@@ -28,8 +31,19 @@ pub(super) fn reduce_beam(subject: &Subject, settings: &ReductionSettings) -> Re
         ModeSpec::Count(n) => ModeSelection::Count(n),
         ModeSpec::CutoffHz(f) => ModeSelection::CutoffHz(f),
     };
-    let cb = craig_bampton(&model, &values, &ports, selection, settings.inertia_relief_vectors)?;
+    // muscle ports: unit-force nodal load vectors, three columns each
+    let mut loads = nalgebra::DMatrix::zeros(model.ndof(), 3 * settings.muscles.len());
+    let mut point_loads = Vec::with_capacity(settings.muscles.len());
+    for (i, port) in settings.muscles.iter().enumerate() {
+        let (f, info) = point_load_vectors(&model, port).map_err(|e| invalid("muscles", e))?;
+        loads.columns_mut(3 * i, 3).copy_from(&f);
+        point_loads.push(info);
+    }
+    let basis_loads = if settings.muscle_load_vectors { loads.clone() } else { nalgebra::DMatrix::zeros(model.ndof(), 0) };
+    let cb = craig_bampton_with_loads(&model, &values, &ports, selection, settings.inertia_relief_vectors, &basis_loads)?;
     let n = cb.n_modes();
+    // modal force per unit point-load input: Φᵀ f
+    let point_columns = cb.phi.transpose() * &loads;
     let modes = mode_table(&cb.omega2[..n], settings)?;
     let gauges = gauge_rows(subject, &model)?
         .into_iter()
@@ -56,9 +70,10 @@ pub(super) fn reduce_beam(subject: &Subject, settings: &ReductionSettings) -> Re
             .iter()
             .map(|a| PortInfo { name: a.port.name.clone(), position: a.port.position, node: a.node, offset: a.offset })
             .collect(),
-        inputs: input_names(&ports),
+        point_loads,
+        inputs: [input_names(&ports), point_input_names(&settings.muscles)].concat(),
         modes,
-        input_matrix: (0..n).map(|i| cb.boundary.column(i).iter().copied().collect()).collect(),
+        input_matrix: (0..n).map(|i| cb.boundary.column(i).iter().chain(point_columns.row(i).iter()).copied().collect()).collect(),
         interface: (0..cb.boundary.nrows()).map(|r| cb.boundary.row(r).iter().copied().collect()).collect(),
         gauges,
         sensors,

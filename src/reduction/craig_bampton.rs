@@ -90,6 +90,22 @@ pub fn craig_bampton(
     modes: ModeSelection,
     inertia_relief: bool,
 ) -> Result<CraigBampton, ReductionError> {
+    craig_bampton_with_loads(model, values, ports, modes, inertia_relief, &DMatrix::zeros(model.ndof(), 0))
+}
+
+/// As [`craig_bampton`], the basis also holding the static response of the clamped interior
+/// to each column of `loads` (full-model nodal load vectors, e.g. muscle point loads): the
+/// residual-flexibility (attachment) vectors `K_II⁻¹ (Tᵀ f)_I`. With them the quasi-static
+/// deformation under any combination of these loads and the ports' is exact, as the
+/// constraint modes make it exact for loads at the ports.
+pub fn craig_bampton_with_loads(
+    model: &BeamModel,
+    values: &MaterialValues,
+    ports: &[Port],
+    modes: ModeSelection,
+    inertia_relief: bool,
+    loads: &DMatrix<f64>,
+) -> Result<CraigBampton, ReductionError> {
     let cond = attach(model, ports)?;
     let (k, m) = (model.stiffness(values), model.mass(values));
     let kw = cond.t.transpose() * &k * &cond.t;
@@ -113,7 +129,20 @@ pub fn craig_bampton(
         ModeSelection::CutoffHz(f) => fixed.values.iter().take_while(|&&l| to_hz(l) <= CUTOFF_FACTOR * f).count(),
     };
     let phi_n = fixed.vectors.columns(0, n_keep).into_owned();
-    let extra = if inertia_relief { inertia_relief_vectors(model, &cond.t, &mw, &chol, &mii, &phi_n, nb) } else { DMatrix::zeros(ni, 0) };
+    let mut interior_loads = DMatrix::zeros(ni, 0);
+    if inertia_relief {
+        let r = model.rigid_body_modes();
+        let rw = cond.t.clone().lu().solve(&r).expect("the port condensation is invertible");
+        interior_loads = (&mw * rw).rows(nb, ni).into_owned();
+    }
+    if loads.ncols() > 0 {
+        let fw = cond.t.transpose() * loads;
+        let mut all = DMatrix::zeros(ni, interior_loads.ncols() + fw.ncols());
+        all.columns_mut(0, interior_loads.ncols()).copy_from(&interior_loads);
+        all.columns_mut(interior_loads.ncols(), fw.ncols()).copy_from(&fw.rows(nb, ni));
+        interior_loads = all;
+    }
+    let extra = static_vectors(&interior_loads, &chol, &mii, &phi_n);
     let nx = extra.ncols();
     // T_CB in w-order: boundary rows [I 0], interior rows [Φ_C Φ_N X].
     let mut tcb = DMatrix::zeros(n, nb + n_keep + nx);
@@ -146,40 +175,43 @@ pub fn craig_bampton(
     })
 }
 
-/// `K_II⁻¹ (M_w R_w)_I`, made M_II-orthonormal to the kept fixed-interface modes and to each
-/// other; directions already spanned (norm below 1e-8 after projection) are dropped.
-fn inertia_relief_vectors(
-    model: &BeamModel,
-    t: &DMatrix<f64>,
-    mw: &DMatrix<f64>,
+/// `K_II⁻¹ F_I` per column of the interior loads (the inertia-relief loads `(M_w R_w)_I`,
+/// point loads), made M_II-orthonormal to the kept fixed-interface modes and to each other;
+/// directions already spanned (norm below 1e-8 after projection) are dropped.
+fn static_vectors(
+    f: &DMatrix<f64>,
     kii: &nalgebra::Cholesky<f64, nalgebra::Dyn>,
     mii: &DMatrix<f64>,
     phi_n: &DMatrix<f64>,
-    nb: usize,
 ) -> DMatrix<f64> {
-    let r = model.rigid_body_modes();
-    let rw = t.clone().lu().solve(&r).expect("the port condensation is invertible");
-    let f = mw * rw;
     let ni = mii.nrows();
-    let mut x = kii.solve(&f.rows(nb, ni).into_owned());
+    if f.ncols() == 0 {
+        return DMatrix::zeros(ni, 0);
+    }
+    let x = kii.solve(f);
     let mut kept: Vec<nalgebra::DVector<f64>> = Vec::new();
     for j in 0..x.ncols() {
         let mut v = x.column(j).into_owned();
         let norm0 = (v.transpose() * mii * &v)[0].sqrt();
-        for basis in phi_n.column_iter().map(|c| c.into_owned()).chain(kept.iter().cloned()) {
-            let c = (basis.transpose() * mii * &v)[0];
-            v -= basis * c;
+        if norm0 == 0.0 {
+            continue;
+        }
+        // twice (classical Gram-Schmidt re-orthogonalised): many nearly parallel load vectors
+        for _ in 0..2 {
+            for basis in phi_n.column_iter().map(|c| c.into_owned()).chain(kept.iter().cloned()) {
+                let c = (basis.transpose() * mii * &v)[0];
+                v -= basis * c;
+            }
         }
         let norm = (v.transpose() * mii * &v)[0].sqrt();
         if norm > 1e-8 * norm0 {
             kept.push(v / norm);
         }
     }
-    x = DMatrix::from_columns(&kept);
     if kept.is_empty() {
-        x = DMatrix::zeros(ni, 0);
+        return DMatrix::zeros(ni, 0);
     }
-    x
+    DMatrix::from_columns(&kept)
 }
 
 /// Mass, centre of mass and inertia tensor about the centre of mass, from the rigid-body

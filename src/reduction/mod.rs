@@ -6,21 +6,23 @@
 mod beam;
 mod craig_bampton;
 mod craig_bampton_sparse;
+mod point_loads;
 mod ports;
 mod reduced_model;
 mod solid;
 
 pub use craig_bampton::{
-    craig_bampton, full_mass_properties, reduced_mass_properties, CraigBampton, MassProperties, ModeSelection, ReductionError,
-    CUTOFF_FACTOR, RIGID_MODES,
+    craig_bampton, craig_bampton_with_loads, full_mass_properties, reduced_mass_properties, CraigBampton, MassProperties, ModeSelection,
+    ReductionError, CUTOFF_FACTOR, RIGID_MODES,
 };
 pub use craig_bampton_sparse::{
     sparse_craig_bampton, sparse_from_dense, OrthonormalModes, ReductionReport, SparseCraigBampton, SparseReductionError,
 };
+pub use point_loads::{point_load_vectors, PointLoadInfo};
 pub use ports::{attach, Attachment, Condensation, InterfaceError};
 pub use reduced_model::{
-    content_hash, input_names, GaugeModal, MeshFile, ModeInfo, ModeSpec, PortInfo, ReducedModel, ReducedModelError, ReductionSettings,
-    SensorModal, SolidSettings, DEFAULT_DAMPING, REDUCED_MODEL_FORMAT, REDUCED_MODEL_VERSION,
+    content_hash, input_names, point_input_names, GaugeModal, MeshFile, ModeInfo, ModeSpec, PortInfo, ReducedModel, ReducedModelError,
+    ReductionSettings, SensorModal, SolidSettings, DEFAULT_DAMPING, REDUCED_MODEL_FORMAT, REDUCED_MODEL_VERSION,
 };
 pub use solid::{free_free, imported_model, solid_model, tied_terms};
 

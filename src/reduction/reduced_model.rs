@@ -29,6 +29,11 @@ pub fn input_names(ports: &[Port]) -> Vec<String> {
         .collect()
 }
 
+/// The input channels of point loads (muscle ports): `<port>.force.x|y|z`, N, body axes.
+pub fn point_input_names(ports: &[Port]) -> Vec<String> {
+    ports.iter().flat_map(|p| ["force.x", "force.y", "force.z"].map(|c| format!("{}.{c}", p.name))).collect()
+}
+
 /// How the reduced model was made.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct ReductionSettings {
@@ -49,6 +54,13 @@ pub struct ReductionSettings {
     pub shear: ShearMethod,
     /// Material values used (E1, E2, rho1, rho2, rho3), e.g. the calibrated ones.
     pub materials: [f64; 5],
+    /// Muscle ports (body frame): 3-force inputs after the joint ports'; absent: none.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub muscles: Vec<Port>,
+    /// Augment the basis with the static response to each muscle port's load (attachment
+    /// vectors), so the quasi-static strains under muscle loads are exact.
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub muscle_load_vectors: bool,
     /// Reduce the subject's solid (tetrahedral) twin instead of the beam; absent for the beam.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub solid: Option<SolidSettings>,
@@ -109,6 +121,8 @@ impl ReductionSettings {
             torsion: TorsionMethod::PrandtlFe,
             shear: ShearMethod::Cowper,
             materials: subject.materials.values().to_vec(),
+            muscles: vec![],
+            muscle_load_vectors: true,
             solid: None,
         }
     }
@@ -160,7 +174,10 @@ pub struct ReducedModel {
     pub content_hash: String,
     pub settings: ReductionSettings,
     pub ports: Vec<PortInfo>,
-    /// Input channel names, e.g. `knee.force.x`.
+    /// Point loads (muscle ports) after the ports: 3 inputs each.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub point_loads: Vec<crate::reduction::PointLoadInfo>,
+    /// Input channel names, e.g. `knee.force.x`, then `muscle.soleus_r.P1.force.x`.
     pub inputs: Vec<String>,
     pub modes: Vec<ModeInfo>,
     /// Modal force per unit input: `input_matrix[mode][input]` (Ψ_Bᵀ).
@@ -256,8 +273,11 @@ impl ReducedModel {
             return Err(invalid("version", format!("this build reads version {REDUCED_MODEL_VERSION}, found {}", self.version)));
         }
         let (n, ni) = (self.modes.len(), self.inputs.len());
-        if n < RIGID_MODES || ni != 6 * self.ports.len() {
-            return Err(invalid("modes", format!("{n} modes, {ni} inputs for {} ports", self.ports.len())));
+        if n < RIGID_MODES || ni != 6 * self.ports.len() + 3 * self.point_loads.len() {
+            return Err(invalid(
+                "modes",
+                format!("{n} modes, {ni} inputs for {} ports and {} point loads", self.ports.len(), self.point_loads.len()),
+            ));
         }
         let finite = |v: &[f64]| v.iter().all(|x| x.is_finite());
         for (i, m) in self.modes.iter().enumerate() {
@@ -268,8 +288,9 @@ impl ReducedModel {
         if self.input_matrix.len() != n || self.input_matrix.iter().any(|r| r.len() != ni || !finite(r)) {
             return Err(invalid("input_matrix", format!("must be {n} rows of {ni} finite numbers")));
         }
-        if self.interface.len() != ni || self.interface.iter().any(|r| r.len() != n || !finite(r)) {
-            return Err(invalid("interface", format!("must be {ni} rows of {n} finite numbers")));
+        let nb = 6 * self.ports.len();
+        if self.interface.len() != nb || self.interface.iter().any(|r| r.len() != n || !finite(r)) {
+            return Err(invalid("interface", format!("must be {nb} rows of {n} finite numbers")));
         }
         for (i, g) in self.gauges.iter().enumerate() {
             if g.axial.len() != n || g.shear.len() != n || !finite(&g.axial) || !finite(&g.shear) {

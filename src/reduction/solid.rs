@@ -177,6 +177,10 @@ pub(super) fn reduce_solid(
     if settings.inertia_relief_vectors {
         return Err(invalid("inertia_relief_vectors", "not available for the solid model; set it to false"));
     }
+    if !settings.muscles.is_empty() {
+        // the solid's surface spread (RBE3) of a point load is not built: joint loads only
+        return Err(invalid("muscles", "muscle ports are available on the beam only; reduce the solid without them"));
+    }
     let values = MaterialValues::from_vec(settings.materials);
     let (model, spiders, tied) = tied_twin(subject, solid, &values)?;
     let (kw, mw) = (tied.congruence(&model.k), tied.congruence(&model.m));
@@ -261,6 +265,7 @@ pub(super) fn reduce_solid(
         content_hash: content_hash(subject, settings),
         settings: settings.clone(),
         ports: port_info,
+        point_loads: vec![],
         inputs: input_names(&ports),
         modes,
         input_matrix: (0..n).map(|j| (0..nb).map(|i| phi_w[(i, j)]).collect()).collect(),

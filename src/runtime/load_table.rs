@@ -129,3 +129,163 @@ impl LoadTable {
         }
     }
 }
+
+/// A CSV's header (after the `#` comment lines) and its numeric rows, for the muscle and
+/// kinematics tables (`t` first).
+fn read_columns(text: &str, what: &str) -> Result<(Vec<String>, Vec<Vec<f64>>), LoadError> {
+    let mut reader = csv::ReaderBuilder::new().has_headers(true).comment(Some(b'#')).trim(csv::Trim::All).from_reader(text.as_bytes());
+    let header: Vec<String> =
+        reader.headers().map_err(|e| LoadError::Header(format!("{what}: {e}")))?.iter().map(|s| s.to_string()).collect();
+    if header.first().map(|s| s.as_str()) != Some("t") {
+        return Err(LoadError::Header(format!("{what}: first column must be `t`")));
+    }
+    let mut rows: Vec<Vec<f64>> = Vec::new();
+    for rec in reader.records() {
+        let line = rec.as_ref().ok().and_then(|r| r.position()).map_or(0, |p| p.line() as usize);
+        let rec = rec.map_err(|e| LoadError::Line { line, reason: format!("{what}: {e}") })?;
+        let row: Vec<f64> = rec
+            .iter()
+            .enumerate()
+            .map(|(i, s)| match s.parse::<f64>() {
+                Ok(v) if v.is_finite() => Ok(v),
+                _ => Err(LoadError::Line { line, reason: format!("{what}: `{s}` is not a finite number (column `{}`)", header[i]) }),
+            })
+            .collect::<Result<_, _>>()?;
+        if row.len() != header.len() {
+            return Err(LoadError::Line { line, reason: format!("{what}: {} values for {} columns", row.len(), header.len()) });
+        }
+        if let Some(last) = rows.last() {
+            if row[0] <= last[0] {
+                return Err(LoadError::Line { line, reason: format!("{what}: time {} does not increase", row[0]) });
+            }
+        }
+        rows.push(row);
+    }
+    if rows.len() < 2 {
+        return Err(LoadError::Header(format!("{what}: need at least two rows")));
+    }
+    Ok((header, rows))
+}
+
+/// Linear interpolation of a column of `rows` at time `t` (held at the ends).
+fn interpolate(rows: &[Vec<f64>], col: usize, t: f64) -> f64 {
+    let i = rows.partition_point(|r| r[0] <= t);
+    if i == 0 {
+        return rows[0][col];
+    }
+    if i >= rows.len() {
+        return rows[rows.len() - 1][col];
+    }
+    let (a, b) = (&rows[i - 1], &rows[i]);
+    let w = (t - a[0]) / (b[0] - a[0]);
+    a[col] * (1.0 - w) + b[col] * w
+}
+
+/// Whether an input is a joint load (not a muscle port's or the frame's kinematics).
+fn is_joint_input(name: &str) -> bool {
+    !name.starts_with("muscle.") && !name.starts_with("frame.")
+}
+
+impl LoadTable {
+    /// Reads the inputs of a model from a joint-load table and, optionally, a muscle-force table
+    /// and a kinematics table, on the joint table's times (the others interpolated linearly).
+    /// Inputs no table gives are zero.
+    ///
+    /// Muscle tables use the columns of the gait2392 files: `<muscle>.<point>.fx|fy|fz`
+    /// (and optionally `.px|py|pz`), the force on the tibia at the point, driving the input
+    /// `muscle.<muscle>.<point>.force.x|y|z`. With `opensim-tibia`, a point whose position in the
+    /// table moves away from its port's (the quadriceps ends) adds the moment of the difference,
+    /// `(r(t) − r_port) × F`, to the knee moment (the OpenSim frame's metres; both points enter
+    /// the beam's knee end). Kinematics tables: `w_x|y|z` (angular velocity, rad/s),
+    /// `fd_al_x|y|z` (angular acceleration, rad/s²) and `fd_aO_x|y|z` (acceleration of the
+    /// table frame's origin, m/s²), or the inputs' own names `frame.angular_velocity.x`, ….
+    pub fn from_files(
+        loads: &std::path::Path,
+        muscles: Option<&std::path::Path>,
+        kinematics: Option<&std::path::Path>,
+        frame: LoadFrame,
+        inputs: &[String],
+    ) -> Result<LoadTable, LoadError> {
+        let read = |p: &std::path::Path| std::fs::read_to_string(p).map_err(|error| LoadError::Io { path: p.display().to_string(), error });
+        let muscles = muscles.map(read).transpose()?;
+        let kinematics = kinematics.map(read).transpose()?;
+        Self::parse_all(&read(loads)?, muscles.as_deref(), kinematics.as_deref(), frame, inputs)
+    }
+
+    /// As [`LoadTable::from_files`], from the texts.
+    pub fn parse_all(
+        loads: &str,
+        muscles: Option<&str>,
+        kinematics: Option<&str>,
+        frame: LoadFrame,
+        inputs: &[String],
+    ) -> Result<LoadTable, LoadError> {
+        let joint: Vec<String> = inputs.iter().filter(|n| is_joint_input(n)).cloned().collect();
+        let base = Self::parse(loads, frame, &joint)?;
+        let col = |name: &str| inputs.iter().position(|n| n == name);
+        let mut values = vec![vec![0.0; inputs.len()]; base.time.len()];
+        for (row, b) in values.iter_mut().zip(&base.values) {
+            for (j, name) in joint.iter().enumerate() {
+                row[col(name).expect("joint inputs are inputs")] = b[j];
+            }
+        }
+        if let Some(text) = muscles {
+            let (header, rows) = read_columns(text, "muscle table")?;
+            let points = crate::subject::gait2392_muscle_points();
+            let knee: Option<Vec<usize>> = ["x", "y", "z"].iter().map(|a| col(&format!("knee.moment.{a}"))).collect();
+            for (c, h) in header.iter().enumerate() {
+                let Some(point) = h.strip_suffix(".fx") else { continue };
+                let port = crate::subject::muscle_port_name(point);
+                let cols: Vec<usize> = ["x", "y", "z"]
+                    .iter()
+                    .map(|a| col(&format!("{port}.force.{a}")))
+                    .collect::<Option<_>>()
+                    .ok_or_else(|| LoadError::Header(format!("muscle table column `{h}`: the model has no input `{port}.force.x`")))?;
+                let f_cols = [c, c + 1, c + 2];
+                if header.get(c + 1).map(|s| s.as_str()) != Some(&format!("{point}.fy")[..])
+                    || header.get(c + 2).map(|s| s.as_str()) != Some(&format!("{point}.fz")[..])
+                {
+                    return Err(LoadError::Header(format!("muscle table: `{h}` must be followed by `{point}.fy`, `{point}.fz`")));
+                }
+                let p_cols: Option<Vec<usize>> =
+                    ["px", "py", "pz"].iter().map(|a| header.iter().position(|x| x == &format!("{point}.{a}"))).collect();
+                let nominal = points.iter().find(|m| m.name == point).map(|m| m.opensim_position);
+                for (k, &t) in base.time.iter().enumerate() {
+                    let f: Vec<f64> = f_cols.iter().map(|&j| interpolate(&rows, j, t)).collect();
+                    for a in 0..3 {
+                        values[k][cols[a]] = f[a];
+                    }
+                    if let (LoadFrame::OpensimTibia, Some(pc), Some(r0), Some(kc)) = (frame, &p_cols, nominal, &knee) {
+                        let d: Vec<f64> = (0..3).map(|a| interpolate(&rows, pc[a], t) - r0[a]).collect();
+                        let m = [d[1] * f[2] - d[2] * f[1], d[2] * f[0] - d[0] * f[2], d[0] * f[1] - d[1] * f[0]];
+                        for a in 0..3 {
+                            values[k][kc[a]] += m[a];
+                        }
+                    }
+                }
+            }
+        }
+        if let Some(text) = kinematics {
+            let (header, rows) = read_columns(text, "kinematics table")?;
+            let quantities = [("angular_velocity", "w"), ("angular_acceleration", "fd_al"), ("acceleration", "fd_aO")];
+            let mut found = false;
+            for (q, short) in quantities {
+                for a in ["x", "y", "z"] {
+                    let name = format!("frame.{q}.{a}");
+                    let source = header.iter().position(|h| *h == name || *h == format!("{short}_{a}"));
+                    let (Some(src), Some(dst)) = (source, col(&name)) else { continue };
+                    found = true;
+                    for (k, &t) in base.time.iter().enumerate() {
+                        values[k][dst] = interpolate(&rows, src, t);
+                    }
+                }
+            }
+            if !found {
+                return Err(LoadError::Header(
+                    "kinematics table: the model has no frame.* inputs, or the table none of their columns".into(),
+                ));
+            }
+        }
+        Ok(LoadTable { time: base.time, names: inputs.to_vec(), values })
+    }
+}

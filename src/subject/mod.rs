@@ -6,6 +6,7 @@
 mod default;
 mod file;
 mod leg;
+mod muscles;
 mod ports;
 
 pub use default::{default_subject, default_subject_with, station_heights, Dimensions, Profile, DEFAULT_LENGTH};
@@ -14,6 +15,7 @@ pub use file::{
     SubjectError, SUBJECT_FORMAT, SUBJECT_VERSION,
 };
 pub use leg::{default_leg, FibulaSection, LegGeometry, LegStation};
+pub use muscles::{gait2392_muscle_points, muscle_port_name, muscle_ports, opensim_to_body, MusclePoint, PointKind, OPENSIM_KNEE_ANKLE};
 pub use ports::{joint_ports, Port};
 
 pub(crate) use leg::bracket;
