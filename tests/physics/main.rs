@@ -14,6 +14,7 @@ mod calibration;
 mod craig_bampton;
 mod frf;
 mod leg;
+mod muscles;
 mod properties;
 mod reduced_model;
 mod reductions;
