@@ -54,6 +54,16 @@ impl Cosim {
             loaded.md.variables.iter().filter(|v| v.causality == model_description::Causality::Input).map(|v| v.name.clone()).collect();
         let table = LoadTable::from_files(&loads, muscles.as_deref(), kinematics.as_deref(), frame, &inputs)
             .with_context(|| format!("load tables {}", loads.display()))?;
+        let balance = match (&muscles, &kinematics, frame) {
+            (Some(m), Some(k), LoadFrame::OpensimTibia) => {
+                let read = |p: &PathBuf| std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()));
+                Some(
+                    tibiafmu::runtime::free_body_balance(&read(&loads)?, &read(m)?, &read(k)?, &tibiafmu::runtime::GAIT2392_TIBIA_R, None)
+                        .context("free-body balance")?,
+                )
+            }
+            _ => None,
+        };
         let run = tibiafmu::fmi::simulate(&loaded, &table, step).context("co-simulation")?;
         if let Some(path) = &output {
             let mut csv = run.names.join(",");
@@ -89,11 +99,38 @@ impl Cosim {
         }
         let sim = SEED002_SIMULATION;
         let seed = json!({"principal_max": sim.principal_max, "principal_min": sim.principal_min, "shear_max": sim.shear_max});
+        // the four axial midshaft gauges' peaks (the gauges the FMU has of them)
+        let axial: Vec<(String, f64, f64)> = run
+            .names
+            .iter()
+            .enumerate()
+            .filter(|(_, n)| n.starts_with("midshaft_") && n.ends_with(".axial"))
+            .map(|(i, n)| (n.trim_end_matches(".axial").to_string(), min(i), max(i)))
+            .collect();
+        let balance_json = balance.map(|b| {
+            json!({"max_force_residual_n": b.force, "max_moment_residual_nm": b.moment, "max_force_residual_joints_only_n": b.force_joints_only,
+                   "max_moment_residual_joints_only_nm": b.moment_joints_only, "peak_knee_force_n": b.peak_knee_force})
+        });
         if as_json {
             print_json(
-                &json!({"fmu": fmu.display().to_string(), "steps": run.rows.len() - 1, "step_s": step, "gauge": gauge, "peaks_microstrain": peaks, "seed002_table3_simulation": seed}),
+                &json!({"fmu": fmu.display().to_string(), "steps": run.rows.len() - 1, "step_s": step, "gauge": gauge, "peaks_microstrain": peaks, "seed002_table3_simulation": seed,
+                        "axial_gauges_microstrain": axial.iter().map(|(n, lo, hi)| json!({"gauge": n, "min": lo, "max": hi})).collect::<Vec<_>>(),
+                        "free_body_balance": balance_json}),
             );
         } else {
+            if let Some(b) = &balance {
+                println!(
+                    "free-body balance of the load set on tibia_r (OpenSim geometry, segment mass {} kg): max residual {:.3e} N, {:.3e} N m ({:.1e} % of the peak knee force {:.1} N); joint reactions alone: {:.1} N ({:.1} %), {:.1} N m",
+                    tibiafmu::runtime::GAIT2392_TIBIA_R.mass,
+                    b.force,
+                    b.moment,
+                    100.0 * b.force / b.peak_knee_force,
+                    b.peak_knee_force,
+                    b.force_joints_only,
+                    100.0 * b.force_joints_only / b.peak_knee_force,
+                    b.moment_joints_only
+                );
+            }
             let [max_lo, max_hi] = seed002_in_vivo_range(|r| Some(r.principal_max));
             let [min_lo, min_hi] = seed002_in_vivo_range(|r| Some(r.principal_min));
             let [shear_lo, shear_hi] = seed002_in_vivo_range(|r| r.shear_max);
@@ -111,6 +148,9 @@ impl Cosim {
                 sim.principal_min
             );
             println!("  max shear strain                            {:>8.1}   {shear_sim} / {shear_lo}-{shear_hi}", p("shear_max"));
+            for (n, lo, hi) in &axial {
+                println!("  {n:<30} axial strain peaks [{lo:>8.1}, {hi:>8.1}]");
+            }
         }
         Ok(())
     }

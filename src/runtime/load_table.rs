@@ -132,7 +132,7 @@ impl LoadTable {
 
 /// A CSV's header (after the `#` comment lines) and its numeric rows, for the muscle and
 /// kinematics tables (`t` first).
-fn read_columns(text: &str, what: &str) -> Result<(Vec<String>, Vec<Vec<f64>>), LoadError> {
+pub(super) fn read_columns(text: &str, what: &str) -> Result<(Vec<String>, Vec<Vec<f64>>), LoadError> {
     let mut reader = csv::ReaderBuilder::new().has_headers(true).comment(Some(b'#')).trim(csv::Trim::All).from_reader(text.as_bytes());
     let header: Vec<String> =
         reader.headers().map_err(|e| LoadError::Header(format!("{what}: {e}")))?.iter().map(|s| s.to_string()).collect();
@@ -265,7 +265,8 @@ impl LoadTable {
                 }
             }
         }
-        if let Some(text) = kinematics {
+        // a model without frame inputs takes no kinematics (the table then serves the balance)
+        if let Some(text) = kinematics.filter(|_| inputs.iter().any(|n| n.starts_with("frame."))) {
             let (header, rows) = read_columns(text, "kinematics table")?;
             let quantities = [("angular_velocity", "w"), ("angular_acceleration", "fd_al"), ("acceleration", "fd_aO")];
             let mut found = false;

@@ -2,6 +2,7 @@
 //! oscillators and for general linear systems (inputs held or linear over a step), the
 //! reduced tibia in its floating frame, and joint-load tables.
 
+mod balance;
 mod floating_frame;
 mod load_table;
 mod lti_stepper;
@@ -9,6 +10,7 @@ mod modal_stepper;
 #[cfg(test)]
 mod stepper_fixture;
 
+pub use balance::{free_body_balance, Balance, Segment, GAIT2392_TIBIA_R};
 pub use floating_frame::{Outputs, Simulation};
 pub use load_table::{LoadError, LoadFrame, LoadTable};
 pub use lti_stepper::{Lti, LtiStep};
