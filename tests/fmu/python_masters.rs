@@ -62,6 +62,49 @@ fn fmpy_and_libcosim_run_the_fmu_like_the_in_process_simulation() {
     let doc = support::check_documentation_units(&loaded);
     assert!(doc.contains("Solid twin: linear tetrahedra") && !doc.contains("Timoshenko"), "{doc}");
     check_with_masters(&python, &solid, "tibiafmu_solid", Some(&reduced), None);
+    check_muscle_fmu(&python, dir.path());
+}
+
+/// The beam with its 42 muscle ports (the CLI's default) on the balanced walk: fmpy validates
+/// it and runs it like the in-process simulation.
+fn check_muscle_fmu(python: &Path, dir: &Path) {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let data = root.join("examples/data");
+    let (fmu, reduced, inputs, reference) =
+        (dir.join("muscles.fmu"), dir.join("muscles.json"), dir.join("muscle_inputs.csv"), dir.join("muscle_ref.csv"));
+    run(Command::new(env!("CARGO_BIN_EXE_tibiafmu")).args(["package", "--subject", "default", "-o"]).arg(&fmu));
+    run(Command::new(env!("CARGO_BIN_EXE_tibiafmu")).args(["reduce", "--subject", "default", "-o"]).arg(&reduced));
+    let (loads, muscles) = (data.join("gait2392_walk_tibia_r_joint_loads_check.csv"), data.join("gait2392_walk_tibia_r_muscle_forces.csv"));
+    run(Command::new(env!("CARGO_BIN_EXE_tibiafmu"))
+        .args(["simulate", "--frame", "opensim-tibia", "--hold", "zero", "--reduced"])
+        .arg(&reduced)
+        .arg("--loads")
+        .arg(&loads)
+        .arg("--muscles")
+        .arg(&muscles)
+        .arg("-o")
+        .arg(&reference));
+    // the FMU's inputs as the in-process run reads them, one column per input
+    let rm = tibiafmu::reduction::ReducedModel::from_json(&std::fs::read_to_string(&reduced).unwrap()).unwrap();
+    let table =
+        tibiafmu::runtime::LoadTable::from_files(&loads, Some(&muscles), None, tibiafmu::runtime::LoadFrame::OpensimTibia, &rm.inputs)
+            .unwrap();
+    let mut csv = format!("t,{}\n", table.names.join(","));
+    for (t, row) in table.time.iter().zip(&table.values) {
+        csv.push_str(&format!("{t},{}\n", row.iter().map(|v| format!("{v:e}")).collect::<Vec<_>>().join(",")));
+    }
+    std::fs::write(&inputs, csv).unwrap();
+    let out = Command::new(python)
+        .args(["-m", "pytest", "-q", "-p", "no:cacheprovider"])
+        .arg(root.join("tests/python/test_muscle_fmu.py"))
+        .env("TIBIAFMU_MUSCLE_FMU", &fmu)
+        .env("TIBIAFMU_MUSCLE_INPUTS", &inputs)
+        .env("TIBIAFMU_MUSCLE_REF", &reference)
+        .output()
+        .unwrap();
+    let text = format!("{}\n{}", String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr));
+    println!("{text}");
+    assert!(out.status.success(), "pytest failed on the muscle FMU:\n{text}");
 }
 
 /// fmpy validation and simulation, libcosim, against `tibiafmu simulate` in process (the FMU's
@@ -98,7 +141,8 @@ fn check_with_masters(
         .env("TIBIAFMU_REF_ZOH", &zoh);
     match leg {
         Some((leg_fmu, leg_inputs, leg_ref)) => {
-            cmd.arg(root.join("tests/python"))
+            cmd.arg(root.join("tests/python/test_masters.py"))
+                .arg(root.join("tests/python/test_leg_masters.py"))
                 .env("TIBIAFMU_LEG_FMU", leg_fmu)
                 .env("TIBIAFMU_LEG_INPUTS", leg_inputs)
                 .env("TIBIAFMU_LEG_REF", leg_ref);

@@ -176,6 +176,31 @@ fn the_walk_balances_on_the_free_body_once_the_segment_mass_is_accounted_for() {
         "free-body force residual: {worst:.2e} N with muscles, {worst_joint_only:.1} N joints only (peak knee force {peak_knee:.1} N)"
     );
     assert!((peak_knee - 2644.9).abs() < 0.1, "{peak_knee}");
+    // the same balance from the OpenSim tables (real geometry, moments too), and the rigid COM
+    // acceleration inertia relief gives the bone (0.368 kg) against the measured one
+    let text = |n: &str| std::fs::read_to_string(data(n)).unwrap();
+    let bone = rm.mass_properties.mass;
+    let bal = tibiafmu::runtime::free_body_balance(
+        &text("gait2392_walk_tibia_r_joint_loads_check.csv"),
+        &text("gait2392_walk_tibia_r_muscle_forces.csv"),
+        &kin,
+        &tibiafmu::runtime::GAIT2392_TIBIA_R,
+        Some(bone),
+    )
+    .unwrap();
+    eprintln!("{bal:?}");
+    assert!(bal.force < 1e-5 && bal.moment < 1e-5, "{bal:?}");
+    assert!((bal.force_joints_only - 2093.5).abs() < 0.1 && (bal.moment_joints_only - 267.3).abs() < 0.1, "{bal:?}");
+    // inertia relief puts the segment's m (a − g) on the bone: (m_seg/m_bone)(a − g) − a
+    let mut expected: f64 = 0.0;
+    for line in kin.lines().filter(|l| !l.starts_with('#')).skip(1) {
+        let v: Vec<f64> = line.split(',').map(|x| x.parse().unwrap()).collect();
+        let d: Vec<f64> = (0..3)
+            .map(|i| (mass * v[col(["fd_aC_x", "fd_aC_y", "fd_aC_z"][i])] - v[col(["grav_x", "grav_y", "grav_z"][i])]) / bone - v[col(["fd_aC_x", "fd_aC_y", "fd_aC_z"][i])])
+            .collect();
+        expected = expected.max((d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt());
+    }
+    assert!((bal.load_vs_measured_acceleration / expected - 1.0).abs() < 1e-6, "{} vs {expected}", bal.load_vs_measured_acceleration);
     assert!(worst < 0.01 * peak_knee, "{worst}");
     assert!(worst_joint_only > 0.5 * peak_knee, "without muscles the walk is out of balance: {worst_joint_only}");
 }
