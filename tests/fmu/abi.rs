@@ -365,9 +365,23 @@ fn failed_packaging_leaves_no_file() {
         .unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
-    assert_eq!(v["inputs"], 12);
+    // knee and ankle (12) and the 42 gait2392 muscle points (3 each); the basis grows by their
+    // attachment vectors
+    assert_eq!(v["inputs"], 12 + 3 * 42);
     assert_eq!(v["model_identifier"], "tibiafmu_beam");
     assert!(v["guid"].as_str().unwrap().starts_with('{'));
+    let o = std::process::Command::new(env!("CARGO_BIN_EXE_tibiafmu"))
+        .args(["package", "--subject", "default", "--no-muscles", "--library"])
+        .arg(support::fmu_library())
+        .arg("-o")
+        .arg(&out)
+        .arg("--json")
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let joints_only: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(joints_only["inputs"], 12, "--no-muscles keeps the joint-load FMU");
+    assert!(joints_only["modal_coordinates"].as_u64() < v["modal_coordinates"].as_u64(), "{joints_only} {v}");
 }
 
 #[test]
