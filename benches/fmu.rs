@@ -55,6 +55,31 @@ fn main() {
         }
     });
 
+    // the same step with the 42 muscle ports (138 inputs, their attachment vectors in the basis)
+    let mut settings = ReductionSettings::for_subject(&s);
+    settings.muscles = tibiafmu::subject::muscle_ports(&s).unwrap();
+    let muscle_rm = reduce(&s, &settings).unwrap();
+    let (n_joint, n_muscle) = (slave.model().n_modes(), muscle_rm.n_modes());
+    let mut muscle_slave = TibiaSlave::new(muscle_rm).unwrap();
+    let n_in = muscle_slave.variables().iter().filter(|v| v.role == Role::Input).count();
+    let muscle_outs: Vec<usize> =
+        muscle_slave.variables().iter().enumerate().filter(|(_, v)| v.role == Role::Output).map(|(i, _)| i).collect();
+    let muscle_inputs: Vec<Vec<f64>> =
+        (0..1000).map(|k| (0..n_in).map(|j| 500.0 * ((k * (j + 3)) as f64 * 0.01).sin()).collect()).collect();
+    let with_muscles = median_ns(30, 1000, |k| {
+        for (j, u) in muscle_inputs[k % 1000].iter().enumerate() {
+            muscle_slave.set(j, *u).unwrap();
+        }
+        muscle_slave.do_step(1e-3).unwrap();
+        for &o in &muscle_outs {
+            black_box(muscle_slave.get(o).unwrap());
+        }
+    });
+    println!(
+        "in process, per step: joint loads only ({n_joint} modal coordinates, 12 inputs) {in_process:.0} ns; with the muscle ports ({n_muscle}, {n_in} inputs) {with_muscles:.0} ns: {:.2}x",
+        with_muscles / in_process
+    );
+
     let fmu = LoadedFmu::open(&fmu_path).unwrap();
     let inst = fmu.instantiate("bench", false).unwrap();
     inst.enter_initialization_mode().unwrap();

@@ -127,9 +127,11 @@ fn check_with_masters(
             .arg(&loads)
             .arg("-o")
             .arg(out);
-        if let Some(r) = reduced {
-            cmd.arg("--reduced").arg(r);
-        }
+        match reduced {
+            Some(r) => cmd.arg("--reduced").arg(r),
+            // the test FMU is the joint-load beam (no muscle ports)
+            None => cmd.arg("--no-muscles"),
+        };
         run(&mut cmd);
     }
     let mut cmd = Command::new(python);

@@ -196,7 +196,10 @@ fn the_walk_balances_on_the_free_body_once_the_segment_mass_is_accounted_for() {
     for line in kin.lines().filter(|l| !l.starts_with('#')).skip(1) {
         let v: Vec<f64> = line.split(',').map(|x| x.parse().unwrap()).collect();
         let d: Vec<f64> = (0..3)
-            .map(|i| (mass * v[col(["fd_aC_x", "fd_aC_y", "fd_aC_z"][i])] - v[col(["grav_x", "grav_y", "grav_z"][i])]) / bone - v[col(["fd_aC_x", "fd_aC_y", "fd_aC_z"][i])])
+            .map(|i| {
+                (mass * v[col(["fd_aC_x", "fd_aC_y", "fd_aC_z"][i])] - v[col(["grav_x", "grav_y", "grav_z"][i])]) / bone
+                    - v[col(["fd_aC_x", "fd_aC_y", "fd_aC_z"][i])]
+            })
             .collect();
         expected = expected.max((d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt());
     }
