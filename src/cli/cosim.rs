@@ -14,7 +14,7 @@ use serde_json::json;
 
 use super::output::{print_json, refuse_non_finite, refuse_overwriting, write_atomic};
 use tibiafmu::rosette::{seed002_in_vivo_range, SEED002_SIMULATION};
-use tibiafmu::runtime::{LoadFrame, LoadTable};
+use tibiafmu::runtime::{Coverage, LoadFrame, LoadTable};
 
 #[derive(Args)]
 pub struct Cosim {
@@ -26,6 +26,12 @@ pub struct Cosim {
     loads: PathBuf,
     #[arg(long, value_enum, default_value_t = LoadFrame::Body)]
     frame: LoadFrame,
+    /// Muscle-force table (CSV, `<muscle>.<point>.fx|fy|fz` columns as the gait2392 files).
+    #[arg(long)]
+    muscles: Option<PathBuf>,
+    /// Segment kinematics table (CSV: `w_*`, `fd_al_*`, `fd_aO_*` or the `frame.*` input names).
+    #[arg(long)]
+    kinematics: Option<PathBuf>,
     /// Communication step [s].
     #[arg(long, default_value_t = 1e-3)]
     step: f64,
@@ -47,10 +53,15 @@ pub struct Cosim {
 
 impl Cosim {
     pub fn run(self) -> Result<()> {
-        let Cosim { fmu, loads, frame, step, output, gauge, plot, json: as_json, max_steps } = self;
+        let Cosim { fmu, loads, frame, muscles, kinematics, step, output, gauge, plot, json: as_json, max_steps } = self;
         refuse_overwriting(
             &[("-o", output.as_deref()), ("--plot", plot.as_deref())],
-            &[("--fmu", Some(fmu.as_path())), ("--loads", Some(loads.as_path()))],
+            &[
+                ("--fmu", Some(fmu.as_path())),
+                ("--loads", Some(loads.as_path())),
+                ("--muscles", muscles.as_deref()),
+                ("--kinematics", kinematics.as_deref()),
+            ],
         )?;
         if !(step.is_finite() && step > 0.0) {
             anyhow::bail!("--step must be a positive number of seconds, found {step}");
@@ -58,8 +69,15 @@ impl Cosim {
         let loaded = tibiafmu::fmi::LoadedFmu::open(&fmu).with_context(|| format!("loading {}", fmu.display()))?;
         let inputs: Vec<String> =
             loaded.md.variables.iter().filter(|v| v.causality == model_description::Causality::Input).map(|v| v.name.clone()).collect();
-        let (table, coverage) =
-            LoadTable::from_file_covering(&loads, frame, &inputs).with_context(|| format!("load table {}", loads.display()))?;
+        // muscle and kinematics tables drive the beam's muscle and frame inputs; a joint-load
+        // table alone drives whichever of its loads the FMU takes
+        let (table, coverage): (LoadTable, Coverage) = if muscles.is_some() || kinematics.is_some() {
+            let table = LoadTable::from_files(&loads, muscles.as_deref(), kinematics.as_deref(), frame, &inputs)
+                .with_context(|| format!("load tables {}", loads.display()))?;
+            (table, Default::default())
+        } else {
+            LoadTable::from_file_covering(&loads, frame, &inputs).with_context(|| format!("load table {}", loads.display()))?
+        };
         if !coverage.inputs_missing.is_empty() {
             eprintln!("note: the table has no column for {}: held at their start values", coverage.inputs_missing.join(", "));
         }
@@ -67,6 +85,16 @@ impl Cosim {
             eprintln!("note: the FMU has no input for {}: not applied", coverage.columns_unused.join(", "));
         }
         super::simulate::step_count(table.time[table.time.len() - 1] - table.time[0], step, max_steps)?;
+        let balance = match (&muscles, &kinematics, frame) {
+            (Some(m), Some(k), LoadFrame::OpensimTibia) => {
+                let read = |p: &PathBuf| tibiafmu::text_file::read_utf8(p).with_context(|| format!("reading {}", p.display()));
+                Some(
+                    tibiafmu::runtime::free_body_balance(&read(&loads)?, &read(m)?, &read(k)?, &tibiafmu::runtime::GAIT2392_TIBIA_R, None)
+                        .context("free-body balance")?,
+                )
+            }
+            _ => None,
+        };
         let run = tibiafmu::fmi::simulate(&loaded, &table, step).context("co-simulation")?;
         for r in &run.rows {
             refuse_non_finite(&format!("t = {} s", r[0]), run.names.iter().map(|n| n.as_str()).zip(r.iter().copied()))?;
@@ -118,13 +146,42 @@ impl Cosim {
         // seed 002 table 3 gives principal and shear strains: nothing to set beside axial strain
         let seed =
             rosette.then(|| json!({"principal_max": sim.principal_max, "principal_min": sim.principal_min, "shear_max": sim.shear_max}));
+        // the four axial midshaft gauges' peaks (the gauges the FMU has of them)
+        let axial: Vec<(String, f64, f64)> = run
+            .names
+            .iter()
+            .enumerate()
+            .filter(|(_, n)| n.starts_with("midshaft_") && n.ends_with(".axial"))
+            .map(|(i, n)| (n.trim_end_matches(".axial").to_string(), min(i), max(i)))
+            .collect();
+        let balance_json = balance.map(|b| {
+            json!({"max_force_residual_n": b.force, "max_moment_residual_nm": b.moment, "max_force_residual_joints_only_n": b.force_joints_only,
+                   "max_moment_residual_joints_only_nm": b.moment_joints_only, "peak_knee_force_n": b.peak_knee_force})
+        });
         if as_json {
             print_json(&json!({
                 "fmu": fmu.display().to_string(), "steps": run.rows.len() - 1, "step_s": step, "gauge": gauge,
                 "peaks_microstrain": peaks, "seed002_table3_simulation": seed,
+                "axial_gauges_microstrain": axial.iter().map(|(n, lo, hi)| json!({"gauge": n, "min": lo, "max": hi})).collect::<Vec<_>>(),
+                "free_body_balance": balance_json,
                 "inputs_not_in_table": coverage.inputs_missing, "table_columns_unused": coverage.columns_unused,
             }));
-        } else if rosette {
+            return Ok(());
+        }
+        if let Some(b) = &balance {
+            println!(
+                "free-body balance of the load set on tibia_r (OpenSim geometry, segment mass {} kg): max residual {:.3e} N, {:.3e} N m ({:.1e} % of the peak knee force {:.1} N); joint reactions alone: {:.1} N ({:.1} %), {:.1} N m",
+                tibiafmu::runtime::GAIT2392_TIBIA_R.mass,
+                b.force,
+                b.moment,
+                100.0 * b.force / b.peak_knee_force,
+                b.peak_knee_force,
+                b.force_joints_only,
+                100.0 * b.force_joints_only / b.peak_knee_force,
+                b.moment_joints_only
+            );
+        }
+        if rosette {
             let [max_lo, max_hi] = seed002_in_vivo_range(|r| Some(r.principal_max));
             let [min_lo, min_hi] = seed002_in_vivo_range(|r| Some(r.principal_min));
             let [shear_lo, shear_hi] = seed002_in_vivo_range(|r| r.shear_max);
@@ -148,6 +205,9 @@ impl Cosim {
             println!("  max axial strain                            {:>8.1}", p("axial_max"));
             println!("  min axial strain                            {:>8.1}", p("axial_min"));
             println!("  (the gauge reads axial strain only: seed 002 table 3's principal strains have no counterpart)");
+        }
+        for (n, lo, hi) in &axial {
+            println!("  {n:<30} axial strain peaks [{lo:>8.1}, {hi:>8.1}]");
         }
         Ok(())
     }

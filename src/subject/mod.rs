@@ -6,6 +6,7 @@
 mod default;
 mod file;
 mod leg;
+mod muscles;
 pub mod physical_range;
 mod ports;
 
@@ -15,6 +16,7 @@ pub use file::{
     SubjectError, SUBJECT_FORMAT, SUBJECT_VERSION,
 };
 pub use leg::{default_leg, FibulaSection, LegGeometry, LegStation};
+pub use muscles::{gait2392_muscle_points, muscle_port_name, muscle_ports, opensim_to_body, MusclePoint, PointKind, OPENSIM_KNEE_ANKLE};
 pub use ports::{joint_ports, Port};
 
 pub(crate) use leg::bracket;
