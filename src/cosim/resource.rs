@@ -11,9 +11,10 @@ use std::io::Read;
 use std::path::Path;
 
 /// Largest resource file read, 256 MiB. The largest resource this tool writes is the leg's
-/// (3.3 MB for the seed mesh's 140 reduced coordinates), which grows with the square of its
-/// coordinates: the limit holds a leg of about 1,200, far beyond what a master can step in
-/// real time, while a hostile file cannot make a master's process read more than that.
+/// (14.1 MB for the seed mesh's 140 reduced coordinates, most of it the 700-state modal
+/// form), which grows with the square of its coordinates: the limit holds a leg of about 590,
+/// far beyond what a master can step in real time, while a hostile file cannot make a
+/// master's process read more than that.
 pub const RESOURCE_LIMIT: u64 = 256 << 20;
 
 /// Why a resource file was not read.
