@@ -177,12 +177,10 @@ impl Package {
     /// The .fmu must not replace the subject, the measurements, the mesh or the library
     /// (given, or the one found beside the executable).
     fn refuse_overwriting_inputs(&self) -> Result<()> {
-        let found = match &self.library {
-            Some(_) => None,
-            None => tibiafmu::fmi::find_library().ok(),
-        };
+        // a library list that does not check out fails later, before anything is written
+        let libraries = platform_libraries(&self.libraries).unwrap_or_default();
         let mut inputs = model_inputs(&self.model, &self.reduction, &self.solid);
-        inputs.push(("--library", self.library.as_deref().or(found.as_deref())));
+        inputs.extend(libraries.iter().map(|l| ("--library", Some(l.path.as_path()))));
         refuse_overwriting(&[("-o", Some(self.output.as_path()))], &inputs)
     }
 }
