@@ -81,20 +81,18 @@ impl LoadTable {
 
     /// Parses a table and orders its columns as `inputs`, every input required.
     pub fn parse(text: &str, frame: LoadFrame, inputs: &[String]) -> Result<LoadTable, LoadError> {
-        let (table, coverage) = Self::parse_covering(text, frame, inputs)?;
-        match (frame, coverage.inputs_missing.first()) {
-            (_, None) => Ok(table),
-            (LoadFrame::Body, Some(m)) => Err(LoadError::Header(format!("missing column `{m}`"))),
-            (LoadFrame::OpensimTibia, Some(m)) => {
-                Err(LoadError::Header(format!("opensim-tibia tables drive the knee and ankle ports only: no column for input `{m}`")))
-            }
-        }
+        Self::parse_inner(text, frame, inputs, true).map(|(t, _)| t)
     }
 
     /// Parses a table for the inputs it has columns for (`names`: those inputs, in the order of
     /// `inputs`); the coverage says which inputs it leaves at their start values and which of
     /// its load columns no input takes. A table that drives no input is refused.
     pub fn parse_covering(text: &str, frame: LoadFrame, inputs: &[String]) -> Result<(LoadTable, Coverage), LoadError> {
+        Self::parse_inner(text, frame, inputs, false)
+    }
+
+    /// With `all`, an input without a column is an error (before any row is read).
+    fn parse_inner(text: &str, frame: LoadFrame, inputs: &[String], all: bool) -> Result<(LoadTable, Coverage), LoadError> {
         let mut lines = text.lines().enumerate().filter(|(_, l)| !l.trim().is_empty());
         let (_, header) = lines.next().ok_or_else(|| LoadError::Header("empty file".into()))?;
         // a trailing parenthesised remark (units, frame) is not a column
@@ -135,6 +133,15 @@ impl LoadTable {
                 coverage.columns_unused =
                     OPENSIM_COLUMNS.iter().filter(|c| !inputs.contains(&opensim_input(c))).map(|c| c.to_string()).collect();
             }
+        }
+        match (all, frame, coverage.inputs_missing.first()) {
+            (true, LoadFrame::Body, Some(m)) => return Err(LoadError::Header(format!("missing column `{m}`"))),
+            (true, LoadFrame::OpensimTibia, Some(m)) => {
+                return Err(LoadError::Header(format!(
+                    "opensim-tibia tables drive the knee and ankle ports only: no column for input `{m}`"
+                )))
+            }
+            _ => {}
         }
         if driven.is_empty() {
             return Err(LoadError::Header(format!("no column drives any of the inputs ({})", inputs.join(", "))));
