@@ -20,7 +20,7 @@ use nalgebra::{DMatrix, DVector, Matrix3};
 use crate::beam::{energy_fractions, Family};
 use crate::beam::{gauge_sites, GaugeSite};
 use crate::beam::{BeamModel, ModelError, ModelOptions, PhysicsScales};
-use crate::linalg::{generalized_symmetric, EigenError};
+use crate::linalg::{generalized_symmetric, lowest_modes_below, EigenError};
 use crate::material::{MaterialId, MaterialValues};
 use crate::section::{cowper_shear_coefficient, StationSection};
 use crate::subject::{joint_ports, Port};
@@ -316,21 +316,32 @@ impl System {
     /// Solves the eigenproblem and labels the elastic modes up to `f_max_hz`: the tibia's by
     /// family and order (FML-1, T-1, ...; every lower mode is labelled), those with most of
     /// their strain energy elsewhere (supports, fibula, sensor) `S-1`, `S-2`, ... by frequency.
+    ///
+    /// Only the pairs below `f_max_hz` are computed (band `L D Lᵀ` and shift-invert Lanczos,
+    /// checked by a Sturm count); should that solver fail, the dense one answers.
     pub fn modes(&self, f_max_hz: f64) -> Result<Vec<LabelledMode>, TibiaModelError> {
-        let eig = generalized_symmetric(&self.k, &self.m)?;
+        let bound = (2.0 * std::f64::consts::PI * f_max_hz).powi(2);
+        let (values, vectors, largest) = match lowest_modes_below(&self.k, &self.m, bound) {
+            Ok(p) => (p.values, p.vectors, p.largest),
+            Err(_) => {
+                let eig = generalized_symmetric(&self.k, &self.m)?;
+                let largest = eig.values.last().copied().unwrap_or(1.0);
+                (eig.values, eig.vectors, largest)
+            }
+        };
         let nt = self.tibia.ndof();
-        let lmax = eig.values.last().copied().unwrap_or(1.0).abs().max(1.0);
+        let lmax = largest.abs().max(1.0);
         let mut counts = std::collections::HashMap::new();
         let mut supports = 0;
         let mut out = Vec::new();
-        for (i, &l) in eig.values.iter().enumerate() {
+        for (i, &l) in values.iter().enumerate() {
             if l < 1e-9 * lmax {
                 continue;
             }
             if l.sqrt() / (2.0 * std::f64::consts::PI) > f_max_hz {
                 break;
             }
-            let phi = eig.vectors.column(i);
+            let phi = vectors.column(i);
             let pt = phi.rows(0, nt).into_owned();
             let bone = pt.dot(&(&self.k_bone * &pt));
             let fr = energy_fractions(&self.tibia, &self.values, pt.as_slice());
@@ -651,5 +662,50 @@ pub(super) mod tests {
         let z = damping_ratio(dispersed(f, kn.bone_loss_factor), &kn);
         assert!((observe(Quantity::Damping, f, &kn) - z).abs() < 1e-15);
         assert!((observe(Quantity::Frequency, f, &kn) - dispersed(f, kn.bone_loss_factor) * (1.0 - z * z).sqrt()).abs() < 1e-9);
+    }
+
+    #[test]
+    fn partial_eigensolver_equals_the_dense_one_on_the_assemblies() {
+        // The partial solver against the dense one on each kind of assembly the diagnosis
+        // builds: the tibia alone, with supports, with a free (uncoupled: two problems), a
+        // loosely and a firmly coupled fibula (eight zero eigenvalues), with a sensor. Eigenvalues below 4 kHz (about the highest the diagnosis labels) to 1e-10
+        // relative, the same count (by the Sturm check), each vector the dense one up to sign
+        // (|φᵀ M φ_dense| = 1 to 1e-8) where its eigenvalue is simple.
+        let (s, model) = default_model();
+        let b = s.materials.priors().map(|p| p.mean);
+        let settings = [
+            Knobs::default(),
+            Knobs { knee_support: 2e5, ankle_support: 3e5, flesh_mass: 0.2, ..Default::default() },
+            Knobs { ligament: Some(0.0), ..Default::default() },
+            Knobs { ligament: Some(50.0), ..Default::default() },
+            Knobs { ligament: Some(4e5), sensor: Some((0.004, 7.0)), ..Default::default() },
+        ];
+        let bound = (2.0 * std::f64::consts::PI * 4000.0f64).powi(2);
+        for kn in settings {
+            let sys = model.assemble(b, &kn).unwrap();
+            let dense = generalized_symmetric(&sys.k, &sys.m).unwrap();
+            let part = crate::linalg::lowest_modes_below(&sys.k, &sys.m, bound).unwrap_or_else(|e| panic!("{kn:?}: {e}"));
+            let count = dense.values.iter().filter(|&&l| l <= bound).count();
+            assert_eq!(part.report.sturm_count, count, "{kn:?}");
+            assert_eq!(part.values.len(), count);
+            let top = dense.values[dense.values.len() - 1];
+            assert!((part.largest - top).abs() <= 1e-6 * top, "largest {} vs {top}", part.largest);
+            let mphi = &sys.m * &dense.vectors;
+            for i in 0..count {
+                let (l, d) = (part.values[i], dense.values[i]);
+                if d.abs() < 1e-9 * top {
+                    // rigid motions: zero to the dense solver's own round-off
+                    assert!(l.abs() < 1e-9 * top, "rigid eigenvalue {l}");
+                    continue;
+                }
+                assert!((l - d).abs() <= 1e-10 * d, "{kn:?} pair {i}: {l} vs {d}");
+                let gap =
+                    [i.wrapping_sub(1), i + 1].iter().filter_map(|&j| dense.values.get(j)).map(|v| (v - d).abs() / d).fold(1.0, f64::min);
+                if gap > 1e-6 {
+                    let c = part.vectors.column(i).dot(&mphi.column(i));
+                    assert!((c.abs() - 1.0).abs() < 1e-8, "{kn:?} pair {i}: |φᵀMφ_dense| = {}", c.abs());
+                }
+            }
+        }
     }
 }

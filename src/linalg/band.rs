@@ -59,6 +59,23 @@ impl SymBand<f64> {
         DMatrix::from_fn(self.n, self.n, |i, j| self.get(i, j))
     }
 
+    /// `y = A x` into `y` (overwritten).
+    pub fn mul_vec_into(&self, x: &[f64], y: &mut [f64]) {
+        let w = self.b + 1;
+        y.iter_mut().for_each(|v| *v = 0.0);
+        for i in 0..self.n {
+            let row = &self.data[i * w..i * w + w];
+            let j0 = i.saturating_sub(self.b);
+            let mut s = row[0] * x[i];
+            for j in j0..i {
+                let a = row[i - j];
+                s += a * x[j];
+                y[j] += a * x[i];
+            }
+            y[i] += s;
+        }
+    }
+
     /// `y = A x`.
     pub fn mul_vec(&self, x: &[f64]) -> Vec<f64> {
         let mut y = vec![0.0; self.n];
@@ -99,6 +116,83 @@ impl SymBand<f64> {
         }
         let r = x.transpose() * ax;
         (&r + r.transpose()) * 0.5
+    }
+}
+
+impl SymBand<f64> {
+    /// The real `L D Lᵀ` factors, without pivoting. A zero or non-finite pivot is an error;
+    /// on a positive definite matrix every pivot is positive and the factorisation is stable,
+    /// on an indefinite one the pivots' signs still give its inertia (Sylvester's law), which
+    /// is what a Sturm count needs.
+    pub fn ldlt(&self) -> Result<RealBandFactor, ZeroPivot> {
+        let (n, b) = (self.n, self.b);
+        let w = b + 1;
+        let mut l = self.data.clone();
+        for k in 0..n {
+            let p = l[k * w];
+            if p == 0.0 || !p.is_finite() {
+                return Err(ZeroPivot(k));
+            }
+            let end = (k + b + 1).min(n);
+            for i in k + 1..end {
+                let lik = l[i * w + i - k] / p;
+                if lik == 0.0 {
+                    continue;
+                }
+                for j in k + 1..=i {
+                    let ajk = l[j * w + j - k];
+                    l[i * w + i - j] -= lik * ajk;
+                }
+            }
+            for i in k + 1..end {
+                l[i * w + i - k] /= p;
+            }
+        }
+        Ok(RealBandFactor { n, b, l })
+    }
+}
+
+/// The pivot (row) at which an `L D Lᵀ` without pivoting broke down.
+#[derive(Clone, Copy, Debug, PartialEq, thiserror::Error)]
+#[error("zero or non-finite pivot at row {0} of a band L D Lᵀ")]
+pub struct ZeroPivot(pub usize);
+
+/// `L D Lᵀ` factors of a real symmetric band matrix (unit `L` below, `D` on the diagonal).
+pub struct RealBandFactor {
+    n: usize,
+    b: usize,
+    l: Vec<f64>,
+}
+
+impl RealBandFactor {
+    /// Negative entries of D: by Sylvester's law of inertia, the number of negative
+    /// eigenvalues of the factored matrix.
+    pub fn negative_pivots(&self) -> usize {
+        (0..self.n).filter(|&i| self.l[i * (self.b + 1)] < 0.0).count()
+    }
+
+    /// Solves `A x = f` in place.
+    pub fn solve_in_place(&self, x: &mut [f64]) {
+        let (n, b, w) = (self.n, self.b, self.b + 1);
+        let l = &self.l;
+        for i in 0..n {
+            let row = &l[i * w..i * w + w];
+            let mut s = x[i];
+            for j in i.saturating_sub(b)..i {
+                s -= row[i - j] * x[j];
+            }
+            x[i] = s;
+        }
+        for i in 0..n {
+            x[i] /= l[i * w];
+        }
+        for i in (0..n).rev() {
+            let mut s = x[i];
+            for j in i + 1..(i + b + 1).min(n) {
+                s -= l[j * w + j - i] * x[j];
+            }
+            x[i] = s;
+        }
     }
 }
 
