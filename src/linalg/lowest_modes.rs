@@ -269,7 +269,7 @@ fn combine(k: &SymBand<f64>, m: &SymBand<f64>, s: f64) -> SymBand<f64> {
 /// Largest eigenvalue of the pencil, from below, by Lanczos on `M⁻¹ K` in the M inner
 /// product (the extreme eigenvalue converges first; stops once it settles to 1e-13).
 fn largest_eigenvalue(k: &SymBand<f64>, m: &SymBand<f64>, m_solve: impl Fn(&mut [f64])) -> f64 {
-    let mut basis = MBasis::new(m, 0x1a7e_57);
+    let mut basis = MBasis::new(m, 0x001a_7e57);
     basis.push_random();
     let mut last = f64::NEG_INFINITY;
     for step in 1..=LARGEST_STEPS.min(k.n) {
