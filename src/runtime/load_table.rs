@@ -277,7 +277,8 @@ impl LoadTable {
         frame: LoadFrame,
         inputs: &[String],
     ) -> Result<LoadTable, LoadError> {
-        let read = |p: &std::path::Path| crate::text_file::read_utf8(p).map_err(|error| LoadError::Io { path: p.display().to_string(), error });
+        let read =
+            |p: &std::path::Path| crate::text_file::read_utf8(p).map_err(|error| LoadError::Io { path: p.display().to_string(), error });
         let muscles = muscles.map(read).transpose()?;
         let kinematics = kinematics.map(read).transpose()?;
         Self::parse_all(&read(loads)?, muscles.as_deref(), kinematics.as_deref(), frame, inputs)

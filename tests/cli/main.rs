@@ -5,6 +5,6 @@ mod support;
 
 mod bad_input;
 mod commands;
-mod minimal_subject;
 mod cosim;
+mod minimal_subject;
 mod packaging;
