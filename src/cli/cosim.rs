@@ -79,10 +79,10 @@ impl Cosim {
             LoadTable::from_file_covering(&loads, frame, &inputs).with_context(|| format!("load table {}", loads.display()))?
         };
         if !coverage.inputs_missing.is_empty() {
-            eprintln!("note: the table has no column for {}: held at their start values", coverage.inputs_missing.join(", "));
+            eprintln!("note: the table has no column for {}: held at their start values", name_list(&coverage.inputs_missing));
         }
         if !coverage.columns_unused.is_empty() {
-            eprintln!("note: the FMU has no input for {}: not applied", coverage.columns_unused.join(", "));
+            eprintln!("note: the FMU has no input for {}: not applied", name_list(&coverage.columns_unused));
         }
         super::simulate::step_count(table.time[table.time.len() - 1] - table.time[0], step, max_steps)?;
         let balance = match (&muscles, &kinematics, frame) {
@@ -211,6 +211,16 @@ impl Cosim {
         }
         Ok(())
     }
+}
+
+/// Names for a note on stderr: all of a few, or the first few and how many more (the JSON
+/// keeps the whole list).
+fn name_list(names: &[String]) -> String {
+    const SHOWN: usize = 6;
+    if names.len() <= SHOWN {
+        return names.join(", ");
+    }
+    format!("{} and {} more ({} in all)", names[..SHOWN].join(", "), names.len() - SHOWN, names.len())
 }
 
 /// The output columns a gauge has in an FMU.
