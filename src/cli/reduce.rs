@@ -191,7 +191,8 @@ pub(super) struct ReductionArgs {
     #[arg(long)]
     data: Option<PathBuf>,
     /// Leave out the 42 gait2392 muscle ports (`muscle.<muscle>.<point>.force.x|y|z`): the
-    /// beam then has the 12 joint-load inputs only.
+    /// beam then has the 12 joint-load inputs only (as it has for a left tibia: the table is of
+    /// a right one).
     #[arg(long)]
     no_muscles: bool,
 }
@@ -215,8 +216,12 @@ pub(super) fn reduction_settings(args: &ModelArgs, r: &ReductionArgs, subject: &
     if let Some(d) = &r.data {
         s.materials = run_calibration(subject, model, d)?.values.to_vec();
     }
-    if !r.no_muscles {
+    // the gait2392 muscle table is of a right tibia: a left subject gets the joint loads only
+    // (as with --no-muscles) rather than an error, since it asked for no muscles by name
+    if !r.no_muscles && subject.side == tibiafmu::subject::Side::Right {
         s.muscles = tibiafmu::subject::muscle_ports(subject).map_err(anyhow::Error::msg)?;
+    } else if !r.no_muscles {
+        eprintln!("note: a left tibia gets no muscle ports (the gait2392 muscle table is of a right one; mirror the subject to add them)");
     }
     Ok(s)
 }
