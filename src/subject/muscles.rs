@@ -34,7 +34,7 @@
 //!   the free body balances exactly; the fibula's own share of the bending is not modelled.
 //! - **Spread.** A point load never goes on one node alone: it is shared by the two beam nodes
 //!   that bracket its height, linearly, each node taking its share of the force and the moment of
-//!   that share about the node's centroid ([`crate::reduction::point_load_vectors`]).
+//!   that share about the node's centroid (`reduction::point_load_vectors`, the layer above).
 
 use serde::{Deserialize, Serialize};
 
